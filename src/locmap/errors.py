@@ -1,0 +1,33 @@
+"""The exceptions a user of locmap can cause, and only those.
+
+Every error a user can provoke (a malformed file, a wrong shape, an unknown option) is a ``LocmapError``;
+the CLI prints it on one line and exits with status 2. Anything else escaping locmap is a bug.
+"""
+
+from __future__ import annotations
+
+
+class LocmapError(Exception):
+    """Base class of every error caused by the user's input."""
+
+
+class InputError(LocmapError, ValueError):
+    """An argument has the wrong shape, type or value. The message names the argument."""
+
+
+class FormatError(LocmapError):
+    """A file does not parse. The message names the file, the line and what was expected."""
+
+    def __init__(self, path, line: int | None, message: str):
+        self.path = str(path)
+        self.line = line
+        where = f"{self.path}:{line}" if line is not None else self.path
+        super().__init__(f"{where}: {message}")
+
+
+class SettingsError(LocmapError):
+    """An unknown or invalid pipeline setting, command-line option or dataset name."""
+
+
+class GeometryError(LocmapError):
+    """The measurement geometry cannot support a solution (too few, collinear or coincident beacons)."""
