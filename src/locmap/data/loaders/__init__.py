@@ -1,0 +1,1 @@
+"""Dataset loaders: real dataset folders into Recordings."""
