@@ -1,1 +1,1 @@
-"""locmap.report."""
+"""Self-contained HTML reports."""

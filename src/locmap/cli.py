@@ -1,0 +1,274 @@
+"""The ``locmap`` command line: a thin layer over the library.
+
+A user's mistake (a bad option, a malformed file, an unknown name) prints one line on stderr and exits 2;
+an interrupted command exits 130. Results go to stdout (``--json`` prints JSON only).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+from . import __version__
+from .errors import LocmapError, SettingsError
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = _parser()
+    args = parser.parse_args(argv)
+    if not hasattr(args, "func"):
+        parser.print_help()
+        return 2
+    try:
+        return args.func(args) or 0
+    except LocmapError as e:
+        print(f"locmap: error: {e}", file=sys.stderr)
+        return 2
+    except FileNotFoundError as e:
+        print(f"locmap: error: {e.filename or e}: no such file or directory", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("locmap: interrupted", file=sys.stderr)
+        return 130
+    except BrokenPipeError:
+        return 0
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="locmap", description="Mobile-robot localization and mapping.")
+    p.add_argument("--version", action="version", version=f"locmap {__version__}")
+    sub = p.add_subparsers(metavar="COMMAND")
+
+    d = sub.add_parser("demo", help="simulate a robot, run filters on it, write an HTML report")
+    d.add_argument("--out", type=Path, default=None, help="output folder (default runs/demo-<time>)")
+    d.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    d.add_argument("--force", action="store_true", help="replace a non-empty output folder")
+    d.set_defaults(func=_demo)
+
+    e = sub.add_parser("eval", help="trajectory error against a reference (ATE/APE or RPE)")
+    e.add_argument("metric", choices=["ape", "rpe"])
+    e.add_argument("--ref", type=Path, required=True, help="reference trajectory file")
+    e.add_argument("--est", type=Path, required=True, help="estimated trajectory file")
+    e.add_argument("--format", choices=["tum", "kitti"], default="tum", help="file format (default tum)")
+    e.add_argument(
+        "--align", choices=["none", "se2", "se3", "sim3"], default="none", help="alignment (default none)"
+    )
+    e.add_argument("--delta", type=float, default=1, help="RPE step between pose pairs (default 1)")
+    e.add_argument("--delta-unit", choices=["frames", "m"], default="frames", help="unit of --delta")
+    e.add_argument(
+        "--max-diff", type=float, default=0.01, help="max timestamp difference [s] for matching (tum)"
+    )
+    e.add_argument("--json", action="store_true", help="print only a JSON object of the statistics")
+    e.set_defaults(func=_eval)
+
+    r = sub.add_parser("run", help="run a pipeline on a dataset")
+    r.add_argument("pipeline", nargs="?", help="pipeline name (see --list)")
+    r.add_argument("--list", action="store_true", help="list the pipelines")
+    r.add_argument(
+        "--settings", action="store_true", help="list the pipeline's settings with defaults and units"
+    )
+    r.add_argument("--dataset", help="dataset short name or path")
+    r.add_argument("--data-dir", type=Path, help="where datasets are (else LOCMAP_DATA, else ../shared/data)")
+    r.add_argument("--robot", help="robot number for multi-robot datasets, or 'all'")
+    r.add_argument("--run", dest="run_name", help="run name inside a folder holding several (e.g. Plaza2)")
+    r.add_argument("--out", type=Path, help="output folder (default runs/<pipeline>-<dataset>-<time>)")
+    r.add_argument("--force", action="store_true", help="replace a non-empty output folder")
+    r.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    r.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a setting")
+    r.add_argument("--config", type=Path, help="JSON or TOML file of settings (--set overrides it)")
+    r.add_argument("--no-report", action="store_true", help="skip report.html and its figures")
+    r.add_argument("--json", action="store_true", help="print only metrics.json on stdout")
+    r.set_defaults(func=_run)
+
+    ds = sub.add_parser("datasets", help="list, describe and convert datasets")
+    dsub = ds.add_subparsers(metavar="ACTION")
+    dl = dsub.add_parser("list", help="the datasets locmap knows and whether each is found")
+    dl.add_argument("--data-dir", type=Path)
+    dl.add_argument("--json", action="store_true")
+    dl.set_defaults(func=_datasets_list)
+    di = dsub.add_parser("info", help="summarize a dataset: duration, streams, landmarks, ground truth")
+    di.add_argument("dataset", help="short name or path")
+    di.add_argument("--data-dir", type=Path)
+    di.add_argument("--robot")
+    di.add_argument("--run", dest="run_name")
+    di.add_argument("--json", action="store_true")
+    di.set_defaults(func=_datasets_info)
+    dc = dsub.add_parser("convert", help="write a dataset as a locmap recording folder")
+    dc.add_argument("dataset", help="short name or path")
+    dc.add_argument("out", type=Path, help="output folder")
+    dc.add_argument("--data-dir", type=Path)
+    dc.add_argument("--robot")
+    dc.add_argument("--run", dest="run_name")
+    dc.add_argument("--force", action="store_true")
+    dc.set_defaults(func=_datasets_convert)
+    ds.set_defaults(func=lambda a: ds.print_help() or 2)
+    return p
+
+
+def _demo(args) -> int:
+    from .pipelines.demo import run_demo
+
+    out = args.out or Path("runs") / f"demo-{_stamp()}"
+    metrics = run_demo(out, seed=args.seed, force=args.force)
+    print(f"wrote {out / 'report.html'}")
+    for k, v in metrics.get("summary", {}).items():
+        print(f"  {k}: {v:.4g}" if isinstance(v, float) else f"  {k}: {v}")
+    return 0
+
+
+def _eval(args) -> int:
+    from .evaluation.metrics import evaluate
+
+    stats = evaluate(
+        args.metric,
+        args.ref,
+        args.est,
+        fmt=args.format,
+        align=args.align,
+        delta=args.delta,
+        delta_unit=args.delta_unit,
+        max_diff=args.max_diff,
+    )
+    if args.json:
+        print(json.dumps(stats))
+    else:
+        print(f"{args.metric.upper()} (align {args.align}), {args.est} against {args.ref}")
+        for k in ("rmse", "mean", "median", "std", "min", "max"):
+            print(f"  {k:>6}  {stats[k]:.6f}")
+    return 0
+
+
+def _run(args) -> int:
+    from .pipelines.registry import PIPELINES, get
+
+    if args.list:
+        width = max(map(len, PIPELINES))
+        for name, p in PIPELINES.items():
+            print(f"{name:<{width}}  {p.summary}")
+        return 0
+    if not args.pipeline:
+        raise SettingsError("name a pipeline (locmap run --list shows them)")
+    pipeline = get(args.pipeline)
+    if args.settings:
+        for s in pipeline.settings:
+            unit = f" [{s.unit}]" if s.unit else ""
+            print(f"{s.name} = {json.dumps(s.default)}{unit}  {s.help}")
+        return 0
+    if not args.dataset:
+        raise SettingsError("--dataset is required (a short name from 'locmap datasets list', or a path)")
+    from .data.datasets import load_recording, resolve
+    from .pipelines.base import parse_assignment
+    from .pipelines.runner import run
+
+    settings = _config(args.config) if args.config else {}
+    settings.update(parse_assignment(s) for s in args.set)
+    pipeline.resolve(settings)  # fail on unknown keys before loading data
+    robot = args.robot
+    if robot not in (None, "all"):
+        try:
+            robot = int(robot)
+        except ValueError:
+            raise SettingsError(f"--robot expects a number or 'all', got {args.robot!r}") from None
+    path = resolve(args.dataset, data_dir=args.data_dir)
+    recordings = load_recording(args.dataset, robot=robot, run=args.run_name, data_dir=args.data_dir)
+    if isinstance(recordings, list) and robot is None:
+        if len(recordings) != 1:
+            raise SettingsError(
+                f"{args.dataset} holds {len(recordings)} robots: choose one with --robot N or 'all'"
+            )
+        recordings = recordings[0]
+    dataset = args.dataset if not Path(args.dataset).exists() else path.name
+    out = args.out or Path("runs") / f"{pipeline.name}-{dataset}-{_stamp()}"
+    metrics = run(
+        pipeline,
+        recordings,
+        settings,
+        out,
+        dataset=dataset,
+        robot=None if robot is None else str(robot),
+        seed=args.seed,
+        force=args.force,
+        report=not args.no_report,
+        progress=not args.json,
+    )
+    if args.json:
+        print((out / "metrics.json").read_text(), end="")
+    else:
+        print(f"wrote {out}")
+        shown = metrics.get("mean", metrics)
+        for k in ("ate_rmse_m", "ate_max_m", "heading_rmse_rad", "nees_mean", "runtime_s", "realtime_factor"):
+            if isinstance(shown.get(k), float):
+                print(f"  {k}: {shown[k]:.4g}")
+    return 0
+
+
+def _datasets_list(args) -> int:
+    from .data.datasets import list_datasets
+    from .data.paths import data_dirs
+
+    rows = list_datasets(args.data_dir)
+    if args.json:
+        print(json.dumps([r._asdict() if hasattr(r, "_asdict") else r for r in rows], default=str))
+        return 0
+    print("looking in: " + ", ".join(str(p) for p in data_dirs(args.data_dir)))
+    for r in rows:
+        r = r._asdict() if hasattr(r, "_asdict") else r
+        mark = "found  " if r["found"] else "missing"
+        print(f"  {r['name']:<20} {mark} {r['kind']:<11} {r['path']}")
+    return 0
+
+
+def _datasets_info(args) -> int:
+    from .data.datasets import info
+
+    summary = info(args.dataset, data_dir=args.data_dir, robot=_robot(args.robot), run=args.run_name)
+    print(json.dumps(summary, indent=None if args.json else 2, default=str))
+    return 0
+
+
+def _datasets_convert(args) -> int:
+    from .data.datasets import load_recording
+    from .data.disk import write_recording
+
+    rec = load_recording(args.dataset, robot=_robot(args.robot), run=args.run_name, data_dir=args.data_dir)
+    if isinstance(rec, list):
+        if len(rec) != 1:
+            raise SettingsError(f"{args.dataset} holds {len(rec)} robots: choose one with --robot N")
+        rec = rec[0]
+    write_recording(rec, args.out, overwrite=args.force)
+    print(f"wrote {args.out}")
+    return 0
+
+
+def _robot(value):
+    if value is None:
+        return None
+    try:
+        return int(value)
+    except ValueError:
+        raise SettingsError(f"--robot expects a number, got {value!r}") from None
+
+
+def _config(path: Path) -> dict:
+    text = path.read_text()
+    try:
+        if path.suffix == ".toml":
+            import tomllib
+
+            return dict(tomllib.loads(text))
+        return dict(json.loads(text))
+    except (ValueError, TypeError) as e:
+        raise SettingsError(
+            f"{path}: not a valid {'TOML' if path.suffix == '.toml' else 'JSON'} settings file: {e}"
+        ) from None
+
+
+def _stamp() -> str:
+    return time.strftime("%Y%m%d-%H%M%S")
+
+
+if __name__ == "__main__":
+    sys.exit(main())

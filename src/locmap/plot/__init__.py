@@ -1,0 +1,1 @@
+"""Figures: trajectories with covariance ellipses, errors with sigma bounds, consistency bands."""
