@@ -1,25 +1,29 @@
 """One robot's run: time-stamped sensor streams, the known map, ground truth and metadata.
 
 Streams are columnar: a ``Stream`` holds event times ``t`` (N,) in seconds (float64, on the dataset's clock)
-and named per-event arrays whose first axis has length N. Ragged data (scans of varying size, several detections
-per event) is stored flat in ``ragged`` arrays with ``offsets`` (N + 1,): event i owns rows
+and named per-event arrays whose first axis has length N. Ragged data (scans of varying size, several
+detections per event) is stored flat in ``ragged`` arrays with ``offsets`` (N + 1,): event i owns rows
 ``offsets[i]:offsets[i + 1]``.
 
 Stream names and their fields (a loader or the simulator provides those it has):
 
-==================  ===========================================================================================
+==================  ========================================================================================
 ``velocity``        ``v`` [m/s], ``omega`` [rad/s]: commanded velocities, each holding until the next command
 ``wheels``          ``left``, ``right`` [m]: wheel travel since the previous event
-``ticks``           ``left``, ``right`` [ticks]: cumulative encoder counts (metadata gives ticks per revolution)
+``ticks``           ``left``, ``right`` [ticks]: cumulative encoder counts (metadata: ticks per revolution)
 ``speed_steering``  ``speed`` [m/s], ``steering`` [rad]: holding until the next event
 ``increments``      ``distance`` [m], ``dtheta`` [rad]: travel and heading change since the previous event
-``landmarks``       ``id`` (int), ``range`` [m], ``bearing`` [rad]: observations of map landmarks (id -1: unknown)
+``landmarks``       ``id`` (int), ``range`` [m], ``bearing`` [rad]: observations of map landmarks (id -1:
+                    unknown)
 ``robots``          ``id`` (int), ``range`` [m], ``bearing`` [rad]: observations of other robots
-``beacons``         ``id`` (int), ``range`` [m]: ranges to beacons
-``gnss``            ``xyz`` (N, 3) [m] in the recording's frame, ``cov`` (N, 3, 3), or ``lat``/``lon`` [rad], ``h`` [m]
+``beacons``         ``id`` (int), ``range`` [m]: ranges to beacons (Plaza adds ``sender``, the radio's id)
+``gnss``            ``xyz`` (N, 3) [m] in the recording's frame, ``cov`` (N, 3, 3), or ``lat``/``lon`` [rad],
+                    ``h`` [m]
 ``imu``             ``accel`` (N, 3) [m/s^2] specific force, ``gyro`` (N, 3) [rad/s], body frame
 ``scans``           per scan ``angle_min``, ``angle_increment`` [rad]; ragged ``ranges`` [m]
-==================  ===========================================================================================
+``detections``      ragged ``range`` [m], ``bearing`` [rad] (sensor frame, 0 forward, counter-clockwise),
+                    ``diameter`` [m]: unidentified point features found in each scan (Victoria Park's trees)
+==================  ========================================================================================
 
 Events that share a timestamp are ordered inputs first (odometry streams), then measurements, then by their
 order in the file; ``events()`` iterates in that order across streams.
@@ -98,7 +102,9 @@ class Stream:
         if self.offsets is None:
             return Stream(self.t[idx], fields)
         counts = np.diff(self.offsets)[idx]
-        rows = np.concatenate([np.arange(self.offsets[i], self.offsets[i + 1]) for i in idx]) if len(idx) else []
+        rows = (
+            np.concatenate([np.arange(self.offsets[i], self.offsets[i + 1]) for i in idx]) if len(idx) else []
+        )
         rows = np.asarray(rows, dtype=np.int64)
         ragged = {k: v[rows] for k, v in self.ragged.items()}
         return Stream(self.t[idx], fields, ragged, np.concatenate([[0], np.cumsum(counts)]))
@@ -110,7 +116,8 @@ class Stream:
 
 @dataclass(frozen=True)
 class LandmarkMap:
-    """Known point landmarks or beacons: integer ``ids`` (M,), positions ``xy`` (M, 2) or (M, 3), optional ``cov``."""
+    """Known point landmarks or beacons: integer ``ids`` (M,), positions ``xy`` (M, 2) or (M, 3), optional
+    ``cov`` (M, d, d) [m^2]."""
 
     ids: np.ndarray
     xy: np.ndarray
@@ -140,9 +147,9 @@ class LandmarkMap:
 class Recording:
     """One robot's run. ``streams`` maps stream names (module docstring) to Streams.
 
-    ``landmarks`` and ``beacons`` are the known map, ``groundtruth`` the true trajectory, ``metadata`` a dict of
-    name, source, units and sensor constants (wheel radius, ticks per revolution, ...). A multi-robot dataset loads
-    as a list of Recordings on one clock.
+    ``landmarks`` and ``beacons`` are the known map, ``groundtruth`` the true trajectory, ``metadata`` a dict
+    of name, source, units and sensor constants (wheel radius, ticks per revolution, ...). A multi-robot
+    dataset loads as a list of Recordings on one clock.
     """
 
     name: str
@@ -156,7 +163,9 @@ class Recording:
         try:
             return self.streams[name]
         except KeyError:
-            raise KeyError(f"recording {self.name!r} has no stream {name!r}; it has {sorted(self.streams)}") from None
+            raise KeyError(
+                f"recording {self.name!r} has no stream {name!r}; it has {sorted(self.streams)}"
+            ) from None
 
     def __contains__(self, name: str) -> bool:
         return name in self.streams
@@ -178,7 +187,9 @@ class Recording:
         """(t, stream name, index) of every event in time order; at equal times inputs before measurements."""
         names = list(self.streams)
         t = np.concatenate([self.streams[n].t for n in names]) if names else np.empty(0)
-        which = np.concatenate([np.full(len(self.streams[n]), i) for i, n in enumerate(names)]) if names else []
+        which = (
+            np.concatenate([np.full(len(self.streams[n]), i) for i, n in enumerate(names)]) if names else []
+        )
         index = np.concatenate([np.arange(len(self.streams[n])) for n in names]) if names else []
         rank = np.array([0 if n in INPUT_STREAMS else 1 for n in names])[np.asarray(which, dtype=int)]
         order = np.lexsort((index, which, rank, t))

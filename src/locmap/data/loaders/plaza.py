@@ -1,0 +1,109 @@
+"""CMU Plaza range-only runs (Djugash and Singh; the files as shipped with GTSAM's examples).
+
+A Plaza folder holds one or more runs ``<RUN>`` (``Plaza1``, ``Plaza2``, ...), each as three files:
+
+- ``<RUN>_DR.txt``: time [s], distance increment [m], heading increment [rad] -> stream ``increments``
+  (``distance``, ``dtheta``: travel and heading change since the previous event).
+- ``<RUN>_TD.txt``: time [s], sender id, beacon id, range [m] -> stream ``beacons`` (``id`` = beacon id,
+  ``range``, and ``sender``, the id of the robot's radio). The file is not quite in time order (Plaza1 has
+  two backward jumps); the loader sorts it stably by time and counts the backward jumps in
+  ``metadata["ranges_reordered"]``.
+- ``<RUN>_.mat``: ``GT`` (time, x, y, theta) -> ground truth, ``TL`` (beacon id, x, y) -> the beacon map.
+
+All times are seconds of the run's one clock.
+"""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import numpy as np
+import scipy.io
+
+from ...errors import FormatError, SettingsError
+from ..disk import data_line, read_table
+from ..recording import LandmarkMap, Recording, Stream
+from ..trajectory import Trajectory
+
+_RUN_FILE = re.compile(r"(.+)_DR\.txt\Z")
+
+
+def load_plaza(folder, run: str | None = None) -> Recording:
+    """Run ``run`` (e.g. ``"Plaza2"``) of a Plaza folder; a folder holding one run needs no ``run``."""
+    folder = Path(folder)
+    runs = plaza_runs(folder)
+    if not runs:
+        raise SettingsError(f"{folder}: not a Plaza folder (no <RUN>_DR.txt file)")
+    if run is None:
+        if len(runs) > 1:
+            raise SettingsError(f"{folder} holds several runs: choose one of {', '.join(runs)} (--run NAME)")
+        run = runs[0]
+    if run not in runs:
+        raise SettingsError(f"{folder}: no run {run!r}; runs there: {', '.join(runs)}")
+    for suffix in ("_TD.txt", "_.mat"):
+        if not (folder / f"{run}{suffix}").is_file():
+            raise SettingsError(f"{folder}: run {run} lacks its file {run}{suffix}")
+
+    dr_path = folder / f"{run}_DR.txt"
+    dr = read_table(dr_path, 3)
+    back = np.diff(dr[:, 0]) < 0
+    if np.any(back):
+        line = data_line(dr_path, int(np.argmax(back)) + 1, 0, "#")
+        raise FormatError(dr_path, line, "times must be non-decreasing")
+    td_path = folder / f"{run}_TD.txt"
+    td = read_table(td_path, 4)
+    bad = np.any(td[:, 1:3] != np.round(td[:, 1:3]), axis=1)
+    if np.any(bad):
+        raise FormatError(td_path, data_line(td_path, int(np.argmax(bad)), 0, "#"), "expected integer ids")
+    reordered = int(np.sum(np.diff(td[:, 0]) < 0))
+    td = td[np.argsort(td[:, 0], kind="stable")]
+    gt, tl = _read_mat(folder / f"{run}_.mat")
+
+    streams = {
+        "increments": Stream(dr[:, 0], {"distance": dr[:, 1], "dtheta": dr[:, 2]}),
+        "beacons": Stream(
+            td[:, 0],
+            {"id": td[:, 2].astype(np.int64), "range": td[:, 3], "sender": td[:, 1].astype(np.int64)},
+        ),
+    }
+    metadata = {
+        "source": "CMU Plaza (range-only)",
+        "run": run,
+        "path": str(folder),
+        "clock": "seconds of the run's clock",
+        "ranges_reordered": reordered,
+        "units": {"distance": "m", "dtheta": "rad", "range": "m"},
+    }
+    beacons = LandmarkMap(tl[:, 0].astype(np.int64), tl[:, 1:3])
+    groundtruth = Trajectory.from_planar(gt[:, 0], gt[:, 1:4])
+    return Recording(run, streams, None, beacons, groundtruth, metadata)
+
+
+def plaza_runs(folder) -> list[str]:
+    """The run names in a Plaza folder (those with a ``<RUN>_DR.txt``), in natural order."""
+    folder = Path(folder)
+    if not folder.is_dir():
+        return []
+    runs = [m.group(1) for p in folder.iterdir() if (m := _RUN_FILE.match(p.name))]
+    return sorted(runs, key=lambda r: [int(x) if x.isdigit() else x for x in re.split(r"(\d+)", r)])
+
+
+def _read_mat(path: Path) -> tuple[np.ndarray, np.ndarray]:
+    """``GT`` (N, 4) and ``TL`` (M, 3) of a run's .mat file, checked."""
+    try:
+        m = scipy.io.loadmat(path, variable_names=["GT", "TL"])
+    except (ValueError, TypeError, OSError, NotImplementedError) as e:
+        raise FormatError(path, None, f"not a readable MATLAB file: {e}") from None
+    out = []
+    for name, ncols in (("GT", 4), ("TL", 3)):
+        a = np.asarray(m.get(name, np.empty(0)))
+        if a.dtype.kind not in "iuf" or a.ndim != 2 or a.shape[1] != ncols:
+            raise FormatError(path, None, f"variable {name} must be a numeric N x {ncols} matrix")
+        if not np.all(np.isfinite(a)):
+            raise FormatError(path, None, f"variable {name} holds NaN or infinite values")
+        out.append(a.astype(float))
+    gt, tl = out
+    if np.any(np.diff(gt[:, 0]) < 0):
+        raise FormatError(path, None, "GT times must be non-decreasing")
+    return gt, tl
