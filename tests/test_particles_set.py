@@ -83,7 +83,9 @@ def test_circular_cov_across_the_seam_equals_the_unwrapped_cov():
     w = rng.random(300)
     pset = ParticleSet(states, np.log(w))
     unwrapped = np.column_stack([states[:, 0], heading])
-    assert np.allclose(pset.cov(angle_dims=[1]), np.cov(unwrapped.T, aweights=w, bias=True), atol=1e-12)
+    assert np.allclose(
+        pset.cov(angle_dims=[1]), np.cov(unwrapped.T, aweights=w, bias=True), rtol=0, atol=1e-13
+    )
     assert pset.cov()[1, 1] > 5.0  # naive: the cloud looks spread over the whole circle
 
 

@@ -86,17 +86,18 @@ class ParticleSet:
         return out
 
     def cov(self, angle_dims=()) -> np.ndarray:
-        """Weighted covariance ``(n, n)``: sum_i w_i d_i d_i^T with d_i the deviation from ``mean``.
+        """Weighted covariance ``(n, n)``: sum_i w_i d_i d_i^T with d_i the deviation from the weighted mean.
 
-        Deviations of the components in ``angle_dims`` are wrapped to [-pi, pi), so a cloud straddling the
-        +-pi seam has a small heading variance. The weights are used as probabilities (no small-sample
-        correction).
+        Headings (``angle_dims``) deviate by wrap(x - circular mean), recentred on their weighted mean, so a
+        cloud straddling the +-pi seam has the covariance of its unwrapped values. The weights are used as
+        probabilities (no small-sample correction).
         """
         dims = _angle_dims(angle_dims, self.dim)
+        w = self.weights
         d = self.states - self.mean(dims)
         if dims.size:
             d[:, dims] = wrap(d[:, dims])
-        w = self.weights
+            d[:, dims] -= w @ d[:, dims]
         c = (d * w[:, None]).T @ d
         return 0.5 * (c + c.T)
 
