@@ -61,7 +61,7 @@ def test_log_exp_round_trip(a):
 
 @pytest.mark.parametrize("w", [0.0, 1e-12, -3e-7, 9.9e-5, 1.01e-4, 0.3, -2.0, np.pi - 1e-9, -np.pi])
 def test_exp_is_the_flow_of_a_constant_twist(w):
-    """exp(xi) equals integrating x' = R(theta) v, theta' = w over unit time (closed form near and far from 0)."""
+    """exp(xi) equals integrating x' = R(theta) v, theta' = w over unit time, near and far from w = 0."""
     v = np.array([0.7, -0.4])
     steps = 20000
     t = (np.arange(steps) + 0.5) / steps
