@@ -29,6 +29,9 @@ from .gaussian import Gaussian, UpdateInfo
 
 FORMS = ("standard", "joseph", "alternative")
 _LOG_2PI = float(np.log(2.0 * np.pi))
+# KalmanFilter re-symmetrizes P every this many updates: F P F^T leaves a rounding asymmetry that an unstable
+# F amplifies step after step; a periodic (P + P^T) / 2 bounds it at a fraction of the per-step cost.
+_RESYMMETRIZE_EVERY = 8
 
 
 def predict(belief: Gaussian, F, Q, B=None, u=None) -> Gaussian:
@@ -141,8 +144,10 @@ class KalmanFilter:
 
     Built for loops over long recordings: shapes are checked once here, and ``predict`` / ``update`` run
     bare matrix arithmetic with precomputed transposes and a Cholesky solve of S (no inverse). The update uses
-    the standard form (12.8) or, with ``form="joseph"``, the Joseph form. After ``update``, ``innovation``,
-    ``S`` and ``K`` describe the last measurement, and ``nis`` / ``log_likelihood`` are computed on demand.
+    the standard form (12.8) or, with ``form="joseph"``, the Joseph form; ``cov`` is re-symmetrized every
+    few updates (its asymmetry stays at rounding level; ``belief`` returns it symmetrized). After ``update``,
+    ``innovation``, ``S`` and ``K`` describe the last measurement, and ``nis`` / ``log_likelihood`` are
+    computed on demand.
     """
 
     def __init__(self, F, H, Q, R, belief: Gaussian, B=None, form: str = "standard"):
@@ -169,6 +174,7 @@ class KalmanFilter:
         self.S = None
         self._Kt = None
         self._chol = None
+        self._unsymmetrized = 0
 
     @classmethod
     def from_model(cls, model, belief: Gaussian, form: str = "standard") -> KalmanFilter:
@@ -201,9 +207,14 @@ class KalmanFilter:
         self.mean = self.mean + np.dot(y, Kt)
         if self._joseph:
             A = self._I - np.dot(Kt.T, self.H)
-            self.cov = np.dot(np.dot(A, P), A.T) + np.dot(np.dot(Kt.T, self.R), Kt)
+            P = np.dot(np.dot(A, P), A.T) + np.dot(np.dot(Kt.T, self.R), Kt)
         else:
-            self.cov = P - np.dot(PHt, Kt)
+            P = P - np.dot(PHt, Kt)
+        self._unsymmetrized += 1
+        if self._unsymmetrized == _RESYMMETRIZE_EVERY:
+            self._unsymmetrized = 0
+            P = np.add(P, P.T) * 0.5
+        self.cov = P
         self.innovation = y
         self.S = S
         self._Kt = Kt
