@@ -34,11 +34,11 @@ def predict(belief: Gaussian, model, u=None, u_cov=None, Q=None) -> Gaussian:
     n = x.shape[0]
     if u is not None:
         u = np.asarray(u, dtype=float)
+    elif u_cov is not None:
+        raise InputError("u_cov needs the input u")
     x_new = np.asarray(model.f(x, u), dtype=float)
     if x_new.shape != (n,):
         raise InputError(f"model.f returned shape {x_new.shape}, expected ({n},)")
-    if u_cov is not None and u is None:
-        raise InputError("u_cov needs the input u")
     F, G = _motion_jacobians(model, x, u, u_cov is not None)
     if F.shape != (n, n):
         raise InputError(f"the motion Jacobian F has shape {F.shape}, expected ({n}, {n})")
