@@ -287,12 +287,16 @@ def _field_spec(v: np.ndarray) -> dict:
 
 
 def _columns(name: str, v: np.ndarray) -> tuple[list[str], list[np.ndarray]]:
-    """The CSV column names and columns of one field: ``name``, or ``name_i[_j...]`` in row-major order."""
-    inner = v.shape[1:]
-    if not inner:
-        return [name], [v]
-    flat = v.reshape(v.shape[0], -1)
-    return [f"{name}_" + "_".join(map(str, idx)) for idx in np.ndindex(*inner)], list(flat.T)
+    """The CSV column names and columns of one field."""
+    flat = v.reshape(v.shape[0], int(np.prod(v.shape[1:], dtype=np.int64)))
+    return _column_names(name, v.shape[1:]), list(flat.T)
+
+
+def _column_names(name: str, shape: tuple[int, ...]) -> list[str]:
+    """``name`` for a scalar field, else ``name_i[_j...]`` in row-major order."""
+    if not shape:
+        return [name]
+    return [f"{name}_" + "_".join(map(str, idx)) for idx in np.ndindex(*shape)]
 
 
 def _write_map(path: Path, m: LandmarkMap) -> str:
@@ -411,7 +415,7 @@ def _fields(path: Path, header: list[str], rows: np.ndarray, spec) -> dict[str, 
             parsed[k] = (tuple(int(s) for s in f.get("shape", [])), np.dtype(f.get("dtype", "float64")))
         except (TypeError, ValueError, AttributeError):
             raise FormatError(path, None, f"field {k!r}: bad dtype or shape {f!r}") from None
-    names = [c for k, (shape, _) in parsed.items() for c in _columns(k, np.empty((0, *shape)))[0]]
+    names = [c for k, (shape, _) in parsed.items() for c in _column_names(k, shape)]
     if names != header:
         raise FormatError(path, 1, f"expected columns {names}, got {header}")
     out, col = {}, 0
