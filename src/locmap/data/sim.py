@@ -281,17 +281,19 @@ def default_world(
     extent: tuple[float, float, float, float] = (-10.0, 10.0, -10.0, 10.0),
     min_separation: float = 1.5,
 ) -> World:
-    """Landmarks (ids 1..M) drawn uniformly in ``extent``, at least ``min_separation`` [m] apart, and
-    ``n_beacons`` beacons (ids 101..) spaced along the boundary, starting at the corners."""
+    """Landmarks (ids 1..M) drawn uniformly in ``extent``, keeping those at least ``min_separation`` [m] from
+    the ones already kept, and ``n_beacons`` beacons (ids 101..) along the boundary, corners first."""
     xmin, xmax, ymin, ymax = _floats(extent, "extent", 4)
-    points = np.zeros((0, 2))
-    for _ in range(1000 * max(n_landmarks, 1)):
-        if len(points) == n_landmarks:
+    candidates = rng.uniform((xmin, ymin), (xmax, ymax), size=(100 * n_landmarks, 2))
+    points = np.empty((n_landmarks, 2))
+    placed = 0
+    for p in candidates:
+        if placed == n_landmarks:
             break
-        p = rng.uniform((xmin, ymin), (xmax, ymax))
-        if len(points) == 0 or np.min(np.linalg.norm(points - p, axis=1)) >= min_separation:
-            points = np.vstack([points, p])
-    else:
+        if np.all(np.hypot(*(points[:placed] - p).T) >= min_separation):
+            points[placed] = p
+            placed += 1
+    if placed < n_landmarks:
         raise InputError(f"cannot place {n_landmarks} landmarks {min_separation} m apart in extent {extent}")
     perimeter = np.array([[xmin, ymin], [xmax, ymin], [xmax, ymax], [xmin, ymax]])
     corners = [
