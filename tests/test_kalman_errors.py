@@ -52,7 +52,11 @@ CASES = {
     ),
     "filter u without B": (
         lambda: kalman.KalmanFilter(I2, I2, I2, I2, B2).predict([1.0]),
-        "u must have shape",
+        "has no B",
+    ),
+    "filter u length": (
+        lambda: kalman.KalmanFilter(I2, I2, I2, I2, B2, B=np.ones((2, 1))).predict([1.0, 2.0]),
+        r"u must have shape \(1,\)",
     ),
     "filter nis before update": (lambda: kalman.KalmanFilter(I2, I2, I2, I2, B2).nis, "no update"),
     "info Y shape": (lambda: information.InformationBelief(np.zeros(2), np.eye(3)), "Y must have shape"),

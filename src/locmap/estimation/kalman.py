@@ -186,16 +186,20 @@ class KalmanFilter:
         F = self.F
         x = np.dot(F, self.mean)
         if u is not None:
-            if self._u_shape is None or np.shape(u) != self._u_shape:
-                raise InputError(f"u must have shape {self._u_shape} (the filter has B={self._u_shape})")
+            if self._u_shape is None:
+                raise InputError("u was given but the filter has no B")
+            if np.shape(u) != self._u_shape:
+                raise InputError(f"u must have shape {self._u_shape}, got {np.shape(u)}")
             x += np.dot(self.B, u)
         self.mean = x
         self.cov = np.dot(np.dot(F, self.cov), self._Ft) + self.Q
 
     def update(self, z) -> None:
         """Measurement update (12.5), (12.8) in place with the measurement ``z`` ``(k,)``."""
-        if np.shape(z) != self._z_shape:
-            raise InputError(f"z must have shape {self._z_shape}, got {np.shape(z)}")
+        if getattr(z, "shape", None) != self._z_shape:
+            z = np.asarray(z, dtype=float)
+            if z.shape != self._z_shape:
+                raise InputError(f"z must have shape {self._z_shape}, got {z.shape}")
         P = self.cov
         PHt = np.dot(P, self._Ht)
         S = np.dot(self.H, PHt) + self.R
