@@ -12,7 +12,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.linalg import solve_triangular
 
 from .._checks import as_covariance, as_vector
 from ..errors import GeometryError, InputError
@@ -165,7 +164,8 @@ def _whitener(R, weights, k):
             L = np.linalg.cholesky(R)
         except np.linalg.LinAlgError:
             raise InputError("R must be positive definite") from None
-        return lambda v: solve_triangular(L, v, lower=True)
+        L_inv = np.linalg.inv(L)
+        return lambda v: L_inv @ v
     if weights is not None:
         w = as_vector(weights, "weights", k)
         if not np.all(w > 0.0):
