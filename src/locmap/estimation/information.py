@@ -63,7 +63,7 @@ def to_gaussian(info: InformationBelief) -> Gaussian:
 
 
 def predict(info: InformationBelief, F, Q, B=None, u=None) -> InformationBelief:
-    """Time update in information form, the same belief as (12.6)-(12.7) without inverting Y.
+    """Time update in information form, the same belief as ``kalman.predict`` without inverting Y.
 
     With M = F^-T Y F^-1 and C = M (M + Q^-1)^-1: Y- = M - C M and y- = (I - C) F^-T y + Y- B u.
     This is (F Y^-1 F^T + Q)^-1 by the matrix inversion lemma, valid for singular Y; F and Q must be

@@ -35,7 +35,7 @@ _RESYMMETRIZE_EVERY = 8
 
 
 def predict(belief: Gaussian, F, Q, B=None, u=None) -> Gaussian:
-    """Time update (12.6)-(12.7): mean F x + B u, covariance F P F^T + Q.
+    """Time update of the recursion (12.5)-(12.8): mean F x + B u, covariance F P F^T + Q.
 
     ``B`` and ``u`` are optional; without ``u`` there is no control term.
     """
@@ -48,11 +48,11 @@ def predict(belief: Gaussian, F, Q, B=None, u=None) -> Gaussian:
 
 
 def update(belief: Gaussian, z, H, R, form: str = "standard", gate: float | None = None):
-    """Measurement update (12.5), (12.8): returns ``(posterior, UpdateInfo)``.
+    """Measurement update of the recursion (12.5)-(12.8): returns ``(posterior, UpdateInfo)``.
 
     The innovation is nu = z - H x with covariance S = H P H^T + R. ``form`` chooses the covariance update:
 
-    - ``"standard"``: K = P H^T S^-1, P+ = (I - K H) P (12.8), symmetrized;
+    - ``"standard"``: K = P H^T S^-1, P+ = (I - K H) P, symmetrized;
     - ``"joseph"``: P+ = (I - K H) P (I - K H)^T + K R K^T, which stays positive semi-definite under rounding;
     - ``"alternative"``: P+ = (P^-1 + H^T R^-1 H)^-1 and the gain by the alternative expression (12.10),
       K = P+ H^T R^-1 (needs a positive definite prior covariance).
@@ -144,7 +144,7 @@ class KalmanFilter:
 
     Built for loops over long recordings: shapes are checked once here, and ``predict`` / ``update`` run
     bare matrix arithmetic with precomputed transposes and a Cholesky solve of S (no inverse). The update uses
-    the standard form (12.8) or, with ``form="joseph"``, the Joseph form; ``cov`` is re-symmetrized every
+    the standard form (I - K H) P or, with ``form="joseph"``, the Joseph form; ``cov`` is re-symmetrized every
     few updates (its asymmetry stays at rounding level; ``belief`` returns it symmetrized). After ``update``,
     ``innovation``, ``S`` and ``K`` describe the last measurement, and ``nis`` / ``log_likelihood`` are
     computed on demand.
@@ -152,22 +152,22 @@ class KalmanFilter:
 
     def __init__(self, F, H, Q, R, belief: Gaussian, B=None, form: str = "standard"):
         n = _belief_dim(belief)
-        self.F = as_matrix(F, "F", (n, n))
-        self.H = as_matrix(H, "H", (None, n))
-        k = self.H.shape[0]
-        self.Q = as_covariance(Q, "Q", n)
-        self.R = as_covariance(R, "R", k)
-        if np.linalg.eigvalsh(self.R)[0] <= 0.0:
+        self._F = as_matrix(F, "F", (n, n))
+        self._H = as_matrix(H, "H", (None, n))
+        k = self._H.shape[0]
+        self._Q = as_covariance(Q, "Q", n)
+        self._R = as_covariance(R, "R", k)
+        if np.linalg.eigvalsh(self._R)[0] <= 0.0:
             raise InputError("R must be positive definite")
-        self.B = None if B is None else as_matrix(B, "B", (n, None))
+        self._B = None if B is None else as_matrix(B, "B", (n, None))
         if form not in ("standard", "joseph"):
             raise InputError(f"form must be 'standard' or 'joseph' for KalmanFilter; got {form!r}")
         self._joseph = form == "joseph"
-        self._Ft = np.ascontiguousarray(self.F.T)
-        self._Ht = np.ascontiguousarray(self.H.T)
+        self._Ft = np.ascontiguousarray(self._F.T)
+        self._Ht = np.ascontiguousarray(self._H.T)
         self._I = np.eye(n)
         self._z_shape = (k,)
-        self._u_shape = None if self.B is None else (self.B.shape[1],)
+        self._u_shape = None if self._B is None else (self._B.shape[1],)
         self.mean = belief.mean.copy()
         self.cov = belief.cov.copy()
         self.innovation = None
@@ -176,42 +176,48 @@ class KalmanFilter:
         self._chol = None
         self._unsymmetrized = 0
 
+    F = property(lambda self: self._F, doc="The state transition matrix (n, n), fixed at construction.")
+    H = property(lambda self: self._H, doc="The measurement matrix (k, n).")
+    Q = property(lambda self: self._Q, doc="The process noise covariance (n, n).")
+    R = property(lambda self: self._R, doc="The measurement noise covariance (k, k).")
+    B = property(lambda self: self._B, doc="The input matrix (n, m), or None.")
+
     @classmethod
     def from_model(cls, model, belief: Gaussian, form: str = "standard") -> KalmanFilter:
         """A filter for any model with attributes F, H, Q, R and B (e.g. ``LinearGaussianModel``)."""
         return cls(model.F, model.H, model.Q, model.R, belief, B=model.B, form=form)
 
     def predict(self, u=None) -> None:
-        """Time update (12.6)-(12.7) in place: x = F x + B u, P = F P F^T + Q."""
-        F = self.F
+        """Time update in place: x = F x + B u, P = F P F^T + Q."""
+        F = self._F
         x = np.dot(F, self.mean)
         if u is not None:
             if self._u_shape is None:
                 raise InputError("u was given but the filter has no B")
             if np.shape(u) != self._u_shape:
                 raise InputError(f"u must have shape {self._u_shape}, got {np.shape(u)}")
-            x += np.dot(self.B, u)
+            x += np.dot(self._B, u)
         self.mean = x
-        self.cov = np.dot(np.dot(F, self.cov), self._Ft) + self.Q
+        self.cov = np.dot(np.dot(F, self.cov), self._Ft) + self._Q
 
     def update(self, z) -> None:
-        """Measurement update (12.5), (12.8) in place with the measurement ``z`` ``(k,)``."""
+        """Measurement update in place with the measurement ``z`` ``(k,)``."""
         if getattr(z, "shape", None) != self._z_shape:
             z = np.asarray(z, dtype=float)
             if z.shape != self._z_shape:
                 raise InputError(f"z must have shape {self._z_shape}, got {z.shape}")
         P = self.cov
         PHt = np.dot(P, self._Ht)
-        S = np.dot(self.H, PHt) + self.R
+        S = np.dot(self._H, PHt) + self._R
         c, fail = dpotrf(S)
         if fail:
             raise InputError("innovation covariance S = H P H^T + R is not positive definite")
         Kt, _ = dpotrs(c, PHt.T)
-        y = z - np.dot(self.H, self.mean)
+        y = z - np.dot(self._H, self.mean)
         self.mean = self.mean + np.dot(y, Kt)
         if self._joseph:
-            A = self._I - np.dot(Kt.T, self.H)
-            P = np.dot(np.dot(A, P), A.T) + np.dot(np.dot(Kt.T, self.R), Kt)
+            A = self._I - np.dot(Kt.T, self._H)
+            P = np.dot(np.dot(A, P), A.T) + np.dot(np.dot(Kt.T, self._R), Kt)
         else:
             P = P - np.dot(PHt, Kt)
         self._unsymmetrized += 1
