@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from scipy.stats import chi2, multivariate_normal
 
 from conftest import reference
 from locmap import Gaussian
@@ -171,7 +172,6 @@ def test_predict_ahead_equals_repeated_predict(seed):
 
 
 def test_gate_accepts_normal_and_rejects_gross_outlier():
-    stats = reference("scipy.stats")
     prior = Gaussian(np.zeros(2), np.eye(2))
     H, R = np.eye(2), np.eye(2)
     post, info = kalman.update(prior, np.array([0.5, -0.3]), H, R, gate=0.99)
@@ -179,8 +179,8 @@ def test_gate_accepts_normal_and_rejects_gross_outlier():
     close(post.mean, [0.25, -0.15], 1e-12)
     close(post.cov, 0.5 * np.eye(2), 1e-12)
     close(info.nis, (0.25 + 0.09) / 2, 1e-12)
-    close(info.log_likelihood, stats.multivariate_normal([0, 0], 2 * np.eye(2)).logpdf([0.5, -0.3]), 1e-12)
+    close(info.log_likelihood, multivariate_normal([0, 0], 2 * np.eye(2)).logpdf([0.5, -0.3]), 1e-12)
     out, info = kalman.update(prior, np.array([20.0, 20.0]), H, R, gate=0.99)
     assert not info.accepted
-    assert info.nis == pytest.approx(400.0) and info.nis > stats.chi2.ppf(0.99, 2)
+    assert info.nis == pytest.approx(400.0) and info.nis > chi2.ppf(0.99, 2)
     assert out is prior

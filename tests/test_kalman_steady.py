@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from scipy.linalg import solve_discrete_are
 
-from conftest import reference
 from locmap import Gaussian, InputError
 from locmap.estimation import kalman
 from locmap.estimation.linear_gaussian import constant_velocity
@@ -25,9 +25,8 @@ def systems():
 
 @pytest.mark.parametrize("system", list(systems()), ids=["cv", "rand0", "rand1", "rand2"])
 def test_filter_converges_to_dare(system):
-    linalg = reference("scipy.linalg")
     F, H, Q, R = system
-    P_ref = linalg.solve_discrete_are(F.T, H.T, Q, R)
+    P_ref = solve_discrete_are(F.T, H.T, Q, R)
     n = F.shape[0]
     kf = kalman.KalmanFilter(F, H, Q, R, Gaussian(np.zeros(n), 100.0 * np.eye(n)))
     z = np.zeros(H.shape[0])
