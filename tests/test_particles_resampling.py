@@ -106,22 +106,30 @@ def test_residual_keeps_the_integer_part_deterministically():
         assert np.array_equal(np.bincount(idx, minlength=4), [2, 1, 1, 0])
 
 
-@pytest.mark.parametrize("name", ["systematic", "stratified", "multinomial"])
+@pytest.mark.parametrize("name", ["systematic", "stratified"])
 def test_equal_to_filterpy_given_the_same_uniforms(name, monkeypatch):
     """filterpy draws from numpy's global ``random``; feed it the uniforms our Generator draws."""
     reference("filterpy")
     import filterpy.monte_carlo.resampling as fp
 
-    ours = {"systematic": systematic, "stratified": stratified, "multinomial": multinomial}[name]
+    ours = {"systematic": systematic, "stratified": stratified}[name]
     theirs = getattr(fp, f"{name}_resample")
-    rng = np.random.default_rng(21)
-    w = rng.random(500) ** 3
+    w = np.random.default_rng(21).random(500) ** 3
     w /= w.sum()
     for seed in range(5):
-        u = np.random.default_rng(seed).random() if name == "systematic" else None
-        uniforms = u if u is not None else np.random.default_rng(seed).random(w.size)
+        draw = np.random.default_rng(seed)
+        uniforms = draw.random() if name == "systematic" else draw.random(w.size)
         monkeypatch.setattr(fp, "random", lambda *args, _u=uniforms: _u)
         assert np.array_equal(ours(w, np.random.default_rng(seed)), theirs(w))
+
+
+@pytest.mark.parametrize("resampler", RESAMPLERS, ids=lambda f: f.__name__)
+def test_zero_weights_at_the_ends_are_never_drawn(resampler):
+    w = np.array([0.0, 0.0, 1.0 / 3.0, 0.0, 2.0 / 3.0, 0.0, 0.0])
+    rng = np.random.default_rng(7)
+    for _ in range(300):
+        idx = resampler(w, rng)
+        assert idx.shape == (7,) and set(idx) <= {2, 4}
 
 
 def test_unnormalized_weights_are_accepted():

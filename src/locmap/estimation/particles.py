@@ -7,8 +7,8 @@ of -1e5, say) neither underflow to zero nor produce NaN; they are normalized wit
 
 The resamplers take normalized or unnormalized weights ``(P,)`` and return the indices ``(M,)`` of the drawn
 particles (``M = P`` unless ``size`` says otherwise). Each is unbiased: particle i has on average ``M w_i``
-offspring. All are vectorized (searches and counts over the cumulative weights, no Python loop over
-particles) and draw their randomness from an explicit ``numpy.random.Generator``.
+offspring. All are vectorized (offspring counts from the cumulative weights, no Python loop over particles)
+and draw their randomness from an explicit ``numpy.random.Generator``.
 """
 
 from __future__ import annotations
@@ -119,17 +119,25 @@ class ParticleSet:
 
 
 def multinomial(weights, rng: np.random.Generator, size: int | None = None) -> np.ndarray:
-    """Multinomial resampling: ``size`` independent draws from the weights; offspring variance M w (1 - w)."""
-    c = _cumulative(weights)
-    m = _size(size, c.shape[0])
-    return _search(c, rng.random(m))
+    """Multinomial resampling: M independent draws from the weights; offspring variance M w (1 - w).
+
+    The offspring counts are drawn at once from the multinomial distribution; the indices come out sorted.
+    """
+    w = _weights(weights)
+    m = _size(size, w.shape[0])
+    return _repeat(rng.multinomial(m, w / np.sum(w)))
 
 
 def stratified(weights, rng: np.random.Generator, size: int | None = None) -> np.ndarray:
-    """Stratified resampling: one uniform draw in each stratum [j/M, (j+1)/M) of the cumulative weights."""
-    c = _cumulative(weights)
-    m = _size(size, c.shape[0])
-    return _search(c, (np.arange(m) + rng.random(m)) / m)
+    """Stratified resampling: one uniform draw (j + u_j)/M in each stratum [j/M, (j+1)/M) of the cumulative
+    weights."""
+    w = _weights(weights)
+    m = _size(size, w.shape[0])
+    x = _scaled_cumulative(w, m)
+    u = np.append(rng.random(m), 1.0)
+    # Below x/M lie the points of the strata j < floor(x), and that of stratum floor(x) if u_j < frac(x).
+    j = np.floor(x).astype(np.int64)
+    return _repeat_below(j + (u[j] < x - j))
 
 
 def systematic(weights, rng: np.random.Generator, size: int | None = None) -> np.ndarray:
@@ -137,11 +145,12 @@ def systematic(weights, rng: np.random.Generator, size: int | None = None) -> np
 
     Particle i gets floor(M w_i) or ceil(M w_i) offspring, the lowest variance of the four schemes.
     """
-    c = _cumulative(weights)
-    m = _size(size, c.shape[0])
-    # The number of points (j + u)/M below c_i is ceil(M c_i - u); its increments are the offspring counts.
-    below = np.ceil(m * c - rng.random()).astype(np.int64)
-    return np.repeat(np.arange(c.shape[0]), np.diff(below, prepend=0))
+    w = _weights(weights)
+    m = _size(size, w.shape[0])
+    x = _scaled_cumulative(w, m)
+    # Below x/M lie ceil(x - u) of the points.
+    x -= rng.random()
+    return _repeat_below(np.ceil(x, out=x).astype(np.int64))
 
 
 def residual(weights, rng: np.random.Generator, size: int | None = None) -> np.ndarray:
@@ -152,13 +161,13 @@ def residual(weights, rng: np.random.Generator, size: int | None = None) -> np.n
     w = _weights(weights)
     m = _size(size, w.shape[0])
     scaled = m * (w / np.sum(w))
-    copies = np.floor(scaled).astype(np.int64)
-    fixed = np.repeat(np.arange(w.shape[0]), copies)
-    rest = m - fixed.shape[0]
-    if rest == 0:
-        return fixed
-    c = np.cumsum(scaled - copies)
-    return np.concatenate([fixed, _search(c / c[-1], rng.random(rest))])
+    copies = np.floor(scaled)
+    rest = m - int(np.sum(copies))
+    counts = copies.astype(np.int64)
+    if rest > 0:
+        frac = scaled - copies
+        counts += rng.multinomial(rest, frac / np.sum(frac))
+    return _repeat(counts)
 
 
 RESAMPLERS = {
@@ -207,9 +216,10 @@ def _weights(weights) -> np.ndarray:
     w = np.asarray(weights, dtype=float)
     if w.ndim != 1 or w.shape[0] == 0:
         raise InputError(f"weights must be a non-empty 1-D array, got shape {w.shape}")
-    if not np.all(np.isfinite(w)) or np.any(w < 0.0):
+    lo, hi = np.min(w), np.max(w)
+    if not (lo >= 0.0 and hi < np.inf):  # also catches NaN
         raise InputError("weights must be finite and non-negative")
-    if not np.any(w > 0.0):
+    if hi == 0.0:
         raise InputError("weights are zero everywhere")
     return w
 
@@ -222,15 +232,21 @@ def _size(size: int | None, p: int) -> int:
     return int(size)
 
 
-def _cumulative(weights) -> np.ndarray:
-    """Cumulative weights normalized so that the last is exactly 1."""
-    c = np.cumsum(_weights(weights))
-    return c / c[-1]
+def _scaled_cumulative(w: np.ndarray, m: int) -> np.ndarray:
+    """M times the cumulative normalized weights, the last exactly M."""
+    c = np.cumsum(w)
+    c *= m / c[-1]
+    c[-1] = m
+    return c
 
 
-_BELOW_ONE = np.nextafter(1.0, 0.0)
+def _repeat(counts: np.ndarray) -> np.ndarray:
+    """Indices of the particles, particle i repeated counts[i] times."""
+    return np.repeat(np.arange(counts.shape[0]), counts)
 
 
-def _search(c: np.ndarray, u: np.ndarray) -> np.ndarray:
-    """The index i with c[i-1] <= u < c[i] for each u in [0, 1): a particle of zero weight is never drawn."""
-    return np.searchsorted(c, np.minimum(u, _BELOW_ONE), side="right")
+def _repeat_below(below: np.ndarray) -> np.ndarray:
+    """Indices from cumulative counts (below[i] drawn points lie below the i-th cumulative weight, the last
+    being M): drawn point j is the number of particles i with below[i] <= j."""
+    m = int(below[-1])
+    return np.cumsum(np.bincount(below, minlength=m + 1)[:m])
