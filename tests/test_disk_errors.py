@@ -60,7 +60,7 @@ def test_wrong_header(folder):
 
 def test_times_going_back(folder):
     _edit(folder / "streams" / "velocity.csv", "\n1.0,", "\n0.25,")
-    with pytest.raises(FormatError, match=r"velocity\.csv:4: times t must be non-decreasing"):
+    with pytest.raises(FormatError, match=r"velocity\.csv:4: times must be non-decreasing"):
         read_recording(folder)
 
 

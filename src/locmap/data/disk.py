@@ -361,7 +361,7 @@ def _read_stream(folder: Path, index_path: Path, name: str, spec: dict) -> Strea
         raise FormatError(path, 1, f"the first column must be t, got {header[:1]}")
     fields = _fields(path, header[1:], rows[:, 1:], spec.get("fields"))
     t = rows[:, 0]
-    _check_times(path, t)
+    check_times(path, t)
     n = len(t)
     if "events" in spec and spec["events"] != n:
         raise FormatError(path, None, f"expected {spec['events']} events as {index_path.name} says, got {n}")
@@ -453,26 +453,53 @@ def _cast(path: Path, name: str, values: np.ndarray, dtype: np.dtype) -> np.ndar
         return values.astype(dtype)
     if dtype.kind not in "biu":
         raise FormatError(path, None, f"field {name!r}: dtype {dtype} is not supported")
-    bad = ~np.isfinite(values) | (values != np.round(values))
-    if dtype.kind == "b":
-        bad |= (values != 0) & (values != 1)
-    if np.any(bad):
-        row = int(np.argwhere(bad)[0, 0])
-        raise FormatError(path, data_line(path, row), f"field {name!r} must hold {dtype} values")
+    check_integers(path, values, f"field {name!r} must hold {dtype} values")
+    if dtype.kind == "b" and np.any((values != 0) & (values != 1)):
+        row = int(np.argwhere((values != 0) & (values != 1))[0, 0])
+        raise FormatError(path, data_line(path, row), f"field {name!r} must hold 0 or 1")
     return values.astype(dtype)
 
 
-def _check_times(path: Path, t: np.ndarray):
-    bad = ~np.isfinite(t)
+def check_times(path, t: np.ndarray, skip_rows: int = 1, comments: str | None = None):
+    """Raise a FormatError at the line of the first non-finite or decreasing time in ``t``.
+
+    ``skip_rows`` and ``comments`` say how rows map to lines (``data_line``).
+    """
+    check_rows(path, ~np.isfinite(t), "times must be finite", skip_rows, comments)
+    back = np.concatenate([[False], np.diff(t) < 0])
+    check_rows(path, back, "times must be non-decreasing", skip_rows, comments)
+
+
+def check_finite(path, values: np.ndarray, message: str, skip_rows: int = 1, comments: str | None = None):
+    """Raise a FormatError with ``message`` at the line of the first row of ``values`` holding NaN or inf."""
+    v = _rows(values)
+    check_rows(path, ~np.all(np.isfinite(v), axis=1), message, skip_rows, comments)
+
+
+def check_integers(path, values: np.ndarray, message: str, skip_rows: int = 1, comments: str | None = None):
+    """Raise a FormatError with ``message`` at the line of the first row of ``values`` ((N,) or (N, k)) that
+    holds anything but an exactly representable integer (finite, |x| <= 2^53)."""
+    v = _rows(values)
+    with np.errstate(invalid="ignore"):
+        bad = np.any(~np.isfinite(v) | (np.abs(v) > 2.0**53) | (v != np.round(v)), axis=1)
+    check_rows(path, bad, message, skip_rows, comments)
+
+
+def _rows(values: np.ndarray) -> np.ndarray:
+    """``values`` (N, ...) as a 2-D (N, k) array."""
+    values = np.asarray(values)
+    return values.reshape(values.shape[0], int(np.prod(values.shape[1:], dtype=np.int64)))
+
+
+def check_rows(path, bad: np.ndarray, message: str, skip_rows: int = 1, comments: str | None = None):
+    """Raise a FormatError with ``message`` at the line of the first True row of ``bad`` (N,), if any."""
     if np.any(bad):
-        raise FormatError(path, data_line(path, int(np.argmax(bad))), "time t must be finite")
-    back = np.diff(t) < 0
-    if np.any(back):
-        raise FormatError(path, data_line(path, int(np.argmax(back)) + 1), "times t must be non-decreasing")
+        raise FormatError(path, data_line(path, int(np.argmax(bad)), skip_rows, comments), message)
 
 
 def _offsets(path: Path, event: np.ndarray, n: int) -> np.ndarray:
-    bad = (event != np.round(event)) | (event < 0) | (event >= n) | ~np.isfinite(event)
+    check_integers(path, event, f"event must be an integer in [0, {n})")
+    bad = (event < 0) | (event >= n)
     if np.any(bad):
         raise FormatError(path, data_line(path, int(np.argmax(bad))), f"event must be an integer in [0, {n})")
     back = np.diff(event) < 0

@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from ...errors import FormatError, SettingsError
-from ..disk import data_line, read_table
+from ..disk import check_finite, check_integers, check_times, read_table
 from ..recording import LandmarkMap, Recording, Stream
 from ..trajectory import Trajectory
 
@@ -73,13 +73,13 @@ def _read_shared(folder: Path) -> tuple[dict[int, int], LandmarkMap]:
     """The barcode -> subject map and the surveyed landmark map (covariance diag(x_std^2, y_std^2))."""
     path = folder / "Barcodes.dat"
     table = read_table(path, 2)
-    _check_integers(path, table)
+    check_integers(path, table, "expected integer subjects and barcodes", 0, "#")
     barcodes = {int(b): int(s) for s, b in table}
     if len(barcodes) != len(table):
         raise FormatError(path, None, "a barcode is listed twice")
     path = folder / "Landmark_Groundtruth.dat"
     lm = read_table(path, 5)
-    _check_integers(path, lm[:, :1])
+    check_integers(path, lm[:, 0], "expected an integer subject", 0, "#")
     cov = np.zeros((len(lm), 2, 2))
     cov[:, 0, 0], cov[:, 1, 1] = lm[:, 3] ** 2, lm[:, 4] ** 2
     return barcodes, LandmarkMap(lm[:, 0].astype(np.int64), lm[:, 1:3], cov)
@@ -88,11 +88,11 @@ def _read_shared(folder: Path) -> tuple[dict[int, int], LandmarkMap]:
 def _load_robot(folder: Path, robot: int, barcodes: dict[int, int], landmarks: LandmarkMap) -> Recording:
     odo_path = folder / f"Robot{robot}_Odometry.dat"
     odo = read_table(odo_path, 3)
-    _check_sorted(odo_path, odo[:, 0])
+    check_times(odo_path, odo[:, 0], 0, "#")
     meas_path = folder / f"Robot{robot}_Measurement.dat"
     meas = read_table(meas_path, 4) if meas_path.is_file() else np.empty((0, 4))
-    _check_sorted(meas_path, meas[:, 0])
-    _check_integers(meas_path, meas[:, 1:2])
+    check_times(meas_path, meas[:, 0], 0, "#")
+    check_integers(meas_path, meas[:, 1], "expected an integer barcode", 0, "#")
 
     code = meas[:, 1].astype(np.int64)
     known_codes = np.array(sorted(barcodes), dtype=np.int64)
@@ -112,7 +112,8 @@ def _load_robot(folder: Path, robot: int, barcodes: dict[int, int], landmarks: L
     groundtruth = None
     if gt_path.is_file():
         gt = read_table(gt_path, 4)
-        _check_sorted(gt_path, gt[:, 0])
+        check_times(gt_path, gt[:, 0], 0, "#")
+        check_finite(gt_path, gt, "expected finite poses", 0, "#")
         groundtruth = Trajectory.from_planar(gt[:, 0], gt[:, 1:4])
     metadata = {
         "source": "UTIAS MR.CLAM",
@@ -129,19 +130,3 @@ def _load_robot(folder: Path, robot: int, barcodes: dict[int, int], landmarks: L
 
 def _observations(meas: np.ndarray, subject: np.ndarray, keep: np.ndarray) -> Stream:
     return Stream(meas[keep, 0], {"id": subject[keep], "range": meas[keep, 2], "bearing": meas[keep, 3]})
-
-
-def _check_integers(path: Path, cols: np.ndarray):
-    bad = np.any(cols != np.round(cols), axis=1)
-    if np.any(bad):
-        raise FormatError(
-            path, data_line(path, int(np.argmax(bad)), 0, "#"), "expected an integer subject or barcode"
-        )
-
-
-def _check_sorted(path: Path, t: np.ndarray):
-    back = np.diff(t) < 0
-    if np.any(back):
-        raise FormatError(
-            path, data_line(path, int(np.argmax(back)) + 1, 0, "#"), "times must be non-decreasing"
-        )

@@ -22,7 +22,7 @@ import numpy as np
 import scipy.io
 
 from ...errors import FormatError, SettingsError
-from ..disk import data_line, read_table
+from ..disk import check_finite, check_integers, check_times, read_table
 from ..recording import LandmarkMap, Recording, Stream
 from ..trajectory import Trajectory
 
@@ -47,15 +47,11 @@ def load_plaza(folder, run: str | None = None) -> Recording:
 
     dr_path = folder / f"{run}_DR.txt"
     dr = read_table(dr_path, 3)
-    back = np.diff(dr[:, 0]) < 0
-    if np.any(back):
-        line = data_line(dr_path, int(np.argmax(back)) + 1, 0, "#")
-        raise FormatError(dr_path, line, "times must be non-decreasing")
+    check_times(dr_path, dr[:, 0], 0, "#")
     td_path = folder / f"{run}_TD.txt"
     td = read_table(td_path, 4)
-    bad = np.any(td[:, 1:3] != np.round(td[:, 1:3]), axis=1)
-    if np.any(bad):
-        raise FormatError(td_path, data_line(td_path, int(np.argmax(bad)), 0, "#"), "expected integer ids")
+    check_integers(td_path, td[:, 1:3], "expected integer ids", 0, "#")
+    check_finite(td_path, td[:, 0], "times must be finite", 0, "#")
     reordered = int(np.sum(np.diff(td[:, 0]) < 0))
     td = td[np.argsort(td[:, 0], kind="stable")]
     gt, tl = _read_mat(folder / f"{run}_.mat")
