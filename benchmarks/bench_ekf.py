@@ -101,21 +101,42 @@ def run_filterpy(steps, us, zs):
     return time.perf_counter() - t0, f
 
 
+def run_models(steps, us, zs):
+    """The model calls one locmap step makes (f, F and G, h, H, residual, normalize), alone."""
+    motion, sensor = Unicycle(), RangeBearing()
+    x = np.array([0.0, 0.0, 0.1])
+    t0 = time.perf_counter()
+    for i in range(steps):
+        motion.f(x, us[i])
+        motion.jacobians(x, us[i])
+        sensor.residual(zs[i], sensor.h(x))
+        sensor.jacobian(x)
+        motion.normalize(x)
+    return time.perf_counter() - t0
+
+
 def main(steps: int = 20000, repeats: int = 5) -> None:
     rng = np.random.default_rng(0)
     us = np.column_stack([1.0 + 0.1 * rng.standard_normal(steps), 0.2 * rng.standard_normal(steps)])
     zs = np.column_stack([5.0 + 0.1 * rng.standard_normal(steps), 0.6 + 0.05 * rng.standard_normal(steps)])
-    ours, theirs = [], []
+    ours, theirs, models = [], [], []
     for _ in range(repeats):
         t, belief = run_locmap(steps, us, zs)
         ours.append(t)
         t, f = run_filterpy(steps, us, zs)
         theirs.append(t)
+        models.append(run_models(steps, us, zs))
     agree = np.max(np.abs(belief.mean - f.x[:, 0]))
-    t_ours, t_theirs = min(ours) / steps, min(theirs) / steps
+    t_ours, t_theirs, t_models = min(ours) / steps, min(theirs) / steps, min(models) / steps
     print(f"EKF predict+update (3-state unicycle, range-bearing), best of {repeats} x {steps} steps")
     print(f"  locmap   {t_ours * 1e6:8.2f} us/step")
     print(f"  filterpy {t_theirs * 1e6:8.2f} us/step")
+    print(f"  of which the model calls both filters make: {t_models * 1e6:.2f} us/step")
+    own, ref = t_ours - t_models, t_theirs - t_models
+    print(
+        f"  filter arithmetic alone (step minus model calls): locmap {own * 1e6:.2f}, "
+        f"filterpy {ref * 1e6:.2f} us/step, ratio {own / ref:.3f}"
+    )
     print(
         f"  ratio locmap/filterpy = {t_ours / t_theirs:.3f}  (goal <= 0.5); final means differ by {agree:.1e}"
     )

@@ -235,9 +235,9 @@ def _inverse_logdet(S):
         det = S[0, 0]
         inv = 1.0 / S if det > 0.0 else None
     elif k == 2:
-        a, b, c, d = S[0, 0], S[0, 1], S[1, 0], S[1, 1]
+        (a, b), (c, d) = S.tolist()
         det = a * d - b * c
-        inv = np.array([[d, -b], [-c, a]]) / det if det > 0.0 and a > 0.0 else None
+        inv = np.array([[d / det, -b / det], [-c / det, a / det]]) if det > 0.0 and a > 0.0 else None
     else:
         try:
             L = np.linalg.cholesky(S)
