@@ -205,3 +205,10 @@ def test_info_of_a_graph(data):
     assert summary["vertices"] == sum(line.startswith("VERTEX_SE2 ") for line in lines) == 3500
     assert summary["edges"] == sum(line.startswith("EDGE_SE2 ") for line in lines)
     assert info("victoria-park-graph", data_dir=data)["edges"] == 10608
+
+
+def test_other_readers_by_name(data):
+    assert "scans" in load_recording("aces-log", data_dir=data)
+    assert "ticks" in load_recording("mines1", robot=1, data_dir=data)
+    assert type(load_graph("manhattan", data_dir=data)).__name__ == "PoseGraph"
+    assert type(load_graph(data / "victoria_park" / "gtsam_victoria_park.txt")).__name__ == "PoseGraph"

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from locmap.data import disk
+from locmap.data.datasets import load_recording
 from locmap.data.disk import jsonable, read_recording, read_recordings, write_recording, write_recordings
 from locmap.data.loaders.mrclam import load_mrclam_robot
 from locmap.data.loaders.plaza import load_plaza
@@ -62,10 +63,12 @@ def _loaded(data, which):
         return load_mrclam_robot(data / "mrclam" / "MRCLAM_Dataset1", 1)
     if which == "victoria-park":
         return load_victoria_park(data / "victoria_park")
-    return load_plaza(data / "plaza")
+    if which == "plaza1":
+        return load_plaza(data / "plaza")
+    return load_recording(which, data_dir=data)
 
 
-@pytest.mark.parametrize("which", ["mrclam7", "mrclam1", "victoria-park", "plaza1"])
+@pytest.mark.parametrize("which", ["mrclam7", "mrclam1", "victoria-park", "plaza1", "aces-log", "mines1"])
 def test_loaded_datasets_round_trip(data, tmp_path, which):
     rec = _excerpt(_loaded(data, which), 60.0)
     assert all(len(s) > 0 for s in rec.streams.values())
