@@ -67,6 +67,7 @@ def test_1d_predict_equals_the_transition_matrix(shift, periodic):
     f = HistogramFilter(grid, rng.random(12))
     T = _transition((12,), (periodic,), kernel, np.array([shift / 0.5]))
     assert np.allclose(f.predict([shift], kernel).belief, T @ f.belief, rtol=1e-12, atol=1e-15)
+    assert np.allclose(f.predict([shift], (kernel,)).belief, T @ f.belief, rtol=1e-12, atol=1e-15)
     assert np.allclose(f.predict_matrix(T).belief, T @ f.belief, rtol=1e-12, atol=1e-15)
 
 
@@ -152,11 +153,20 @@ def test_circular_mean_and_cov_on_a_heading_axis():
 
 def test_gaussian_kernel_has_the_requested_variance():
     grid = Grid([0.0, 0.0], [0.1, 0.5], (10, 10))
-    k = gaussian_kernel(grid, [0.3, 0.0])
-    assert k.shape == (25, 1) and k.sum() == pytest.approx(1.0)
+    kx, ky = gaussian_kernel(grid, [0.3, 0.0])
+    assert kx.shape == (25,) and ky.shape == (1,) and kx.sum() == pytest.approx(1.0)
     offsets = (np.arange(25) - 12) * 0.1
-    assert k[:, 0] @ offsets == pytest.approx(0.0, abs=1e-15)
-    assert k[:, 0] @ offsets**2 == pytest.approx(0.3**2, rel=2e-3)
+    assert kx @ offsets == pytest.approx(0.0, abs=1e-15)
+    assert kx @ offsets**2 == pytest.approx(0.3**2, rel=2e-3)
+
+
+def test_separable_kernel_equals_its_full_outer_product():
+    grid = Grid([0.0, 0.0, -np.pi], [0.1, 0.2, np.pi / 6], (9, 7, 12), (False, True, True))
+    f = HistogramFilter(grid, np.random.default_rng(7).random(grid.shape))
+    parts = gaussian_kernel(grid, [0.12, 0.3, 0.4])
+    full = np.multiply.outer(np.multiply.outer(parts[0], parts[1]), parts[2])
+    shift = [0.33, -0.5, 2.0]
+    assert np.allclose(f.predict(shift, parts).belief, f.predict(shift, full).belief, rtol=1e-12, atol=1e-16)
 
 
 @pytest.mark.parametrize(
@@ -170,6 +180,10 @@ def test_gaussian_kernel_has_the_requested_variance():
         (lambda: HistogramFilter(Grid([0.0], [1.0], (3,)), [0.0, 0.0, 0.0]), "zero everywhere"),
         (lambda: HistogramFilter.uniform(Grid([0.0], [1.0], (3,))).predict([1.0], [0.5, 0.5]), "odd size"),
         (lambda: HistogramFilter.uniform(Grid([0.0], [1.0], (3,))).predict([1.0, 2.0]), "shift"),
+        (
+            lambda: HistogramFilter.uniform(Grid([0.0] * 2, [1.0] * 2, (3, 3))).predict([0, 0], [[1.0]]),
+            "separable",
+        ),
         (
             lambda: HistogramFilter.uniform(Grid([0.0], [1.0], (2,))).predict_matrix(np.eye(2) * 0.5),
             "columns",

@@ -86,10 +86,11 @@ class Grid:
         return self.shape[axis] * self.resolution[axis]
 
 
-def gaussian_kernel(grid: Grid, std) -> np.ndarray:
-    """A normalized noise kernel sampling N(0, diag(std^2)) at cell offsets, out to 4 sigma per axis.
+def gaussian_kernel(grid: Grid, std) -> tuple[np.ndarray, ...]:
+    """A separable noise kernel: per axis, N(0, std^2) sampled at the cell offsets out to 4 sigma, normalized.
 
-    ``std (d,)`` in state units; an axis with std 0 gets no spread. The kernel has odd size per axis.
+    ``std (d,)`` in state units; an axis with std 0 gets no spread. Returns d odd-sized 1-D kernels, the form
+    ``HistogramFilter.predict`` convolves axis by axis (``np.multiply.outer`` of them is the full kernel).
     """
     std = as_vector(np.atleast_1d(std), "std", grid.ndim)
     if np.any(std < 0.0):
@@ -101,10 +102,7 @@ def gaussian_kernel(grid: Grid, std) -> np.ndarray:
         k = np.arange(-half, half + 1)
         g = np.exp(-0.5 * (k / s) ** 2) if s > 0 else np.ones(1)
         axes.append(g / g.sum())
-    out = axes[0]
-    for g in axes[1:]:
-        out = np.multiply.outer(out, g)
-    return out
+    return tuple(axes)
 
 
 @dataclass(frozen=True)
@@ -133,17 +131,17 @@ class HistogramFilter:
     def predict(self, shift, kernel=None) -> HistogramFilter:
         """Predict a motion ``shift (d,)`` [state units] plus noise: p'(x') = sum_x K(x' - x - shift) p(x).
 
-        The shift may be fractional: it is split linearly between the two nearest cell offsets. ``kernel``
-        is a non-negative array of odd size per axis, centred on offset 0 (it is normalized here); None means
-        no noise. Periodic axes wrap; on bounded axes probability leaving the grid piles up in the border
-        cell, so the total stays one.
+        The shift may be fractional: it is split linearly between the two nearest cell offsets. ``kernel`` is
+        the noise: a non-negative d-D array of odd size per axis centred on offset 0, or a separable kernel
+        given as d such 1-D arrays (as ``gaussian_kernel`` makes; convolved axis by axis, much cheaper); it
+        is normalized here, and None means no noise. Periodic axes wrap; on bounded axes probability leaving
+        the grid piles up in the border cell, so the total stays one.
         """
         g = self.grid
         s = as_vector(np.atleast_1d(shift), "shift", g.ndim) / g.resolution
-        k = np.ones((1,) * g.ndim) if kernel is None else _kernel(kernel, g.ndim)
         whole = np.floor(s).astype(int)
-        k = _with_fraction(k, s - whole)
-        half = np.array(k.shape) // 2
+        kernel, separable = _noise(kernel, g.ndim, s - whole)
+        half = np.array([len(k) for k in kernel] if separable else kernel.shape) // 2
         p = self.belief
         pad = []
         for a in range(g.ndim):
@@ -159,7 +157,11 @@ class HistogramFilter:
             if not g.periodic[a]:
                 p = np.roll(p, whole[a], axis=a)
         # 'wrap' is the circular convolution on periodic axes; the zero padding keeps bounded ones linear
-        p = ndimage.convolve(p, k, mode="wrap")
+        if separable:
+            for a, k in enumerate(kernel):
+                p = ndimage.convolve1d(p, k, axis=a, mode="wrap")
+        else:
+            p = ndimage.convolve(p, kernel, mode="wrap")
         for a in range(g.ndim):
             if pad[a]:
                 p = _fold(p, a, pad[a], g.shape[a])
@@ -251,6 +253,29 @@ def _probabilities(value, name: str, shape: tuple[int, ...] | None = None) -> np
     return a
 
 
+def _noise(kernel, d: int, frac: np.ndarray) -> tuple[np.ndarray | list[np.ndarray], bool]:
+    """The normalized noise kernel with the fractional shift folded in, and whether it is separable
+    (then a list of d 1-D kernels, else one d-D array). None is the separable no-noise kernel."""
+    if kernel is None:
+        kernel = [np.ones(1)] * d
+    if isinstance(kernel, list | tuple) and kernel and all(np.ndim(k) == 1 for k in kernel):
+        if len(kernel) != d:
+            raise InputError(f"a separable kernel needs {d} 1-D arrays, got {len(kernel)}")
+        return [_taps(_kernel(k, 1), 0, f) for k, f in zip(kernel, frac, strict=True)], True
+    k = _kernel(kernel, d)
+    for a, f in enumerate(frac):
+        k = _taps(k, a, f)
+    return k, False
+
+
+def _taps(k: np.ndarray, axis: int, f: float) -> np.ndarray:
+    """``k`` convolved along ``axis`` with the taps (1 - f) at offset 0 and f at +1 (unchanged if f = 0)."""
+    if f == 0.0:
+        return k
+    k = np.pad(k, [(1, 1) if i == axis else (0, 0) for i in range(k.ndim)])
+    return (1.0 - f) * k + f * np.roll(k, 1, axis=axis)
+
+
 def _kernel(kernel, d: int) -> np.ndarray:
     k = _probabilities(kernel, "kernel")
     if k.ndim != d or any(n % 2 == 0 for n in k.shape):
@@ -258,15 +283,6 @@ def _kernel(kernel, d: int) -> np.ndarray:
     if not np.sum(k) > 0.0:
         raise InputError("kernel is zero everywhere")
     return k / np.sum(k)
-
-
-def _with_fraction(k: np.ndarray, frac: np.ndarray) -> np.ndarray:
-    """The kernel convolved, per axis with a fraction f > 0, with the taps (1 - f) at offset 0, f at +1."""
-    for a, f in enumerate(frac):
-        if f > 0.0:
-            k = np.pad(k, [(1, 1) if i == a else (0, 0) for i in range(k.ndim)])
-            k = (1.0 - f) * k + f * np.roll(k, 1, axis=a)
-    return k
 
 
 def _fold(p: np.ndarray, axis: int, pad: int, n: int) -> np.ndarray:
