@@ -137,11 +137,12 @@ def read_recording(folder) -> Recording:
                 index_path, None, f"stream {name!r}: expected a name of letters, digits, _ or -"
             )
         streams[name] = _read_stream(folder, index_path, name, spec)
+    # a key the index leaves out means "read <key>.csv if it is there"; a key set to null means none
     maps = {}
     for key in ("landmarks", "beacons"):
-        rel = index.get(key, f"{key}.csv" if key not in index else None)
+        rel = index[key] if key in index else f"{key}.csv"
         maps[key] = None if rel is None else _read_map(folder, index_path, key, rel, key in index)
-    rel = index.get("groundtruth", "groundtruth.csv" if "groundtruth" not in index else None)
+    rel = index["groundtruth"] if "groundtruth" in index else "groundtruth.csv"
     gt = None if rel is None else _read_groundtruth(folder, index_path, rel, "groundtruth" in index)
     metadata = index.get("metadata", {})
     if not isinstance(metadata, dict):
