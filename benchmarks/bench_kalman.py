@@ -1,8 +1,9 @@
 """KF predict + update per step: locmap's KalmanFilter against filterpy's KalmanFilter, in the same run.
 
 A 4-state constant-velocity model with 2-D position measurements. Both filters run the same measurement
-sequence; the loops are interleaved and each timed ``REPEATS`` times, keeping the fastest, so background load
-hits both alike. Prints the time per step of each and the ratio locmap / filterpy (goal: at most 0.5).
+sequence; the loops are interleaved and each timed ``REPEATS`` times, keeping the fastest: short runs, many
+times, so that background load on a shared machine rarely touches the best of either. Prints the time per
+step of each and the ratio locmap / filterpy (goal: at most 0.5).
 
     python benchmarks/bench_kalman.py [steps]
 """
@@ -19,7 +20,7 @@ from locmap import Gaussian
 from locmap.estimation.kalman import KalmanFilter
 from locmap.estimation.linear_gaussian import constant_velocity, simulate
 
-REPEATS = 7
+REPEATS = 40
 
 
 def run_locmap(model, prior, zs):
@@ -43,7 +44,7 @@ def run_filterpy(model, prior, zs):
     return time.perf_counter() - start, kf.x.ravel()
 
 
-def main(steps: int = 20000) -> None:
+def main(steps: int = 2000) -> None:
     model = constant_velocity(dim=2, dt=0.1, q=1.0, r=0.5)
     prior = Gaussian(np.zeros(4), np.diag([10.0, 10.0, 1.0, 1.0]))
     _, zs = simulate(model, prior, steps, np.random.default_rng(0))
@@ -64,4 +65,4 @@ def main(steps: int = 20000) -> None:
 
 
 if __name__ == "__main__":
-    main(int(sys.argv[1]) if len(sys.argv) > 1 else 20000)
+    main(int(sys.argv[1]) if len(sys.argv) > 1 else 2000)
