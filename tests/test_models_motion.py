@@ -11,7 +11,7 @@ from locmap.errors import InputError
 from locmap.estimation.interfaces import MotionModel
 from locmap.geometry.angles import wrap
 from locmap.models.drives import DifferentialDrive
-from locmap.models.motion import Unicycle, velocity_increment
+from locmap.models.motion import Unicycle, velocity_increment, wrap_heading
 
 
 def numjac(fun, x, eps=1e-6, diff=None):
@@ -60,6 +60,17 @@ def test_unicycle_is_a_motion_model_and_wraps():
     x = model.f([0.0, 0.0, 3.0], [0.0, 0.5])
     assert x[2] == pytest.approx(3.5 - 2 * np.pi)
     np.testing.assert_allclose(model.normalize([[1.0, 2.0, 7.0]]), [[1.0, 2.0, 7.0 - 2 * np.pi]])
+
+
+def test_wrap_heading_wraps_only_the_pose_heading():
+    state = np.array([1.0, 2.0, 4.0, 9.0, -9.0])  # a pose and a landmark, as in EKF-SLAM
+    np.testing.assert_allclose(wrap_heading(state), [1.0, 2.0, 4.0 - 2 * np.pi, 9.0, -9.0])
+    assert state[2] == 4.0  # a copy
+    np.testing.assert_allclose(
+        DifferentialDrive(0.3).normalize([0.0, 0.0, -4.0]), [0.0, 0.0, 2 * np.pi - 4.0]
+    )
+    with pytest.raises(InputError, match="n >= 3"):
+        wrap_heading([1.0, 2.0])
 
 
 def test_exact_update_follows_the_arc():

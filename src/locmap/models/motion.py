@@ -72,9 +72,7 @@ class Unicycle:
 
     def normalize(self, x) -> np.ndarray:
         """Poses ``(..., 3)`` with the heading wrapped to [-pi, pi)."""
-        x = np.array(x, dtype=float)
-        x[..., 2] = wrap(x[..., 2])
-        return x
+        return wrap_heading(x)
 
     def input_noise(self, u, alpha=(1e-3, 1e-4, 1e-4, 1e-4), floor=(1e-12, 1e-12)) -> np.ndarray:
         """Covariance ``(..., 2, 2)`` of the increments ``u = [ds, dtheta]`` (..., 2), diagonal.
@@ -113,6 +111,18 @@ def velocity_increment(v, omega, dt) -> np.ndarray:
     """Increments ``[v dt, omega dt]`` ``(..., 2)`` from velocities v [m/s], omega [rad/s] held for dt [s]."""
     v, omega, dt = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in (v, omega, dt)))
     return np.stack([v * dt, omega * dt], axis=-1)
+
+
+def wrap_heading(x) -> np.ndarray:
+    """A copy of states ``(..., n)`` that start with a pose [x, y, theta], theta wrapped to [-pi, pi).
+
+    The ``normalize`` of every planar model: it also serves SLAM states, a pose followed by landmarks.
+    """
+    x = np.array(x, dtype=float)
+    if x.ndim == 0 or x.shape[-1] < 3:
+        raise InputError(f"x must have shape (..., n) with n >= 3, got {x.shape}")
+    x[..., 2] = wrap(x[..., 2])
+    return x
 
 
 def _batch(value, name: str, n: int) -> np.ndarray:

@@ -24,7 +24,7 @@ import numpy as np
 from .._checks import as_points
 from ..errors import GeometryError, InputError
 from ..geometry.angles import wrap
-from .motion import _batch
+from .motion import _batch, wrap_heading
 
 
 @dataclass(frozen=True)
@@ -216,10 +216,8 @@ class Toward:
         return self.sensor.residual(z, zhat)
 
     def normalize(self, x) -> np.ndarray:
-        """The pose with its heading wrapped."""
-        x = np.array(x, dtype=float)
-        x[..., 2] = wrap(x[..., 2])
-        return x
+        """The state with its heading wrapped (``locmap.models.motion.wrap_heading``)."""
+        return wrap_heading(x)
 
 
 @dataclass(frozen=True)
@@ -262,10 +260,8 @@ class Position:
         return np.asarray(z, dtype=float) - np.asarray(zhat, dtype=float)
 
     def normalize(self, x) -> np.ndarray:
-        """The pose with its heading wrapped."""
-        x = np.array(x, dtype=float)
-        x[..., 2] = wrap(x[..., 2])
-        return x
+        """The state with its heading wrapped (``locmap.models.motion.wrap_heading``)."""
+        return wrap_heading(x)
 
 
 def _distance(d: np.ndarray) -> np.ndarray:
