@@ -17,7 +17,7 @@ def wrap(angle):
     -pi; those land on -pi, so the result never equals +pi.
     """
     r = (np.asarray(angle, dtype=float) + np.pi) % TWO_PI - np.pi
-    return np.where(r >= np.pi, r - TWO_PI, r)
+    return np.where(r >= np.pi, r - TWO_PI, r)[()]  # [()]: a scalar in, a numpy scalar out
 
 
 def angle_diff(a, b):
