@@ -61,6 +61,9 @@ class RangeBearing:
     def residual(self, z, zhat):
         return np.array([z[0] - zhat[0], wrap(float(z[1] - zhat[1]))])
 
+    def normalize(self, x):
+        return np.array([x[0], x[1], wrap(float(x[2]))])
+
 
 def run_locmap(steps, us, zs):
     motion, sensor = Unicycle(), RangeBearing()
@@ -111,11 +114,11 @@ def run_models(steps, us, zs):
         motion.jacobians(x, us[i])
         sensor.residual(zs[i], sensor.h(x))
         sensor.jacobian(x)
-        motion.normalize(x)
+        sensor.normalize(x)
     return time.perf_counter() - t0
 
 
-def main(steps: int = 20000, repeats: int = 5) -> None:
+def main(steps: int = 5000, repeats: int = 20) -> None:
     rng = np.random.default_rng(0)
     us = np.column_stack([1.0 + 0.1 * rng.standard_normal(steps), 0.2 * rng.standard_normal(steps)])
     zs = np.column_stack([5.0 + 0.1 * rng.standard_normal(steps), 0.6 + 0.05 * rng.standard_normal(steps)])

@@ -42,7 +42,7 @@ def predict(belief: Gaussian, model, u=None, u_cov=None, Q=None) -> Gaussian:
     F, G = _motion_jacobians(model, x, u, u_cov is not None)
     if F.shape != (n, n):
         raise InputError(f"the motion Jacobian F has shape {F.shape}, expected ({n}, {n})")
-    P_new = F @ P @ F.T
+    P_new = F.dot(P).dot(F.T)
     if u_cov is not None:
         U = np.asarray(u_cov, dtype=float)
         m = u.shape[0]
@@ -50,7 +50,7 @@ def predict(belief: Gaussian, model, u=None, u_cov=None, Q=None) -> Gaussian:
             raise InputError(f"u_cov must have shape ({m}, {m}), got {U.shape}")
         if G.shape != (n, m):
             raise InputError(f"the input Jacobian G has shape {G.shape}, expected ({n}, {m})")
-        P_new += G @ U @ G.T
+        P_new += G.dot(U).dot(G.T)
     if Q is not None:
         Q = np.asarray(Q, dtype=float)
         if Q.shape != (n, n):
@@ -206,7 +206,10 @@ def _measurement_jacobian(model, x):
 
 
 def _correct(belief: Gaussian, nu, H, R, model, gate):
-    """The Kalman correction for an innovation ``nu`` with Jacobian ``H`` and noise ``R``, Joseph form."""
+    """The Kalman correction for an innovation ``nu`` with Jacobian ``H`` and noise ``R``, Joseph form.
+
+    ``ndarray.dot`` rather than ``@``: for these small matrices it has a third of the matmul overhead.
+    """
     x, P = belief.mean, belief.cov
     n, k = x.shape[0], nu.shape[0]
     if H.shape != (k, n):
@@ -214,17 +217,18 @@ def _correct(belief: Gaussian, nu, H, R, model, gate):
     R = np.asarray(R, dtype=float)
     if R.shape != (k, k):
         raise InputError(f"R must have shape ({k}, {k}), got {R.shape}")
-    PHt = P @ H.T
-    S = H @ PHt + R
+    PHt = P.dot(H.T)
+    S = H.dot(PHt) + R
     S_inv, logdet = _inverse_logdet(S)
-    K = PHt @ S_inv
-    nis = float(nu @ S_inv @ nu)
+    K = PHt.dot(S_inv)
+    y = S_inv.dot(nu)
+    nis = float(nu.dot(y))
     log_likelihood = -0.5 * (nis + logdet + k * _LOG_2PI)
     if gate is not None and nis > chi2_threshold(gate, k):
         return belief, UpdateInfo(nu, S, K, nis, log_likelihood, False)
-    A = _eye(n) - K @ H
-    P_new = A @ P @ A.T + K @ R @ K.T
-    x_new = normalize(model, x + K @ nu)
+    A = _eye(n) - K.dot(H)
+    P_new = A.dot(P).dot(A.T) + K.dot(R).dot(K.T)
+    x_new = normalize(model, x + PHt.dot(y))
     return Gaussian._trusted(x_new, P_new), UpdateInfo(nu, S, K, nis, log_likelihood, True)
 
 
