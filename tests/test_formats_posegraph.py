@@ -274,7 +274,7 @@ def test_failed_write_leaves_the_old_file(tmp_path):
         ("VERTEX_SE2 0 0 0 0\nVERTEX_SE2 0 1 0 0\n", 2, "defined twice"),
         ("VERTEX_SE2 0 0 0 0\nVERTEX_FOO 1 0 0 0\n", 2, "unknown tag 'VERTEX_FOO'"),
         ("VERTEX_SE2 0 0 0 0\nVERTEX_SE3:QUAT 1 0 0 0 0 0 0 1\n", 2, "mixes 2-D and 3-D"),
-        ("VERTEX_SE3:QUAT 1 0 0 0 0 0 0 0\n", 1, "zero norm"),
+        ("VERTEX_SE3:QUAT 1 0 0 0 0 0 0 0\n", 1, "quaternion of zero"),
         ("VERTEX_SE2 0 0 nan 0\n", 1, "finite number"),
         ("ODOMETRY 0 1 1 0 0 1 2 0 1 0 0\n", 1, "unrecognized covariance"),
         ("EDGE2 0 1 1 0 0 1 0 1\n", 1, "EDGE2 needs 11 fields"),

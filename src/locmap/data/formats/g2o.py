@@ -26,6 +26,8 @@ from .posegraph import (
     format_rows,
     group_rows,
     ints,
+    make_graph,
+    overflow_quietly,
     parse_rows,
     read_lines,
     symmetric_from_upper,
@@ -52,6 +54,7 @@ def read_g2o(path) -> PoseGraph:
     return parse_g2o(read_lines(path), path)
 
 
+@overflow_quietly
 def parse_g2o(lines: list[tuple[int, list[str]]], path) -> PoseGraph:
     """A PoseGraph from the ``(line number, tokens)`` lines of a g2o file (see the module docstring)."""
     g = group_rows(path, lines, _COUNTS)
@@ -69,13 +72,16 @@ def parse_g2o(lines: list[tuple[int, list[str]]], path) -> PoseGraph:
         measurements = np.column_stack([e[:, :3], rot])
         information = symmetric_from_upper(e[:, 7:], 6)
         unique_ids(path, ids[:, 0], g["VERTEX_SE3:QUAT"], "vertex")
-        return PoseGraph(3, ids[:, 0], poses, edge_ids, measurements, information, fixed=fixed, source="g2o")
+        return make_graph(
+            path, 3, ids[:, 0], poses, edge_ids, measurements, information, fixed=fixed, source="g2o"
+        )
     ids, poses = parse_rows(path, g["VERTEX_SE2"], "VERTEX_SE2", 1, 3)
     edge_ids, e = parse_rows(path, g["EDGE_SE2"], "EDGE_SE2", 2, 9)
     mark_ids, marks = parse_rows(path, g["VERTEX_XY"], "VERTEX_XY", 1, 2)
     mark_edge_ids, m = parse_rows(path, g["EDGE_SE2_XY"], "EDGE_SE2_XY", 2, 5)
     unique_ids(path, np.concatenate([ids[:, 0], mark_ids[:, 0]]), g["VERTEX_SE2"] + g["VERTEX_XY"], "vertex")
-    return PoseGraph(
+    return make_graph(
+        path,
         2,
         ids[:, 0],
         poses,

@@ -24,7 +24,7 @@ from __future__ import annotations
 import numpy as np
 
 from ...errors import FormatError
-from .posegraph import PoseGraph, group_rows, parse_rows, read_lines, unique_ids
+from .posegraph import PoseGraph, group_rows, make_graph, overflow_quietly, parse_rows, read_lines, unique_ids
 
 _POSE_TAGS = ("VERTEX", "VERTEX2", "VERTEX_SE2")
 _EDGE_TAGS = ("EDGE", "EDGE2", "EDGE_SE2", "ODOMETRY")
@@ -42,6 +42,7 @@ def read_gtsam(path) -> PoseGraph:
     return parse_gtsam(read_lines(path), path)
 
 
+@overflow_quietly
 def parse_gtsam(lines: list[tuple[int, list[str]]], path) -> PoseGraph:
     """A PoseGraph from the ``(line number, tokens)`` lines of a GTSAM text graph (module docstring)."""
     g = group_rows(path, lines, _COUNTS, unknown="skip")
@@ -56,7 +57,8 @@ def parse_gtsam(lines: list[tuple[int, list[str]]], path) -> PoseGraph:
     unique_ids(path, mark_ids[:, 0], g["VERTEX_XY"], "landmark")
     edge_ids, e = parse_rows(path, erows, "EDGE", 2, 9)
     mark_edge_ids, z, info = _bearing_range(path, lrows)
-    return PoseGraph(
+    return make_graph(
+        path,
         2,
         ids[:, 0],
         poses,

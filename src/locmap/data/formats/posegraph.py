@@ -8,6 +8,7 @@ atomically. The line-reading helpers at the end are shared by locmap's text read
 
 from __future__ import annotations
 
+import functools
 import gzip
 import os
 import re
@@ -182,6 +183,26 @@ def detect_format(lines: list[tuple[int, list[str]]], path) -> str:
 # ---- shared by the text readers --------------------------------------------------------------------------
 
 
+def overflow_quietly(parse):
+    """Run ``parse`` with numpy's overflow warnings off: a value that overflows becomes inf, which
+    ``make_graph`` reports as a FormatError."""
+
+    @functools.wraps(parse)
+    def run(*args, **kwargs):
+        with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
+            return parse(*args, **kwargs)
+
+    return run
+
+
+def make_graph(path, *args, **kwargs) -> PoseGraph:
+    """``PoseGraph(*args, **kwargs)``; file values that overflow it (inf once converted) raise FormatError."""
+    try:
+        return PoseGraph(*args, **kwargs)
+    except InputError as e:
+        raise FormatError(path, None, f"values out of range: {e}") from None
+
+
 def read_lines(path) -> list[tuple[int, list[str]]]:
     """The non-blank, non-comment lines of a text file (plain or gzip) as ``(1-based line number, tokens)``.
 
@@ -290,9 +311,9 @@ def unique_ids(path, ids: np.ndarray, rows, what: str) -> None:
 def unit_quaternions(path, q: np.ndarray, rows) -> np.ndarray:
     """Normalize quaternions (rows), leaving those unit to a few ulp as they are. Zero norm is an error."""
     n = np.linalg.norm(q, axis=1)
-    bad = np.flatnonzero(~(n > 1e-12))
+    bad = np.flatnonzero(~((n > 1e-12) & np.isfinite(n)))
     if len(bad):
-        raise FormatError(path, rows[bad[0]][0], "quaternion of zero norm")
+        raise FormatError(path, rows[bad[0]][0], "quaternion of zero or overflowing norm")
     scale = np.where(np.abs(n - 1.0) <= 4 * np.finfo(float).eps, 1.0, n)
     return q / scale[:, None]
 

@@ -26,6 +26,8 @@ from .posegraph import (
     PoseGraph,
     format_rows,
     group_rows,
+    make_graph,
+    overflow_quietly,
     parse_rows,
     read_lines,
     symmetric_from_upper,
@@ -43,6 +45,7 @@ def read_toro(path) -> PoseGraph:
     return parse_toro(read_lines(path), path)
 
 
+@overflow_quietly
 def parse_toro(lines: list[tuple[int, list[str]]], path) -> PoseGraph:
     """A PoseGraph from the ``(line number, tokens)`` lines of a TORO file (see the module docstring)."""
     g = group_rows(path, lines, _COUNTS)
@@ -57,8 +60,16 @@ def parse_toro(lines: list[tuple[int, list[str]]], path) -> PoseGraph:
         edge_ids, e = parse_rows(path, g["EDGE2"], "EDGE2", 2, 9)
         unique_ids(path, ids[:, 0], g["VERTEX2"], "vertex")
         information = symmetric_from_upper(e[:, 3:], 3, INFO2_ORDER)
-        return PoseGraph(
-            2, ids[:, 0], poses, edge_ids, e[:, :3], information, equivalences=equivalences, source="toro"
+        return make_graph(
+            path,
+            2,
+            ids[:, 0],
+            poses,
+            edge_ids,
+            e[:, :3],
+            information,
+            equivalences=equivalences,
+            source="toro",
         )
     ids, v = parse_rows(path, g["VERTEX3"], "VERTEX3", 1, 6)
     edge_ids, e = parse_rows(path, g["EDGE3"], "EDGE3", 2, 27)
@@ -66,8 +77,16 @@ def parse_toro(lines: list[tuple[int, list[str]]], path) -> PoseGraph:
     poses = np.column_stack([v[:, :3], quaternions_from_rpy(v[:, 3:6])])
     measurements = np.column_stack([e[:, :3], quaternions_from_rpy(e[:, 3:6])])
     information = symmetric_from_upper(e[:, 6:], 6) * _D[:, None] * _D[None, :]
-    return PoseGraph(
-        3, ids[:, 0], poses, edge_ids, measurements, information, equivalences=equivalences, source="toro"
+    return make_graph(
+        path,
+        3,
+        ids[:, 0],
+        poses,
+        edge_ids,
+        measurements,
+        information,
+        equivalences=equivalences,
+        source="toro",
     )
 
 

@@ -45,7 +45,7 @@ def load_mines(path) -> Recording:
             )
     a = floats(path, lines, "MINES")
     used = a[:, [0, 2, 3]]
-    bad = np.flatnonzero(np.any(used != np.round(used), axis=1) | np.any(used < 0, axis=1))
+    bad = np.flatnonzero(np.any((used != np.round(used)) | (used < 0) | (used > 2.0**53), axis=1))
     if len(bad):
         raise FormatError(
             path, lines[bad[0]][0], "time and encoder counts (columns 1, 3, 4) must be whole numbers"
