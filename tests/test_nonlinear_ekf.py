@@ -246,5 +246,7 @@ def test_user_mistakes_raise_input_errors():
         ekf.update(b, np.zeros(2), ekf.FunctionModel(f=motion.f), np.eye(2))
     with pytest.raises(InputError, match="not positive definite"):
         ekf.update(Gaussian(np.zeros(3), np.zeros((3, 3))), np.zeros(2), sensor, np.zeros((2, 2)))
+    with pytest.raises(InputError, match="innovation is not finite"):
+        ekf.update(b, np.array([np.nan, 0.0]), sensor, np.eye(2))
     with pytest.raises(InputError, match="one length"):
         ekf.update_batch(b, [np.zeros(2)], [sensor, sensor], [np.eye(2)])

@@ -223,6 +223,8 @@ def _correct(belief: Gaussian, nu, H, R, model, gate):
     K = PHt.dot(S_inv)
     y = S_inv.dot(nu)
     nis = float(nu.dot(y))
+    if not math.isfinite(nis):
+        raise InputError("the innovation is not finite (NaN or infinite values in z or the model's h)")
     log_likelihood = -0.5 * (nis + logdet + k * _LOG_2PI)
     if gate is not None and nis > chi2_threshold(gate, k):
         return belief, UpdateInfo(nu, S, K, nis, log_likelihood, False)

@@ -155,6 +155,8 @@ def update(
     K = Pxz @ S_inv
     nu = residual(model, z, zhat)
     nis = float(nu @ S_inv @ nu)
+    if not math.isfinite(nis):
+        raise InputError("the innovation is not finite (NaN or infinite values in z or the model's h)")
     log_likelihood = -0.5 * (nis + 2.0 * float(np.sum(np.log(np.diag(L)))) + k * _LOG_2PI)
     if gate is not None and nis > chi2_threshold(gate, k):
         return belief, UpdateInfo(nu, S, K, nis, log_likelihood, False)
