@@ -1,1 +1,10 @@
-"""locmap.geometry."""
+"""Geometry: angles, SE(2), SO(3) and SE(3) operations, quaternions (scalar first), Euler angles, WGS-84.
+
+The modules are namespaces (``se2.compose``, ``se3.compose``, ``so3.exp`` ...) because the group operations
+share names.
+"""
+
+from . import angles, se2, se3, so3, wgs84
+from .angles import angle_diff, circular_mean, circular_std, wrap
+
+__all__ = ["angle_diff", "angles", "circular_mean", "circular_std", "se2", "se3", "so3", "wgs84", "wrap"]
