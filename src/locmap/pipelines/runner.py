@@ -14,7 +14,8 @@ import shutil
 import sys
 import tempfile
 import time
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Iterator, Sequence
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -44,31 +45,42 @@ def run(
     progress: bool = False,
 ) -> dict:
     """Run ``pipeline`` on one Recording (or several, into ``robotN/``), write ``out``; return metrics."""
-    out = Path(out)
-    if out.exists() and (not out.is_dir() or any(out.iterdir())) and not force:
-        raise SettingsError(f"output folder {out} exists and is not empty; use --force to replace it")
     resolved = pipeline.resolve(settings)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
-    try:
+    with staging(out, force) as tmp:
         if isinstance(recordings, Recording):
             metrics = _run_one(pipeline, recordings, resolved, tmp, dataset, robot, seed, report, progress)
         else:
             per_robot = {}
             for rec in recordings:
-                name = rec.metadata.get("robot_label", rec.name)
-                sub = tmp / f"robot{rec.metadata.get('robot', name)}"
+                name = rec.metadata.get("robot", rec.name)
+                sub = tmp / f"robot{name}"
                 sub.mkdir()
                 per_robot[sub.name] = _run_one(
                     pipeline, rec, resolved, sub, dataset, str(name), seed, report, progress
                 )
             metrics = _aggregate(pipeline, dataset, resolved, per_robot)
-            _write_json(tmp / "metrics.json", metrics)
+            write_json(tmp / "metrics.json", metrics)
+    return metrics
+
+
+@contextmanager
+def staging(out: Path, force: bool = False) -> Iterator[Path]:
+    """A temporary folder beside ``out`` that replaces ``out`` only if the block completes.
+
+    A non-empty ``out`` is refused unless ``force``; on any error or interrupt the temporary folder is removed
+    and ``out`` is left as it was.
+    """
+    out = Path(out)
+    if out.exists() and (not out.is_dir() or any(out.iterdir())) and not force:
+        raise SettingsError(f"output folder {out} exists and is not empty; use --force to replace it")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
+    try:
+        yield tmp
         _replace(tmp, out)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
-    return metrics
 
 
 def progress_bar(enabled: bool):
@@ -109,7 +121,7 @@ def _run_one(pipeline, rec, settings, folder, dataset, robot, seed, report, prog
     metrics["counters"] = dict(result.counters)
     for name, data in result.files.items():
         (folder / name).write_bytes(data)
-    _write_json(folder / "metrics.json", metrics)
+    write_json(folder / "metrics.json", metrics)
     if report:
         _report(folder, pipeline, rec, result, metrics, series)
     return metrics
@@ -178,7 +190,7 @@ def _aggregate(pipeline, dataset, settings, per_robot: dict) -> dict:
     }
 
 
-def _write_json(path: Path, obj) -> None:
+def write_json(path: Path, obj) -> None:
     path.write_text(json.dumps(obj, indent=2, default=_json_default) + "\n")
 
 

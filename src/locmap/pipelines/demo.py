@@ -1,0 +1,89 @@
+"""``locmap demo``: a simulated robot among landmarks, the EKF and a particle filter on it, the linear
+Kalman filter and smoother, and the report that shows them; no data needed, under a minute."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+
+from ..data.sim import demo_scenario
+from ..evaluation.consistency import chi2_interval
+from ..plot import figures
+from ..report.html import Section, write_report
+from .demo_linear import linear_section
+from .registry import get
+from .runner import staging, write_json
+from .scoring import score
+
+FILTERS = {"EKF": ("ekf-localization", {}), "Particle filter": ("pf-localization", {"particles": 1000})}
+
+
+def run_demo(out: Path, seed: int = 0, force: bool = False, duration: float = 180.0) -> dict:
+    """Write ``out/report.html`` and ``out/metrics.json``; return the metrics."""
+    with staging(out, force) as tmp:
+        start = time.perf_counter()
+        robot, robot_metrics = _robot_section(seed, duration)
+        linear, linear_metrics = linear_section(np.random.default_rng(seed))
+        sections = [robot, linear]
+        metrics = {"seed": seed, "robot": robot_metrics, "linear": linear_metrics}
+        metrics["summary"] = {
+            **{f"{k}_{m}": v[m] for k, v in robot_metrics.items() for m in ("ate_rmse_m", "nees_mean")},
+            "linear_nees_mean": linear_metrics["linear_nees_mean"],
+            "runtime_s": time.perf_counter() - start,
+        }
+        write_report(tmp, "locmap demo", sections)
+        write_json(tmp / "metrics.json", metrics)
+    return metrics
+
+
+def _robot_section(seed: int, duration: float) -> tuple[Section, dict]:
+    rec = demo_scenario(seed=seed, duration=duration)
+    results, metrics, series = {}, {}, {}
+    for label, (name, given) in FILTERS.items():
+        pipeline = get(name)
+        result = pipeline.run(rec, pipeline.resolve(given), np.random.default_rng(seed), lambda it, **_: it)
+        key = name.split("-")[0]
+        results[label] = result
+        metrics[key], series[label] = score(result, rec.groundtruth)
+    sec = Section(
+        "Simulated robot: EKF and particle-filter localization",
+        [
+            f"A differential-drive robot drives {duration:.0f} s around a 20 m square world with "
+            f"{len(rec.landmarks)} known landmarks, seeing them with a range-bearing sensor "
+            f"(R = {np.round(np.sqrt(np.diag(rec.metadata['sensors']['landmarks']['R'])), 3).tolist()} as standard "
+            "deviations). Both filters start from the data (no ground truth) and are scored against the "
+            "simulator's truth without alignment.",
+        ],
+        tables=[
+            [["filter", "ATE RMSE [m]", "max [m]", "heading RMSE [rad]", "mean NEES", "NEES in 95%"]]
+            + [
+                [
+                    label,
+                    m["ate_rmse_m"],
+                    m["ate_max_m"],
+                    m["heading_rmse_rad"],
+                    m["nees_mean"],
+                    m["nees_within_95"],
+                ]
+                for label, m in zip(FILTERS, metrics.values(), strict=True)
+            ]
+        ],
+    )
+    ekf = results["EKF"]
+    est = {label: r.mean for label, r in results.items()}
+    truth = series["EKF"]["truth"]
+    fig = figures.trajectory(est, truth, ekf.cov, rec.landmarks.xy, title="Simulated run")
+    sec.figures.append(("robot_trajectory", fig, "Estimates against ground truth; EKF 3-sigma ellipses"))
+    s = series["EKF"]
+    fig = figures.errors_with_bounds(s["t"], s["error"], s["sigma"], ["x [m]", "y [m]", "theta [rad]"])
+    sec.figures.append(("robot_errors", fig, "EKF errors with its 3-sigma bounds"))
+    lo, hi = chi2_interval(3, 1, 0.95)
+    for label in FILTERS:
+        s = series[label]
+        fig = figures.consistency(s["t"], s["nees"], lo, hi, f"{label} NEES", 3)
+        sec.figures.append(
+            (f"robot_nees_{label.split()[0].lower()}", fig, f"{label} NEES, 95% chi-square band")
+        )
+    return sec, metrics
