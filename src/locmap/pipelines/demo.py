@@ -47,14 +47,15 @@ def _robot_section(seed: int, duration: float) -> tuple[Section, dict]:
         key = name.split("-")[0]
         results[label] = result
         metrics[key], series[label] = score(result, rec.groundtruth)
+    std = np.sqrt(np.diag(rec.metadata["sensors"]["landmarks"]["R"]))
     sec = Section(
         "Simulated robot: EKF and particle-filter localization",
         [
             f"A differential-drive robot drives {duration:.0f} s around a 20 m square world with "
             f"{len(rec.landmarks)} known landmarks, seeing them with a range-bearing sensor "
-            f"(R = {np.round(np.sqrt(np.diag(rec.metadata['sensors']['landmarks']['R'])), 3).tolist()} as standard "
-            "deviations). Both filters start from the data (no ground truth) and are scored against the "
-            "simulator's truth without alignment.",
+            f"(standard deviations {std[0]:.2f} m and {np.degrees(std[1]):.1f} degrees). Both filters "
+            "start from the data (no ground truth) and are scored against the simulator's truth without "
+            "alignment.",
         ],
         tables=[
             [["filter", "ATE RMSE [m]", "max [m]", "heading RMSE [rad]", "mean NEES", "NEES in 95%"]]
