@@ -1,0 +1,1 @@
+"""Absolute positioning: trilateration, triangulation, multilateration with clock bias, beacon pose, DOP."""
