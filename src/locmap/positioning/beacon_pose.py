@@ -81,7 +81,7 @@ def beacon_pose(
     tol: float = 1e-12,
     max_iter: int = 50,
 ) -> Fix:
-    """Pose ``[x, y, theta]`` [m, m, rad] from ranges [m], bearings [rad] ``(M,)`` to ``landmarks`` ``(M, 2)``.
+    """Pose ``[x, y, theta]`` [m, m, rad] by ranges [m], bearings [rad] ``(M,)`` to ``landmarks`` ``(M, 2)``.
 
     Bearings are against the robot's axis. Gauss-Newton on the stacked range and wrapped bearing residuals
     (noise ``sigma_range``, ``sigma_bearing``, scalars or ``(M,)``) from ``x0``, by default the closed form
