@@ -7,7 +7,7 @@ import importlib
 from ..errors import SettingsError
 from .base import Pipeline
 
-_MODULES: tuple[str, ...] = ()
+_MODULES: tuple[str, ...] = ("pf_localization",)
 
 
 def _load() -> dict[str, Pipeline]:

@@ -1,0 +1,198 @@
+"""Pipeline ``pf-localization``: Monte Carlo localization against the known landmark map.
+
+Odometry (held velocity commands or increments) drives the unicycle motion model with per-particle input
+noise; range-bearing readings of known landmarks reweight the particles (unknown ids are skipped and
+counted). Motion steps are merged over at most ``merge_dt`` seconds of data (their increments and input
+covariances add), so the cost does not grow with the odometry rate. Started uniform over the map's extent
+(global localization) unless ``init=truth``. Estimates (weighted mean and covariance, the heading on the
+circle) after every measurement update and every merged motion step.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..data.recording import Recording
+from ..errors import SettingsError
+from ..estimation.particles import ParticleSet
+from ..localization.particle import MCL, MCLBelief, point_log_likelihood
+from ..models.motion import Unicycle
+from ..models.sensors import RangeBearing
+from .base import Pipeline, Result, Setting
+from .odometry import HELD, odometry_stream, walk
+
+SETTINGS = (
+    Setting("particles", 1000, "", "initial particle count (and the KLD maximum)"),
+    Setting("init", "uniform", "", "uniform (global localization over the map's extent) or truth"),
+    Setting(
+        "alpha", [0.05, 0.02, 0.02, 0.005], "", "unicycle input noise (a1 rad, a2 rad^2/m, a3 m, a4 m^2/rad)"
+    ),
+    Setting("range_std", 0.15, "m", "range noise standard deviation"),
+    Setting("bearing_std", 0.05, "rad", "bearing noise standard deviation"),
+    Setting(
+        "p_outlier", 0.05, "", "probability that a reading is an outlier (uniform over the sensor's span)"
+    ),
+    Setting("max_range", 10.0, "m", "the sensor's range span for the outlier density"),
+    Setting("margin", 1.0, "m", "margin around the landmarks' bounding box for the uniform prior"),
+    Setting("resample_threshold", 0.5, "", "resample when ESS < threshold * particles"),
+    Setting("kld", True, "", "KLD-adaptive particle count at resampling"),
+    Setting("n_min", 200, "", "KLD minimum particle count"),
+    Setting("alpha_fast", 0.1, "", "kidnapping recovery: fast likelihood average rate (0: no injection)"),
+    Setting("alpha_slow", 0.002, "", "kidnapping recovery: slow likelihood average rate"),
+    Setting("merge_dt", 0.1, "s", "merge motion steps over at most this much data time"),
+)
+
+
+def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> Result:
+    """Run MCL over ``rec``; see the module docstring."""
+    if rec.landmarks is None or len(rec.landmarks) == 0 or "landmarks" not in rec:
+        raise SettingsError(
+            f"pf-localization needs a landmark map and a landmarks stream; {rec.name!r} lacks it"
+        )
+    odo = odometry_stream(rec)
+    if odo not in ("velocity", "increments"):
+        raise SettingsError(f"pf-localization reads velocity or increments odometry, not {odo!r}")
+    n = _positive_int(settings["particles"], "particles")
+    lm = rec.landmarks
+    mcl = MCL(
+        extent=_extent(rec, float(settings["margin"])),
+        resample_threshold=float(settings["resample_threshold"]),
+        kld=bool(settings["kld"]),
+        n_min=min(_positive_int(settings["n_min"], "n_min"), n),
+        n_max=n,
+        alpha_slow=float(settings["alpha_slow"]),
+        alpha_fast=float(settings["alpha_fast"]),
+    )
+    belief = _initial(rec, mcl, n, settings["init"], rng)
+    model = Unicycle()
+    sensor = RangeBearing()
+    alpha = settings["alpha"]
+    R = np.diag([float(settings["range_std"]) ** 2, float(settings["bearing_std"]) ** 2])
+    p_out = float(settings["p_outlier"])
+    density = 1.0 / (float(settings["max_range"]) * 2.0 * math.pi)
+    merge_dt = float(settings["merge_dt"])
+    stream = rec["landmarks"]
+    ts, means, covs, sizes = [], [], [], []
+    counters = {"measurements": 0, "unknown_ids": 0, "updates": 0, "resamplings": 0, "motion_steps": 0}
+    u_sum, U_sum, t_start, t_last = np.zeros(2), np.zeros((2, 2)), None, None
+
+    def record(t: float, b: MCLBelief) -> None:
+        ts.append(t)
+        means.append(b.mean()[:3])
+        covs.append(b.cov()[:3, :3])
+        sizes.append(b.particles.size)
+
+    def flush(b: MCLBelief) -> MCLBelief:
+        nonlocal u_sum, U_sum, t_start
+        if t_start is None:
+            return b
+        b = mcl.predict(b, model, u_sum, U_sum, rng)
+        counters["motion_steps"] += 1
+        record(t_last, b)
+        u_sum, U_sum, t_start = np.zeros(2), np.zeros((2, 2)), None
+        return b
+
+    for step in progress(walk(rec, odo, ("landmarks",)), desc="pf-localization"):
+        if step.u is not None:
+            u = step.u * step.dt if odo in HELD else step.u
+            if t_start is not None and step.t - t_start > merge_dt:
+                belief = flush(belief)
+            if t_start is None:
+                t_start = step.t - step.dt
+            u_sum = u_sum + u
+            U_sum = U_sum + model.input_noise(u, alpha)
+            t_last = step.t
+            continue
+        ids, z = _readings(stream, step.index)
+        rows = lm.index(ids)
+        counters["measurements"] += len(ids)
+        counters["unknown_ids"] += int(np.sum(rows < 0))
+        known = rows >= 0
+        if not np.any(known):
+            continue
+        belief = flush(belief)
+        ll = point_log_likelihood(
+            belief.particles.states, sensor, lm.xy[rows[known], :2], z[known], R, p_out, density
+        )
+        belief, _ = mcl.update(belief, ll, int(np.sum(known)))
+        counters["updates"] += 1
+        belief, did = mcl.resample(belief, rng)
+        counters["resamplings"] += int(did)
+        record(step.t, belief)
+    belief = flush(belief)
+    if not ts:
+        raise SettingsError(f"recording {rec.name!r} has no odometry or measurements to run on")
+    sizes = np.asarray(sizes)
+    counters["particles_min"] = int(sizes.min())
+    counters["particles_max"] = int(sizes.max())
+    return Result(
+        np.asarray(ts),
+        np.asarray(means),
+        np.asarray(covs),
+        counters=counters,
+        extra_metrics={"particles_mean": float(sizes.mean()), **_convergence(rec, ts, means)},
+    )
+
+
+def _initial(rec: Recording, mcl: MCL, n: int, init, rng) -> MCLBelief:
+    if init == "uniform":
+        return mcl.uniform(n, rng)
+    if init == "truth":
+        if rec.groundtruth is None:
+            raise SettingsError("init=truth needs ground truth in the recording")
+        x0 = rec.groundtruth.planar[0]
+        states = x0 + rng.standard_normal((n, 3)) * np.array([0.05, 0.05, 0.02])
+        return MCLBelief(ParticleSet.uniform(states))
+    raise SettingsError(f"init must be 'uniform' or 'truth', got {init!r}")
+
+
+def _extent(rec: Recording, margin: float) -> tuple[float, float, float, float]:
+    """The simulator's world extent when recorded, else the landmarks' bounding box grown by ``margin``."""
+    world = rec.metadata.get("world")
+    if isinstance(world, dict) and "extent" in world:
+        return tuple(float(v) for v in world["extent"])
+    xy = rec.landmarks.xy[:, :2]
+    lo, hi = xy.min(axis=0) - margin, xy.max(axis=0) + margin
+    return (lo[0], hi[0], lo[1], hi[1])
+
+
+def _readings(stream, i: int) -> tuple[np.ndarray, np.ndarray]:
+    """Ids (m,) and readings [range, bearing] (m, 2) of event ``i`` (one per event or ragged)."""
+    row = stream.row(i)
+    ids = np.atleast_1d(np.asarray(row["id"], dtype=np.int64))
+    z = np.column_stack([np.atleast_1d(row["range"]), np.atleast_1d(row["bearing"])]).astype(float)
+    return ids, z
+
+
+def _convergence(rec: Recording, ts, means) -> dict:
+    """Seconds from the start until the position error stays within 0.5 m (None when it never does)."""
+    if rec.groundtruth is None:
+        return {}
+    t = np.asarray(ts)
+    inside = (t >= rec.groundtruth.t[0]) & (t <= rec.groundtruth.t[-1])
+    if not np.any(inside):
+        return {}
+    truth = rec.groundtruth.interpolate(t[inside]).planar
+    err = np.hypot(*(np.asarray(means)[inside, :2] - truth[:, :2]).T)
+    bad = np.flatnonzero(err > 0.5)
+    if bad.size == 0:
+        return {"converged_after_s": 0.0}
+    if bad[-1] == err.size - 1:
+        return {"converged_after_s": None}
+    return {"converged_after_s": float(t[inside][bad[-1] + 1] - t[0])}
+
+
+def _positive_int(value, name: str) -> int:
+    if isinstance(value, bool) or not isinstance(value, int | float) or int(value) != value or value < 1:
+        raise SettingsError(f"setting {name} must be a positive integer, got {value!r}")
+    return int(value)
+
+
+PIPELINE = Pipeline(
+    "pf-localization",
+    "Monte Carlo localization (particle filter, KLD-adaptive, kidnapping recovery) on a landmark map",
+    SETTINGS,
+    run,
+)
