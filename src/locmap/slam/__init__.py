@@ -1,0 +1,1 @@
+"""SLAM: EKF-SLAM, FastSLAM and graph SLAM."""
