@@ -7,7 +7,7 @@ import importlib
 from ..errors import SettingsError
 from .base import Pipeline
 
-_MODULES: tuple[str, ...] = ("pf_localization",)
+_MODULES: tuple[str, ...] = ("pf_localization", "dead_reckoning")
 
 
 def _load() -> dict[str, Pipeline]:

@@ -1,0 +1,279 @@
+"""The ``dead-reckoning`` pipeline: integrate a recording's odometry through its drive model, with covariance.
+
+The drive follows the odometry stream (``drive`` = "auto"): ``velocity`` commands and ``increments`` through
+the Unicycle (u = [v dt, omega dt] or [distance, dtheta]), ``wheels`` and ``ticks`` through the differential
+drive (the recording's wheel radius, axle and ticks per revolution), ``speed_steering`` through the Ackermann
+car (``metadata["car"]``: wheelbase L, encoder offset H). Steps longer than ``max_dt`` are split evenly, so an
+estimate comes at least every ``max_dt`` seconds. ``calibrated`` applies systematic-error parameters:
+[scale_v, scale_omega, bias_omega] for velocity commands, [scale_distance, scale_dtheta] for increments,
+[E_d, E_b] for wheels and ticks (see ``locmap.odometry.calibration`` and ``umbmark``).
+
+Scoring: dead reckoning knows only where it started, so its drift is measured in the frame of its start: the
+ground truth is moved rigidly so that its pose at the start coincides with the initial pose (the identity
+for ``init=truth``). Without ground truth but with GNSS (Victoria Park) the GNSS fixes are aligned by the
+planar rigid transform (least squares, ``se2_alignment``) that best maps them onto the dead-reckoned
+positions over the first ``align_distance`` metres travelled; the errors after that are the drift.
+``final_position_error_m`` is taken at the last reference epoch; ``error_per_100m`` is it per 100 m of the
+reference's path.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from matplotlib.figure import Figure
+
+from ..data.recording import Recording
+from ..errors import SettingsError
+from ..evaluation.align import se2_alignment
+from ..geometry import se2
+from ..geometry.angles import wrap
+from ..models.drives import Ackermann, DifferentialDrive
+from ..models.motion import Unicycle, velocity_increment
+from ..odometry.dead_reckoning import dead_reckon
+from ..report.html import Section
+from .base import Pipeline, Result, Setting
+from .odometry import HELD, odometry_stream, walk
+
+
+def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> Result:
+    """Dead-reckon ``rec``'s odometry from the initial pose the settings choose."""
+    stream = odometry_stream(rec, settings["odometry"])
+    t, raw, dt = _steps(rec, stream)
+    t, raw, dt = _subdivide(t, raw, dt, stream in HELD, _positive(settings["max_dt"], "max_dt"))
+    model, u, U, drive = _model_inputs(rec, stream, raw, dt, settings)
+    t0 = t[0] - dt[0] if len(t) else rec.span[0]
+    x0 = _initial_pose(rec, settings["init"], t0)
+    P0 = np.diag(np.square(_floats(settings["init_std"], "init_std", 3)))
+    dr = dead_reckon(model, x0, P0, u, U)
+    times = np.concatenate([[t0], t])
+    extra, drift = _drift(rec, times, dr.poses, dr.covs, x0, settings)
+    extra["path_length_m"] = float(np.sum(np.hypot(*np.diff(dr.poses[:, :2], axis=0).T)))
+    sections = [_drift_section(drift, drive)] if drift else []
+    return Result(
+        times,
+        dr.poses,
+        dr.covs,
+        counters={"odometry": stream, "drive": drive, "steps": len(u)},
+        sections=sections,
+        extra_metrics=extra,
+    )
+
+
+PIPELINE = Pipeline(
+    "dead-reckoning",
+    "dead reckoning of the odometry through the drive model, with the propagated covariance",
+    settings=(
+        Setting("init", "origin", "", '"origin", "truth" (first ground-truth pose) or [x, y, theta]'),
+        Setting("init_std", [0.01, 0.01, 0.001], "m, m, rad", "standard deviations of the initial pose"),
+        Setting("odometry", None, "", "odometry stream to use (None: the recording's first)"),
+        Setting("drive", "auto", "", '"auto" (from the stream), "unicycle", "differential" or "ackermann"'),
+        Setting("exact", True, "", "integrate along the arc (True) or by the midpoint rule (False)"),
+        Setting("max_dt", 0.1, "s", "split longer steps so that an estimate comes at least this often"),
+        Setting("alpha", [1e-3, 1e-4, 1e-3, 1e-4], "rad, rad^2/m, m, m^2/rad", "Unicycle input noise"),
+        Setting("k_wheel", 1e-4, "m^2/m", "wheel travel variance per metre (differential drive)"),
+        Setting("k_speed", 1e-3, "m^2/m", "encoder travel variance per metre (Ackermann)"),
+        Setting("steering_std", 0.01, "rad", "steering noise per step (Ackermann)"),
+        Setting("wheel_base", None, "m", "differential axle length (None: from the metadata)"),
+        Setting("wheel_radius", None, "m", "wheel radius for ticks (None: from the metadata)"),
+        Setting("ticks_per_rev", None, "", "encoder ticks per wheel revolution (None: from the metadata)"),
+        Setting(
+            "car", None, "m", "{L: wheelbase, H: encoder offset left of the centreline} (None: metadata)"
+        ),
+        Setting("calibrated", None, "", "systematic-error parameters to apply (module docstring)"),
+        Setting("align_distance", 50.0, "m", "travel over which GNSS is aligned to the dead reckoning"),
+    ),
+    run=run,
+)
+
+
+# --- inputs ------------------------------------------------------------------------------------------------
+
+
+def _steps(rec: Recording, stream: str):
+    """End times (N,), raw inputs (N, 2) and durations (N,) of the odometry's motion steps."""
+    steps = [s for s in walk(rec, stream) if s.u is not None]
+    if not steps:
+        raise SettingsError(f"recording {rec.name!r}: the {stream} stream holds no motion")
+    t = np.array([s.t for s in steps])
+    return t, np.array([s.u for s in steps], dtype=float), np.array([s.dt for s in steps])
+
+
+def _subdivide(t, raw, dt, held: bool, max_dt: float):
+    """Split each step into ceil(dt / max_dt) equal parts (held commands keep u, increments divide it)."""
+    n = np.maximum(1, np.ceil(dt / max_dt - 1e-9)).astype(int)
+    if np.all(n == 1):
+        return t, raw, dt
+    k = np.repeat(n, n)
+    j = np.arange(k.size) - np.repeat(np.cumsum(n) - n, n)  # 0..n-1 within each step
+    part = np.repeat(dt, n) / k
+    t_new = np.repeat(t - dt, n) + (j + 1) * part
+    u = np.repeat(raw, n, axis=0)
+    if not held:
+        u = u / k[:, None]
+    return t_new, u, part
+
+
+def _model_inputs(rec: Recording, stream: str, raw, dt, settings):
+    """(model, inputs (N, m), input covariances (N, m, m), drive name) for the stream and settings."""
+    drive = settings["drive"]
+    auto = {
+        "velocity": "unicycle",
+        "increments": "unicycle",
+        "wheels": "differential",
+        "ticks": "differential",
+    }
+    auto["speed_steering"] = "ackermann"
+    if drive == "auto":
+        drive = auto[stream]
+    if drive != auto[stream]:
+        raise SettingsError(f"drive {drive!r} does not take the {stream} stream (it takes {auto[stream]!r})")
+    exact = bool(settings["exact"])
+    cal = settings["calibrated"]
+    if drive == "unicycle":
+        model = Unicycle(exact=exact)
+        if stream == "velocity":
+            s_v, s_w, b_w = _floats(cal, "calibrated", 3) if cal is not None else (1.0, 1.0, 0.0)
+            u = velocity_increment(s_v * raw[:, 0], s_w * raw[:, 1] + b_w, dt)
+        else:
+            s_d, s_t = _floats(cal, "calibrated", 2) if cal is not None else (1.0, 1.0)
+            u = raw * np.array([s_d, s_t])
+        return model, u, model.input_noise(u, _floats(settings["alpha"], "alpha", 4)), drive
+    if drive == "differential":
+        E_d, E_b = _floats(cal, "calibrated", 2) if cal is not None else (1.0, 1.0)
+        meta = rec.metadata
+        base = _meta(settings["wheel_base"], meta, ("wheel_base", "wheel_base_m"), "wheel_base")
+        model = DifferentialDrive(base, E_d=E_d, E_b=E_b, exact=exact)
+        u = raw
+        if stream == "ticks":
+            radius = _meta(settings["wheel_radius"], meta, ("wheel_radius", "wheel_radius_m"), "wheel_radius")
+            tpr = _meta(settings["ticks_per_rev"], meta, ("ticks_per_revolution",), "ticks_per_rev")
+            u = DifferentialDrive(base, radius, tpr).wheels_from_ticks(raw)
+        return model, u, model.input_noise(u, float(settings["k_wheel"]), floor=1e-12), drive
+    car = settings["car"] if settings["car"] is not None else rec.metadata.get("car")
+    if not isinstance(car, dict) or "L" not in car:
+        raise SettingsError("the Ackermann drive needs car = {L: wheelbase, H: encoder offset} [m]")
+    model = Ackermann(float(car["L"]), float(car.get("H", 0.0)), exact=exact)
+    s_v = _floats(cal, "calibrated", 1)[0] if cal is not None else 1.0
+    u = model.from_velocity(s_v * raw[:, 0], raw[:, 1], dt)
+    U = model.input_noise(u, float(settings["k_speed"]), float(settings["steering_std"]))
+    return model, u, U, drive
+
+
+def _initial_pose(rec: Recording, init, t0: float) -> np.ndarray:
+    if isinstance(init, str) and init == "origin":
+        return np.zeros(3)
+    if isinstance(init, str) and init == "truth":
+        gt = rec.groundtruth
+        if gt is None or len(gt) == 0:
+            raise SettingsError(f"init=truth: recording {rec.name!r} has no ground truth")
+        return gt.interpolate([t0]).planar[0] if gt.covers([t0])[0] else gt[0].planar[0]
+    if isinstance(init, list | tuple):
+        return _floats(init, "init", 3)
+    raise SettingsError(f'init must be "origin", "truth" or [x, y, theta], got {init!r}')
+
+
+# --- drift against the reference ---------------------------------------------------------------------------
+
+
+def _drift(rec: Recording, t, poses, covs, x0, settings) -> tuple[dict, dict]:
+    """Metrics and the error series against ground truth (start-anchored) or aligned GNSS."""
+    gt = rec.groundtruth
+    if gt is not None and len(gt) > 1:
+        inside = gt.covers(t)
+        if not np.any(inside):
+            return {}, {}
+        start = gt.interpolate([t[0]]).planar[0] if inside[0] else gt[0].planar[0]
+        ref = se2.compose(se2.compose(x0, se2.inverse(start)), gt.interpolate(t[inside]).planar)
+        est, cov, tt = poses[inside], covs[inside], t[inside]
+        heading = wrap(est[:, 2] - ref[:, 2])
+        name = "ground truth (start-anchored)"
+    elif "gnss" in rec and len(rec["gnss"]) > 2:
+        g = rec["gnss"]
+        keep = (g.t >= t[0]) & (g.t <= t[-1])
+        tg, xy = g.t[keep], np.asarray(g["xyz"], float)[keep, :2]
+        est_xy = np.column_stack([np.interp(tg, t, poses[:, i]) for i in range(2)])
+        travelled = np.interp(
+            tg, t, np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(poses[:, :2], axis=0).T))])
+        )
+        first = travelled <= float(settings["align_distance"])
+        if first.sum() < 3:
+            return {}, {}
+        R, tr = se2_alignment(xy[first], est_xy[first])
+        ref = np.column_stack([xy @ R[:2, :2].T + tr[:2], np.zeros(len(tg))])
+        idx = np.clip(np.searchsorted(t, tg), 0, len(t) - 1)
+        est, cov, tt, heading = est_xy, covs[idx], tg, None
+        name = "GNSS (aligned over the first metres)"
+    else:
+        return {}, {}
+    err = est[:, :2] - ref[:, :2]
+    dist = np.hypot(err[:, 0], err[:, 1])
+    length = float(np.sum(np.hypot(*np.diff(ref[:, :2], axis=0).T)))
+    sigma = np.sqrt(np.linalg.eigvalsh(cov[:, :2, :2])[:, -1])
+    metrics = {
+        "final_position_error_m": float(dist[-1]),
+        "error_per_100m": float(100.0 * dist[-1] / length) if length > 0 else None,
+        "reference_path_length_m": length,
+        "drift_rmse_m": float(np.sqrt(np.mean(dist**2))),
+        "within_3sigma": float(np.mean(dist <= 3.0 * np.sqrt(np.trace(cov[:, :2, :2], axis1=1, axis2=2)))),
+    }
+    series = {"t": tt, "dist": dist, "sigma": sigma, "heading": heading, "cov": cov, "ref": name}
+    return metrics, series
+
+
+def _drift_section(d: dict, drive: str) -> Section:
+    fig = Figure(figsize=(8, 5.5 if d["heading"] is not None else 3))
+    rows = 2 if d["heading"] is not None else 1
+    axes = fig.subplots(rows, 1, sharex=True, squeeze=False)[:, 0]
+    t = d["t"] - d["t"][0]
+    axes[0].plot(t, d["dist"], color="C3", lw=0.9, label="position error")
+    axes[0].plot(t, 3.0 * d["sigma"], color="C0", lw=0.9, label="3 sigma (largest axis)")
+    axes[0].set_ylabel("position error [m]")
+    axes[0].legend(loc="upper left", fontsize=8)
+    if d["heading"] is not None:
+        s = 3.0 * np.sqrt(d["cov"][:, 2, 2])
+        axes[1].fill_between(t, -s, s, color="C0", alpha=0.2, lw=0)
+        axes[1].plot(t, d["heading"], color="C3", lw=0.8)
+        axes[1].set_ylabel("heading error [rad]")
+    for ax in axes:
+        ax.grid(alpha=0.3)
+    axes[-1].set_xlabel("time since start [s]")
+    axes[0].set_title(f"Dead-reckoning drift against {d['ref']}")
+    sec = Section(
+        "Drift",
+        [
+            f"Drive model: {drive}. The error against {d['ref']} grows without bound; the propagated "
+            "covariance P = F P F^T + G U G^T should grow with it (3-sigma curve)."
+        ],
+    )
+    sec.figures.append(("drift", fig, "Dead-reckoning error and its 3-sigma growth"))
+    return sec
+
+
+# --- settings checks ---------------------------------------------------------------------------------------
+
+
+def _floats(value, name: str, n: int) -> np.ndarray:
+    try:
+        a = np.asarray(value, dtype=float).reshape(-1)
+    except (TypeError, ValueError):
+        raise SettingsError(f"setting {name} must be {n} numbers, got {value!r}") from None
+    if a.shape != (n,) or not np.all(np.isfinite(a)):
+        raise SettingsError(f"setting {name} must be {n} finite numbers, got {value!r}")
+    return a
+
+
+def _positive(value, name: str) -> float:
+    if not isinstance(value, int | float) or not math.isfinite(value) or value <= 0:
+        raise SettingsError(f"setting {name} must be a positive number, got {value!r}")
+    return float(value)
+
+
+def _meta(given, meta, keys, name: str) -> float:
+    if given is not None:
+        return _positive(given, name)
+    for k in keys:
+        if k in meta:
+            return float(meta[k])
+    raise SettingsError(f"setting {name} is needed: the recording's metadata has none of {', '.join(keys)}")
