@@ -1,0 +1,241 @@
+"""The ``graph-slam`` pipeline: optimize a pose(-landmark) graph read from a g2o, TORO or GTSAM text file.
+
+A graph has no time axis: the Result's ``t`` is the vertex index (as float), ``mean`` the optimized poses
+(``[x, y, theta]`` in 2-D, ``[x, y, z, qw, qx, qy, qz]`` in 3-D) in the order of increasing vertex id, and
+``cov`` zeros (marginals are available from ``locmap.slam.graph.marginals`` for chosen variables; all of
+them would cost more than the solve). The run writes ``optimized.g2o``: the optimized vertices under their
+original ids and the original edges (bearing-range sightings, which g2o cannot hold, become EDGE_SE2_XY
+edges with their information mapped through the polar-to-Cartesian Jacobian).
+
+The runner takes a Recording: ``graph_recording(name_or_path)`` wraps the graph's path in an empty one
+(metadata ``graph``), which ``run`` reads back.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..data.datasets import load_graph, resolve
+from ..data.formats.g2o import format_g2o
+from ..data.formats.posegraph import PoseGraph
+from ..data.recording import Recording
+from ..errors import SettingsError
+from ..geometry import se3
+from ..geometry.angles import wrap
+from ..slam.graph import factors as fx
+from ..slam.graph.initialization import chordal, lago, spanning_tree
+from ..slam.graph.kernels import Kernel
+from ..slam.graph.solver import Solution, optimize
+from .base import Pipeline, Result, Setting
+
+INITS = ("auto", "file", "tree")
+
+
+@dataclass(frozen=True)
+class GraphProblem:
+    """A PoseGraph as factors: ``factors``, the initial ``values``, the ``fixed`` pose indices, and the file
+    ids of the poses (N,) and landmarks (L,) in the order of the values' rows."""
+
+    factors: tuple
+    values: fx.Values
+    fixed: np.ndarray
+    pose_ids: np.ndarray
+    landmark_ids: np.ndarray
+
+
+def graph_recording(name_or_path, data_dir=None) -> Recording:
+    """An empty Recording that names a pose-graph file (metadata ``graph``), for ``runner.run``."""
+    path = resolve(name_or_path, data_dir)
+    return Recording(path.name, {}, metadata={"graph": str(path)})
+
+
+def problem_from_graph(graph: PoseGraph, init: str = "auto") -> GraphProblem:
+    """Factors and initial values of ``graph``. ``init``: ``"auto"`` LAGO (2-D) or chordal relaxation (3-D)
+    from the edges alone; ``"file"`` the file's poses (the spanning tree where it has none); ``"tree"``
+    measurements composed along a spanning tree. Landmarks start at their first sighting."""
+    if init not in INITS:
+        raise SettingsError(f"init must be one of {INITS}, got {init!r}")
+    pose_ids = np.unique(np.concatenate([graph.ids, graph.edge_ids.ravel(), graph.landmark_edge_ids[:, 0]]))
+    mark_ids = np.unique(np.concatenate([graph.landmark_ids, graph.landmark_edge_ids[:, 1]]))
+    n = len(pose_ids)
+    edges = np.searchsorted(pose_ids, graph.edge_ids)
+    fixed_ids = graph.fixed if len(graph.fixed) else pose_ids[:1]
+    fixed = np.searchsorted(pose_ids, fixed_ids)
+    root = int(fixed[0])
+    have_file = len(graph.ids) == n and init == "file"
+    if graph.dim == 2:
+        z = graph.measurements
+        if have_file:
+            poses = graph.poses[np.argsort(graph.ids)]
+        elif init == "auto":
+            poses = lago(n, edges, z, graph.information, root)
+        else:
+            poses = spanning_tree(n, edges, z, root)
+        between = fx.batch(fx.Between2D, edges, z, graph.information)
+    else:
+        Z = se3.from_xyz_quat(graph.measurements[:, :3], graph.measurements[:, 3:])
+        if have_file:
+            p = graph.poses[np.argsort(graph.ids)]
+            poses = se3.from_xyz_quat(p[:, :3], p[:, 3:])
+        elif init == "auto":
+            poses = chordal(n, edges, Z, graph.information, root)
+        else:
+            poses = spanning_tree(n, edges, Z, root)
+        between = fx.batch(fx.Between3D, edges, Z, graph.information)
+    if not have_file:
+        poses = _anchor(poses, graph, pose_ids, root)
+    factors = [between]
+    points = np.zeros((len(mark_ids), 2))
+    if len(graph.landmark_edge_ids):
+        keys = np.column_stack(
+            [
+                np.searchsorted(pose_ids, graph.landmark_edge_ids[:, 0]),
+                np.searchsorted(mark_ids, graph.landmark_edge_ids[:, 1]),
+            ]
+        )
+        z = graph.landmark_measurements
+        cls = fx.BearingRange2D if graph.landmark_kind == "bearing_range" else fx.PointInPose2D
+        factors.append(fx.batch(cls, keys, z, graph.landmark_information))
+        xy = (
+            np.stack([z[:, 1] * np.cos(z[:, 0]), z[:, 1] * np.sin(z[:, 0])], 1)
+            if cls is fx.BearingRange2D
+            else z
+        )
+        _, first = np.unique(keys[:, 1], return_index=True)
+        p = poses[keys[first, 0]]
+        c, s = np.cos(p[:, 2]), np.sin(p[:, 2])
+        points[keys[first, 1]] = p[:, :2] + np.stack(
+            [c * xy[first, 0] - s * xy[first, 1], s * xy[first, 0] + c * xy[first, 1]], 1
+        )
+        if init == "file" and len(graph.landmark_ids):
+            points[np.searchsorted(mark_ids, graph.landmark_ids)] = graph.landmarks
+    return GraphProblem(tuple(factors), fx.Values(poses, points), fixed, pose_ids, mark_ids)
+
+
+def optimized_graph(graph: PoseGraph, problem: GraphProblem, values: fx.Values) -> PoseGraph:
+    """``graph`` with every vertex and landmark at its optimized value (bearing-range edges as [dx, dy])."""
+    if graph.dim == 2:
+        poses = values.poses
+    else:
+        xyz, q = se3.to_xyz_quat(values.poses)
+        poses = np.column_stack([xyz, q])
+    z, info = graph.landmark_measurements, graph.landmark_information
+    if graph.landmark_kind == "bearing_range" and len(z):
+        b, r = z[:, 0], z[:, 1]
+        c, s = np.cos(b), np.sin(b)
+        J = np.stack([np.stack([-r * s, c], 1), np.stack([r * c, s], 1)], 1)  # d[dx, dy]/d[bearing, range]
+        Jinv = np.linalg.inv(J)
+        info = np.swapaxes(Jinv, 1, 2) @ info @ Jinv
+        info = 0.5 * (info + np.swapaxes(info, 1, 2))
+        z = np.stack([r * c, r * s], 1)
+    return PoseGraph(
+        graph.dim,
+        problem.pose_ids,
+        poses,
+        graph.edge_ids,
+        graph.measurements,
+        graph.information,
+        fixed=graph.fixed,
+        landmark_ids=problem.landmark_ids,
+        landmarks=values.points,
+        landmark_edge_ids=graph.landmark_edge_ids,
+        landmark_measurements=z,
+        landmark_information=info,
+        landmark_kind="xy",
+        source="",
+    )
+
+
+def solve_graph(graph: PoseGraph, settings: dict) -> tuple[GraphProblem, Solution, float]:
+    """Build and optimize ``graph`` with the pipeline's ``settings``: (problem, solution, solve_s), solve_s
+    the time of initialization and optimization [s]."""
+    kernel = (
+        None
+        if settings["kernel"] in (None, "none")
+        else Kernel(settings["kernel"], float(settings["kernel_scale"]))
+    )
+    start = time.perf_counter()
+    problem = problem_from_graph(graph, settings["init"])
+    solution = optimize(
+        problem.factors,
+        problem.values,
+        fixed=problem.fixed,
+        method=settings["method"],
+        kernel=kernel,
+        max_iterations=int(settings["max_iterations"]),
+        rel_tol=float(settings["rel_tol"]),
+    )
+    return problem, solution, time.perf_counter() - start
+
+
+def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> Result:
+    """Optimize the graph named by ``rec.metadata["graph"]`` (see ``graph_recording``)."""
+    if "graph" not in rec.metadata:
+        raise SettingsError("graph-slam runs on a pose-graph file (g2o, TORO or GTSAM text), not a recording")
+    graph = load_graph(rec.metadata["graph"])
+    problem, solution, solve_s = solve_graph(graph, settings)
+    values = solution.values
+    if graph.dim == 2:
+        mean, labels = values.poses, ("x", "y", "theta")
+    else:
+        xyz, q = se3.to_xyz_quat(values.poses)
+        mean, labels = np.column_stack([xyz, q]), ("x", "y", "z", "qw", "qx", "qy", "qz")
+    text = format_g2o(optimized_graph(graph, problem, values))
+    return Result(
+        t=np.arange(len(mean), dtype=float),
+        mean=mean,
+        cov=np.zeros((len(mean), mean.shape[1], mean.shape[1])),
+        state_labels=labels,
+        counters={
+            "poses": len(problem.pose_ids),
+            "landmarks": len(problem.landmark_ids),
+            "edges": len(graph.edge_ids),
+            "landmark_edges": len(graph.landmark_edge_ids),
+        },
+        files={"optimized.g2o": text.encode("ascii")},
+        extra_metrics={
+            "initial_cost": solution.initial_cost,
+            "final_cost": solution.cost,
+            "iterations": solution.iterations,
+            "converged": solution.converged,
+            "solve_s": solve_s,
+        },
+    )
+
+
+def _anchor(poses, graph: PoseGraph, pose_ids, root: int):
+    """Move an initialization (root at the identity) so that the root sits at its pose in the file."""
+    where = np.flatnonzero(graph.ids == pose_ids[root])
+    if not len(where):
+        return poses
+    p = graph.poses[where[0]]
+    if graph.dim == 2:
+        c, s = np.cos(p[2]), np.sin(p[2])
+        out = np.column_stack(
+            [
+                p[0] + c * poses[:, 0] - s * poses[:, 1],
+                p[1] + s * poses[:, 0] + c * poses[:, 1],
+                poses[:, 2] + p[2],
+            ]
+        )
+        out[:, 2] = wrap(out[:, 2])
+        return out
+    return se3.from_xyz_quat(p[:3], p[3:]) @ poses
+
+
+PIPELINE = Pipeline(
+    "graph-slam",
+    "Pose(-landmark) graph optimization of a g2o/TORO/GTSAM file: sparse Levenberg-Marquardt",
+    settings=(
+        Setting("init", "auto", "", "initial guess: auto (LAGO 2-D, chordal 3-D), file, tree"),
+        Setting("method", "lm", "", "lm (Levenberg-Marquardt) or gn (Gauss-Newton)"),
+        Setting("kernel", "none", "", "robust kernel: none, huber, cauchy"),
+        Setting("kernel_scale", 1.0, "", "kernel threshold on sqrt(e^T Omega e)"),
+        Setting("max_iterations", 100, "", "most linearizations"),
+        Setting("rel_tol", 1e-6, "", "stop when the chi-square falls by less than this fraction"),
+    ),
+    run=run,
+)

@@ -1,0 +1,1 @@
+"""Graph SLAM: factors, sparse Gauss-Newton and Levenberg-Marquardt, initialization, marginals."""

@@ -1,0 +1,216 @@
+"""Factors of a pose(-landmark) graph, vectorized over all factors of one kind, with analytic Jacobians.
+
+Variables live in ``Values``: planar poses ``[x, y, theta]`` (N, 3), or 3-D poses T_world_vertex (N, 4, 4),
+and planar points (L, 2) [m]. A factor batch holds ``keys`` (E, k) indices into those arrays, a measurement
+and the information ``Omega`` (E, r, r) of its error e; its cost is the chi-square e^T Omega e (GTSAM reports
+half of it). ``linearize`` returns e (E, r) and one Jacobian (E, r, d) per key, d the dimension of the
+variable's tangent: planar poses are perturbed additively (theta wrapped), 3-D poses on the right,
+T exp([rho, phi]) to first order (R exp(hat(phi)), t + R rho), points additively.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ...errors import InputError
+from ...geometry import so3
+from ...geometry.angles import wrap
+
+POSE, POINT = "pose", "point"
+
+
+@dataclass(frozen=True)
+class Values:
+    """The variables of a graph: ``poses`` (N, 3) planar or (N, 4, 4) 3-D, ``points`` (L, 2) [m]."""
+
+    poses: np.ndarray
+    points: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
+
+    @property
+    def dim(self) -> int:
+        return 2 if self.poses.ndim == 2 else 3
+
+    @property
+    def pose_dof(self) -> int:
+        return 3 if self.dim == 2 else 6
+
+    def retract(self, delta_poses: np.ndarray, delta_points: np.ndarray) -> Values:
+        """The values moved by tangent steps (N, 3|6) and (L, 2), as the module docstring defines."""
+        if self.dim == 2:
+            poses = self.poses + delta_poses
+            poses[:, 2] = wrap(poses[:, 2])
+        else:
+            R, t = self.poses[:, :3, :3], self.poses[:, :3, 3]
+            poses = self.poses.copy()
+            poses[:, :3, :3] = R @ so3.exp(delta_poses[:, 3:])
+            poses[:, :3, 3] = t + np.einsum("nij,nj->ni", R, delta_poses[:, :3])
+        return Values(poses, self.points + delta_points)
+
+
+@dataclass(frozen=True)
+class Between2D:
+    """Relative planar pose z_ij = T_i^-1 T_j (g2o EDGE_SE2): e = [R_z^T (R_i^T (t_j - t_i) - t_z),
+    wrap(theta_j - theta_i - theta_z)], the error of Z^-1 (T_i^-1 T_j) in ``[x, y, theta]``."""
+
+    keys: np.ndarray
+    measurement: np.ndarray
+    information: np.ndarray
+    kinds = (POSE, POSE)
+
+    def linearize(self, values: Values):
+        pi, pj = values.poses[self.keys[:, 0]], values.poses[self.keys[:, 1]]
+        z = self.measurement
+        ci, si = np.cos(pi[:, 2]), np.sin(pi[:, 2])
+        cz, sz = np.cos(z[:, 2]), np.sin(z[:, 2])
+        # the rotation R_z^T R_i^T = R(-(theta_i + theta_z)) and its derivative in theta_i
+        c, s = ci * cz - si * sz, si * cz + ci * sz
+        dx, dy = pj[:, 0] - pi[:, 0], pj[:, 1] - pi[:, 1]
+        e = np.empty((len(z), 3))
+        e[:, 0] = c * dx + s * dy - (cz * z[:, 0] + sz * z[:, 1])
+        e[:, 1] = -s * dx + c * dy - (-sz * z[:, 0] + cz * z[:, 1])
+        e[:, 2] = wrap(pj[:, 2] - pi[:, 2] - z[:, 2])
+        Jj = np.zeros((len(z), 3, 3))
+        Jj[:, 0, 0], Jj[:, 0, 1], Jj[:, 1, 0], Jj[:, 1, 1], Jj[:, 2, 2] = c, s, -s, c, 1.0
+        Ji = -Jj
+        Ji[:, 0, 2] = -s * dx + c * dy
+        Ji[:, 1, 2] = -c * dx - s * dy
+        return e, (Ji, Jj)
+
+
+@dataclass(frozen=True)
+class Prior2D:
+    """A planar pose prior: e = [R_z^T (t - t_z), wrap(theta - theta_z)]."""
+
+    keys: np.ndarray
+    measurement: np.ndarray
+    information: np.ndarray
+    kinds = (POSE,)
+
+    def linearize(self, values: Values):
+        p, z = values.poses[self.keys[:, 0]], self.measurement
+        c, s = np.cos(z[:, 2]), np.sin(z[:, 2])
+        dx, dy = p[:, 0] - z[:, 0], p[:, 1] - z[:, 1]
+        e = np.stack([c * dx + s * dy, -s * dx + c * dy, wrap(p[:, 2] - z[:, 2])], axis=1)
+        J = np.zeros((len(z), 3, 3))
+        J[:, 0, 0], J[:, 0, 1], J[:, 1, 0], J[:, 1, 1], J[:, 2, 2] = c, s, -s, c, 1.0
+        return e, (J,)
+
+
+@dataclass(frozen=True)
+class BearingRange2D:
+    """A bearing and range [rad, m] from planar pose i to point l (GTSAM's BearingRangeFactor2D):
+    e = [wrap(atan2(dy, dx) - theta_i - bearing), |d| - range], d = l - t_i in the world frame."""
+
+    keys: np.ndarray
+    measurement: np.ndarray
+    information: np.ndarray
+    kinds = (POSE, POINT)
+
+    def linearize(self, values: Values):
+        p, pt = values.poses[self.keys[:, 0]], values.points[self.keys[:, 1]]
+        d = pt - p[:, :2]
+        q = np.einsum("ni,ni->n", d, d)
+        r = np.sqrt(q)
+        e = np.stack(
+            [
+                wrap(np.arctan2(d[:, 1], d[:, 0]) - p[:, 2] - self.measurement[:, 0]),
+                r - self.measurement[:, 1],
+            ],
+            axis=1,
+        )
+        Jl = np.empty((len(r), 2, 2))
+        Jl[:, 0, 0], Jl[:, 0, 1] = -d[:, 1] / q, d[:, 0] / q
+        Jl[:, 1, 0], Jl[:, 1, 1] = d[:, 0] / r, d[:, 1] / r
+        Jp = np.zeros((len(r), 2, 3))
+        Jp[:, :, :2] = -Jl
+        Jp[:, 0, 2] = -1.0
+        return e, (Jp, Jl)
+
+
+@dataclass(frozen=True)
+class PointInPose2D:
+    """A point l seen in planar pose i's frame [m] (g2o EDGE_SE2_XY): e = R_i^T (l - t_i) - z."""
+
+    keys: np.ndarray
+    measurement: np.ndarray
+    information: np.ndarray
+    kinds = (POSE, POINT)
+
+    def linearize(self, values: Values):
+        p, pt = values.poses[self.keys[:, 0]], values.points[self.keys[:, 1]]
+        c, s = np.cos(p[:, 2]), np.sin(p[:, 2])
+        dx, dy = pt[:, 0] - p[:, 0], pt[:, 1] - p[:, 1]
+        e = np.stack([c * dx + s * dy, -s * dx + c * dy], axis=1) - self.measurement
+        Jl = np.empty((len(c), 2, 2))
+        Jl[:, 0, 0], Jl[:, 0, 1], Jl[:, 1, 0], Jl[:, 1, 1] = c, s, -s, c
+        Jp = np.zeros((len(c), 2, 3))
+        Jp[:, :, :2] = -Jl
+        Jp[:, 0, 2] = -s * dx + c * dy
+        Jp[:, 1, 2] = -c * dx - s * dy
+        return e, (Jp, Jl)
+
+
+@dataclass(frozen=True)
+class Between3D:
+    """Relative 3-D pose Z = T_i^-1 T_j in g2o's EDGE_SE3:QUAT convention: with D = Z^-1 T_i^-1 T_j,
+    e = [t_D, q_D vector part] (q_D = [w, v] with w >= 0), so that a small error rotation phi gives
+    q ~ phi / 2. Right perturbations: dD = D exp(xi_j), and dD = D exp(-Ad(A^-1) xi_i), A = T_i^-1 T_j."""
+
+    keys: np.ndarray
+    measurement: np.ndarray
+    information: np.ndarray
+    kinds = (POSE, POSE)
+
+    def linearize(self, values: Values):
+        Ti, Tj = values.poses[self.keys[:, 0]], values.poses[self.keys[:, 1]]
+        Z = self.measurement
+        RiT = np.swapaxes(Ti[:, :3, :3], 1, 2)
+        RA = RiT @ Tj[:, :3, :3]
+        tA = np.einsum("nij,nj->ni", RiT, Tj[:, :3, 3] - Ti[:, :3, 3])
+        RzT = np.swapaxes(Z[:, :3, :3], 1, 2)
+        RD = RzT @ RA
+        tD = np.einsum("nij,nj->ni", RzT, tA - Z[:, :3, 3])
+        q = so3.matrix_to_quat(RD)
+        w, v = q[:, 0], q[:, 1:]
+        E = len(Z)
+        e = np.concatenate([tD, v], axis=1)
+        Jj = np.zeros((E, 6, 6))
+        Jj[:, :3, :3] = RD
+        Jj[:, 3:, 3:] = 0.5 * (w[:, None, None] * np.eye(3) + so3.hat(v))
+        # Ad(A^-1) = [[R_A^T, -R_A^T hat(t_A)], [0, R_A^T]] in [rho, phi] order
+        RAT = np.swapaxes(RA, 1, 2)
+        ad = np.zeros((E, 6, 6))
+        ad[:, :3, :3] = RAT
+        ad[:, :3, 3:] = -RAT @ so3.hat(tA)
+        ad[:, 3:, 3:] = RAT
+        Ji = -Jj @ ad
+        return e, (Ji, Jj)
+
+
+def chi2(factor, values: Values) -> np.ndarray:
+    """Per-factor chi-square e^T Omega e (E,)."""
+    e, _ = factor.linearize(values)
+    return np.einsum("ni,nij,nj->n", e, factor.information, e)
+
+
+def batch(cls, keys, measurement, information):
+    """A factor batch of class ``cls`` with its arrays checked: ``keys`` (E, k) ints, ``information``
+    (E, r, r) symmetric, the measurement's rows matching."""
+    keys = np.asarray(keys, dtype=np.int64)
+    measurement = np.asarray(measurement, dtype=float)
+    information = np.asarray(information, dtype=float)
+    k = len(cls.kinds)
+    if keys.ndim != 2 or keys.shape[1] != k:
+        raise InputError(f"{cls.__name__}: keys must have shape (E, {k}), got {keys.shape}")
+    E = len(keys)
+    if information.ndim != 3 or information.shape[0] != E or information.shape[1] != information.shape[2]:
+        raise InputError(f"{cls.__name__}: information must have shape (E, r, r) with E = {E}")
+    if measurement.shape[0] != E:
+        raise InputError(f"{cls.__name__}: measurement must have {E} rows, got {measurement.shape[0]}")
+    if not (np.all(np.isfinite(measurement)) and np.all(np.isfinite(information))):
+        raise InputError(f"{cls.__name__}: measurement and information must be finite")
+    if not np.allclose(information, np.swapaxes(information, 1, 2), rtol=1e-9, atol=1e-12):
+        raise InputError(f"{cls.__name__}: information matrices must be symmetric")
+    return cls(keys, measurement, information)
