@@ -7,7 +7,7 @@ import importlib
 from ..errors import SettingsError
 from .base import Pipeline
 
-_MODULES: tuple[str, ...] = ("pf_localization", "dead_reckoning")
+_MODULES: tuple[str, ...] = ("pf_localization", "dead_reckoning", "graph_slam")
 
 
 def _load() -> dict[str, Pipeline]:

@@ -1,0 +1,40 @@
+"""The graph-slam pipeline through the runner: optimized.g2o read back by GTSAM, metrics, layout."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from conftest import reference
+from locmap.data.formats.posegraph import read_graph
+from locmap.pipelines import runner
+from locmap.pipelines.graph_slam import PIPELINE, graph_recording
+
+
+def test_graph_slam_writes_optimized_g2o_that_gtsam_reads(data, tmp_path):
+    gtsam = reference("gtsam")
+    path = data / "posegraph" / "intel.g2o"
+    out = tmp_path / "run"
+    metrics = runner.run(PIPELINE, graph_recording(path), {}, out, dataset="intel-graph", report=False)
+    written = json.loads((out / "metrics.json").read_text())
+    assert written["final_cost"] == pytest.approx(metrics["final_cost"])
+    assert metrics["final_cost"] < metrics["initial_cost"]
+    assert metrics["iterations"] >= 1 and metrics["solve_s"] > 0
+    original, optimized = read_graph(path), read_graph(out / "optimized.g2o")
+    np.testing.assert_array_equal(optimized.ids, np.sort(original.ids))
+    np.testing.assert_array_equal(optimized.edge_ids, original.edge_ids)
+    np.testing.assert_array_equal(optimized.measurements, original.measurements)
+    graph, values = gtsam.readG2o(str(out / "optimized.g2o"), False)
+    assert 2 * graph.error(values) == pytest.approx(metrics["final_cost"], rel=1e-3)
+    est = np.load(out / "estimate.npz")
+    np.testing.assert_array_equal(est["t"], np.arange(len(original.ids), dtype=float))
+
+
+def test_graph_slam_rejects_a_recording():
+    from locmap.data.recording import Recording
+    from locmap.errors import SettingsError
+
+    with pytest.raises(SettingsError, match="pose-graph"):
+        PIPELINE.run(Recording("r", {}), PIPELINE.resolve({}), np.random.default_rng(0), None)
