@@ -34,6 +34,7 @@ from .._checks import as_covariance, as_matrix
 from ..errors import InputError
 from ..estimation.particles import RESAMPLERS, ParticleSet
 from ..geometry.angles import wrap
+from ..models.motion import Unicycle
 
 _LOG_2PI = math.log(2.0 * math.pi)
 
@@ -165,6 +166,28 @@ class MCL:
         if inject:  # start the averages afresh so the injection does not repeat every resampling
             ws = wf = 0.0
         return MCLBelief(ParticleSet(states, np.full(n, -math.log(n))), ws, wf), True
+
+
+@dataclass(frozen=True)
+class TurnScaledUnicycle:
+    """The unicycle with a per-particle turn-rate scale k as a fourth state: x = [x, y, theta, k].
+
+    Input ``u = [ds, dtheta, dk]`` (commanded travel [m] and turn [rad], and the random-walk step of k): k'
+    = k + dk, then the pose moves by ``locmap.models.motion.Unicycle`` with [ds, k' dtheta]. For robots that
+    turn by a persistent fraction of the commanded rate (MR.CLAM); the particles estimate k as they run.
+    """
+
+    base: Unicycle = Unicycle()
+
+    def f(self, x, u) -> np.ndarray:
+        """Next states ``(..., 4)`` from states ``(..., 4)`` and inputs ``(..., 3)``."""
+        x = np.asarray(x, dtype=float)
+        u = np.asarray(u, dtype=float)
+        if x.shape[-1] != 4 or u.shape[-1] != 3:
+            raise InputError(f"x must be (..., 4) and u (..., 3), got {x.shape} and {u.shape}")
+        k = x[..., 3] + u[..., 2]
+        pose = self.base.f(x[..., :3], np.stack([u[..., 0], k * u[..., 1]], axis=-1))
+        return np.concatenate([pose, k[..., None]], axis=-1)
 
 
 def uniform_states(extent, n: int, rng: np.random.Generator, extra=None) -> np.ndarray:

@@ -1,8 +1,9 @@
 """Pipeline ``pf-localization``: Monte Carlo localization against the known landmark map.
 
 Odometry (held velocity commands or increments) drives the unicycle motion model with per-particle input
-noise; range-bearing readings of known landmarks reweight the particles (unknown ids are skipped and
-counted). Motion steps are merged over at most ``merge_dt`` seconds of data (their increments and input
+noise, optionally with a per-particle turn-rate scale calibrated online (``TurnScaledUnicycle``, setting
+``turn_scale``); range-bearing readings of known landmarks reweight the particles (unknown ids are skipped
+and counted). Motion steps are merged over at most ``merge_dt`` seconds of data (their increments and input
 covariances add), so the cost does not grow with the odometry rate. Started uniform over the map's extent
 (global localization) unless ``init=truth``. Estimates (weighted mean and covariance, the heading on the
 circle) after every measurement update and every merged motion step.
@@ -17,7 +18,7 @@ import numpy as np
 from ..data.recording import Recording
 from ..errors import SettingsError
 from ..estimation.particles import ParticleSet
-from ..localization.particle import MCL, MCLBelief, point_log_likelihood
+from ..localization.particle import MCL, MCLBelief, TurnScaledUnicycle, point_log_likelihood
 from ..models.motion import Unicycle
 from ..models.sensors import RangeBearing
 from .base import Pipeline, Result, Setting
@@ -29,6 +30,8 @@ SETTINGS = (
     Setting(
         "alpha", [0.05, 0.02, 0.02, 0.005], "", "unicycle input noise (a1 rad, a2 rad^2/m, a3 m, a4 m^2/rad)"
     ),
+    Setting("turn_scale", [1.0, 1.0], "", "turn-rate scale k: uniform prior bounds (4th state; [1, 1]: off)"),
+    Setting("turn_scale_walk", 0.0, "1/sqrt(s)", "random-walk density of the turn-rate scale"),
     Setting("range_std", 0.15, "m", "range noise standard deviation"),
     Setting("bearing_std", 0.05, "rad", "bearing noise standard deviation"),
     Setting(
@@ -38,7 +41,7 @@ SETTINGS = (
     Setting("margin", 1.0, "m", "margin around the landmarks' bounding box for the uniform prior"),
     Setting("resample_threshold", 0.5, "", "resample when ESS < threshold * particles"),
     Setting("kld", True, "", "KLD-adaptive particle count at resampling"),
-    Setting("n_min", 200, "", "KLD minimum particle count"),
+    Setting("n_min", 300, "", "KLD minimum particle count"),
     Setting("alpha_fast", 0.1, "", "kidnapping recovery: fast likelihood average rate (0: no injection)"),
     Setting("alpha_slow", 0.002, "", "kidnapping recovery: slow likelihood average rate"),
     Setting("merge_dt", 0.1, "s", "merge motion steps over at most this much data time"),
@@ -65,8 +68,11 @@ def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> R
         alpha_slow=float(settings["alpha_slow"]),
         alpha_fast=float(settings["alpha_fast"]),
     )
-    belief = _initial(rec, mcl, n, settings["init"], rng)
-    model = Unicycle()
+    extra = np.array([settings["turn_scale"]], dtype=float)
+    walk_q = float(settings["turn_scale_walk"]) ** 2
+    belief = _initial(rec, mcl, n, settings["init"], extra, rng)
+    model = TurnScaledUnicycle()
+    base = Unicycle()
     sensor = RangeBearing()
     alpha = settings["alpha"]
     R = np.diag([float(settings["range_std"]) ** 2, float(settings["bearing_std"]) ** 2])
@@ -76,7 +82,7 @@ def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> R
     stream = rec["landmarks"]
     ts, means, covs, sizes = [], [], [], []
     counters = {"measurements": 0, "unknown_ids": 0, "updates": 0, "resamplings": 0, "motion_steps": 0}
-    u_sum, U_sum, t_start, t_last = np.zeros(2), np.zeros((2, 2)), None, None
+    u_sum, U_sum, t_start, t_last = np.zeros(3), np.zeros((3, 3)), None, None
 
     def record(t: float, b: MCLBelief) -> None:
         ts.append(t)
@@ -91,7 +97,7 @@ def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> R
         b = mcl.predict(b, model, u_sum, U_sum, rng)
         counters["motion_steps"] += 1
         record(t_last, b)
-        u_sum, U_sum, t_start = np.zeros(2), np.zeros((2, 2)), None
+        u_sum, U_sum, t_start = np.zeros(3), np.zeros((3, 3)), None
         return b
 
     for step in progress(walk(rec, odo, ("landmarks",)), desc="pf-localization"):
@@ -101,8 +107,9 @@ def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> R
                 belief = flush(belief)
             if t_start is None:
                 t_start = step.t - step.dt
-            u_sum = u_sum + u
-            U_sum = U_sum + model.input_noise(u, alpha)
+            u_sum[:2] += u
+            U_sum[:2, :2] += base.input_noise(u, alpha)
+            U_sum[2, 2] += walk_q * step.dt
             t_last = step.t
             continue
         ids, z = _readings(stream, step.index)
@@ -118,7 +125,7 @@ def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> R
         )
         belief, _ = mcl.update(belief, ll, int(np.sum(known)))
         counters["updates"] += 1
-        belief, did = mcl.resample(belief, rng)
+        belief, did = mcl.resample(belief, rng, extra)
         counters["resamplings"] += int(did)
         record(step.t, belief)
     belief = flush(belief)
@@ -136,14 +143,15 @@ def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> R
     )
 
 
-def _initial(rec: Recording, mcl: MCL, n: int, init, rng) -> MCLBelief:
+def _initial(rec: Recording, mcl: MCL, n: int, init, extra, rng) -> MCLBelief:
     if init == "uniform":
-        return mcl.uniform(n, rng)
+        return mcl.uniform(n, rng, extra)
     if init == "truth":
         if rec.groundtruth is None:
             raise SettingsError("init=truth needs ground truth in the recording")
         x0 = rec.groundtruth.planar[0]
-        states = x0 + rng.standard_normal((n, 3)) * np.array([0.05, 0.05, 0.02])
+        pose = x0 + rng.standard_normal((n, 3)) * np.array([0.05, 0.05, 0.02])
+        states = np.column_stack([pose, rng.uniform(extra[0, 0], extra[0, 1], n)])
         return MCLBelief(ParticleSet.uniform(states))
     raise SettingsError(f"init must be 'uniform' or 'truth', got {init!r}")
 
