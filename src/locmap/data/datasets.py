@@ -17,6 +17,7 @@ from typing import NamedTuple
 
 from ..errors import SettingsError
 from .disk import is_recording_folder, jsonable, read_recording, recording_subfolders
+from .loaders.android import android_names, load_android
 from .loaders.mrclam import is_mrclam_folder, load_mrclam, load_mrclam_robot
 from .loaders.plaza import load_plaza, plaza_runs
 from .loaders.victoria_park import is_victoria_park_folder, load_victoria_park
@@ -88,7 +89,7 @@ DATASETS: dict[str, Dataset] = {
         Dataset("intel-graph", "posegraph/intel.g2o", "graph", "Intel Research Lab 2-D pose graph"),
         Dataset("sphere2500", "posegraph/sphere2500.g2o", "graph", "Sphere 3-D pose graph, 2500 poses"),
         Dataset("garage", "posegraph/parking-garage.g2o", "graph", "Parking garage 3-D pose graph"),
-        Dataset("android2021", "gnss/android", "gnss", "Smartphone Decimeter Challenge 2021 excerpt"),
+        Dataset("android2021", "gnss/android", "recording", "Smartphone Decimeter Challenge 2021 excerpt"),
         Dataset("rinex0759", "gnss/rinex", "gnss", "RINEX 2.10 observations + navigation, GEONET 0759, 1 h"),
         Dataset(
             "planetary3",
@@ -104,6 +105,7 @@ FORMATS = {
     "mrclam": "UTIAS MR.CLAM dataset folder",
     "victoria-park": "Victoria Park folder (aa3_dr.mat, VictoriaParkSinSincronizar.mat)",
     "plaza": "Plaza folder (<RUN>_DR.txt, <RUN>_TD.txt, <RUN>_.mat)",
+    "android": "Android GNSS folder (<NAME>_derived.csv, <NAME>_ground_truth.csv)",
     "carmen": "CARMEN log (.log or .log.gz)",
     "mines": "MINES log (.dat, one scan per line)",
     "graph": "pose graph text (g2o, TORO or GTSAM)",
@@ -173,6 +175,8 @@ def detect_format(path) -> str:
             return "victoria-park"
         if plaza_runs(path):
             return "plaza"
+        if android_names(path):
+            return "android"
         if recording_subfolders(path):
             return "recordings"
     else:
@@ -217,6 +221,8 @@ def load_recording(
         rec = load_plaza(path, run if run is not None else (entry.run if entry else None))
     elif fmt == "victoria-park":
         rec = load_victoria_park(path)
+    elif fmt == "android":
+        rec = load_android(path)
     elif fmt == "recording":
         rec = read_recording(path)
     elif fmt == "carmen":
