@@ -159,7 +159,8 @@ def _run(args) -> int:
         return 0
     if not args.dataset:
         raise SettingsError("--dataset is required (a short name from 'locmap datasets list', or a path)")
-    from .data.datasets import load_recording, resolve
+    from .data.datasets import detect_format, load_recording, resolve
+    from .data.recording import Recording
     from .pipelines.base import parse_assignment
     from .pipelines.runner import run
 
@@ -173,7 +174,10 @@ def _run(args) -> int:
         except ValueError:
             raise SettingsError(f"--robot expects a number or 'all', got {args.robot!r}") from None
     path = resolve(args.dataset, data_dir=args.data_dir)
-    recordings = load_recording(args.dataset, robot=robot, run=args.run_name, data_dir=args.data_dir)
+    if detect_format(path) == "graph":  # graph pipelines read the file named in the metadata
+        recordings = Recording(path.name, {}, metadata={"graph": str(path)})
+    else:
+        recordings = load_recording(args.dataset, robot=robot, run=args.run_name, data_dir=args.data_dir)
     if isinstance(recordings, list) and robot is None:
         if len(recordings) != 1:
             raise SettingsError(

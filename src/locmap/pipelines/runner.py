@@ -108,7 +108,7 @@ def _run_one(pipeline, rec, settings, folder, dataset, robot, seed, report, prog
         "robot": robot,
         "steps": int(len(result.t)),
         "runtime_s": runtime,
-        "realtime_factor": rec.duration / runtime if runtime > 0 else None,
+        "realtime_factor": rec.duration / runtime if runtime > 0 and rec.duration > 0 else None,
         "settings": settings,
     }
     series = {}
