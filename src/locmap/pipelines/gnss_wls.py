@@ -1,0 +1,171 @@
+"""Pipeline ``gnss-wls``: per-epoch GNSS position and receiver clock bias by weighted least squares.
+
+Each epoch of the ``pseudoranges`` stream (corrected pseudoranges, satellite ECEF positions, reported
+uncertainties) is solved alone by ``locmap.positioning.multilateration.multilaterate`` with weights
+1 / sigma^2 from the reported uncertainties, the Earth-rotation correction and a robust loss; its DOP comes
+from ``locmap.positioning.dop``. The estimate is in the local ENU frame at the first ground-truth point
+(``metadata["enu_origin"]``; else at the first fix). Files: ``estimate.tum`` (ENU, with the up component),
+``estimate.csv`` (t, ECEF, geodetic) and ``epochs.csv`` (clock bias, DOPs, satellites per epoch).
+"""
+
+from __future__ import annotations
+
+import io
+
+import numpy as np
+from matplotlib.figure import Figure
+
+from ..data.formats.tum import LAYOUT
+from ..data.recording import Recording
+from ..errors import GeometryError, SettingsError
+from ..geometry.wgs84 import R_enu_ecef, ecef_to_enu, ecef_to_geodetic
+from ..positioning.dop import dop
+from ..positioning.multilateration import multilaterate
+from ..report.html import Section
+from .base import Pipeline, Result, Setting
+
+CSV_HEADER = "t,x_ecef,y_ecef,z_ecef,lat_deg,lon_deg,height_m"
+
+
+def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> Result:
+    if "pseudoranges" not in rec:
+        raise SettingsError(f"recording {rec.name!r} has no pseudoranges stream (an Android GNSS log)")
+    loss = settings["loss"] if settings["loss"] not in ("none", None) else None
+    if loss not in (None, "huber", "cauchy"):
+        raise SettingsError(f"loss must be none, huber or cauchy, got {settings['loss']!r}")
+    min_sats = int(settings["min_satellites"])
+    if min_sats < 4:
+        raise SettingsError(f"min_satellites must be at least 4, got {min_sats}")
+    s = rec["pseudoranges"]
+    t, fixes, covs, rows = [], [], [], []
+    failed = 0
+    x0 = np.zeros(4)
+    for i in progress(range(len(s)), total=len(s), desc="gnss-wls"):
+        row = s.row(i)
+        if len(row["pseudorange"]) < min_sats:
+            failed += 1
+            continue
+        try:
+            fix = multilaterate(
+                row["sat_xyz"],
+                row["pseudorange"],
+                row["sigma"],
+                x0=x0,
+                earth_rotation=bool(settings["earth_rotation"]),
+                loss=loss,
+                loss_scale=float(settings["loss_scale"]),
+            )
+            d = dop(row["sat_xyz"], fix.x[:3])
+        except GeometryError:
+            failed += 1
+            continue
+        x0 = fix.x
+        t.append(s.t[i])
+        fixes.append(fix.x)
+        covs.append(fix.cov)
+        rows.append((fix.x[3], d.gdop, d.pdop, d.hdop, d.vdop, d.tdop, len(row["pseudorange"])))
+    if not fixes:
+        raise SettingsError(f"recording {rec.name!r}: no epoch could be solved")
+    t, x, P = np.asarray(t), np.asarray(fixes), np.asarray(covs)
+    lat, lon, h = ecef_to_geodetic(x[:, :3])
+    origin = rec.metadata.get("enu_origin") or (float(lat[0]), float(lon[0]), float(h[0]))
+    enu = ecef_to_enu(x[:, :3], *origin)
+    R = R_enu_ecef(origin[0], origin[1])
+    cov_enu = R @ P[:, :3, :3] @ R.T
+    extra, sections = {}, []
+    if rec.groundtruth is not None and len(rec.groundtruth):
+        extra, sections = _score(t, enu, rec)
+    epochs = np.column_stack([t, np.asarray(rows)])
+    files = {
+        "estimate.tum": _tum(t, enu),
+        "estimate.csv": _csv(CSV_HEADER, np.column_stack([t, x[:, :3], np.rad2deg(lat), np.rad2deg(lon), h])),
+        "epochs.csv": _csv("t,clock_bias_m,gdop,pdop,hdop,vdop,tdop,satellites", epochs),
+    }
+    extra.update(
+        clock_bias_m_mean=float(np.mean(x[:, 3])),
+        hdop_mean=float(np.mean(epochs[:, 4])),
+        pdop_mean=float(np.mean(epochs[:, 3])),
+    )
+    counters = {
+        "epochs": len(s),
+        "epochs_solved": len(t),
+        "epochs_failed": failed,
+        "pseudoranges_used": int(np.sum(epochs[:, 7])),
+    }
+    return Result(
+        t,
+        enu,
+        cov_enu,
+        ("x", "y", "z"),
+        counters=counters,
+        sections=sections,
+        files=files,
+        extra_metrics=extra,
+    )
+
+
+def _score(t, enu, rec):
+    """Horizontal and vertical errors against the ground truth (ENU) at the solved epochs inside its span."""
+    gt = rec.groundtruth
+    inside = gt.covers(t)
+    if not np.any(inside):
+        return {}, []
+    truth = gt.interpolate(t[inside]).xyz
+    err = enu[inside] - truth
+    horiz = np.hypot(err[:, 0], err[:, 1])
+    metrics = {
+        "horizontal_rmse_m": float(np.sqrt(np.mean(horiz**2))),
+        "horizontal_p95_m": float(np.percentile(horiz, 95)),
+        "vertical_rmse_m": float(np.sqrt(np.mean(err[:, 2] ** 2))),
+        "vertical_mean_m": float(np.mean(err[:, 2])),
+    }
+    fig = Figure(figsize=(7, 3.5))
+    ax = fig.add_subplot(1, 1, 1)
+    for k, name in enumerate(("east", "north", "up")):
+        ax.plot(t[inside] - t[0], err[:, k], marker="o", label=name)
+    ax.set_xlabel("time since first fix [s]")
+    ax.set_ylabel("error [m]")
+    ax.legend()
+    sec = Section(
+        "GNSS errors against ground truth",
+        [
+            "Per-epoch weighted least-squares fixes against the ground truth in the local ENU frame. "
+            "The vertical error holds whatever offset the ground truth's height carries."
+        ],
+        tables=[[["metric", "value"]] + [[k, v] for k, v in metrics.items()]],
+        figures=[("gnss_errors", fig, "East, north and up errors per epoch")],
+    )
+    return metrics, [sec]
+
+
+def _tum(t, enu) -> bytes:
+    quat = np.tile([0.0, 0.0, 0.0, 1.0], (len(t), 1))
+    return _csv(f"# {LAYOUT}", np.column_stack([t, enu, quat]), delimiter=" ")
+
+
+def _csv(header: str, values: np.ndarray, delimiter: str = ",") -> bytes:
+    buf = io.StringIO()
+    np.savetxt(
+        buf,
+        values,
+        fmt="%.9f",
+        delimiter=delimiter,
+        header=header,
+        comments="",
+    )
+    return buf.getvalue().encode()
+
+
+PIPELINE = Pipeline(
+    "gnss-wls",
+    "GNSS position and clock bias per epoch by weighted least squares on corrected pseudoranges",
+    settings=(
+        Setting("loss", "cauchy", "", "robust loss on the whitened residuals: none, huber or cauchy"),
+        Setting("loss_scale", 1.0, "sigma", "where the robust loss starts to downweight, in reported sigmas"),
+        Setting(
+            "earth_rotation", True, "", "rotate satellites by the Earth's turn during the signal's flight"
+        ),
+        Setting("min_satellites", 5, "", "epochs with fewer pseudoranges are skipped"),
+    ),
+    run=run,
+)
