@@ -7,7 +7,13 @@ import importlib
 from ..errors import SettingsError
 from .base import Pipeline
 
-_MODULES: tuple[str, ...] = ("pf_localization", "dead_reckoning", "graph_slam", "gnss_wls", "ekf_localization", "ukf_localization")
+_MODULES: tuple[str, ...] = (
+    "pf_localization",
+    "dead_reckoning",
+    "graph_slam",
+    "ekf_localization",
+    "ukf_localization",
+)
 
 
 def _load() -> dict[str, Pipeline]:

@@ -1,0 +1,1 @@
+"""Localization against a known map: EKF/UKF, particle (MCL) and grid filters."""

@@ -1,0 +1,17 @@
+"""ukf-localization: the settings and loop of ekf-localization with the unscented Kalman filter.
+
+Input noise is propagated by augmenting the sigma points with it (``locmap.estimation.ukf``); no Jacobian is
+used. Smoothing is the EKF's (``smooth`` is refused here).
+"""
+
+from __future__ import annotations
+
+from .base import Pipeline
+from .ekf_localization import SETTINGS, run_localization
+
+PIPELINE = Pipeline(
+    "ukf-localization",
+    "UKF against the known landmark map, commands calibrated online, NIS-gated range-bearing updates",
+    settings=SETTINGS,
+    run=run_localization("ukf"),
+)
