@@ -11,8 +11,10 @@ _MODULES: tuple[str, ...] = (
     "pf_localization",
     "dead_reckoning",
     "graph_slam",
+    "gnss_wls",
     "ekf_localization",
     "ukf_localization",
+    "ekf_slam",
 )
 
 

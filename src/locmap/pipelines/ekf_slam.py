@@ -1,0 +1,332 @@
+"""Pipeline ``ekf-slam``: EKF-SLAM (``locmap.slam.ekf_slam``) over a recording's odometry and point readings.
+
+Readings come from a ``landmarks`` stream (MR.CLAM, the simulator: known association by id, ``association
+=known``) or a ``detections`` stream (Victoria Park's trees: unknown association by gated nearest
+neighbour). The motion model follows the odometry: velocity commands drive the unicycle, wheel travels the
+differential drive, speed and steering the Ackermann car (``metadata["car"]``: wheelbase L, rear-left
+encoder offset H, laser at a, b). The map frame is the start pose (``init=origin``) unless ``init=truth``.
+
+Settings left at ``null`` take the dataset's profile (``PROFILES``); the values used are in metrics.json
+under ``profile``. Beside the runner's scores (in the data frame), ``ate_aligned_rmse_m`` is the position
+error after the SE(2) alignment of the whole path to the ground truth, ``landmark_rmse_m`` the map error
+after aligning the estimated landmarks to the surveyed ones, and ``gnss_rmse_m`` the error against the
+GPS fixes (outliers beyond ``gnss_outlier`` m after a first alignment dropped) where a ``gnss`` stream exists.
+The estimated map is written to ``landmarks.csv`` (id, x, y, var_x, cov_xy, var_y; id -1 where unknown).
+"""
+
+from __future__ import annotations
+
+import io
+import math
+
+import numpy as np
+
+from ..data.recording import Recording
+from ..errors import SettingsError
+from ..evaluation.align import se2_alignment
+from ..models.drives import Ackermann, DifferentialDrive
+from ..models.motion import Unicycle
+from ..models.sensors import RangeBearing
+from ..plot import figures
+from ..report.html import Section
+from ..slam.ekf_slam import EkfSlam
+from .base import Pipeline, Result, Setting
+from .odometry import HELD, odometry_stream, walk
+
+PROFILES = {
+    "landmarks": {
+        "association": "known",
+        "range_std": 0.15,
+        "bearing_std": 0.05,
+        "alpha": [0.05, 0.02, 0.02, 0.005],
+        "k_wheel": 1e-4,
+        "k_encoder": 1e-3,
+        "steering_std": 0.01,
+        "gate": 0.9999,
+        "new_gate": 0.9999,
+        "min_range": 0.0,
+        "max_range": 1e9,
+        "confirm": 3,
+        "max_misses": 3,
+        "patience": 20,
+    },
+    "detections": {
+        "association": "unknown",
+        "range_std": 1.0,
+        "bearing_std": 0.05,
+        "alpha": [0.05, 0.02, 0.02, 0.005],
+        "k_wheel": 1e-4,
+        "k_encoder": 0.01,
+        "steering_std": 0.03,
+        "gate": 0.99,
+        "new_gate": 0.9999,
+        "min_range": 1.0,
+        "max_range": 30.0,
+        "confirm": 3,
+        "max_misses": 4,
+        "patience": 25,
+    },
+}
+
+SETTINGS = (
+    Setting("init", "origin", "", "origin (the map frame is the start pose) or truth"),
+    Setting("association", None, "", "known (by id) or unknown (gated nearest neighbour)"),
+    Setting("range_std", None, "m", "range noise standard deviation"),
+    Setting("bearing_std", None, "rad", "bearing noise standard deviation"),
+    Setting("alpha", None, "", "unicycle input noise for velocity odometry (a1 rad, a2 rad^2/m, a3 m, a4)"),
+    Setting("k_wheel", None, "m^2/m", "differential drive: wheel travel variance per metre"),
+    Setting("k_encoder", None, "m^2/m", "Ackermann: encoder travel variance per metre"),
+    Setting("steering_std", None, "rad", "Ackermann: steering noise per step"),
+    Setting("gate", None, "", "chi-square gate probability of an association (known: outlier rejection)"),
+    Setting("new_gate", None, "", "unknown association: a reading outside this gate starts a landmark"),
+    Setting("min_range", None, "m", "readings nearer than this are ignored"),
+    Setting("max_range", None, "m", "readings farther than this are ignored (also the visibility range)"),
+    Setting("confirm", None, "", "associations that confirm a landmark"),
+    Setting("max_misses", None, "", "misses that remove a tentative landmark"),
+    Setting("patience", None, "", "scans after which a still tentative landmark is removed"),
+    Setting("gnss_outlier", 10.0, "m", "GPS fixes farther than this from the aligned path are not scored"),
+)
+
+
+def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> Result:
+    """Run EKF-SLAM over ``rec``; see the module docstring."""
+    kind, s = profile(rec, settings)
+    motion = Motion(rec, s)
+    sensor = RangeBearing(offset=laser_offset(rec))
+    R = np.diag([float(s["range_std"]) ** 2, float(s["bearing_std"]) ** 2])
+    pose0 = initial_pose(rec, settings["init"])
+    slam = EkfSlam(pose0, np.diag([1e-9, 1e-9, 1e-9]), sensor, R)
+    stream = rec[kind]
+    known = s["association"] == "known"
+    fov = math.pi if kind == "detections" else 2.0 * math.pi
+    counters = dict.fromkeys(
+        ("readings", "out_of_range", "updates", "gated_out", "new", "discarded", "removed"), 0
+    )
+    ts, means, covs, last = [], [], [], -math.inf
+
+    for step in progress(walk(rec, motion.stream, (kind,)), desc="ekf-slam"):
+        if step.u is not None:
+            u, U = motion.step(step)
+            slam.predict(motion.model, u, U)
+            if step.t - last < 0.1:
+                continue
+        else:
+            labels, Z = readings(stream, step.index)
+            inside = (Z[:, 0] >= s["min_range"]) & (Z[:, 0] <= s["max_range"])
+            counters["readings"] += len(Z)
+            counters["out_of_range"] += int(np.count_nonzero(~inside))
+            if known:
+                used, new, rejected = slam.observe_known(labels[inside], Z[inside], gate=float(s["gate"]))
+                counters["updates"] += used
+                counters["new"] += new
+                counters["gated_out"] += rejected
+            else:
+                a = slam.observe_unknown(
+                    Z[inside],
+                    gate=float(s["gate"]),
+                    new_gate=float(s["new_gate"]),
+                    confirm=int(s["confirm"]),
+                    max_misses=int(s["max_misses"]),
+                    patience=int(s["patience"]),
+                    max_range=float(s["max_range"]),
+                    fov=fov,
+                )
+                counters["updates"] += a.matched
+                counters["new"] += int(np.count_nonzero(a.new))
+                counters["discarded"] += a.discarded
+                counters["removed"] += a.removed
+        ts.append(step.t)
+        means.append(slam.pose)
+        covs.append(slam.pose_cov)
+        last = step.t
+    if not ts:
+        raise SettingsError(f"recording {rec.name!r} has no odometry or readings to run on")
+    counters["landmarks"] = slam.size
+    ids, xy, lcov = slam.labels, slam.landmarks, slam.landmark_covs
+    if not known:
+        ok = slam.hits >= int(s["confirm"])
+        ids, xy, lcov = ids[ok], xy[ok], lcov[ok]
+        counters["landmarks_confirmed"] = int(np.count_nonzero(ok))
+    t, mean, cov = np.asarray(ts), np.asarray(means), np.asarray(covs)
+    extra, sections = evaluate(rec, t, mean, ids, xy, float(settings["gnss_outlier"]))
+    return Result(
+        t,
+        mean,
+        cov,
+        counters=counters,
+        sections=sections,
+        files={"landmarks.csv": landmarks_csv(ids, xy, lcov)},
+        extra_metrics={"profile": s, **extra},
+    )
+
+
+# --- glue shared with the fastslam pipeline ----------------------------------------------------------------
+
+
+def profile(rec: Recording, settings: dict) -> tuple[str, dict]:
+    """The reading stream (``landmarks`` or ``detections``) and the settings with nulls from its profile."""
+    kind = "detections" if "detections" in rec else "landmarks" if "landmarks" in rec else None
+    if kind is None:
+        raise SettingsError(f"recording {rec.name!r} has no landmarks or detections stream to map")
+    s = {k: (PROFILES[kind][k] if v is None else v) for k, v in settings.items() if k in PROFILES[kind]}
+    if s["association"] not in ("known", "unknown"):
+        raise SettingsError(f"association must be 'known' or 'unknown', got {s['association']!r}")
+    if kind == "detections" and s["association"] == "known":
+        raise SettingsError("the detections stream has no ids: use association=unknown")
+    for name in ("range_std", "bearing_std", "max_range"):
+        value = s[name]
+        if isinstance(value, bool) or not isinstance(value, int | float) or not value > 0:
+            raise SettingsError(f"setting {name} must be a positive number, got {value!r}")
+    for name in ("gate", "new_gate"):
+        if not isinstance(s[name], int | float) or not 0 < s[name] < 1:
+            raise SettingsError(f"setting {name} must be a probability in (0, 1), got {s[name]!r}")
+    return kind, s
+
+
+class Motion:
+    """The recording's odometry as (model, u, U) per walk step: unicycle, differential drive or Ackermann."""
+
+    def __init__(self, rec: Recording, s: dict):
+        self.stream = odometry_stream(rec)
+        self.s = s
+        if self.stream == "speed_steering":
+            car = rec.metadata.get("car")
+            if not isinstance(car, dict) or not {"L", "H"} <= set(car):
+                raise SettingsError(f"recording {rec.name!r}: speed_steering needs metadata car L and H")
+            self.model = Ackermann(wheelbase=float(car["L"]), encoder_offset=float(car["H"]))
+        elif self.stream == "wheels":
+            if "wheel_base" not in rec.metadata:
+                raise SettingsError(f"recording {rec.name!r}: wheel odometry needs metadata wheel_base")
+            self.model = DifferentialDrive(float(rec.metadata["wheel_base"]))
+        elif self.stream in ("velocity", "increments"):
+            self.model = Unicycle()
+        else:
+            raise SettingsError(f"{self.stream!r} odometry is not supported by the SLAM pipelines")
+
+    def step(self, step) -> tuple[np.ndarray, np.ndarray]:
+        """The model input u and its covariance U over one walk step."""
+        s = self.s
+        if self.stream == "speed_steering":
+            u = self.model.from_velocity(step.u[0], step.u[1], step.dt)
+            return u, self.model.input_noise(u, float(s["k_encoder"]), float(s["steering_std"]))
+        if self.stream == "wheels":
+            return step.u, self.model.input_noise(step.u, float(s["k_wheel"]), floor=1e-12)
+        u = step.u * step.dt if self.stream in HELD else step.u
+        return u, self.model.input_noise(u, s["alpha"])
+
+
+def laser_offset(rec: Recording) -> np.ndarray:
+    """The range-bearing sensor's mounting [x, y, theta] on the robot: Victoria Park's (a, b, 0), else 0."""
+    car = rec.metadata.get("car")
+    if isinstance(car, dict) and {"a", "b"} <= set(car):
+        return np.array([float(car["a"]), float(car["b"]), 0.0])
+    return np.zeros(3)
+
+
+def initial_pose(rec: Recording, init) -> np.ndarray:
+    """The start pose: the origin of the map frame, or the ground truth's first pose (``init=truth``)."""
+    if init == "origin":
+        return np.zeros(3)
+    if init == "truth":
+        if rec.groundtruth is None:
+            raise SettingsError("init=truth needs ground truth in the recording")
+        return rec.groundtruth.interpolate(np.array([rec.span[0]])).planar[0]
+    raise SettingsError(f"init must be 'origin' or 'truth', got {init!r}")
+
+
+def readings(stream, i: int) -> tuple[np.ndarray, np.ndarray]:
+    """Ids (k,) (-1 without ids) and readings [range, bearing] (k, 2) of event ``i``."""
+    row = stream.row(i)
+    z = np.column_stack([np.atleast_1d(row["range"]), np.atleast_1d(row["bearing"])]).astype(float)
+    ids = np.atleast_1d(np.asarray(row["id"], dtype=np.int64)) if "id" in row else np.full(len(z), -1)
+    return ids, z
+
+
+def landmarks_csv(ids, xy, covs) -> bytes:
+    """``id,x,y,var_x,cov_xy,var_y`` rows [m, m^2] of a landmark map."""
+    buf = io.StringIO()
+    buf.write("id,x,y,var_x,cov_xy,var_y\n")
+    for i, p, c in zip(ids, xy, covs, strict=True):
+        buf.write(f"{int(i)},{p[0]:.6f},{p[1]:.6f},{c[0, 0]:.6e},{c[0, 1]:.6e},{c[1, 1]:.6e}\n")
+    return buf.getvalue().encode()
+
+
+def evaluate(rec: Recording, t, mean, ids, xy, gnss_outlier: float) -> tuple[dict, list[Section]]:
+    """Aligned trajectory and map errors against what the recording offers (module docstring)."""
+    out, paragraphs = {}, []
+    aligned_path, truth, lm_true = None, None, None
+    if rec.groundtruth is not None:
+        inside = (t >= rec.groundtruth.t[0]) & (t <= rec.groundtruth.t[-1])
+        if np.count_nonzero(inside) >= 2:
+            truth = rec.groundtruth.interpolate(t[inside]).planar
+            Rz, tr = _align2(mean[inside, :2], truth[:, :2])
+            aligned_path = mean[:, :2] @ Rz.T + tr
+            err = np.hypot(*(aligned_path[inside] - truth[:, :2]).T)
+            out["ate_aligned_rmse_m"] = float(np.sqrt(np.mean(err**2)))
+    if rec.landmarks is not None and len(ids):
+        rows = rec.landmarks.index(ids)
+        ok = rows >= 0
+        if np.count_nonzero(ok) >= 2:
+            lm_true = rec.landmarks.xy[rows[ok], :2]
+            Rz, tr = _align2(xy[ok], lm_true)
+            err = np.hypot(*(xy[ok] @ Rz.T + tr - lm_true).T)
+            out["landmark_rmse_m"] = float(np.sqrt(np.mean(err**2)))
+            out["landmarks_scored"] = int(np.count_nonzero(ok))
+    if "gnss" in rec and len(rec["gnss"]):
+        gnss = _gnss_error(rec, t, mean, gnss_outlier)
+        out.update(gnss[0])
+        aligned_path = gnss[1] if gnss[1] is not None else aligned_path
+        truth = gnss[2] if gnss[2] is not None else truth
+    sections = []
+    if aligned_path is not None:
+        if "gnss_rmse_m" in out:
+            paragraphs.append(
+                f"GPS error after SE(2) alignment: RMSE {out['gnss_rmse_m']:.2f} m over "
+                f"{out['gnss_fixes_scored']} fixes ({out['gnss_fixes_dropped']} outliers dropped)."
+            )
+        fig = figures.trajectory(
+            {"EKF-SLAM (aligned)": aligned_path}, truth, None, None, title="Aligned path and reference"
+        )
+        sections.append(
+            Section("SLAM against the reference", paragraphs, figures=[("slam_aligned", fig, "Aligned path")])
+        )
+    return out, sections
+
+
+def _gnss_error(rec: Recording, t, mean, outlier: float):
+    """GPS RMSE after an SE(2) alignment refit without fixes farther than ``outlier`` m; path, fixes."""
+    g = rec["gnss"]
+    keep = (g.t >= t[0]) & (g.t <= t[-1])
+    if np.count_nonzero(keep) < 3:
+        return {}, None, None
+    fixes = np.asarray(g["xyz"], dtype=float)[keep, :2]
+    est = np.column_stack([np.interp(g.t[keep], t, mean[:, 0]), np.interp(g.t[keep], t, mean[:, 1])])
+    good = np.ones(len(fixes), dtype=bool)
+    for _ in range(3):
+        Rz, tr = _align2(est[good], fixes[good])
+        err = np.hypot(*(est @ Rz.T + tr - fixes).T)
+        good = err <= outlier
+        if np.count_nonzero(good) < 3:
+            return {}, None, None
+    out = {
+        "gnss_rmse_m": float(np.sqrt(np.mean(err[good] ** 2))),
+        "gnss_fixes_scored": int(np.count_nonzero(good)),
+        "gnss_fixes_dropped": int(np.count_nonzero(~good)),
+    }
+    return out, mean[:, :2] @ Rz.T + tr, fixes[good]
+
+
+def _align2(src, dst) -> tuple[np.ndarray, np.ndarray]:
+    """The 2x2 rotation and translation aligning points ``src`` (N, 2) onto ``dst`` (N, 2)."""
+    R3, t3 = se2_alignment(
+        np.column_stack([src, np.zeros(len(src))]), np.column_stack([dst, np.zeros(len(dst))])
+    )
+    return R3[:2, :2], t3[:2]
+
+
+PIPELINE = Pipeline(
+    "ekf-slam",
+    "EKF-SLAM: pose and landmarks in one Gaussian, known or gated nearest-neighbour association",
+    settings=SETTINGS,
+    run=run,
+)

@@ -1,0 +1,65 @@
+"""Pipeline ekf-slam on short excerpts of MR.CLAM Dataset7 and Victoria Park, through the runner."""
+
+from __future__ import annotations
+
+import csv
+import json
+
+import numpy as np
+import pytest
+
+from locmap.data.datasets import load_recording
+from locmap.errors import SettingsError
+from locmap.pipelines import runner
+from locmap.pipelines.ekf_slam import PIPELINE
+
+
+def test_mrclam7_excerpt_maps_landmarks_by_barcode(data, tmp_path):
+    rec = load_recording(data / "mrclam" / "MRCLAM_Dataset7", robot=1)
+    t0 = rec.span[0]
+    rec = rec.between(t0, t0 + 120.0)
+    out = tmp_path / "run"
+    m = runner.run(PIPELINE, rec, {}, out, dataset="mrclam7", report=False)
+    assert m["settings"]["init"] == "origin" and m["profile"]["association"] == "known"
+    assert m["counters"]["updates"] > 200
+    # against Vicon after an SE(2) alignment, and the surveyed map after alignment
+    assert m["ate_aligned_rmse_m"] < 0.35
+    assert m["landmark_rmse_m"] < 0.3
+    with open(out / "landmarks.csv") as f:
+        rows = list(csv.DictReader(f))
+    assert list(rows[0]) == ["id", "x", "y", "var_x", "cov_xy", "var_y"]
+    ids = [int(r["id"]) for r in rows]
+    assert len(ids) == len(set(ids)) == m["counters"]["landmarks"]
+    assert set(ids) <= set(range(6, 21))
+    assert all(float(r["var_x"]) > 0 and float(r["var_y"]) > 0 for r in rows)
+    assert json.loads((out / "metrics.json").read_text())["landmark_rmse_m"] == m["landmark_rmse_m"]
+
+
+def test_victoria_park_excerpt_unknown_association(data, tmp_path):
+    rec = load_recording(data / "victoria_park")
+    t0 = rec.span[0]
+    rec = rec.between(t0, t0 + 60.0)
+    m = runner.run(PIPELINE, rec, {}, tmp_path / "vp", dataset="victoria-park", report=False)
+    c = m["counters"]
+    assert m["profile"]["association"] == "unknown"
+    assert c["updates"] > 5 * c["new"]  # trees are seen again and associated, not duplicated
+    assert 10 < c["landmarks_confirmed"] < 120
+    assert m["gnss_rmse_m"] < 5.0 and m["gnss_fixes_scored"] > 100
+
+
+def test_known_association_on_detections_is_a_settings_error(data, tmp_path):
+    rec = load_recording(data / "victoria_park")
+    rec = rec.between(rec.span[0], rec.span[0] + 5.0)
+    with pytest.raises(SettingsError, match="association"):
+        runner.run(PIPELINE, rec, {"association": "known"}, tmp_path / "x", dataset="vp", report=False)
+    with pytest.raises(SettingsError, match="range_std"):
+        runner.run(PIPELINE, rec, {"range_std": -1}, tmp_path / "y", dataset="vp", report=False)
+
+
+def test_simulated_run_with_truth_init_scores_in_the_data_frame(tmp_path):
+    from locmap.data.sim import demo_scenario
+
+    rec = demo_scenario(seed=2, duration=40.0)
+    m = runner.run(PIPELINE, rec, {"init": "truth"}, tmp_path / "sim", dataset="sim", report=False)
+    assert m["ate_rmse_m"] < 0.3 and m["landmark_rmse_m"] < 0.3
+    assert np.isfinite(m["nees_mean"])
