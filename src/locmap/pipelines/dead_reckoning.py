@@ -41,9 +41,11 @@ def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> R
     """Dead-reckon ``rec``'s odometry from the initial pose the settings choose."""
     stream = odometry_stream(rec, settings["odometry"])
     t, raw, dt = _steps(rec, stream)
+    t0 = t[0] - dt[0]
+    if dt[0] == 0.0:  # an increment stream's first reading: its travel began before the clock's first event
+        t, raw, dt = t[1:], raw[1:], dt[1:]
     t, raw, dt = _subdivide(t, raw, dt, stream in HELD, _positive(settings["max_dt"], "max_dt"))
     model, u, U, drive = _model_inputs(rec, stream, raw, dt, settings)
-    t0 = t[0] - dt[0] if len(t) else rec.span[0]
     x0 = _initial_pose(rec, settings["init"], t0)
     P0 = np.diag(np.square(_floats(settings["init_std"], "init_std", 3)))
     dr = dead_reckon(model, x0, P0, u, U)
