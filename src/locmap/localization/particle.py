@@ -15,7 +15,7 @@ Two additions, both optional:
   while drawing, so the count is fixed before one vectorized resampling.
 - Recovery from kidnapping (augmented MCL, Thrun et al. 2005): short- and long-term averages w_fast, w_slow of
   the per-measurement likelihood; at resampling a fraction max(0, 1 - w_fast / w_slow) of the particles is
-  replaced by draws from the uniform prior.
+  replaced by draws from the uniform prior, and both averages restart from the next measurement.
 
 States are ``(P, n)`` with the pose ``[x, y, theta]`` first [m, m, rad]; extra components (a calibration) may
 follow and are carried along by the motion model. Everything is vectorized over particles and measurements.
@@ -162,9 +162,7 @@ class MCL:
         states = p.states[idx]
         if inject:
             states = np.concatenate([states, uniform_states(self.extent, inject, rng, extra)])
-        ws, wf = belief.w_slow, belief.w_fast
-        if inject:  # start the averages afresh so the injection does not repeat every resampling
-            ws = wf = 0.0
+        ws, wf = (0.0, 0.0) if inject else (belief.w_slow, belief.w_fast)  # averages restart after injecting
         return MCLBelief(ParticleSet(states, np.full(n, -math.log(n))), ws, wf), True
 
 

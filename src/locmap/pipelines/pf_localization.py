@@ -125,9 +125,9 @@ def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> R
         )
         belief, _ = mcl.update(belief, ll, int(np.sum(known)))
         counters["updates"] += 1
+        record(step.t, belief)  # the weighted posterior: resampling adds only sampling noise
         belief, did = mcl.resample(belief, rng, extra)
         counters["resamplings"] += int(did)
-        record(step.t, belief)
     belief = flush(belief)
     if not ts:
         raise SettingsError(f"recording {rec.name!r} has no odometry or measurements to run on")
