@@ -21,7 +21,8 @@ def truth_at(result: Result, truth: Trajectory) -> tuple[np.ndarray, np.ndarray]
 def score(result: Result, truth: Trajectory) -> tuple[dict, dict]:
     """Metrics (ate_rmse_m, ate_max_m, heading_rmse_rad, nees_mean, nees_within_95) and per-epoch series.
 
-    NEES is over the pose (x, y, theta) when the result estimates a heading, else over (x, y).
+    NEES is over the pose (x, y, theta) when the result estimates a heading, else over (x, y), at the epochs
+    whose covariance is positive definite (NaN elsewhere in the series).
     """
     inside, gt = truth_at(result, truth)
     if len(gt) == 0:
@@ -37,9 +38,13 @@ def score(result: Result, truth: Trajectory) -> tuple[dict, dict]:
         metrics["heading_rmse_rad"] = float(np.sqrt(np.mean(err[:, 2] ** 2)))
     cov = result.cov[inside][:, :dims, :dims]
     e = err[:, :dims]
-    nees = np.einsum("ni,ni->n", e, np.linalg.solve(cov, e[..., None])[..., 0])
-    metrics["nees_mean"] = float(np.mean(nees))
-    metrics["nees_within_95"] = float(fraction_within(nees, dims, 0.95))
+    nees = np.full(len(e), np.nan)
+    definite = np.all(np.linalg.eigvalsh(cov) > 0.0, axis=1)  # e.g. a dead-reckoning start with P = 0
+    if np.any(definite):
+        ed = e[definite]
+        nees[definite] = np.einsum("ni,ni->n", ed, np.linalg.solve(cov[definite], ed[..., None])[..., 0])
+        metrics["nees_mean"] = float(np.mean(nees[definite]))
+        metrics["nees_within_95"] = float(fraction_within(nees[definite], dims, 0.95))
     series = {
         "t": result.t[inside],
         "truth": gt,

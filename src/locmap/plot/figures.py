@@ -68,7 +68,7 @@ def consistency(
     ax.plot(t, values, ".", ms=2, color="C0", label=name)
     ax.axhline(dof, color="k", lw=0.8, ls=":", label=f"expected ({dof})")
     runs = f" averaged over {mean_of} runs" if mean_of > 1 else ""
-    ax.set_title(f"{name}{runs}: mean {np.mean(values):.2f}")
+    ax.set_title(f"{name}{runs}: mean {np.nanmean(values):.2f}")
     ax.set_xlabel("time [s]")
     ax.set_yscale("log")
     ax.legend(loc="upper right", fontsize=8)
