@@ -177,7 +177,11 @@ class LandmarkLocalizer:
         """Close an estimate epoch at ``t`` [s]: the belief, the prediction into it (the belief before this
         epoch's first update) and the motion Jacobian since the previous epoch."""
         prior = self.belief if self._prior is None else self._prior
-        self._record.append((float(t), self.belief, prior, self._F))
+        F = self._F
+        if self._record and self._record[-1][0] == float(t):  # one epoch per time: merge with the last
+            _, _, prior, F_last = self._record.pop()
+            F = F.dot(F_last)
+        self._record.append((float(t), self.belief, prior, F))
         self._prior = None
         self._F = np.eye(self.belief.dim)
 
