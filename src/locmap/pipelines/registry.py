@@ -12,6 +12,7 @@ _MODULES: tuple[str, ...] = (
     "dead_reckoning",
     "graph_slam",
     "gnss_wls",
+    "trilateration",
     "ekf_localization",
     "ukf_localization",
     "ekf_slam",

@@ -1,0 +1,191 @@
+"""Pipeline ``trilateration``: snapshot trilateration from ranges to known beacons, with virtual beacons and
+a self-calibrated range model.
+
+At every range event (an epoch) the latest range to each beacon within ``window`` seconds is used when at
+least ``min_beacons`` beacons are in it; ranges taken earlier become virtual beacons, moved by the
+odometry since (``locmap.positioning.virtual``). The ranges' systematic error is a parameter of the range
+model, r = scale |p - b| + offset, estimated with the odometry frame's heading offset and every epoch's
+position by one joint least-squares calibration over the run (``locmap.positioning.calibration``, no ground
+truth); each epoch is then fixed alone by Gauss-Newton trilateration with that model and a robust loss.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..data.recording import Recording
+from ..errors import GeometryError, SettingsError
+from ..geometry import se2
+from ..models.motion import Unicycle, velocity_increment
+from ..positioning.beacon_pose import align_points
+from ..positioning.calibration import calibrate_ranges
+from ..positioning.trilateration import trilaterate
+from ..positioning.virtual import virtual_beacons
+from .base import Pipeline, Result, Setting
+from .odometry import odometry_stream, walk
+
+RANGE_MODELS = {"scale+offset": ("scale", "offset"), "scale": ("scale",), "offset": ("offset",), "none": ()}
+
+
+def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> Result:
+    window, min_beacons = float(settings["window"]), int(settings["min_beacons"])
+    if not window > 0.0 or min_beacons < 3:
+        raise SettingsError("window must be positive and min_beacons at least 3")
+    if settings["range_model"] not in RANGE_MODELS:
+        raise SettingsError(
+            f"range_model must be one of {', '.join(RANGE_MODELS)}, got {settings['range_model']!r}"
+        )
+    if "beacons" not in rec or rec.beacons is None:
+        raise SettingsError(f"recording {rec.name!r} has no beacon ranges and beacon map")
+    sigma0, odo = float(settings["sigma"]), float(settings["odometry_noise"])
+    stream = rec["beacons"]
+    dr = dead_reckon_at(rec, "beacons", odometry_stream(rec, settings["odometry"] or None))
+    rows = rec.beacons.index(stream["id"])
+    known = np.flatnonzero(rows >= 0)
+    epochs = _epochs(stream.t, rows, known, window, min_beacons, len(rec.beacons))
+    counters = {
+        "ranges": len(stream),
+        "unknown_beacon_ids": int(np.sum(rows < 0)),
+        "epochs": len(known),
+        "epochs_with_enough_beacons": len(epochs),
+    }
+    if len(epochs) < 3:
+        raise SettingsError(
+            f"recording {rec.name!r}: fewer than 3 epochs with {min_beacons} beacons in {window} s"
+        )
+    K, M = len(epochs), max(len(e) for _, e in epochs)
+    z = np.full((K, M), np.nan)
+    b = np.zeros((K, M, 2))
+    d = np.zeros((K, M, 3))
+    travel = np.zeros((K, M))
+    for k, (i, used) in enumerate(epochs):
+        n = len(used)
+        z[k, :n] = stream["range"][used]
+        b[k, :n] = rec.beacons.xy[rows[used], :2]
+        d[k, :n] = se2.relative(np.broadcast_to(dr.poses[i], (n, 3)), dr.poses[used])
+        travel[k, :n] = dr.travelled[i] - dr.travelled[used]
+    heading = dr.poses[[i for i, _ in epochs], 2]
+    sig = np.sqrt(sigma0**2 + (odo * travel) ** 2)
+
+    # initial positions: each epoch as if the robot had stood still, then the odometry frame's heading
+    first = np.full((K, 2), np.nan)
+    for k in range(K):
+        m = np.isfinite(z[k])
+        try:
+            first[k] = trilaterate(b[k, m], z[k, m], sig[k, m], tol=1e-8).x
+        except GeometryError:
+            continue
+    ok = np.all(np.isfinite(first), axis=1)
+    if ok.sum() < 3:
+        raise SettingsError(f"recording {rec.name!r}: fewer than 3 epochs could be trilaterated")
+    xy_dr = dr.poses[[i for i, _ in epochs], :2]
+    al = align_points(xy_dr[ok], first[ok])
+    heading0 = float(np.arctan2(al.R[1, 0], al.R[0, 0]))
+    estimate = (*RANGE_MODELS[settings["range_model"]], "heading")
+    cal = calibrate_ranges(
+        b[ok],
+        z[ok],
+        sig[ok],
+        first[ok],
+        earlier=d[ok],
+        headings=heading[ok],
+        estimate=estimate,
+        heading0=heading0,
+    )
+    sigma_hat = cal.sigma if settings["estimate_sigma"] else sigma0
+    sig = np.sqrt(sigma_hat**2 + (odo * travel) ** 2)
+
+    t, mean, cov = [], [], []
+    failed = 0
+    loss = settings["loss"] if settings["loss"] != "none" else None
+    for k in progress(range(K), total=K, desc="trilateration"):
+        m = np.isfinite(z[k])
+        vb = virtual_beacons(b[k, m], d[k, m], heading[k] + cal.heading)
+        try:
+            fix = trilaterate(vb, z[k, m], sig[k, m], scale=cal.scale, offset=cal.offset, loss=loss, tol=1e-8)
+        except GeometryError:
+            failed += 1
+            continue
+        t.append(stream.t[epochs[k][0]])
+        mean.append(fix.x)
+        cov.append(fix.cov)
+    counters.update(epochs_solved=len(t), geometry_refused=failed, calibration_iterations=cal.iterations)
+    sd = np.sqrt(np.diag(cal.cov))
+    extra = {
+        "fraction_epochs_solved": len(t) / max(len(known), 1),
+        "range_scale": cal.scale,
+        "range_offset_m": cal.offset,
+        "heading_offset_rad": cal.heading,
+        "range_sigma_m": cal.sigma,
+    }
+    for name, s in zip(cal.estimated, sd, strict=True):
+        extra[f"{name}_sd"] = float(s)
+    return Result(
+        np.asarray(t), np.asarray(mean), np.asarray(cov), ("x", "y"), counters=counters, extra_metrics=extra
+    )
+
+
+@dataclass(frozen=True)
+class DeadReckoning:
+    """Odometry poses ``poses`` (N, 3) in the odometry frame (starting at the origin, heading 0) and the
+    distance ``travelled`` (N,) [m] since the start, at each event of one measurement stream."""
+
+    poses: np.ndarray
+    travelled: np.ndarray
+
+
+def dead_reckon_at(rec: Recording, stream: str, odometry: str) -> DeadReckoning:
+    """Integrate ``odometry`` (increments or held velocities) by the unicycle model; sample at ``stream``."""
+    if odometry not in ("increments", "velocity"):
+        raise SettingsError(f"trilateration reads increments or velocity odometry, not {odometry!r}")
+    model = Unicycle()
+    n = len(rec[stream])
+    poses, travelled = np.zeros((n, 3)), np.zeros(n)
+    pose, dist = np.zeros(3), 0.0
+    for step in walk(rec, odometry, (stream,)):
+        if step.u is None:
+            poses[step.index], travelled[step.index] = pose, dist
+            continue
+        u = step.u if odometry == "increments" else velocity_increment(step.u[0], step.u[1], step.dt)
+        pose = model.f(pose, u)
+        dist += abs(float(u[0]))
+    return DeadReckoning(poses, travelled)
+
+
+def _epochs(t, rows, known, window, min_beacons, n_beacons):
+    """(event index, indices of the latest range to each beacon within ``window`` before it) per epoch."""
+    out = []
+    latest = np.full(n_beacons, -1)
+    for i in known:
+        latest[rows[i]] = i
+        recent = latest[(latest >= 0)]
+        recent = recent[t[i] - t[recent] <= window]
+        if len(recent) >= min_beacons:
+            out.append((int(i), np.sort(recent)))
+    return out
+
+
+PIPELINE = Pipeline(
+    "trilateration",
+    "snapshot trilateration from beacon ranges with virtual beacons and a self-calibrated range model",
+    settings=(
+        Setting("window", 5.0, "s", "ranges older than this before an epoch are not used"),
+        Setting("min_beacons", 3, "", "distinct beacons needed for a fix"),
+        Setting("sigma", 0.5, "m", "range noise before it is estimated"),
+        Setting(
+            "estimate_sigma", True, "", "use the calibration's robust residual spread as the range noise"
+        ),
+        Setting("odometry_noise", 0.02, "m/m", "added to a virtual beacon's sigma per metre travelled since"),
+        Setting(
+            "range_model",
+            "scale+offset",
+            "",
+            "range error parameters to calibrate: scale+offset, scale, offset, none",
+        ),
+        Setting("loss", "huber", "", "robust loss of each fix: none, huber or cauchy"),
+        Setting("odometry", "", "", "odometry stream (default: the recording's first)"),
+    ),
+    run=run,
+)
