@@ -101,6 +101,7 @@ def test_fusion_beats_odometry_and_decentralized_equals_joint(demo):
     assert m["decentralized_vs_ekf_max_m"] < 1e-9
     assert m["cross_track_rms_last_10s_m"] < 0.05
     assert m["sonar_readings"] > 100
+    assert 1.0 < m["ekf_nees_mean"] < 6.0  # 3 dof; epochs of one run are correlated, so a loose band
 
 
 def test_section_has_table_and_figures(demo):

@@ -13,6 +13,7 @@ from matplotlib.figure import Figure
 from ..estimation import ekf, fusion
 from ..estimation.gaussian import Gaussian
 from ..estimation.particles import ParticleSet
+from ..evaluation.consistency import nees_series
 from ..geometry.angles import wrap
 from ..localization.particle import MCL, MCLBelief
 from ..models.control import FeedbackLinearizing, StraightLine, cross_track_error
@@ -199,6 +200,9 @@ def _metrics(sc: SonarScenario, run: SonarRun, est: dict) -> dict:
         out[f"{name}_pos_rmse_m"] = float(np.sqrt(np.mean(np.sum(e**2, axis=1))))
         out[f"{name}_heading_rmse_rad"] = float(np.sqrt(np.mean(dth**2)))
         out[f"{name}_final_error_m"] = float(np.hypot(*e[-1]))
+    for name, covs in (("odometry", est["odometry_covs"]), ("ekf", run.ekf_covs)):
+        nees = nees_series(est[name] - run.truth, covs, angle_dims=[2])
+        out[f"{name}_nees_mean"] = float(np.mean(nees))
     out["decentralized_vs_ekf_max_m"] = float(np.max(np.abs(est["decentralized"][:, :2] - est["ekf"][:, :2])))
     tail = run.times >= run.times[-1] - 10.0
     out["cross_track_rms_last_10s_m"] = float(
@@ -228,7 +232,9 @@ def _section(sc: SonarScenario, run: SonarRun, est: dict, metrics: dict) -> Sect
         "update (centralized fusion); the decentralized fusion runs one local EKF update per sonar from the "
         "common encoder prediction and combines them by (12.31), subtracting the prior's information counted "
         "once per sonar (it reproduces the joint EKF to rounding: max difference "
-        f"{metrics['decentralized_vs_ekf_max_m']:.1e} m); the particle filter uses {sc.particles} particles.",
+        f"{metrics['decentralized_vs_ekf_max_m']:.1e} m); the particle filter uses {sc.particles} particles. "
+        f"Mean NEES over the run (3 dof): joint EKF {metrics['ekf_nees_mean']:.2f}, odometry "
+        f"{metrics['odometry_nees_mean']:.2f}.",
     ]
     table = [["estimator", "position RMSE [m]", "heading RMSE [rad]", "final error [m]"]] + [
         [
