@@ -226,12 +226,12 @@ def _section(sc: SonarScenario, run: SonarRun, est: dict, metrics: dict) -> Sect
         f"Walls {walls}; sonars at {sonars} in the body frame, beam width {np.degrees(sc.beam):.0f} deg, "
         f"each reporting the nearest wall in its beam with noise {sc.sonar_std} m every step; the encoders "
         "read the commanded wheel travel, the true travel differs by slip of variance "
-        f"{sc.slip_k} m^2 per metre. All estimators start from one draw of N(true start, "
-        f"diag({', '.join(f'{s:.3g}' for s in sc.init_std)})^2).",
+        f"{sc.slip_k} m^2 per metre. All estimators start from one draw of N(true start, P0), P0 with "
+        f"standard deviations {sc.init_std[0]} m, {sc.init_std[1]} m, {np.degrees(sc.init_std[2]):.1f} deg.",
         "Pure odometry integrates the encoders; the joint EKF stacks every sonar reading of a step into one "
         "update (centralized fusion); the decentralized fusion runs one local EKF update per sonar from the "
-        "common encoder prediction and combines them by (12.31), subtracting the prior's information counted "
-        "once per sonar (it reproduces the joint EKF to rounding: max difference "
+        "common encoder prediction and combines them by (12.31), subtracting the common prior's information "
+        "N - 1 times for N readings (it reproduces the joint EKF to rounding: max difference "
         f"{metrics['decentralized_vs_ekf_max_m']:.1e} m); the particle filter uses {sc.particles} particles. "
         f"Mean NEES over the run (3 dof): joint EKF {metrics['ekf_nees_mean']:.2f}, odometry "
         f"{metrics['odometry_nees_mean']:.2f}.",
