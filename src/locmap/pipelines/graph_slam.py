@@ -235,7 +235,9 @@ PIPELINE = Pipeline(
         Setting("kernel", "none", "", "robust kernel: none, huber, cauchy"),
         Setting("kernel_scale", 1.0, "", "kernel threshold on sqrt(e^T Omega e)"),
         Setting("max_iterations", 100, "", "most linearizations"),
-        Setting("rel_tol", 1e-6, "", "stop when the chi-square falls by less than this fraction"),
+        Setting(
+            "rel_tol", 1e-5, "", "stop when the chi-square falls by less than this fraction (GTSAM's default)"
+        ),
     ),
     run=run,
 )

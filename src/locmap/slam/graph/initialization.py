@@ -20,10 +20,10 @@ import math
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.csgraph as csgraph
-import scipy.sparse.linalg as spla
 
 from ...errors import InputError
 from ...geometry.angles import wrap
+from .linear import spd_solve
 
 
 def spanning_tree(n: int, edges: np.ndarray, measurements: np.ndarray, root: int = 0) -> np.ndarray:
@@ -62,59 +62,50 @@ def lago(n: int, edges: np.ndarray, measurements: np.ndarray, information: np.nd
     theta = _weighted_lsq(n, i, j, z + 2 * np.pi * k, w, root)
     theta[root] = 0.0
     c, s = np.cos(theta[i]), np.sin(theta[i])
-    dx = c * measurements[:, 0] - s * measurements[:, 1]
-    dy = s * measurements[:, 0] + c * measurements[:, 1]
+    dxy = np.stack(
+        [c * measurements[:, 0] - s * measurements[:, 1], s * measurements[:, 0] + c * measurements[:, 1]], 1
+    )
     wt = np.maximum(0.5 * (information[:, 0, 0] + information[:, 1, 1]), 1e-12)
-    x = _weighted_lsq(n, i, j, dx, wt, root)
-    y = _weighted_lsq(n, i, j, dy, wt, root)
+    x, y = _weighted_lsq(n, i, j, dxy, wt, root).T
     return np.stack([x, y, wrap(theta)], axis=1)
 
 
 def chordal(n: int, edges: np.ndarray, measurements: np.ndarray, information: np.ndarray, root: int = 0):
     """3-D poses (n, 4, 4) by chordal relaxation of the rotations, then linear least squares positions.
 
-    R_j = R_i R_ij is solved for all nine entries of every rotation
-    with the root's rotation fixed to the identity, weighted by the trace of the rotation information.
+    R_j = R_i R_ij is solved for all nine entries of every rotation with the root's rotation fixed to the
+    identity, weighted by the square root of the mean rotation information. Row a of R_j = R_i R_ij reads
+    x_j = R_ij^T x_i for x_v = R_v[a, :]^T, so the three rows share one 3(n - 1) normal matrix.
     """
     _tree(n, edges, root)  # connectivity check
     i, j = edges[:, 0], edges[:, 1]
     E = len(edges)
-    Rz = measurements[:, :3, :3]
+    RzT = np.swapaxes(measurements[:, :3, :3], 1, 2)
     w = np.sqrt(np.maximum(np.trace(information[:, 3:, 3:], axis1=1, axis2=2) / 3.0, 1e-12))
     free = np.ones(n, dtype=bool)
     free[root] = False
     col = np.cumsum(free) - 1
     m = int(free.sum())
-    # unknown X (m*3, 3): rows 3v..3v+2 hold R_v; residual R_j - R_i R_ij for each edge, 3 x 3 per edge
-    # R_i R_ij = sum_k R_i[:, k] Rz[k, :]: the (a, b) entry of the residual couples R_j[a, b] and R_i[a, k]
+    # residual rows 3e + r: w (x_j - R_ij^T x_i); a fixed x_root = e_a moves to the right-hand side B (3E, 3),
+    # whose column a is row a's system
+    r3 = 3 * np.arange(E)[:, None] + np.arange(3)
     rows, cols, vals = [], [], []
-    rhs = np.zeros((E, 3, 3))
-    a = np.arange(3)
-    # residual row index (edge, a, b) -> 9 e + 3 a + b; unknown index (vertex, a, k) -> 9 col + 3 a + k
-    e_idx = np.arange(E)
-    for aa in a:
-        for bb in a:
-            r = 9 * e_idx + 3 * aa + bb
-            # + R_j[aa, bb]
-            fj = free[j]
-            rows.append(r[fj])
-            cols.append(9 * col[j][fj] + 3 * aa + bb)
-            vals.append(w[fj])
-            rhs[~fj, aa, bb] -= w[~fj] * (aa == bb)
-            # - R_i[aa, kk] Rz[kk, bb]
-            fi = free[i]
-            for kk in a:
-                rows.append(r[fi])
-                cols.append(9 * col[i][fi] + 3 * aa + kk)
-                vals.append(-w[fi] * Rz[fi, kk, bb])
-                rhs[~fi, aa, bb] += w[~fi] * Rz[~fi, aa, bb] * (aa == kk)
+    fj, fi = free[j], free[i]
+    rows.append(r3[fj].ravel())
+    cols.append((3 * col[j][fj, None] + np.arange(3)).ravel())
+    vals.append(np.repeat(w[fj], 3))
+    rows.append(np.repeat(r3[fi], 3, axis=1).ravel())
+    cols.append(np.tile(3 * col[i][fi, None] + np.arange(3), 3).ravel())
+    vals.append((-w[fi, None, None] * RzT[fi]).ravel())
     A = sp.csr_matrix(
-        (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(9 * E, 9 * m)
+        (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(3 * E, 3 * m)
     )
-    b = rhs.reshape(-1)
-    sol = spla.splu((A.T @ A).tocsc()).solve(A.T @ b)
+    B = np.zeros((E, 3, 3))
+    B[~fi] += w[~fi, None, None] * RzT[~fi]
+    B[~fj] -= w[~fj, None, None] * np.eye(3)
+    X = spd_solve((A.T @ A).tocsc(), A.T @ B.reshape(3 * E, 3))
     R = np.tile(np.eye(3), (n, 1, 1))
-    R[free] = sol.reshape(m, 3, 3)
+    R[free] = np.swapaxes(X.reshape(m, 3, 3), 1, 2)
     U, _, Vt = np.linalg.svd(R)
     D = np.ones((n, 3))
     D[:, 2] = np.sign(np.linalg.det(U @ Vt))
@@ -124,21 +115,24 @@ def chordal(n: int, edges: np.ndarray, measurements: np.ndarray, information: np
     wt = np.maximum(np.trace(information[:, :3, :3], axis1=1, axis2=2) / 3.0, 1e-12)
     out = np.tile(np.eye(4), (n, 1, 1))
     out[:, :3, :3] = R
-    for ax in range(3):
-        out[:, ax, 3] = _weighted_lsq(n, i, j, d[:, ax], wt, root)
+    out[:, :3, 3] = _weighted_lsq(n, i, j, d, wt, root)
     return out
 
 
 def _weighted_lsq(n, i, j, d, w, root):
-    """x (n,) minimizing sum w (x_j - x_i - d)^2 with x_root = 0 (a sparse graph Laplacian system)."""
+    """x (n,) or (n, k) minimizing sum w (x_j - x_i - d)^2, d (E,) or (E, k), with x_root = 0 (a sparse
+    graph Laplacian system, one factorization for all k columns)."""
     L = sp.coo_matrix(
         (np.concatenate([w, w, -w, -w]), (np.concatenate([i, j, i, j]), np.concatenate([i, j, j, i]))),
         shape=(n, n),
     ).tocsr()
-    b = np.bincount(j, weights=w * d, minlength=n) - np.bincount(i, weights=w * d, minlength=n)
+    wd = w.reshape(-1, *([1] * (d.ndim - 1))) * d
+    b = np.zeros((n, *d.shape[1:]))
+    np.add.at(b, j, wd)
+    np.subtract.at(b, i, wd)
     keep = np.flatnonzero(np.arange(n) != root)
-    x = np.zeros(n)
-    x[keep] = spla.splu(L[keep][:, keep].tocsc()).solve(b[keep])
+    x = np.zeros_like(b)
+    x[keep] = spd_solve(L[keep][:, keep], b[keep])
     return x
 
 

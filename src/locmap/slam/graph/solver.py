@@ -1,15 +1,11 @@
 """Sparse Gauss-Newton and Levenberg-Marquardt over factor batches (see ``factors``).
 
 The normal equations H dx = -g, H = sum J^T W Omega J and g = sum J^T W Omega e (W the robust kernel's
-weights, 1 without one), are assembled into a scipy CSR matrix whose sparsity pattern is computed once per
-solve; fixed poses (the gauge) are left out of the system. Levenberg-Marquardt damps with lambda diag(H)
+weights, 1 without one), are assembled into the lower triangle of H, whose sparsity pattern and CHOLMOD
+symbolic factorization are computed once per solve (``linear`` has the measurements that chose CHOLMOD);
+fixed poses (the gauge) are left out of the system. Levenberg-Marquardt damps with lambda diag(H)
 (Marquardt's scaling) and adapts lambda by the gain ratio (Nielsen's rule). The cost is the chi-square sum
 sum rho(e^T Omega e) (GTSAM's ``error`` is half of it without a kernel).
-
-The linear solver is scipy's SuperLU (``splu``) in symmetric mode. Measured on H of M3500 (n = 10497) and
-sphere2500 (n = 14994), one factorization and solve: splu COLAMD 83 / 905 ms, splu symmetric mode with
-MMD(H + H^T) 59 / 307 ms, spsolve 80 / 711 ms, CHOLMOD through cvxopt 58 / 147 ms, qdldl 50 / 626 ms,
-cholespy 99 / 439 ms. CHOLMOD would halve the 3-D solves but adds cvxopt; splu needs nothing new.
 """
 
 from __future__ import annotations
@@ -17,13 +13,14 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 
+import cvxopt
 import numpy as np
-import scipy.sparse as sp
-import scipy.sparse.linalg as spla
+from cvxopt import cholmod
 
 from ...errors import InputError
-from .factors import POSE, Values
+from .factors import POSE, Values, chi2
 from .kernels import Kernel
+from .linear import solve_factor
 
 METHODS = ("lm", "gn")
 
@@ -62,34 +59,41 @@ def optimize(
     if max_iterations < 1:
         raise InputError(f"max_iterations must be at least 1, got {max_iterations!r}")
     system = _System(factors, values, fixed)
-    cost = system.cost(values, kernel)
+    cost, lin = system.linearize(values, kernel)
     initial, history = cost, []
-    lam, nu = 1e-5, 2.0
+    lam, nu = 1e-9, 2.0
     converged = False
     iterations = 0
     while iterations < max_iterations and not converged:
         iterations += 1
-        H, g = system.normal_equations(values, kernel)
+        H, g = system.normal_equations(lin, kernel)
         if method == "gn":
-            dx = _solve(H, -g)
-            new_values = system.retract(values, dx)
-            new_cost = system.cost(new_values, kernel)
+            F = system.factorize(H)
+            if F is None:
+                raise InputError("Gauss-Newton met a singular system: use method='lm'")
+            new_values = system.retract(values, solve_factor(F, -g))
+            new_cost, lin = system.linearize(new_values, kernel)
             converged = abs(cost - new_cost) <= rel_tol * max(cost, 1e-300)
             values, cost = new_values, new_cost
         else:
-            diag = np.maximum(H.diagonal(), 1e-9)
+            diag = np.maximum(H[system.diag], 1e-12)
             while True:
-                dx = _solve(H + sp.diags(lam * diag, format="csr"), -g)
-                new_values = system.retract(values, dx)
-                new_cost = system.cost(new_values, kernel)
-                predicted = -(2.0 * g @ dx + dx @ (H @ dx))
-                if new_cost < cost and predicted > 0:
-                    rho = (cost - new_cost) / predicted
-                    lam *= max(1.0 / 3.0, 1.0 - (2.0 * rho - 1.0) ** 3)
-                    nu = 2.0
-                    converged = cost - new_cost <= rel_tol * cost
-                    values, cost = new_values, new_cost
-                    break
+                damped = H.copy()
+                damped[system.diag] += lam * diag
+                F = system.factorize(damped)
+                if F is not None:
+                    dx = solve_factor(F, -g)
+                    new_values = system.retract(values, dx)
+                    new_cost, new_lin = system.linearize(new_values, kernel)
+                    # the model's decrease -(2 g.dx + dx.H dx), with (H + lam D) dx = -g
+                    predicted = lam * dx @ (diag * dx) - g @ dx
+                    if new_cost < cost and predicted > 0:
+                        rho = (cost - new_cost) / predicted
+                        lam *= max(1.0 / 3.0, 1.0 - (2.0 * rho - 1.0) ** 3)
+                        nu = 2.0
+                        converged = cost - new_cost <= rel_tol * cost
+                        values, cost, lin = new_values, new_cost, new_lin
+                        break
                 lam *= nu
                 nu *= 2.0
                 if lam > 1e12:
@@ -101,20 +105,17 @@ def optimize(
 
 def total_cost(factors: Sequence, values: Values, kernel: Kernel | None = None) -> float:
     """sum rho(e^T Omega e) over every factor (the plain chi-square sum without a kernel)."""
-    return _System(factors, values, ()).cost(values, kernel)
-
-
-def _solve(H, b):
-    """x of H x = b for symmetric positive definite H: SuperLU in symmetric mode (diagonal pivots, minimum
-    degree ordering of H + H^T), 1.4x (M3500) to 3x (sphere2500) faster than its default COLAMD."""
-    lu = spla.splu(
-        H.tocsc(), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0, options={"SymmetricMode": True}
-    )
-    return lu.solve(b)
+    total = 0.0
+    for f in factors:
+        s = chi2(f, values)
+        total += float(np.sum(s if kernel is None else kernel.rho(s)))
+    return total
 
 
 class _System:
-    """The column layout (free poses, then points) and the sparsity pattern of H for one set of factors."""
+    """The column layout (free poses, then points) and the lower triangle of H for one set of factors: its
+    sparsity pattern, the scatter of every factor block's entries into it and CHOLMOD's symbolic
+    factorization are computed once; each linearization only fills values."""
 
     def __init__(self, factors, values: Values, fixed):
         self.factors = [f for f in factors if len(f.keys)]
@@ -136,8 +137,10 @@ class _System:
                 top = n_poses if kind == POSE else n_points
                 if f.keys[:, a].min() < 0 or f.keys[:, a].max() >= top:
                     raise InputError(f"{type(f).__name__}: a key indexes past the {top} {kind}s")
+        # blocks (a, b) with a >= b only: H_ba = H_ab^T, so each entry (r, c) goes to (max, min); a diagonal
+        # block keeps its lower triangle. Entries are numbered column-major (c n + r), CHOLMOD's order.
         self.blocks = []
-        rows, cols, gidx = [], [], []
+        linear, gidx = [], []
         for f in self.factors:
             starts = [
                 ((pose_col if kind == POSE else point_col)[f.keys[:, a]], d if kind == POSE else 2)
@@ -145,56 +148,68 @@ class _System:
             ]
             gsel = []
             for s, da in starts:
-                r = s[:, None] + np.arange(da)
                 ok = (s >= 0)[:, None] & np.ones(da, dtype=bool)
                 gsel.append(ok.ravel())
-                gidx.append(r[ok])
+                gidx.append((s[:, None] + np.arange(da))[ok])
             pairs = []
             for a, (sa, da) in enumerate(starts):
-                for b, (sb, db) in enumerate(starts):
-                    ok = ((sa >= 0)[:, None, None] & (sb >= 0)[:, None, None]) & np.ones((da, db), dtype=bool)
-                    rr = np.broadcast_to(sa[:, None, None] + np.arange(da)[:, None], ok.shape)
-                    cc = np.broadcast_to(sb[:, None, None] + np.arange(db)[None, :], ok.shape)
-                    rows.append(rr[ok])
-                    cols.append(cc[ok])
+                for b, (sb, db) in enumerate(starts[: a + 1]):
+                    rr = sa[:, None, None] + np.arange(da)[:, None]
+                    cc = sb[:, None, None] + np.arange(db)[None, :]
+                    ok = (sa >= 0)[:, None, None] & (sb >= 0)[:, None, None] & np.ones((da, db), dtype=bool)
+                    if a == b:
+                        ok &= rr >= cc
+                    lo, hi = np.minimum(rr, cc)[ok], np.maximum(rr, cc)[ok]
+                    linear.append(lo * self.n + hi)
                     pairs.append((a, b, ok.ravel()))
             self.blocks.append((pairs, gsel))
-        rows = np.concatenate(rows) if rows else np.zeros(0, dtype=np.int64)
-        cols = np.concatenate(cols) if cols else np.zeros(0, dtype=np.int64)
-        linear, self.inverse = np.unique(rows * self.n + cols, return_inverse=True)
-        r_u, self.col_u = np.divmod(linear, self.n)
-        self.indptr = np.searchsorted(r_u, np.arange(self.n + 1))
+        linear = np.concatenate(linear) if linear else np.zeros(0, dtype=np.int64)
+        linear, self.inverse = np.unique(linear, return_inverse=True)
+        col, row = np.divmod(linear, self.n)
         self.n_entries = len(linear)
+        self.diag = np.flatnonzero(row == col)
         self.gidx = np.concatenate(gidx) if gidx else np.zeros(0, dtype=np.int64)
-        if np.any(np.diff(self.indptr) == 0):
+        if len(self.diag) != self.n:
             raise InputError("the graph leaves a variable unconstrained (not connected to the fixed poses)")
+        self.matrix = cvxopt.spmatrix(1.0, row.tolist(), col.tolist(), (self.n, self.n))
+        self.symbolic = cholmod.symbolic(self.matrix, uplo="L")
 
-    def cost(self, values: Values, kernel: Kernel | None) -> float:
-        total = 0.0
+    def linearize(self, values: Values, kernel: Kernel | None):
+        """The cost sum rho(e^T Omega e) at ``values`` and every factor's (e, Jacobians, chi-squares)."""
+        total, lin = 0.0, []
         for f in self.factors:
-            e, _ = f.linearize(values)
+            e, J = f.linearize(values)
             s = np.einsum("ni,nij,nj->n", e, f.information, e)
             total += float(np.sum(s if kernel is None else kernel.rho(s)))
-        return total
+            lin.append((e, J, s))
+        return total, lin
 
-    def normal_equations(self, values: Values, kernel: Kernel | None):
+    def normal_equations(self, lin, kernel: Kernel | None):
+        """The lower triangle of H (its entries in the pattern's order) and g (n,) from ``linearize``'s
+        factors."""
         data, grad = [], []
-        for f, (pairs, gsel) in zip(self.factors, self.blocks, strict=True):
-            e, J = f.linearize(values)
-            omega = f.information
-            if kernel is not None:
-                s = np.einsum("ni,nij,nj->n", e, omega, e)
-                omega = omega * kernel.weight(s)[:, None, None]
+        for f, (pairs, gsel), (e, J, s) in zip(self.factors, self.blocks, lin, strict=True):
+            omega = f.information if kernel is None else f.information * kernel.weight(s)[:, None, None]
             OJ = [omega @ Jb for Jb in J]
             Oe = np.einsum("nij,nj->ni", omega, e)
             for a, b, ok in pairs:
                 data.append(np.einsum("nra,nrb->nab", J[a], OJ[b]).ravel()[ok])
             for Ja, ok in zip(J, gsel, strict=True):
                 grad.append(np.einsum("nra,nr->na", Ja, Oe).ravel()[ok])
-        vals = np.bincount(self.inverse, weights=np.concatenate(data), minlength=self.n_entries)
-        H = sp.csr_matrix((vals, self.col_u, self.indptr), shape=(self.n, self.n))
+        H = np.bincount(self.inverse, weights=np.concatenate(data), minlength=self.n_entries)
         g = np.bincount(self.gidx, weights=np.concatenate(grad), minlength=self.n)
         return H, g
+
+    def factorize(self, H: np.ndarray):
+        """CHOLMOD's numeric Cholesky factor of the lower-triangle entries ``H``, reusing the symbolic
+        analysis; None where H is not positive definite."""
+        self.matrix.V = cvxopt.matrix(H)
+        F = self.symbolic
+        try:
+            cholmod.numeric(self.matrix, F)
+        except ArithmeticError:
+            return None
+        return F
 
     def retract(self, values: Values, dx: np.ndarray) -> Values:
         dp = np.zeros((len(values.poses), self.d))
