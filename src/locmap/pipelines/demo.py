@@ -19,7 +19,13 @@ from .registry import get
 from .runner import staging, write_json
 from .scoring import score
 
-FILTERS = {"EKF": ("ekf-localization", {}), "Particle filter": ("pf-localization", {"particles": 1000})}
+# The simulator's sensor noise is known and its drive acts on commands without delay, so the demo tells the
+# filters so (MR.CLAM's defaults model a 0.2 s command lag and calibrate the command scales online).
+_SENSOR = {"range_std": 0.1, "bearing_std": 0.035}
+FILTERS = {
+    "EKF": ("ekf-localization", {**_SENSOR, "lag": 0.0, "calibrate": False}),
+    "Particle filter": ("pf-localization", {**_SENSOR, "particles": 5000}),
+}
 
 
 def run_demo(out: Path, seed: int = 0, force: bool = False, duration: float = 180.0) -> dict:
@@ -58,7 +64,8 @@ def _robot_section(seed: int, duration: float) -> tuple[Section, dict]:
             f"{len(rec.landmarks)} known landmarks, seeing them with a range-bearing sensor "
             f"(standard deviations {std[0]:.2f} m and {np.degrees(std[1]):.1f} degrees). Both filters "
             "start from the data (no ground truth) and are scored against the simulator's truth without "
-            "alignment.",
+            "alignment. The particle filter starts uniform over the map (global localization), the EKF "
+            "from a first fix on three landmarks.",
         ],
         tables=[
             [["filter", "ATE RMSE [m]", "max [m]", "heading RMSE [rad]", "mean NEES", "NEES in 95%"]]
