@@ -285,7 +285,7 @@ def evaluate(rec: Recording, t, mean, ids, xy, gnss_outlier: float) -> tuple[dic
                 f"{out['gnss_fixes_scored']} fixes ({out['gnss_fixes_dropped']} outliers dropped)."
             )
         fig = figures.trajectory(
-            {"EKF-SLAM (aligned)": aligned_path}, truth, None, None, title="Aligned path and reference"
+            {"estimate (aligned)": aligned_path}, truth, None, None, title="Aligned path and reference"
         )
         sections.append(
             Section("SLAM against the reference", paragraphs, figures=[("slam_aligned", fig, "Aligned path")])

@@ -16,6 +16,7 @@ _MODULES: tuple[str, ...] = (
     "ekf_localization",
     "ukf_localization",
     "ekf_slam",
+    "fastslam",
 )
 
 

@@ -1,0 +1,141 @@
+"""Pipeline ``fastslam``: FastSLAM 1.0 or 2.0 (``locmap.slam.fastslam``) over odometry and point readings.
+
+The glue is the ``ekf-slam`` pipeline's (``locmap.pipelines.ekf_slam``: streams, motion models, per-dataset
+profiles, aligned scores, ``landmarks.csv``), with the particle filter's own settings. Unicycle motion
+steps are merged over at most ``merge_dt`` seconds of data (their increments and covariances add), so the
+cost does not grow with the odometry rate. The map written is the heaviest particle's at the end; estimates
+are the weighted particle mean and covariance after every scan and merged motion step.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..data.recording import Recording
+from ..errors import SettingsError
+from ..models.motion import Unicycle
+from ..models.sensors import RangeBearing
+from ..slam.fastslam import FastSlam
+from .base import Pipeline, Result, Setting
+from .ekf_slam import SETTINGS as EKF_SETTINGS
+from .ekf_slam import Motion, evaluate, initial_pose, landmarks_csv, laser_offset, profile, readings
+from .odometry import walk
+
+SETTINGS = (
+    Setting("version", 2, "", "FastSLAM 1 (motion proposal) or 2 (proposal conditioned on the readings)"),
+    Setting("particles", 100, "", "number of particles"),
+    Setting("resample_threshold", 0.5, "", "resample when ESS < threshold * particles"),
+    Setting("new_log_likelihood", -8.0, "", "log weight of a reading that starts a landmark"),
+    Setting("merge_dt", 0.1, "s", "merge unicycle motion steps over at most this much data time"),
+) + tuple(s for s in EKF_SETTINGS if s.name not in ("confirm", "max_misses", "patience"))
+
+
+def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> Result:
+    """Run FastSLAM over ``rec``; see the module docstring."""
+    kind, s = profile(rec, settings)
+    n = settings["particles"]
+    if isinstance(n, bool) or not isinstance(n, int) or n < 1:
+        raise SettingsError(f"setting particles must be a positive integer, got {n!r}")
+    motion = Motion(rec, s)
+    R = np.diag([float(s["range_std"]) ** 2, float(s["bearing_std"]) ** 2])
+    pose0 = initial_pose(rec, settings["init"])
+    try:
+        fs = FastSlam(
+            np.tile(pose0, (n, 1)),
+            RangeBearing(offset=laser_offset(rec)),
+            R,
+            version=settings["version"],
+            resample_threshold=float(settings["resample_threshold"]),
+            new_log_likelihood=float(settings["new_log_likelihood"]),
+        )
+    except ValueError as e:
+        raise SettingsError(str(e)) from None
+    stream = rec[kind]
+    known = s["association"] == "known"
+    merge = isinstance(motion.model, Unicycle)
+    merge_dt = float(settings["merge_dt"])
+    counters = dict.fromkeys(("readings", "out_of_range", "associated", "new", "resamplings"), 0)
+    ts, means, covs = [], [], []
+    pending = {"u": np.zeros(2), "U": np.zeros((2, 2)), "t0": None, "t": None}
+
+    def record(t: float) -> None:
+        mean, cov = fs.estimate()
+        ts.append(t)
+        means.append(mean)
+        covs.append(cov)
+
+    def flush() -> None:
+        if pending["t0"] is None:
+            return
+        fs.predict(motion.model, pending["u"], pending["U"], rng)
+        record(pending["t"])
+        pending.update(u=np.zeros(2), U=np.zeros((2, 2)), t0=None)
+
+    for step in progress(walk(rec, motion.stream, (kind,)), desc="fastslam"):
+        if step.u is not None:
+            u, U = motion.step(step)
+            if not merge:
+                fs.predict(motion.model, u, U, rng)
+                if not ts or step.t - ts[-1] >= 0.1:
+                    record(step.t)
+                continue
+            if pending["t0"] is not None and step.t - pending["t0"] > merge_dt:
+                flush()
+            if pending["t0"] is None:
+                pending["t0"] = step.t - step.dt
+            pending["u"] = pending["u"] + u
+            pending["U"] = pending["U"] + U
+            pending["t"] = step.t
+            continue
+        flush()
+        labels, Z = readings(stream, step.index)
+        inside = (Z[:, 0] >= s["min_range"]) & (Z[:, 0] <= s["max_range"])
+        counters["readings"] += len(Z)
+        counters["out_of_range"] += int(np.count_nonzero(~inside))
+        if known:
+            new = fs.observe_known(labels[inside], Z[inside], rng)
+            counters["new"] += new
+            counters["associated"] += int(np.count_nonzero(inside)) - new
+        else:
+            matched, started = fs.observe_unknown(
+                Z[inside], rng, gate=float(s["gate"]), new_gate=float(s["new_gate"])
+            )
+            counters["associated"] += matched / n
+            counters["new"] += started / n
+        counters["resamplings"] += int(fs.resample(rng))
+        record(step.t)
+    flush()
+    if not ts:
+        raise SettingsError(f"recording {rec.name!r} has no odometry or readings to run on")
+    slots, xy, lcov = fs.best_map()
+    if known:
+        label_of = {slot: label for label, slot in fs.labels.items()}
+        ids = np.array([label_of[int(k)] for k in slots], dtype=np.int64)
+    else:
+        ids = np.full(len(slots), -1, dtype=np.int64)
+    counters["landmarks"] = len(slots)
+    counters["pool_entries"] = fs.pool.size
+    t, mean, cov = np.asarray(ts), np.asarray(means), np.asarray(covs)
+    extra, sections = evaluate(rec, t, mean, ids, xy, float(settings["gnss_outlier"]))
+    counters = {
+        k: (round(v, 2) if isinstance(v, float) and not math.isnan(v) else v) for k, v in counters.items()
+    }
+    return Result(
+        t,
+        mean,
+        cov,
+        counters=counters,
+        sections=sections,
+        files={"landmarks.csv": landmarks_csv(ids, xy, lcov)},
+        extra_metrics={"profile": s, **extra},
+    )
+
+
+PIPELINE = Pipeline(
+    "fastslam",
+    "FastSLAM 1.0/2.0: particles of paths with per-particle landmark EKFs shared copy-on-write",
+    settings=SETTINGS,
+    run=run,
+)
