@@ -14,7 +14,7 @@ def test_demo_writes_report_and_metrics(tmp_path, capsys):
     metrics = json.loads((out / "metrics.json").read_text())
     html = (out / "report.html").read_text()
     assert "<img" in html and not re.search(r'src="(?!data:image/png;base64,)', html)  # every figure inlined
-    for section in ("EKF and particle-filter", "UMBmark", "Linear Gauss-Markov"):
+    for section in ("EKF and particle-filter", "UMBmark", "sonar", "Linear Gauss-Markov"):
         assert section in html
     # the simulated range-bearing sensor has 0.1 m noise: a working filter stays well inside that
     assert metrics["robot"]["ekf"]["ate_rmse_m"] < 0.1

@@ -1,6 +1,6 @@
 """``locmap demo``: a simulated robot among landmarks with the EKF and a particle filter on it, UMBmark
-odometry calibration, the linear Kalman filter and smoother, and the report that shows them; no data needed,
-under a minute."""
+odometry calibration, the chapter's sonar fusion example, the linear Kalman filter and smoother, and the
+report that shows them; no data needed, under a minute."""
 
 from __future__ import annotations
 
@@ -14,6 +14,7 @@ from ..evaluation.consistency import chi2_interval
 from ..plot import figures
 from ..report.html import Section, write_report
 from .demo_linear import linear_section
+from .demo_sonar import sonar_section
 from .demo_umbmark import umbmark_section
 from .registry import get
 from .runner import staging, write_json
@@ -35,8 +36,15 @@ def run_demo(out: Path, seed: int = 0, force: bool = False, duration: float = 18
         robot, robot_metrics = _robot_section(seed, duration)
         linear, linear_metrics = linear_section(np.random.default_rng(seed))
         umbmark, umbmark_metrics = umbmark_section(np.random.default_rng(seed))
-        sections = [robot, umbmark, linear]
-        metrics = {"seed": seed, "robot": robot_metrics, "umbmark": umbmark_metrics, "linear": linear_metrics}
+        sonar, sonar_metrics = sonar_section(np.random.default_rng(seed))
+        sections = [robot, umbmark, sonar, linear]
+        metrics = {
+            "seed": seed,
+            "robot": robot_metrics,
+            "umbmark": umbmark_metrics,
+            "sonar": sonar_metrics,
+            "linear": linear_metrics,
+        }
         metrics["summary"] = {
             **{f"{k}_{m}": v[m] for k, v in robot_metrics.items() for m in ("ate_rmse_m", "nees_mean")},
             "linear_nees_mean": linear_metrics["linear_nees_mean"],
