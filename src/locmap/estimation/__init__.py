@@ -5,7 +5,7 @@ The step functions live in their modules (``kalman.update``, ``ekf.update``, ``u
 names; the types are exported here.
 """
 
-from . import ekf, gating, histogram, information, kalman, least_squares, particles, smoother, ukf
+from . import ekf, fusion, gating, histogram, information, kalman, least_squares, particles, smoother, ukf
 from .ekf import FunctionModel
 from .gaussian import Gaussian, UpdateInfo
 from .histogram import Grid as HistogramGrid
@@ -37,6 +37,7 @@ __all__ = [
     "check_jacobians",
     "constant_velocity",
     "ekf",
+    "fusion",
     "gating",
     "histogram",
     "information",
