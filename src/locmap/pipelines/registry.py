@@ -13,6 +13,7 @@ _MODULES: tuple[str, ...] = (
     "graph_slam",
     "gnss_wls",
     "trilateration",
+    "beacon_pose",
     "ekf_localization",
     "ukf_localization",
     "ekf_slam",

@@ -1,0 +1,149 @@
+"""Pipeline ``beacon-pose``: a snapshot pose from range-bearing observations of two or more known landmarks.
+
+At each observation time (an epoch) the latest observation of each known landmark within ``window``
+seconds is used when at least ``min_landmarks`` landmarks are in it; an earlier one is carried into the
+current body frame by the odometry since (the landmark's robot-relative point moved by the relative pose,
+then restated as range and bearing: a virtual observation). The pose and its covariance come from
+``locmap.positioning.beacon_pose.beacon_pose`` (closed-form Kabsch start, Gauss-Newton, robust loss); a fix
+whose predicted position sigma (sqrt of the trace of its position covariance) exceeds ``max_position_sigma``
+is refused: with two landmarks seen at nearly the same bearing the geometry cannot support it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..data.recording import Recording
+from ..errors import GeometryError, SettingsError
+from ..geometry import se2
+from ..positioning.beacon_pose import beacon_pose
+from .base import Pipeline, Result, Setting
+from .odometry import odometry_stream
+from .trilateration import dead_reckon_at
+
+
+def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> Result:
+    obs = landmark_epochs(rec, settings, min_count=max(int(settings["min_landmarks"]), 2))
+    loss = None if settings["loss"] == "none" else settings["loss"]
+    t, mean, cov = [], [], []
+    refused = 0
+    odo, max_sigma = float(settings["odometry_noise"]), float(settings["max_position_sigma"])
+    too_uncertain = 0
+    for e in progress(obs.epochs, total=len(obs.epochs), desc="beacon-pose"):
+        sr = np.hypot(float(settings["sigma_range"]), odo * e.travel)
+        sb = np.hypot(float(settings["sigma_bearing"]), odo * e.travel / np.maximum(e.ranges, 0.1))
+        try:
+            fix = beacon_pose(e.landmarks, e.ranges, e.bearings, sr, sb, loss=loss)
+        except GeometryError:
+            refused += 1
+            continue
+        if np.sqrt(np.trace(fix.cov[:2, :2])) > max_sigma:
+            too_uncertain += 1
+            continue
+        t.append(e.t)
+        mean.append(fix.x)
+        cov.append(fix.cov)
+    counters = {
+        **obs.counters,
+        "epochs_solved": len(t),
+        "geometry_refused": refused,
+        "too_uncertain": too_uncertain,
+    }
+    extra = {"fraction_epochs_solved": len(t) / max(obs.counters["epochs"], 1)}
+    if not t:
+        raise SettingsError(f"recording {rec.name!r}: no epoch could be solved")
+    return Result(np.asarray(t), np.asarray(mean), np.asarray(cov), counters=counters, extra_metrics=extra)
+
+
+@dataclass(frozen=True)
+class Epoch:
+    """One snapshot: time ``t``; per landmark used its map position ``landmarks`` (m, 2), the ``ranges`` and
+    ``bearings`` (m,) restated in the current body frame, the distance ``travel`` (m,) [m] since each was
+    observed, the pose ``earlier`` (m, 3) where it was observed in the current body frame and the bearing
+    ``measured`` (m,) there."""
+
+    t: float
+    landmarks: np.ndarray
+    ranges: np.ndarray
+    bearings: np.ndarray
+    travel: np.ndarray
+    earlier: np.ndarray
+    measured: np.ndarray
+
+
+@dataclass(frozen=True)
+class LandmarkEpochs:
+    """The ``epochs`` (list of Epoch) and the ``counters`` of how they were gathered."""
+
+    epochs: list
+    counters: dict
+
+
+def landmark_epochs(rec: Recording, settings: dict, min_count: int) -> LandmarkEpochs:
+    """Group a recording's ``landmarks`` observations into snapshot epochs, older ones moved by odometry."""
+    window = float(settings["window"])
+    if window < 0.0:
+        raise SettingsError(f"window must be non-negative, got {window}")
+    if "landmarks" not in rec or rec.landmarks is None:
+        raise SettingsError(f"recording {rec.name!r} has no landmark observations and landmark map")
+    s = rec["landmarks"]
+    rows = rec.landmarks.index(s["id"])
+    known = np.flatnonzero(rows >= 0)
+    moving = window > 0.0
+    dr = (
+        dead_reckon_at(rec, "landmarks", odometry_stream(rec, settings["odometry"] or None))
+        if moving
+        else None
+    )
+    points = np.column_stack([s["range"] * np.cos(s["bearing"]), s["range"] * np.sin(s["bearing"])])
+    latest = np.full(len(rec.landmarks), -1)
+    epochs = []
+    times = s.t[known]
+    last_at_time = np.r_[times[1:] != times[:-1], True] if len(known) else np.zeros(0, bool)
+    for i, last in zip(known, last_at_time, strict=True):
+        latest[rows[i]] = i
+        if not last:
+            continue
+        recent = latest[latest >= 0]
+        recent = np.sort(recent[s.t[i] - s.t[recent] <= window])
+        if len(recent) < min_count:
+            continue
+        if moving:
+            d = se2.relative(np.broadcast_to(dr.poses[i], (len(recent), 3)), dr.poses[recent])
+            q = se2.transform_points(d, points[recent])
+            travel = dr.travelled[i] - dr.travelled[recent]
+        else:
+            d, q, travel = np.zeros((len(recent), 3)), points[recent], np.zeros(len(recent))
+        r, phi = np.hypot(q[:, 0], q[:, 1]), np.arctan2(q[:, 1], q[:, 0])
+        lm = rec.landmarks.xy[rows[recent], :2]
+        epochs.append(Epoch(float(s.t[i]), lm, r, phi, travel, d, s["bearing"][recent]))
+    counters = {
+        "observations": len(s),
+        "unknown_landmark_ids": int(np.sum(rows < 0)),
+        "epochs": int(np.sum(last_at_time)),
+        "epochs_with_enough_landmarks": len(epochs),
+    }
+    return LandmarkEpochs(epochs, counters)
+
+
+PIPELINE = Pipeline(
+    "beacon-pose",
+    "snapshot pose from range-bearing observations of two or more known landmarks",
+    settings=(
+        Setting("window", 0.5, "s", "observations older than this before an epoch are not used"),
+        Setting("min_landmarks", 2, "", "distinct landmarks needed for a pose (at least 2)"),
+        Setting("sigma_range", 0.15, "m", "range noise"),
+        Setting("sigma_bearing", 0.05, "rad", "bearing noise"),
+        Setting("odometry_noise", 0.05, "m/m", "added to a virtual observation's noise per metre travelled"),
+        Setting(
+            "max_position_sigma", 1.0, "m", "fixes whose predicted position sigma exceeds this are refused"
+        ),
+        Setting("loss", "huber", "", "robust loss: none, huber or cauchy"),
+        Setting(
+            "odometry", "", "", "odometry stream for virtual observations (default: the recording's first)"
+        ),
+    ),
+    run=run,
+)
