@@ -69,14 +69,14 @@ def test_jacobians_match_central_differences(kind):
             np.testing.assert_allclose(J[a][n], num, atol=1e-6, rtol=1e-5)
 
 
-def test_between3d_error_is_g2o_quaternion_convention():
-    # a pure rotation error of angle a about z: e = [0, 0, 0, 0, 0, sin(a / 2)]
+def test_between3d_error_is_the_rotation_vector_as_gtsam_reads_g2o():
+    # a pure rotation error of angle a about z: e = [0, 0, 0, 0, 0, a] (g2o's own error would hold sin(a / 2))
     a = 0.3
     Ti = np.eye(4)[None]
     Tj = se3.exp(np.array([[0, 0, 0, 0, 0, a]]))
     f = fx.Between3D(np.array([[0, 1]]), np.eye(4)[None], np.eye(6)[None])
     e, _ = f.linearize(fx.Values(np.concatenate([Ti, Tj])))
-    np.testing.assert_allclose(e[0], [0, 0, 0, 0, 0, np.sin(a / 2)], atol=1e-15)
+    np.testing.assert_allclose(e[0], [0, 0, 0, 0, 0, a], atol=1e-15)
 
 
 def test_kernels_closed_forms():

@@ -45,6 +45,26 @@ def test_2d_optimum_matches_gtsam(data, name):
     assert sol.cost == pytest.approx(2 * graph.error(ours), rel=1e-3)
 
 
+@pytest.mark.parametrize("name", ["sphere2500.g2o", "parking-garage.g2o"])
+def test_3d_optimum_matches_gtsam(data, name):
+    gtsam = reference("gtsam")
+    path = data / "posegraph" / name
+    problem, sol, _ = solve_graph(load_graph(path), PIPELINE.resolve({}))
+    assert sol.converged and sol.iterations <= 10
+    graph, initial = gtsam.readG2o(str(path), True)
+    ours = gtsam.Values()
+    for k, T in zip(problem.pose_ids.tolist(), sol.values.poses, strict=True):
+        ours.insert(k, gtsam.Pose3(gtsam.Rot3(T[:3, :3]), T[:3, 3]))
+    anchored = graph.clone()
+    key = int(initial.keys()[0])
+    anchored.add(gtsam.PriorFactorPose3(key, initial.atPose3(key), gtsam.noiseModel.Isotropic.Sigma(6, 1e-6)))
+    params = gtsam.LevenbergMarquardtParams()
+    theirs = anchored.error(gtsam.LevenbergMarquardtOptimizer(anchored, initial, params).optimize())
+    assert graph.error(ours) <= 1.001 * theirs
+    # our cost is twice GTSAM's error: the same residuals to second order (t_D against SE(3)'s Log)
+    assert sol.cost == pytest.approx(2 * graph.error(ours), rel=1e-3)
+
+
 def test_edges_only_manhattan_converges(data):
     gtsam = reference("gtsam")
     path = data / "posegraph" / "manhattan.g2o"

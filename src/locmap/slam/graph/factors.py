@@ -154,9 +154,11 @@ class PointInPose2D:
 
 @dataclass(frozen=True)
 class Between3D:
-    """Relative 3-D pose Z = T_i^-1 T_j in g2o's EDGE_SE3:QUAT convention: with D = Z^-1 T_i^-1 T_j,
-    e = [t_D, q_D vector part] (q_D = [w, v] with w >= 0), so that a small error rotation phi gives
-    q ~ phi / 2. Right perturbations: dD = D exp(xi_j), and dD = D exp(-Ad(A^-1) xi_i), A = T_i^-1 T_j."""
+    """Relative 3-D pose Z = T_i^-1 T_j (g2o EDGE_SE3:QUAT): with D = Z^-1 T_i^-1 T_j, e = [t_D, Log(R_D)]
+    [m, rad], the rotation vector where g2o's own error has the quaternion's vector part (phi / 2). That is
+    how GTSAM's readG2o reads the file (the information's rotation block applied to phi), so the optimum is
+    GTSAM's. Right perturbations: dD = D exp(xi_j), and dD = D exp(-Ad(A^-1) xi_i), A = T_i^-1 T_j; the
+    rotation error moves by Jr^-1(phi) (the inverse right Jacobian of SO(3)) times the rotation part."""
 
     keys: np.ndarray
     measurement: np.ndarray
@@ -172,13 +174,12 @@ class Between3D:
         RzT = np.swapaxes(Z[:, :3, :3], 1, 2)
         RD = RzT @ RA
         tD = np.einsum("nij,nj->ni", RzT, tA - Z[:, :3, 3])
-        q = so3.matrix_to_quat(RD)
-        w, v = q[:, 0], q[:, 1:]
+        phi = so3.log(RD)
         E = len(Z)
-        e = np.concatenate([tD, v], axis=1)
+        e = np.concatenate([tD, phi], axis=1)
         Jj = np.zeros((E, 6, 6))
         Jj[:, :3, :3] = RD
-        Jj[:, 3:, 3:] = 0.5 * (w[:, None, None] * np.eye(3) + so3.hat(v))
+        Jj[:, 3:, 3:] = _right_jacobian_inverse(phi)
         # Ad(A^-1) = [[R_A^T, -R_A^T hat(t_A)], [0, R_A^T]] in [rho, phi] order
         RAT = np.swapaxes(RA, 1, 2)
         ad = np.zeros((E, 6, 6))
@@ -187,6 +188,17 @@ class Between3D:
         ad[:, 3:, 3:] = RAT
         Ji = -Jj @ ad
         return e, (Ji, Jj)
+
+
+def _right_jacobian_inverse(phi: np.ndarray) -> np.ndarray:
+    """Jr^-1(phi) (E, 3, 3) = I + K / 2 + (1 / t^2 - (1 + cos t) / (2 t sin t)) K^2, K = hat(phi),
+    t = |phi| (the coefficient's series 1/12 + t^2 / 720 near 0)."""
+    t = np.linalg.norm(phi, axis=1)
+    small = t < 1e-4
+    ts = np.where(small, 1.0, t)
+    c = np.where(small, 1.0 / 12.0 + t**2 / 720.0, 1.0 / ts**2 - (1.0 + np.cos(ts)) / (2.0 * ts * np.sin(ts)))
+    K = so3.hat(phi)
+    return np.eye(3) + 0.5 * K + c[:, None, None] * (K @ K)
 
 
 def chi2(factor, values: Values) -> np.ndarray:

@@ -137,32 +137,23 @@ class _System:
                 top = n_poses if kind == POSE else n_points
                 if f.keys[:, a].min() < 0 or f.keys[:, a].max() >= top:
                     raise InputError(f"{type(f).__name__}: a key indexes past the {top} {kind}s")
-        # blocks (a, b) with a >= b only: H_ba = H_ab^T, so each entry (r, c) goes to (max, min); a diagonal
-        # block keeps its lower triangle. Entries are numbered column-major (c n + r), CHOLMOD's order.
+        # each factor's Jacobians side by side, (E, r, D): its block J^T Omega J (E, D, D) has global rows
+        # and columns ``idx`` (E, D); the entries kept are those of free variables on or below the diagonal,
+        # numbered column-major (c n + r), CHOLMOD's order
         self.blocks = []
         linear, gidx = [], []
         for f in self.factors:
-            starts = [
-                ((pose_col if kind == POSE else point_col)[f.keys[:, a]], d if kind == POSE else 2)
-                for a, kind in enumerate(f.kinds)
-            ]
-            gsel = []
-            for s, da in starts:
-                ok = (s >= 0)[:, None] & np.ones(da, dtype=bool)
-                gsel.append(ok.ravel())
-                gidx.append((s[:, None] + np.arange(da))[ok])
-            pairs = []
-            for a, (sa, da) in enumerate(starts):
-                for b, (sb, db) in enumerate(starts[: a + 1]):
-                    rr = sa[:, None, None] + np.arange(da)[:, None]
-                    cc = sb[:, None, None] + np.arange(db)[None, :]
-                    ok = (sa >= 0)[:, None, None] & (sb >= 0)[:, None, None] & np.ones((da, db), dtype=bool)
-                    if a == b:
-                        ok &= rr >= cc
-                    lo, hi = np.minimum(rr, cc)[ok], np.maximum(rr, cc)[ok]
-                    linear.append(lo * self.n + hi)
-                    pairs.append((a, b, ok.ravel()))
-            self.blocks.append((pairs, gsel))
+            cols = []
+            for a, kind in enumerate(f.kinds):
+                start = (pose_col if kind == POSE else point_col)[f.keys[:, a], None]
+                cols.append(np.where(start >= 0, start + np.arange(d if kind == POSE else 2), -1))
+            idx = np.concatenate(cols, axis=1)
+            rr, cc = idx[:, :, None], idx[:, None, :]
+            keep = ((rr >= cc) & (cc >= 0)).ravel()
+            gkeep = (idx >= 0).ravel()
+            linear.append((cc * self.n + rr).ravel()[keep])
+            gidx.append(idx.ravel()[gkeep])
+            self.blocks.append((np.flatnonzero(keep), np.flatnonzero(gkeep)))
         linear = np.concatenate(linear) if linear else np.zeros(0, dtype=np.int64)
         linear, self.inverse = np.unique(linear, return_inverse=True)
         col, row = np.divmod(linear, self.n)
@@ -188,14 +179,12 @@ class _System:
         """The lower triangle of H (its entries in the pattern's order) and g (n,) from ``linearize``'s
         factors."""
         data, grad = [], []
-        for f, (pairs, gsel), (e, J, s) in zip(self.factors, self.blocks, lin, strict=True):
+        for f, (keep, gkeep), (e, J, s) in zip(self.factors, self.blocks, lin, strict=True):
             omega = f.information if kernel is None else f.information * kernel.weight(s)[:, None, None]
-            OJ = [omega @ Jb for Jb in J]
-            Oe = np.einsum("nij,nj->ni", omega, e)
-            for a, b, ok in pairs:
-                data.append(np.einsum("nra,nrb->nab", J[a], OJ[b]).ravel()[ok])
-            for Ja, ok in zip(J, gsel, strict=True):
-                grad.append(np.einsum("nra,nr->na", Ja, Oe).ravel()[ok])
+            Jc = np.concatenate(J, axis=2)
+            JtO = np.swapaxes(Jc, 1, 2) @ omega
+            data.append((JtO @ Jc).reshape(-1)[keep])
+            grad.append((JtO @ e[:, :, None]).reshape(-1)[gkeep])
         H = np.bincount(self.inverse, weights=np.concatenate(data), minlength=self.n_entries)
         g = np.bincount(self.gidx, weights=np.concatenate(grad), minlength=self.n)
         return H, g
