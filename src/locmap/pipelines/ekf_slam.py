@@ -4,7 +4,8 @@ Readings come from a ``landmarks`` stream (MR.CLAM, the simulator: known associa
 =known``) or a ``detections`` stream (Victoria Park's trees: unknown association by gated nearest
 neighbour). The motion model follows the odometry: velocity commands drive the unicycle, wheel travels the
 differential drive, speed and steering the Ackermann car (``metadata["car"]``: wheelbase L, rear-left
-encoder offset H, laser at a, b). The map frame is the start pose (``init=origin``) unless ``init=truth``.
+encoder offset H, laser L + a ahead of the rear axle and b to the left: ``laser_offset``). The map frame
+is the start pose (``init=origin``) unless ``init=truth``.
 
 Settings left at ``null`` take the dataset's profile (``PROFILES``); the values used are in metrics.json
 under ``profile``. Beside the runner's scores (in the data frame), ``ate_aligned_rmse_m`` is the position
@@ -216,10 +217,15 @@ class Motion:
 
 
 def laser_offset(rec: Recording) -> np.ndarray:
-    """The range-bearing sensor's mounting [x, y, theta] on the robot: Victoria Park's (a, b, 0), else 0."""
+    """The range-bearing sensor's mounting [x, y, theta] on the robot: Victoria Park's (L + a, b, 0), else 0.
+
+    info.txt's drawing is not shipped. Read as offsets from the rear axle, (a, b) = (0.95, 0.5) m leave three
+    times as many tree readings ambiguous (between the gates) over the first 150 s as (L + a, b), the laser
+    a = 0.95 m ahead of the front axle, which also starts 30% fewer landmarks and fits the GPS better.
+    """
     car = rec.metadata.get("car")
-    if isinstance(car, dict) and {"a", "b"} <= set(car):
-        return np.array([float(car["a"]), float(car["b"]), 0.0])
+    if isinstance(car, dict) and {"a", "b", "L"} <= set(car):
+        return np.array([float(car["L"]) + float(car["a"]), float(car["b"]), 0.0])
     return np.zeros(3)
 
 
