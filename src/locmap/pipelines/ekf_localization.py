@@ -97,16 +97,25 @@ def _run(rec, settings, rng, progress, estimator) -> Result:
                 filt.observe(ids[j], z[j])
             pending = step.t
             continue
-        dt = min(step.dt, step.t - t0) if held else step.dt
-        u = velocity_increment(step.u[0], step.u[1], dt) if held else step.u
-        U = unicycle.input_noise(u, s["alpha"])
-        if s["calibrate"]:
-            filt.predict(calibration.step(dt), u, U, calibration.Q(dt))
-        else:
-            filt.predict(unicycle, u, U)
-        if step.t - last_record >= s["epoch"]:
-            filt.record(step.t)
-            last_record = step.t
+        span = min(step.dt, step.t - t0) if held else step.dt
+        # a held command is integrated piecewise, cut where an estimate epoch falls due
+        cuts, due = [], last_record + s["epoch"]
+        while held and due < step.t - 1e-9:
+            cuts.append(max(due, step.t - span))
+            due = cuts[-1] + s["epoch"]
+        previous = step.t - span
+        for end in [*cuts, step.t]:
+            dt = end - previous
+            u = velocity_increment(step.u[0], step.u[1], dt) if held else step.u
+            U = unicycle.input_noise(u, s["alpha"])
+            if s["calibrate"]:
+                filt.predict(calibration.step(dt), u, U, calibration.Q(dt))
+            else:
+                filt.predict(unicycle, u, U)
+            previous = end
+            if end - last_record >= s["epoch"] * (1.0 - 1e-6):
+                filt.record(end)
+                last_record = end
     if pending is not None:
         filt.record(pending)
     out = filt.run()
