@@ -42,9 +42,10 @@ def test_victoria_park_excerpt_unknown_association(data, tmp_path):
     m = runner.run(PIPELINE, rec, {}, tmp_path / "vp", dataset="victoria-park", report=False)
     c = m["counters"]
     assert m["profile"]["association"] == "unknown"
-    assert c["updates"] > 5 * c["new"]  # trees are seen again and associated, not duplicated
-    assert 10 < c["landmarks_confirmed"] < 120
-    assert m["gnss_rmse_m"] < 5.0 and m["gnss_fixes_scored"] > 100
+    assert c["updates"] > 15 * c["new"]  # trees are seen again and associated, not duplicated
+    assert c["discarded"] < 0.05 * c["readings"]
+    assert 20 < c["landmarks_confirmed"] < 80
+    assert m["gnss_rmse_m"] < 3.5 and m["gnss_fixes_scored"] > 150
 
 
 def test_known_association_on_detections_is_a_settings_error(data, tmp_path):
