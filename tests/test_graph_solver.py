@@ -10,7 +10,7 @@ from locmap.data.datasets import load_graph
 from locmap.pipelines.graph_slam import PIPELINE, problem_from_graph, solve_graph
 from locmap.slam.graph import factors as fx
 from locmap.slam.graph.kernels import Kernel
-from locmap.slam.graph.solver import optimize, total_cost
+from locmap.slam.graph.solver import marginals, optimize, total_cost
 
 
 def _gtsam_2d(gtsam, path, poses, pose_ids):
@@ -107,3 +107,22 @@ def test_gauss_newton_reaches_the_lm_optimum_and_kernels_resist_an_outlier(data)
     assert errors[None] > 20.0
     assert errors["huber"] < 0.9 * errors[None]
     assert errors["cauchy"] < 0.05 * errors[None]
+
+
+def test_marginals_match_gtsam_on_intel(data):
+    gtsam = reference("gtsam")
+    path = data / "posegraph" / "intel.g2o"
+    problem, sol, _ = solve_graph(load_graph(path), PIPELINE.resolve({}))
+    chosen = [0, 100, 700, len(problem.pose_ids) - 1]
+    ours = marginals(problem.factors, sol.values, poses=chosen, fixed=problem.fixed)
+    np.testing.assert_array_equal(ours.poses[0], 0.0)
+    graph, values = _gtsam_2d(gtsam, path, sol.values.poses, problem.pose_ids)
+    key = int(problem.pose_ids[problem.fixed[0]])
+    graph.add(gtsam.PriorFactorPose2(key, values.atPose2(key), gtsam.noiseModel.Diagonal.Sigmas([1e-6] * 3)))
+    theirs = gtsam.Marginals(graph, values)
+    for row, v in enumerate(chosen[1:], start=1):
+        # GTSAM's Pose2 tangent is the body frame: rotate its [x, y] block into the world frame
+        c, s = np.cos(sol.values.poses[v, 2]), np.sin(sol.values.poses[v, 2])
+        A = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
+        expected = A @ theirs.marginalCovariance(int(problem.pose_ids[v])) @ A.T
+        np.testing.assert_allclose(ours.poses[row], expected, rtol=1e-3, atol=1e-6 * np.abs(expected).max())

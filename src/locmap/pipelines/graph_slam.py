@@ -2,10 +2,12 @@
 
 A graph has no time axis: the Result's ``t`` is the vertex index (as float), ``mean`` the optimized poses
 (``[x, y, theta]`` in 2-D, ``[x, y, z, qw, qx, qy, qz]`` in 3-D) in the order of increasing vertex id, and
-``cov`` zeros (marginals are available from ``locmap.slam.graph.marginals`` for chosen variables; all of
-them would cost more than the solve). The run writes ``optimized.g2o``: the optimized vertices under their
-original ids and the original edges (bearing-range sightings, which g2o cannot hold, become EDGE_SE2_XY
-edges with their information mapped through the polar-to-Cartesian Jacobian).
+``cov`` zeros (``locmap.slam.graph.solver.marginals`` gives chosen poses' covariances; all of them would cost
+more than the solve). The run writes ``optimized.g2o``: the optimized vertices under their original ids and
+the original edges (bearing-range sightings, which g2o cannot hold, become EDGE_SE2_XY edges with their
+information mapped through the polar-to-Cartesian Jacobian), and for a graph with landmarks
+``landmarks.csv`` (id, x, y [m] and the marginal covariance var_x, cov_xy, var_y [m^2] of each landmark,
+from one factorization at the optimum; its time ``marginals_s`` is not part of ``solve_s``).
 
 The runner takes a Recording: ``graph_recording(name_or_path)`` wraps the graph's path in an empty one
 (metadata ``graph``), which ``run`` reads back.
@@ -28,8 +30,9 @@ from ..geometry.angles import wrap
 from ..slam.graph import factors as fx
 from ..slam.graph.initialization import chordal, lago, spanning_tree
 from ..slam.graph.kernels import Kernel
-from ..slam.graph.solver import Solution, optimize
+from ..slam.graph.solver import Solution, marginals, optimize
 from .base import Pipeline, Result, Setting
+from .ekf_slam import landmarks_csv
 
 INITS = ("auto", "file", "tree")
 
@@ -152,11 +155,7 @@ def optimized_graph(graph: PoseGraph, problem: GraphProblem, values: fx.Values) 
 def solve_graph(graph: PoseGraph, settings: dict) -> tuple[GraphProblem, Solution, float]:
     """Build and optimize ``graph`` with the pipeline's ``settings``: (problem, solution, solve_s), solve_s
     the time of initialization and optimization [s]."""
-    kernel = (
-        None
-        if settings["kernel"] in (None, "none")
-        else Kernel(settings["kernel"], float(settings["kernel_scale"]))
-    )
+    kernel = _kernel(settings)
     start = time.perf_counter()
     problem = problem_from_graph(graph, settings["init"])
     solution = optimize(
@@ -183,7 +182,19 @@ def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> R
     else:
         xyz, q = se3.to_xyz_quat(values.poses)
         mean, labels = np.column_stack([xyz, q]), ("x", "y", "z", "qw", "qx", "qy", "qz")
-    text = format_g2o(optimized_graph(graph, problem, values))
+    files = {"optimized.g2o": format_g2o(optimized_graph(graph, problem, values)).encode("ascii")}
+    extra = {}
+    if len(problem.landmark_ids):
+        start = time.perf_counter()
+        cov = marginals(
+            problem.factors,
+            values,
+            points=range(len(problem.landmark_ids)),
+            fixed=problem.fixed,
+            kernel=_kernel(settings),
+        ).points
+        extra["marginals_s"] = time.perf_counter() - start
+        files["landmarks.csv"] = landmarks_csv(problem.landmark_ids, values.points, cov)
     return Result(
         t=np.arange(len(mean), dtype=float),
         mean=mean,
@@ -195,15 +206,22 @@ def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> R
             "edges": len(graph.edge_ids),
             "landmark_edges": len(graph.landmark_edge_ids),
         },
-        files={"optimized.g2o": text.encode("ascii")},
+        files=files,
         extra_metrics={
             "initial_cost": solution.initial_cost,
             "final_cost": solution.cost,
             "iterations": solution.iterations,
             "converged": solution.converged,
             "solve_s": solve_s,
+            **extra,
         },
     )
+
+
+def _kernel(settings: dict) -> Kernel | None:
+    if settings["kernel"] in (None, "none"):
+        return None
+    return Kernel(settings["kernel"], float(settings["kernel_scale"]))
 
 
 def _anchor(poses, graph: PoseGraph, pose_ids, root: int):

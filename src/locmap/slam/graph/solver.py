@@ -103,6 +103,54 @@ def optimize(
     return Solution(values, float(initial), float(cost), iterations, converged, tuple(history))
 
 
+@dataclass(frozen=True)
+class Marginals:
+    """Marginal covariances at a solution, H^-1's diagonal blocks (the cost being the chi-square, H is the
+    Hessian of the negative log-likelihood): ``poses`` (k, d, d) in the poses' tangent (``factors``
+    module: world-frame [x, y, theta] in 2-D, body-frame [rho, phi] in 3-D) [m^2, m rad, rad^2], zero for a
+    fixed pose; ``points`` (m, 2, 2) [m^2]."""
+
+    poses: np.ndarray
+    points: np.ndarray
+
+
+def marginals(
+    factors: Sequence,
+    values: Values,
+    *,
+    poses: Sequence[int] = (),
+    points: Sequence[int] = (),
+    fixed: Sequence[int] = (0,),
+    kernel: Kernel | None = None,
+) -> Marginals:
+    """The marginal covariances of the chosen ``poses`` and ``points`` (indices into ``values``) with the
+    ``fixed`` poses held: one Cholesky factorization of H at ``values`` and a solve for only the chosen
+    columns, so the cost grows with their number, not with the graph's."""
+    system = _System(factors, values, fixed)
+    poses = np.asarray(poses, dtype=np.int64).ravel()
+    points = np.asarray(points, dtype=np.int64).ravel()
+    if np.any((poses < 0) | (poses >= len(values.poses))):
+        raise InputError(f"pose indices must lie in [0, {len(values.poses)}), got {poses.tolist()}")
+    if np.any((points < 0) | (points >= len(values.points))):
+        raise InputError(f"point indices must lie in [0, {len(values.points)}), got {points.tolist()}")
+    d = system.d
+    free = system.free[poses]
+    starts = np.concatenate([system.pose_col[poses[free]], system.n_pose_cols + 2 * points])
+    sizes = np.concatenate([np.full(int(free.sum()), d), np.full(len(points), 2)])
+    cols = np.concatenate([s + np.arange(k) for s, k in zip(starts, sizes, strict=True)]).astype(np.int64)
+    F = system.factorize(system.normal_equations(system.linearize(values, kernel)[1], kernel)[0])
+    if F is None:
+        raise InputError("the information matrix is not positive definite at these values")
+    E = np.zeros((system.n, len(cols)))
+    E[cols, np.arange(len(cols))] = 1.0
+    X = solve_factor(F, E)[cols]
+    nf, m, k = int(free.sum()), len(points), int(free.sum()) * d
+    pose_cov = np.zeros((len(poses), d, d))
+    pose_cov[free] = X[:k, :k].reshape(nf, d, nf, d)[np.arange(nf), :, np.arange(nf), :]
+    point_cov = X[k:, k:].reshape(m, 2, m, 2)[np.arange(m), :, np.arange(m), :]
+    return Marginals(pose_cov, point_cov)
+
+
 def total_cost(factors: Sequence, values: Values, kernel: Kernel | None = None) -> float:
     """sum rho(e^T Omega e) over every factor (the plain chi-square sum without a kernel)."""
     total = 0.0
