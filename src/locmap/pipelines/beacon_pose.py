@@ -30,10 +30,15 @@ def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> R
     t, mean, cov = [], [], []
     refused = 0
     odo, max_sigma = float(settings["odometry_noise"]), float(settings["max_position_sigma"])
+    turn = float(settings["heading_noise"])
     too_uncertain = 0
     for e in progress(obs.epochs, total=len(obs.epochs), desc="beacon-pose"):
         sr = np.hypot(float(settings["sigma_range"]), odo * e.travel)
-        sb = np.hypot(float(settings["sigma_bearing"]), odo * e.travel / np.maximum(e.ranges, 0.1))
+        sb = np.sqrt(
+            float(settings["sigma_bearing"]) ** 2
+            + (odo * e.travel / np.maximum(e.ranges, 0.1)) ** 2
+            + (turn * e.age) ** 2
+        )
         try:
             fix = beacon_pose(e.landmarks, e.ranges, e.bearings, sr, sb, loss=loss)
         except GeometryError:
@@ -60,15 +65,16 @@ def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> R
 @dataclass(frozen=True)
 class Epoch:
     """One snapshot: time ``t``; per landmark used its map position ``landmarks`` (m, 2), the ``ranges`` and
-    ``bearings`` (m,) restated in the current body frame, the distance ``travel`` (m,) [m] since each was
-    observed, the pose ``earlier`` (m, 3) where it was observed in the current body frame and the bearing
-    ``measured`` (m,) there."""
+    ``bearings`` (m,) restated in the current body frame, the distance ``travel`` (m,) [m] and the time
+    ``age`` (m,) [s] since each was observed, the pose ``earlier`` (m, 3) where it was observed in the
+    current body frame and the bearing ``measured`` (m,) there."""
 
     t: float
     landmarks: np.ndarray
     ranges: np.ndarray
     bearings: np.ndarray
     travel: np.ndarray
+    age: np.ndarray
     earlier: np.ndarray
     measured: np.ndarray
 
@@ -118,7 +124,8 @@ def landmark_epochs(rec: Recording, settings: dict, min_count: int) -> LandmarkE
             d, q, travel = np.zeros((len(recent), 3)), points[recent], np.zeros(len(recent))
         r, phi = np.hypot(q[:, 0], q[:, 1]), np.arctan2(q[:, 1], q[:, 0])
         lm = rec.landmarks.xy[rows[recent], :2]
-        epochs.append(Epoch(float(s.t[i]), lm, r, phi, travel, d, s["bearing"][recent]))
+        age = s.t[i] - s.t[recent]
+        epochs.append(Epoch(float(s.t[i]), lm, r, phi, travel, age, d, s["bearing"][recent]))
     counters = {
         "observations": len(s),
         "unknown_landmark_ids": int(np.sum(rows < 0)),
@@ -135,10 +142,13 @@ PIPELINE = Pipeline(
         Setting("window", 0.5, "s", "observations older than this before an epoch are not used"),
         Setting("min_landmarks", 2, "", "distinct landmarks needed for a pose (at least 2)"),
         Setting("sigma_range", 0.15, "m", "range noise"),
-        Setting("sigma_bearing", 0.05, "rad", "bearing noise"),
+        Setting("sigma_bearing", 0.03, "rad", "bearing noise"),
         Setting("odometry_noise", 0.05, "m/m", "added to a virtual observation's noise per metre travelled"),
         Setting(
             "max_position_sigma", 1.0, "m", "fixes whose predicted position sigma exceeds this are refused"
+        ),
+        Setting(
+            "heading_noise", 0.1, "rad/s", "added to a virtual bearing's noise per second since it was taken"
         ),
         Setting("loss", "huber", "", "robust loss: none, huber or cauchy"),
         Setting(

@@ -14,6 +14,7 @@ _MODULES: tuple[str, ...] = (
     "gnss_wls",
     "trilateration",
     "beacon_pose",
+    "triangulation",
     "ekf_localization",
     "ukf_localization",
     "ekf_slam",

@@ -1,0 +1,83 @@
+"""Pipeline ``triangulation``: a snapshot pose from bearings alone to three or more known landmarks.
+
+Epochs are gathered as for ``beacon-pose`` (the latest bearing to each landmark within ``window`` seconds),
+but only the bearings are used. A bearing taken earlier becomes a virtual beacon (the chapter's variation,
+``locmap.positioning.virtual``): its landmark moved by the odometry since, which needs the current heading;
+the fix is therefore solved twice, first with the landmarks unmoved, then with them moved along the first
+fix's heading. ``locmap.positioning.triangulation.triangulate`` refuses fixes whose geometry (robot and
+landmarks near one circle) cannot support them; fixes with a predicted position sigma above
+``max_position_sigma`` are refused too.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..data.recording import Recording
+from ..errors import GeometryError
+from ..positioning.triangulation import triangulate
+from ..positioning.virtual import virtual_beacons, virtual_bearings
+from .base import Pipeline, Result, Setting
+from .beacon_pose import landmark_epochs
+
+
+def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> Result:
+    obs = landmark_epochs(rec, settings, min_count=max(int(settings["min_landmarks"]), 3))
+    loss = None if settings["loss"] == "none" else settings["loss"]
+    sb0, odo, turn = (float(settings[k]) for k in ("sigma_bearing", "odometry_noise", "heading_noise"))
+    max_sigma = float(settings["max_position_sigma"])
+    t, mean, cov = [], [], []
+    refused = too_uncertain = 0
+    for e in progress(obs.epochs, total=len(obs.epochs), desc="triangulation"):
+        phi = virtual_bearings(e.measured, e.earlier)
+        sb = np.sqrt(sb0**2 + (odo * e.travel / np.maximum(e.ranges, 0.1)) ** 2 + (turn * e.age) ** 2)
+        try:
+            fix = triangulate(e.landmarks, phi, sb, loss=loss)
+            if np.any(e.travel > 0.0):
+                vb = virtual_beacons(e.landmarks, e.earlier, fix.x[2])
+                fix = triangulate(vb, phi, sb, x0=fix.x, loss=loss)
+        except GeometryError:
+            refused += 1
+            continue
+        if np.sqrt(np.trace(fix.cov[:2, :2])) > max_sigma:
+            too_uncertain += 1
+            continue
+        t.append(e.t)
+        mean.append(fix.x)
+        cov.append(fix.cov)
+    counters = {
+        **obs.counters,
+        "epochs_solved": len(t),
+        "geometry_refused": refused,
+        "too_uncertain": too_uncertain,
+    }
+    extra = {"fraction_epochs_solved": len(t) / max(obs.counters["epochs"], 1)}
+    n = len(t)
+    return Result(
+        np.asarray(t, dtype=float),
+        np.asarray(mean).reshape(n, 3),
+        np.asarray(cov).reshape(n, 3, 3),
+        counters=counters,
+        extra_metrics=extra,
+    )
+
+
+PIPELINE = Pipeline(
+    "triangulation",
+    "snapshot pose from bearings alone to three or more known landmarks",
+    settings=(
+        Setting("window", 0.0, "s", "bearings older than this before an epoch are used as virtual beacons"),
+        Setting("min_landmarks", 3, "", "distinct landmarks needed for a pose (at least 3)"),
+        Setting("sigma_bearing", 0.03, "rad", "bearing noise"),
+        Setting("odometry_noise", 0.05, "m/m", "added to a virtual bearing's noise per metre travelled"),
+        Setting(
+            "max_position_sigma", 2.0, "m", "fixes whose predicted position sigma exceeds this are refused"
+        ),
+        Setting(
+            "heading_noise", 0.3, "rad/s", "added to a virtual bearing's noise per second since it was taken"
+        ),
+        Setting("loss", "huber", "", "robust loss: none, huber or cauchy"),
+        Setting("odometry", "", "", "odometry stream for virtual beacons (default: the recording's first)"),
+    ),
+    run=run,
+)
