@@ -21,6 +21,7 @@ import io
 import math
 
 import numpy as np
+from matplotlib.figure import Figure
 
 from ..data.recording import Recording
 from ..errors import SettingsError
@@ -150,6 +151,9 @@ def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> R
         counters["landmarks_confirmed"] = int(np.count_nonzero(ok))
     t, mean, cov = np.asarray(ts), np.asarray(means), np.asarray(covs)
     extra, sections = evaluate(rec, t, mean, ids, xy, float(settings["gnss_outlier"]))
+    closures, section = uncertainty_section(t, cov)
+    extra["loop_closures"] = closures
+    sections.append(section)
     return Result(
         t,
         mean,
@@ -297,6 +301,33 @@ def evaluate(rec: Recording, t, mean, ids, xy, gnss_outlier: float) -> tuple[dic
             Section("SLAM against the reference", paragraphs, figures=[("slam_aligned", fig, "Aligned path")])
         )
     return out, sections
+
+
+def uncertainty_section(t, cov, drop: float = 0.5, window: float = 10.0) -> tuple[int, Section]:
+    """The position uncertainty sqrt(var x + var y) [m] over time, and the loop closures: times where it falls
+    below ``1 - drop`` of its value within ``window`` seconds (old landmarks seen again), one per window.
+    """
+    sigma = np.sqrt(cov[:, 0, 0] + cov[:, 1, 1])
+    grid = np.arange(t[0], t[-1], 1.0)
+    s = np.interp(grid, t, sigma)
+    w = int(window)
+    closures = []
+    for k in range(len(s) - w):
+        if s[k + w] < (1.0 - drop) * s[k] and (not closures or k - closures[-1] > w):
+            closures.append(k)
+    fig = Figure(figsize=(8, 3.5))
+    ax = fig.add_subplot()
+    ax.plot(t - t[0], sigma, lw=0.8)
+    ax.plot(grid[closures] - t[0], s[closures], "rv", ms=5, label="loop closures")
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("position sigma [m]")
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    text = (
+        "The position uncertainty grows while the robot explores and collapses when it re-observes old "
+        f"landmarks: {len(closures)} falls by more than {100 * drop:.0f}% within {window:.0f} s."
+    )
+    return len(closures), Section("Loop closures", [text], figures=[("slam_sigma", fig, "Position sigma")])
 
 
 def _gnss_error(rec: Recording, t, mean, outlier: float):

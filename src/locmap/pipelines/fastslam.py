@@ -20,7 +20,16 @@ from ..models.sensors import RangeBearing
 from ..slam.fastslam import FastSlam
 from .base import Pipeline, Result, Setting
 from .ekf_slam import SETTINGS as EKF_SETTINGS
-from .ekf_slam import Motion, evaluate, initial_pose, landmarks_csv, laser_offset, profile, readings
+from .ekf_slam import (
+    Motion,
+    evaluate,
+    initial_pose,
+    landmarks_csv,
+    laser_offset,
+    profile,
+    readings,
+    uncertainty_section,
+)
 from .odometry import walk
 
 SETTINGS = (
@@ -119,6 +128,9 @@ def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> R
     counters["pool_entries"] = fs.pool.size
     t, mean, cov = np.asarray(ts), np.asarray(means), np.asarray(covs)
     extra, sections = evaluate(rec, t, mean, ids, xy, float(settings["gnss_outlier"]))
+    closures, section = uncertainty_section(t, cov)
+    extra["loop_closures"] = closures
+    sections.append(section)
     counters = {
         k: (round(v, 2) if isinstance(v, float) and not math.isnan(v) else v) for k, v in counters.items()
     }
