@@ -5,7 +5,8 @@
 Runs, each into its own folder with metrics.json, landmarks.csv and report.html:
   ekf-slam on MR.CLAM Dataset7 robot 1 (known association by barcode), the whole run;
   fastslam 1.0 and 2.0 (100 particles) on the same;
-  ekf-slam on the whole of Victoria Park (unknown association, Ackermann model, GPS error).
+  ekf-slam and fastslam 2.0 (100 particles) on the whole of Victoria Park (unknown association, Ackermann
+  model, GPS error).
 Then the pose NEES of EKF-SLAM averaged over seeded simulated runs of the demo loop (180 s, several laps),
 against its 95% band: the known inconsistency of the linearized filter on long nonlinear runs
 (``nees_over_time.png``).
@@ -38,6 +39,7 @@ KEYS = (
     "gnss_rmse_m",
     "gnss_fixes_scored",
     "gnss_fixes_dropped",
+    "loop_closures",
     "runtime_s",
     "realtime_factor",
 )
@@ -58,7 +60,9 @@ def main() -> None:
         ("fastslam2_mrclam7_r1", FAST, mrclam, {"version": 2}),
     ]
     if not args.skip_vp:
-        jobs.append(("ekf-slam_victoria-park", EKF, load_recording("victoria-park"), {}))
+        vp = load_recording("victoria-park")
+        jobs.append(("ekf-slam_victoria-park", EKF, vp, {}))
+        jobs.append(("fastslam2_victoria-park", FAST, vp, {"version": 2, "particles": 100}))
     for name, pipeline, rec, settings in jobs:
         m = runner.run(pipeline, rec, settings, args.out / name, dataset=name, force=True)
         summary[name] = {k: m[k] for k in KEYS if k in m} | {"counters": m["counters"]}
