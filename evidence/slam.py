@@ -1,13 +1,13 @@
 """Evidence for EKF-SLAM and FastSLAM on full-length real data, and EKF-SLAM's inconsistency on long runs.
 
-    python evidence/slam.py [--out runs/evidence-slam] [--skip-vp] [--nees-runs 20]
+    python evidence/slam.py [--out runs/evidence-slam] [--skip-vp] [--only-nees] [--nees-runs 20]
 
 Runs, each into its own folder with metrics.json, landmarks.csv and report.html:
   ekf-slam on MR.CLAM Dataset7 robot 1 (known association by barcode), the whole run;
   fastslam 1.0 and 2.0 (100 particles) on the same;
   ekf-slam and fastslam 2.0 (100 particles) on the whole of Victoria Park (unknown association, Ackermann
   model, GPS error).
-Then the pose NEES of EKF-SLAM averaged over seeded simulated runs of the demo loop (180 s, several laps),
+Then the pose NEES of EKF-SLAM averaged over seeded simulated runs of the demo loop (600 s, many laps),
 against its 95% band: the known inconsistency of the linearized filter on long nonlinear runs
 (``nees_over_time.png``).
 """
@@ -50,16 +50,20 @@ def main() -> None:
     ap.add_argument("--out", type=Path, default=Path("runs/evidence-slam"))
     ap.add_argument("--skip-vp", action="store_true", help="skip the Victoria Park run")
     ap.add_argument("--nees-runs", type=int, default=20)
+    ap.add_argument("--nees-duration", type=float, default=600.0, help="seconds of each simulated run")
+    ap.add_argument("--only-nees", action="store_true", help="only the simulated NEES runs")
     args = ap.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
     summary = {}
-    mrclam = load_recording("mrclam7", robot=1)
+    mrclam = None if args.only_nees else load_recording("mrclam7", robot=1)
     jobs = [
         ("ekf-slam_mrclam7_r1", EKF, mrclam, {}),
         ("fastslam1_mrclam7_r1", FAST, mrclam, {"version": 1}),
         ("fastslam2_mrclam7_r1", FAST, mrclam, {"version": 2}),
     ]
-    if not args.skip_vp:
+    if args.only_nees:
+        jobs = []
+    elif not args.skip_vp:
         vp = load_recording("victoria-park")
         jobs.append(("ekf-slam_victoria-park", EKF, vp, {}))
         jobs.append(("fastslam2_victoria-park", FAST, vp, {"version": 2, "particles": 100}))
@@ -67,12 +71,14 @@ def main() -> None:
         m = runner.run(pipeline, rec, settings, args.out / name, dataset=name, force=True)
         summary[name] = {k: m[k] for k in KEYS if k in m} | {"counters": m["counters"]}
         print(name, json.dumps(summary[name]))
-    summary["nees_long_runs"] = nees_over_time(args.out / "nees_over_time.png", args.nees_runs)
+    summary["nees_long_runs"] = nees_over_time(
+        args.out / "nees_over_time.png", args.nees_runs, args.nees_duration
+    )
     print("nees_long_runs", json.dumps(summary["nees_long_runs"]))
     (args.out / "summary.json").write_text(json.dumps(summary, indent=2))
 
 
-def nees_over_time(path: Path, runs: int, duration: float = 180.0) -> dict:
+def nees_over_time(path: Path, runs: int, duration: float) -> dict:
     """Average pose NEES of EKF-SLAM (known association) over ``runs`` simulated loops; figure at ``path``."""
     series = []
     for seed in range(runs):
