@@ -51,8 +51,9 @@ class Values:
 
 @dataclass(frozen=True)
 class Between2D:
-    """Relative planar pose z_ij = T_i^-1 T_j (g2o EDGE_SE2): e = [R_z^T (R_i^T (t_j - t_i) - t_z),
-    wrap(theta_j - theta_i - theta_z)], the error of Z^-1 (T_i^-1 T_j) in ``[x, y, theta]``."""
+    """Relative planar pose z_ij = T_i^-1 T_j (g2o EDGE_SE2): e = Log(D) of D = Z^-1 T_i^-1 T_j (GTSAM's
+    Pose2 error; see ``_se2_log``), D's translation R_z^T (R_i^T (t_j - t_i) - t_z) and angle
+    wrap(theta_j - theta_i - theta_z)."""
 
     keys: np.ndarray
     measurement: np.ndarray
@@ -76,12 +77,12 @@ class Between2D:
         Ji = -Jj
         Ji[:, 0, 2] = -s * dx + c * dy
         Ji[:, 1, 2] = -c * dx - s * dy
-        return e, (Ji, Jj)
+        return _se2_log(e, (Ji, Jj))
 
 
 @dataclass(frozen=True)
 class Prior2D:
-    """A planar pose prior: e = [R_z^T (t - t_z), wrap(theta - theta_z)]."""
+    """A planar pose prior: e = Log(Z^-1 T) (``_se2_log``) of [R_z^T (t - t_z), wrap(theta - theta_z)]."""
 
     keys: np.ndarray
     measurement: np.ndarray
@@ -95,7 +96,26 @@ class Prior2D:
         e = np.stack([c * dx + s * dy, -s * dx + c * dy, wrap(p[:, 2] - z[:, 2])], axis=1)
         J = np.zeros((len(z), 3, 3))
         J[:, 0, 0], J[:, 0, 1], J[:, 1, 0], J[:, 1, 1], J[:, 2, 2] = c, s, -s, c, 1.0
-        return e, (J,)
+        return _se2_log(e, (J,))
+
+
+def _se2_log(d: np.ndarray, J: tuple) -> tuple:
+    """Log of SE(2) elements d = [t_x, t_y, theta] (E, 3): [V^-1(theta) t, theta], V^-1 = [[a, b], [-b, a]],
+    a = (theta / 2) cot(theta / 2), b = theta / 2 (GTSAM's Pose2::Logmap); with the Jacobians ``J`` of d
+    carried through the chain rule."""
+    th = d[:, 2]
+    small = np.abs(th) < 1e-4
+    h = np.where(small, 1.0, 0.5 * th)
+    a = np.where(small, 1.0 - th**2 / 12.0, h / np.tan(h))
+    da = np.where(small, -th / 6.0, 0.5 / np.tan(h) - 0.5 * h / np.sin(h) ** 2)
+    b = 0.5 * th
+    tx, ty = d[:, 0], d[:, 1]
+    e = np.stack([a * tx + b * ty, -b * tx + a * ty, th], axis=1)
+    M = np.zeros((len(d), 3, 3))
+    M[:, 0, 0], M[:, 0, 1], M[:, 1, 0], M[:, 1, 1], M[:, 2, 2] = a, b, -b, a, 1.0
+    M[:, 0, 2] = da * tx + 0.5 * ty
+    M[:, 1, 2] = -0.5 * tx + da * ty
+    return e, tuple(M @ Jk for Jk in J)
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,77 @@
+"""Evidence for graph SLAM (issue 7) on the whole benchmark graphs against GTSAM; run by hand.
+
+    python evidence/graph_slam.py [name ...]
+
+For each graph: our initial and final chi-square (the pipeline's defaults), iterations, solve_s
+(initialization and optimization), GTSAM's error of our optimum and of its own Levenberg-Marquardt optimum
+(``optimize()`` with its default parameters, the first pose held by a prior, started from the file's guess,
+or for an edges-only file from odometry composed along a spanning tree), their ratio (at most 1.001 is
+the same optimum), and the time ratio ours / GTSAM (each timed once, in the same run). g2o files are read
+by ``readG2o``, GTSAM text files by ``load2D`` (landmarks keyed l<id>).
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+
+import gtsam
+
+from locmap.data.datasets import load_graph, resolve
+from locmap.pipelines.graph_slam import PIPELINE, problem_from_graph, solve_graph
+
+NAMES = ("m3500", "manhattan", "intel-graph", "sphere2500", "garage", "victoria-park-graph")
+
+
+def gtsam_values(graph, problem, values):
+    """GTSAM Values of poses (N, 3) or (N, 4, 4) and landmarks keyed as GTSAM's readers key them."""
+    out = gtsam.Values()
+    for k, p in zip(problem.pose_ids.tolist(), values.poses, strict=True):
+        out.insert(k, gtsam.Pose2(*p) if graph.dim == 2 else gtsam.Pose3(gtsam.Rot3(p[:3, :3]), p[:3, 3]))
+    for k, p in zip(problem.landmark_ids.tolist(), values.points, strict=True):
+        out.insert(gtsam.symbol("l", k), gtsam.Point2(*p))
+    return out
+
+
+def gtsam_optimum(path, graph, problem):
+    """(GTSAM's factor graph, its LM optimum's error, seconds of optimize())."""
+    if path.suffix == ".g2o":
+        factors, initial = gtsam.readG2o(str(path), graph.dim == 3)
+    else:
+        factors, initial = gtsam.load2D(str(path))
+    if not graph.has_initial_guess:
+        tree = problem_from_graph(graph, "tree")
+        initial = gtsam_values(graph, tree, tree.values)
+    key = int(problem.pose_ids[problem.fixed[0]])
+    anchored = factors.clone()
+    if graph.dim == 2:
+        prior = gtsam.PriorFactorPose2(key, initial.atPose2(key), gtsam.noiseModel.Isotropic.Sigma(3, 1e-6))
+    else:
+        prior = gtsam.PriorFactorPose3(key, initial.atPose3(key), gtsam.noiseModel.Isotropic.Sigma(6, 1e-6))
+    anchored.add(prior)
+    optimizer = gtsam.LevenbergMarquardtOptimizer(anchored, initial, gtsam.LevenbergMarquardtParams())
+    start = time.perf_counter()
+    result = optimizer.optimize()
+    return factors, factors.error(result), time.perf_counter() - start, optimizer.iterations()
+
+
+def main(names) -> None:
+    print(
+        f"{'graph':<20} {'chi2_0':>11} {'chi2':>11} {'it':>3} {'solve_s':>7} {'gtsam(ours)':>12}"
+        f" {'gtsam_opt':>12} {'ratio':>8} {'it_g':>4} {'gtsam_s':>7} {'time':>5}"
+    )
+    for name in names:
+        path = resolve(name)
+        graph = load_graph(path)
+        problem, sol, solve_s = solve_graph(graph, PIPELINE.resolve({}))
+        factors, theirs, gtsam_s, gtsam_it = gtsam_optimum(path, graph, problem)
+        ours = factors.error(gtsam_values(graph, problem, sol.values))
+        print(
+            f"{name:<20} {sol.initial_cost:11.5g} {sol.cost:11.7g} {sol.iterations:3d} {solve_s:7.3f}"
+            f" {ours:12.7g} {theirs:12.7g} {ours / theirs:8.5f} {gtsam_it:4d} {gtsam_s:7.3f}"
+            f" {solve_s / gtsam_s:5.2f}"
+        )
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:] or NAMES)
