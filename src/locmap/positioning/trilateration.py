@@ -96,13 +96,15 @@ def trilaterate_circles(beacons, ranges, sigma=1.0, *, scale: float = 1.0, offse
     """
     b, r = _prepare(beacons, ranges, scale, offset, dims=(2,))
     s = sigmas(sigma, len(r)) / abs(scale)
-    points = []
+    points, pair = [], []
     for i in range(len(b)):
         for j in range(i + 1, len(b)):
-            points.extend(circle_intersection(b[i], r[i], b[j], r[j], nearest=True))
-    pts = np.asarray(points)
+            found = circle_intersection(b[i], r[i], b[j], r[j], nearest=True)
+            points.extend(found)
+            pair.extend([i * len(b) + j] * len(found))
+    pts, pair = np.asarray(points), np.asarray(pair)
     d = np.linalg.norm(pts[:, None] - pts[None], axis=-1)
-    np.fill_diagonal(d, np.inf)
+    d[pair[:, None] == pair[None, :]] = np.inf  # the first two come from different pairs of circles
     first = np.unravel_index(np.argmin(d), d.shape)
     cluster = [int(first[0]), int(first[1])]
     while len(cluster) < len(b):
