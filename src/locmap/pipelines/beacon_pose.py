@@ -57,9 +57,14 @@ def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> R
         "too_uncertain": too_uncertain,
     }
     extra = {"fraction_epochs_solved": len(t) / max(obs.counters["epochs"], 1)}
-    if not t:
-        raise SettingsError(f"recording {rec.name!r}: no epoch could be solved")
-    return Result(np.asarray(t), np.asarray(mean), np.asarray(cov), counters=counters, extra_metrics=extra)
+    n = len(t)
+    return Result(
+        np.asarray(t, dtype=float),
+        np.asarray(mean).reshape(n, 3),
+        np.asarray(cov).reshape(n, 3, 3),
+        counters=counters,
+        extra_metrics=extra,
+    )
 
 
 @dataclass(frozen=True)
