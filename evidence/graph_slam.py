@@ -21,6 +21,9 @@ from locmap.data.datasets import load_graph, resolve
 from locmap.pipelines.graph_slam import PIPELINE, problem_from_graph, solve_graph
 
 NAMES = ("m3500", "manhattan", "intel-graph", "sphere2500", "garage", "victoria-park-graph")
+# non-default settings shown too: Gauss-Newton on Victoria Park climbs first and then finds a lower basin than
+# either Levenberg-Marquardt
+EXTRA = (("victoria-park-graph", {"method": "gn"}),)
 
 
 def gtsam_values(graph, problem, values):
@@ -55,23 +58,24 @@ def gtsam_optimum(path, graph, problem):
     return factors, factors.error(result), time.perf_counter() - start, optimizer.iterations()
 
 
-def main(names) -> None:
+def main(runs) -> None:
     print(
-        f"{'graph':<20} {'chi2_0':>11} {'chi2':>11} {'it':>3} {'solve_s':>7} {'gtsam(ours)':>12}"
+        f"{'graph':<30} {'chi2_0':>11} {'chi2':>11} {'it':>3} {'solve_s':>7} {'gtsam(ours)':>12}"
         f" {'gtsam_opt':>12} {'ratio':>8} {'it_g':>4} {'gtsam_s':>7} {'time':>5}"
     )
-    for name in names:
+    for name, settings in runs:
         path = resolve(name)
         graph = load_graph(path)
-        problem, sol, solve_s = solve_graph(graph, PIPELINE.resolve({}))
+        problem, sol, solve_s = solve_graph(graph, PIPELINE.resolve(settings))
         factors, theirs, gtsam_s, gtsam_it = gtsam_optimum(path, graph, problem)
         ours = factors.error(gtsam_values(graph, problem, sol.values))
+        label = " ".join([name, *(f"{k}={v}" for k, v in settings.items())])
         print(
-            f"{name:<20} {sol.initial_cost:11.5g} {sol.cost:11.7g} {sol.iterations:3d} {solve_s:7.3f}"
+            f"{label:<30} {sol.initial_cost:11.5g} {sol.cost:11.7g} {sol.iterations:3d} {solve_s:7.3f}"
             f" {ours:12.7g} {theirs:12.7g} {ours / theirs:8.5f} {gtsam_it:4d} {gtsam_s:7.3f}"
             f" {solve_s / gtsam_s:5.2f}"
         )
 
 
 if __name__ == "__main__":
-    main(sys.argv[1:] or NAMES)
+    main([(n, {}) for n in sys.argv[1:]] or [(n, {}) for n in NAMES] + list(EXTRA))
