@@ -269,13 +269,15 @@ class EkfSlam:
         patience: int = 20,
         max_range: float = np.inf,
         fov: float = 2.0 * np.pi,
+        method: str = "nn",
     ) -> Association:
-        """One scan of unidentified readings ``Z`` (k, 2): gated nearest neighbour, new landmarks, pruning.
+        """One scan of unidentified readings ``Z`` (k, 2): data association, new landmarks, pruning.
 
-        Pairs (reading, landmark) inside the ``gate`` chi-square quantile are taken closest first, each
-        reading and landmark once, and update in turn. A reading outside ``new_gate`` of every landmark starts
-        one. Landmarks predicted inside ``max_range`` [m] and the field of view ``fov`` [rad] but not matched
-        count a miss; tentative ones (hits < ``confirm``) with ``max_misses`` misses, or older than
+        ``method="nn"``: pairs (reading, landmark) inside the ``gate`` chi-square quantile are taken closest
+        first, each reading and landmark once; ``"jcbb"``: the largest jointly compatible set
+        (``joint_compatibility``). The pairs update in turn. A reading outside ``new_gate`` of every landmark
+        starts one. Landmarks predicted inside ``max_range`` [m] and the field of view ``fov`` [rad] but not
+        matched count a miss; tentative ones (hits < ``confirm``) with ``max_misses`` misses, or older than
         ``patience`` scans, are removed.
         """
         self.scans += 1
@@ -286,13 +288,19 @@ class EkfSlam:
         slots = np.full(k, -1, dtype=np.int64)
         new = np.zeros(k, dtype=bool)
         g = chi2_threshold(gate, 2)
+        if method not in ("nn", "jcbb"):
+            raise InputError(f"method must be 'nn' or 'jcbb', got {method!r}")
         if m:
-            order = np.argsort(d2, axis=None)
             taken = np.zeros(m, dtype=bool)
-            for flat in order[: np.count_nonzero(d2 <= g)]:
-                i, j = divmod(int(flat), m)
-                if slots[i] < 0 and not taken[j]:
-                    slots[i], taken[j] = j, True
+            if method == "jcbb":
+                slots = self.joint_compatibility(Z, gate, d2)
+                taken[slots[slots >= 0]] = True
+            else:
+                order = np.argsort(d2, axis=None)
+                for flat in order[: np.count_nonzero(d2 <= g)]:
+                    i, j = divmod(int(flat), m)
+                    if slots[i] < 0 and not taken[j]:
+                        slots[i], taken[j] = j, True
             visible = self._visible(max_range, fov) & ~taken
             self.misses[visible] += 1
         for i in np.flatnonzero(slots >= 0):
@@ -311,6 +319,64 @@ class EkfSlam:
             slots[i] = self.add_landmark(Z[i])
             new[i] = True
         return Association(slots, new, nearest, int(spurious.size))
+
+    def joint_compatibility(self, Z, gate: float = 0.99, d2=None, max_nodes: int = 20000) -> np.ndarray:
+        """JCBB (Neira and Tardos, 2001): the slot of each reading (k,) (-1: none) in the hypothesis with the
+        most pairings whose joint NIS nu^T S^-1 nu lies inside the ``gate`` quantile of chi-square with 2p dof
+        (ties: the smallest joint NIS). Depth-first branch and bound over individually gated candidates, at
+        most ``max_nodes`` joint tests (then the best found). The joint S is built from the pose and landmark
+        blocks of P, (2p, 2p).
+        """
+        Z = np.asarray(Z, dtype=float).reshape(-1, 2)
+        k = len(Z)
+        d2 = self.mahalanobis(Z) if d2 is None else d2
+        g = chi2_threshold(gate, 2)
+        cand = [np.flatnonzero(d2[i] <= g)[np.argsort(d2[i][d2[i] <= g])] for i in range(k)]
+        best = {"pairs": [], "nis": np.inf}
+        nodes = 0
+
+        def search(i, pairs, used):
+            nonlocal nodes
+            if i == k or nodes >= max_nodes:
+                if len(pairs) > len(best["pairs"]) or (
+                    len(pairs) == len(best["pairs"]) and pairs and self._joint_nis(Z, pairs) < best["nis"]
+                ):
+                    best["pairs"] = list(pairs)
+                    best["nis"] = self._joint_nis(Z, pairs) if pairs else np.inf
+                return
+            for j in cand[i]:
+                if j in used or len(pairs) + 1 + (k - i - 1) < len(best["pairs"]):
+                    continue
+                nodes += 1
+                trial = pairs + [(i, int(j))]
+                if self._joint_nis(Z, trial) <= chi2_threshold(gate, 2 * len(trial)):
+                    search(i + 1, trial, used | {int(j)})
+            if len(pairs) + (k - i - 1) >= len(best["pairs"]):
+                search(i + 1, pairs, used)
+
+        search(0, [], frozenset())
+        slots = np.full(k, -1, dtype=np.int64)
+        for i, j in best["pairs"]:
+            slots[i] = j
+        return slots
+
+    def _joint_nis(self, Z, pairs) -> float:
+        """Joint NIS of readings Z[i] paired with landmarks j for (i, j) in ``pairs``."""
+        rows = np.array([i for i, _ in pairs])
+        js = np.array([j for _, j in pairs])
+        x, P = self._x, self._P
+        L = x[POSE : self.n].reshape(-1, 2)[js]
+        H_r, H_l = self.sensor.jacobians(x[:POSE], L)  # (p, 2, 3), (p, 2, 2)
+        nu = self.sensor.residual(Z[rows], self.sensor.h(x[:POSE], L)).ravel()
+        li = POSE + 2 * js[:, None] + np.arange(2)  # (p, 2) state indices of each landmark
+        P_rl = P[:POSE][:, li]  # (3, p, 2)
+        P_ll = P[li[:, None, :, None], li[None, :, None, :]]  # (p, p, 2, 2)
+        A = np.einsum("aij,jk,blk->aibl", H_r, P[:POSE, :POSE], H_r)
+        B = np.einsum("aij,jbk,blk->aibl", H_r, P_rl, H_l)
+        D = np.einsum("aij,abjk,blk->aibl", H_l, P_ll, H_l)
+        p = len(pairs)
+        S = (A + B + B.transpose(2, 3, 0, 1) + D).reshape(2 * p, 2 * p) + np.kron(np.eye(p), self.R)
+        return float(nu @ np.linalg.solve(S, nu))
 
     # --- helpers --------------------------------------------------------------------------------------------
 
