@@ -1,6 +1,7 @@
 """solve_s of the graph-slam solver against GTSAM's LevenbergMarquardtOptimizer.optimize() on the same files.
 
-Run: python benchmarks/bench_graph.py [name ...]  (registered graph names; default the four benchmarks).
+Run: python benchmarks/bench_graph.py [name ...]  (registered graph names; default the four benchmarks and
+Victoria Park, GTSAM reading g2o files with readG2o and text graphs with load2D).
 Both stop on the same relative decrease of the cost, GTSAM's default 1e-5 and then 1e-6; each is timed best
 of 3 and the ratio ours / GTSAM is printed (goal <= 1, never > 3).
 """
@@ -15,11 +16,14 @@ import gtsam
 from locmap.data.datasets import load_graph, resolve
 from locmap.pipelines.graph_slam import PIPELINE, solve_graph
 
-NAMES = ("m3500", "intel-graph", "sphere2500", "garage")
+NAMES = ("m3500", "intel-graph", "sphere2500", "garage", "victoria-park-graph")
 
 
 def gtsam_seconds(path, is3d: bool, rel_tol: float) -> float:
-    graph, initial = gtsam.readG2o(str(path), is3d)
+    if path.suffix == ".g2o":
+        graph, initial = gtsam.readG2o(str(path), is3d)
+    else:
+        graph, initial = gtsam.load2D(str(path))
     key = int(initial.keys()[0])
     if is3d:
         prior = gtsam.PriorFactorPose3(key, initial.atPose3(key), gtsam.noiseModel.Isotropic.Sigma(6, 1e-6))
