@@ -40,6 +40,8 @@ def test_victoria_park_excerpt_unknown_association(data, tmp_path):
     t0 = rec.span[0]
     rec = rec.between(t0, t0 + 60.0)
     m = runner.run(PIPELINE, rec, {}, tmp_path / "vp", dataset="victoria-park", report=False)
+    jc = runner.run(PIPELINE, rec, {"method": "jcbb"}, tmp_path / "jc", dataset="vp", report=False)
+    assert jc["counters"]["updates"] >= m["counters"]["updates"] - 5  # well separated trees: NN suffices
     c = m["counters"]
     assert m["profile"]["association"] == "unknown"
     assert c["updates"] > 15 * c["new"]  # trees are seen again and associated, not duplicated
@@ -55,6 +57,8 @@ def test_known_association_on_detections_is_a_settings_error(data, tmp_path):
         runner.run(PIPELINE, rec, {"association": "known"}, tmp_path / "x", dataset="vp", report=False)
     with pytest.raises(SettingsError, match="range_std"):
         runner.run(PIPELINE, rec, {"range_std": -1}, tmp_path / "y", dataset="vp", report=False)
+    with pytest.raises(SettingsError, match="method"):
+        runner.run(PIPELINE, rec, {"method": "magic"}, tmp_path / "z", dataset="vp", report=False)
 
 
 def test_simulated_run_with_truth_init_scores_in_the_data_frame(tmp_path):

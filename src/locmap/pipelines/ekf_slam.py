@@ -72,7 +72,8 @@ PROFILES = {
 
 SETTINGS = (
     Setting("init", "origin", "", "origin (the map frame is the start pose) or truth"),
-    Setting("association", None, "", "known (by id) or unknown (gated nearest neighbour)"),
+    Setting("association", None, "", "known (by id) or unknown"),
+    Setting("method", "nn", "", "unknown association: nn (gated nearest neighbour) or jcbb"),
     Setting("range_std", None, "m", "range noise standard deviation"),
     Setting("bearing_std", None, "rad", "bearing noise standard deviation"),
     Setting("alpha", None, "", "unicycle input noise for velocity odometry (a1 rad, a2 rad^2/m, a3 m, a4)"),
@@ -100,6 +101,8 @@ def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> R
     slam = EkfSlam(pose0, np.diag([1e-9, 1e-9, 1e-9]), sensor, R)
     stream = rec[kind]
     known = s["association"] == "known"
+    if settings["method"] not in ("nn", "jcbb"):
+        raise SettingsError(f"method must be 'nn' or 'jcbb', got {settings['method']!r}")
     fov = math.pi if kind == "detections" else 2.0 * math.pi
     counters = dict.fromkeys(
         ("readings", "out_of_range", "updates", "gated_out", "new", "discarded", "removed"), 0
@@ -132,6 +135,7 @@ def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> R
                     patience=int(s["patience"]),
                     max_range=float(s["max_range"]),
                     fov=fov,
+                    method=settings["method"],
                 )
                 counters["updates"] += a.matched
                 counters["new"] += int(np.count_nonzero(a.new))

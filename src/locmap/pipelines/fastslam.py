@@ -38,7 +38,7 @@ SETTINGS = (
     Setting("resample_threshold", 0.5, "", "resample when ESS < threshold * particles"),
     Setting("new_log_likelihood", -8.0, "", "log weight of a reading that starts a landmark"),
     Setting("merge_dt", 0.1, "s", "merge unicycle motion steps over at most this much data time"),
-) + tuple(s for s in EKF_SETTINGS if s.name not in ("confirm", "max_misses", "patience"))
+) + tuple(s for s in EKF_SETTINGS if s.name not in ("confirm", "max_misses", "patience", "method"))
 
 
 def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> Result:
