@@ -18,7 +18,7 @@ from locmap.slam.ekf_slam import EkfSlam
 
 SENSOR = RangeBearing()
 R = np.diag([0.1**2, 0.02**2])
-SIZES = (25, 50, 100, 200, 300, 400, 500)
+SIZES = (25, 50, 100, 200, 250, 300, 400, 500)
 
 
 def build(m: int, rng) -> EkfSlam:
@@ -73,11 +73,11 @@ def main() -> None:
         dense = time_dense(slam, max(1, 400 // m))
         rows.append((m, sparse, dense))
         print(f"{m:>5} {slam.n:>5} {1e3 * sparse:>12.3f} {1e3 * dense:>11.3f} {dense / sparse:>13.1f}")
-    big = [r for r in rows if r[0] >= 100]
+    big = [r for r in rows if r[0] >= 200]  # below, the fixed per-call cost dominates
     logm = np.log([r[0] for r in big])
     p_sparse = np.polyfit(logm, np.log([r[1] for r in big]), 1)[0]
     p_dense = np.polyfit(logm, np.log([r[2] for r in big]), 1)[0]
-    print(f"fitted exponent (M >= 100): EKF-SLAM update {p_sparse:.2f}, dense reference {p_dense:.2f}")
+    print(f"fitted exponent (M >= 200): EKF-SLAM update {p_sparse:.2f}, dense reference {p_dense:.2f}")
     print(f"ratio dense / EKF-SLAM at M = {rows[-1][0]}: {rows[-1][2] / rows[-1][1]:.1f}")
 
 
