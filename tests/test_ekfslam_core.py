@@ -140,3 +140,12 @@ def test_bad_inputs_raise_input_errors():
         EkfSlam([0.0, 0.0, 0.0], np.eye(3), SENSOR, np.eye(3))
     with pytest.raises(InputError, match="pose_cov"):
         EkfSlam([0.0, 0.0, 0.0], np.ones((3, 2)), SENSOR, R)
+
+
+def test_known_association_skips_unidentified_readings():
+    slam = EkfSlam([0.0, 0.0, 0.0], np.eye(3) * 1e-4, SENSOR, R)
+    used, new, rejected = slam.observe_known([5, -1, 6], [[3.0, 0.1], [4.0, 0.2], [2.0, -0.5]])
+    assert (used, new, rejected) == (0, 2, 0)
+    assert slam.size == 2 and list(slam.labels) == [5, 6]
+    used, new, _ = slam.observe_known([6, -1], [[2.0, -0.5], [1.0, 1.0]])
+    assert (used, new, slam.size) == (1, 0, 2)

@@ -105,7 +105,7 @@ def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> R
         raise SettingsError(f"method must be 'nn' or 'jcbb', got {settings['method']!r}")
     fov = math.pi if kind == "detections" else 2.0 * math.pi
     counters = dict.fromkeys(
-        ("readings", "out_of_range", "updates", "gated_out", "new", "discarded", "removed"), 0
+        ("readings", "out_of_range", "unknown_ids", "updates", "gated_out", "new", "discarded", "removed"), 0
     )
     ts, means, covs, last = [], [], [], -math.inf
 
@@ -121,6 +121,7 @@ def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> R
             counters["readings"] += len(Z)
             counters["out_of_range"] += int(np.count_nonzero(~inside))
             if known:
+                counters["unknown_ids"] += int(np.count_nonzero(inside & (labels < 0)))
                 used, new, rejected = slam.observe_known(labels[inside], Z[inside], gate=float(s["gate"]))
                 counters["updates"] += used
                 counters["new"] += new

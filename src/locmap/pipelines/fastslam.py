@@ -65,7 +65,9 @@ def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> R
     known = s["association"] == "known"
     merge = isinstance(motion.model, Unicycle)
     merge_dt = float(settings["merge_dt"])
-    counters = dict.fromkeys(("readings", "out_of_range", "associated", "new", "resamplings"), 0)
+    counters = dict.fromkeys(
+        ("readings", "out_of_range", "unknown_ids", "associated", "new", "resamplings"), 0
+    )
     ts, means, covs = [], [], []
     pending = {"u": np.zeros(2), "U": np.zeros((2, 2)), "t0": None, "t": None}
 
@@ -105,8 +107,10 @@ def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> R
         counters["out_of_range"] += int(np.count_nonzero(~inside))
         if known:
             new = fs.observe_known(labels[inside], Z[inside], rng)
+            unknown = int(np.count_nonzero(inside & (labels < 0)))
+            counters["unknown_ids"] += unknown
             counters["new"] += new
-            counters["associated"] += int(np.count_nonzero(inside)) - new
+            counters["associated"] += int(np.count_nonzero(inside)) - unknown - new
         else:
             matched, started = fs.observe_unknown(
                 Z[inside], rng, gate=float(s["gate"]), new_gate=float(s["new_gate"])

@@ -230,10 +230,12 @@ class EkfSlam:
 
     def observe_known(self, labels, Z, gate: float | None = None) -> tuple[int, int, int]:
         """Readings ``Z`` (k, 2) of landmarks with external ids ``labels`` (k,): update the known ones, start
-        the others. Returns (updated, started, gated out)."""
+        the others; a negative label (unidentified) is skipped. Returns (updated, started, gated out)."""
         Z = np.asarray(Z, dtype=float).reshape(-1, 2)
         used = started = rejected = 0
         for label, z in zip(np.asarray(labels).ravel(), Z, strict=True):
+            if label < 0:
+                continue
             slot = self.slot(label)
             if slot < 0:
                 self.add_landmark(z, int(label))

@@ -136,12 +136,15 @@ class FastSlam:
     # --- weight --------------------------------------------------------------------------------------------
 
     def observe_known(self, labels, Z, rng: np.random.Generator) -> int:
-        """Readings ``Z`` (k, 2) of landmarks labelled ``labels`` (k,); returns how many were new."""
+        """Readings ``Z`` (k, 2) of landmarks labelled ``labels`` (k,), negative labels (unidentified)
+        skipped; returns how many were new."""
         Z = np.asarray(Z, dtype=float).reshape(-1, 2)
         new = 0
         mean, cov = self._proposal_start()
         everyone = np.arange(self.size)
         for label, z in zip(np.asarray(labels).ravel(), Z, strict=True):
+            if label < 0:
+                continue
             slot = self.labels.get(int(label))
             if slot is None:
                 slot = self.labels[int(label)] = int(self.count.max())
