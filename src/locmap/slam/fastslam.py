@@ -72,7 +72,7 @@ class FastSlam:
     """FastSLAM over ``poses`` (P, 3) start particles, a point ``sensor`` (``RangeBearing``) and noise R.
 
     ``version`` 1 or 2 (module docstring). Weights are kept as logs; ``resample`` acts only when the ESS
-    is below ``resample_threshold`` * P.
+    is below ``resample_threshold`` * P. ``search_radius`` [m] bounds the unknown-association search.
     """
 
     def __init__(
@@ -83,6 +83,7 @@ class FastSlam:
         version: int = 2,
         resample_threshold: float = 0.5,
         new_log_likelihood: float = -8.0,
+        search_radius: float = 10.0,
     ):
         if version not in (1, 2):
             raise InputError(f"version must be 1 or 2, got {version!r}")
@@ -94,6 +95,7 @@ class FastSlam:
         self.version = version
         self.resample_threshold = float(resample_threshold)
         self.new_log_likelihood = float(new_log_likelihood)
+        self.search_radius = float(search_radius)
         p = len(self.poses)
         self.log_w = np.zeros(p)
         self.motion_cov = np.zeros((p, 3, 3))  # FastSLAM 2.0: pose covariance since the last scan
@@ -241,21 +243,33 @@ class FastSlam:
         self.motion_cov = np.zeros_like(self.motion_cov)
 
     def _distances(self, z, mean, cov) -> np.ndarray:
-        """Squared Mahalanobis distances (P, M) of reading ``z`` to each particle's landmarks (inf: none)."""
+        """Squared Mahalanobis distances (P, M) of reading ``z`` to each particle's landmarks (inf: none).
+
+        Only landmarks within ``search_radius`` [m] of where the reading places a landmark get the full
+        test; the others are set to inf (far outside any gate unless covariances are metres wide).
+        """
         m = int(self.count.max())
+        out = np.full((self.size, m), np.inf)
         if m == 0:
-            return np.empty((self.size, 0))
+            return out
         idx = self.table[:, :m]
-        valid = idx >= 0
-        k = np.where(valid, idx, 0)
+        guess = self.sensor.inverse(mean, np.broadcast_to(z, (self.size, 2)))  # (P, 2)
+        near = idx >= 0
+        d = self.pool.mean[np.where(near, idx, 0)] - guess[:, None, :]
+        near &= np.einsum("pmi,pmi->pm", d, d) <= self.search_radius**2
+        ps, js = np.nonzero(near)
+        if ps.size == 0:
+            return out
+        k = idx[ps, js]
         mu, S_l = self.pool.mean[k], self.pool.cov[k]
-        x = mean[:, None, :]
+        x = mean[ps]
         H_x, H_l = self.sensor.jacobians(x, mu)
         C = H_l @ S_l @ np.swapaxes(H_l, -1, -2) + self.R
         if self.version == 2:
-            C = C + H_x @ cov[:, None] @ np.swapaxes(H_x, -1, -2)
+            C = C + H_x @ cov[ps] @ np.swapaxes(H_x, -1, -2)
         nu = self.sensor.residual(z, self.sensor.h(x, mu))
-        return np.where(valid, _quadratic(nu, C), np.inf)
+        out[ps, js] = _quadratic(nu, C)
+        return out
 
     def _correct(self, ps, slots, z, mean, cov) -> None:
         """Reading ``z`` of landmark ``slots[i]`` in particle ``ps[i]``: proposal (2.0), weight, EKF."""
