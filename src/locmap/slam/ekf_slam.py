@@ -282,6 +282,8 @@ class EkfSlam:
         matched count a miss; tentative ones (hits < ``confirm``) with ``max_misses`` misses, or older than
         ``patience`` scans, are removed.
         """
+        if method not in ("nn", "jcbb"):
+            raise InputError(f"method must be 'nn' or 'jcbb', got {method!r}")
         self.scans += 1
         Z = np.asarray(Z, dtype=float).reshape(-1, 2)
         k, m = len(Z), self.size
@@ -290,8 +292,6 @@ class EkfSlam:
         slots = np.full(k, -1, dtype=np.int64)
         new = np.zeros(k, dtype=bool)
         g = chi2_threshold(gate, 2)
-        if method not in ("nn", "jcbb"):
-            raise InputError(f"method must be 'nn' or 'jcbb', got {method!r}")
         if m:
             taken = np.zeros(m, dtype=bool)
             if method == "jcbb":
