@@ -68,3 +68,15 @@ def test_simulated_run_with_truth_init_scores_in_the_data_frame(tmp_path):
     m = runner.run(PIPELINE, rec, {"init": "truth"}, tmp_path / "sim", dataset="sim", report=False)
     assert m["ate_rmse_m"] < 0.3 and m["landmark_rmse_m"] < 0.3
     assert np.isfinite(m["nees_mean"])
+
+
+def test_loop_closures_are_peaks_of_the_position_sigma_that_collapse():
+    from locmap.pipelines.ekf_slam import uncertainty_section
+
+    t = np.arange(0.0, 400.0, 0.5)
+    sigma = np.interp(t, [0, 100, 110, 200, 300, 330, 399], [0.1, 2.0, 0.3, 0.3, 1.0, 0.8, 0.9])
+    cov = np.zeros((len(t), 3, 3))
+    cov[:, 0, 0] = cov[:, 1, 1] = sigma**2 / 2
+    n, section = uncertainty_section(t, cov)
+    assert n == 1  # the collapse at 100 s; the slow 20% dip after 300 s is no closure
+    assert "1 peaks" in section.paragraphs[0]

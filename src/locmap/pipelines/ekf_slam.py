@@ -308,18 +308,19 @@ def evaluate(rec: Recording, t, mean, ids, xy, gnss_outlier: float) -> tuple[dic
     return out, sections
 
 
-def uncertainty_section(t, cov, drop: float = 0.5, window: float = 10.0) -> tuple[int, Section]:
-    """The position uncertainty sqrt(var x + var y) [m] over time, and the loop closures: times where it falls
-    below ``1 - drop`` of its value within ``window`` seconds (old landmarks seen again), one per window.
+def uncertainty_section(t, cov, drop: float = 0.5, window: float = 60.0) -> tuple[int, Section]:
+    """The position uncertainty sqrt(var x + var y) [m] over time, and the loop closures: its peaks (the
+    largest within +-``window`` s) after which it falls below ``1 - drop`` of the peak within ``window`` s.
     """
     sigma = np.sqrt(cov[:, 0, 0] + cov[:, 1, 1])
     grid = np.arange(t[0], t[-1], 1.0)
     s = np.interp(grid, t, sigma)
     w = int(window)
-    closures = []
-    for k in range(len(s) - w):
-        if s[k + w] < (1.0 - drop) * s[k] and (not closures or k - closures[-1] > w):
-            closures.append(k)
+    closures = [
+        k
+        for k in range(len(s) - 1)
+        if s[k] >= s[max(0, k - w) : k + w + 1].max() and s[k + 1 : k + w + 1].min() < (1.0 - drop) * s[k]
+    ]
     fig = Figure(figsize=(8, 3.5))
     ax = fig.add_subplot()
     ax.plot(t - t[0], sigma, lw=0.8)
@@ -330,7 +331,8 @@ def uncertainty_section(t, cov, drop: float = 0.5, window: float = 10.0) -> tupl
     ax.grid(alpha=0.3)
     text = (
         "The position uncertainty grows while the robot explores and collapses when it re-observes old "
-        f"landmarks: {len(closures)} falls by more than {100 * drop:.0f}% within {window:.0f} s."
+        f"landmarks: {len(closures)} peaks followed by a fall of more than {100 * drop:.0f}% within "
+        f"{window:.0f} s."
     )
     return len(closures), Section("Loop closures", [text], figures=[("slam_sigma", fig, "Position sigma")])
 
