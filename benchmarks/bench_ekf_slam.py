@@ -77,7 +77,10 @@ def main() -> None:
     logm = np.log([r[0] for r in big])
     p_sparse = np.polyfit(logm, np.log([r[1] for r in big]), 1)[0]
     p_dense = np.polyfit(logm, np.log([r[2] for r in big]), 1)[0]
+    fixed = rows[0][1]  # the per-call cost at the smallest map: Python and the sensor model
+    p_net = np.polyfit(logm, np.log([r[1] - fixed for r in big]), 1)[0]
     print(f"fitted exponent (M >= 200): EKF-SLAM update {p_sparse:.2f}, dense reference {p_dense:.2f}")
+    print(f"EKF-SLAM exponent of time minus the M = {rows[0][0]} per-call cost: {p_net:.2f}")
     print(f"ratio dense / EKF-SLAM at M = {rows[-1][0]}: {rows[-1][2] / rows[-1][1]:.1f}")
 
 
