@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -135,3 +136,19 @@ def test_nees_skips_epochs_without_a_positive_definite_covariance():
     metrics, series = score(Result(t, mean, cov), rec.groundtruth)
     assert np.isnan(series["nees"][0])
     assert metrics["nees_mean"] == pytest.approx((1.0 + 0.25) / 2)  # 0.1^2/0.01 and 0.1^2/0.04
+
+
+def test_joint_pipeline_gets_all_recordings_and_writes_one_folder_each(tmp_path):
+    recs = [replace(_recording(), metadata={"robot": k}) for k in (1, 2)]
+    single = _offset_pipeline()
+
+    def joint_run(recordings, settings, rng, progress):
+        return [single.run(r, {"dx": 0.1 * r.metadata["robot"]}, rng, progress) for r in recordings]
+
+    joint = Pipeline("joint", "all robots at once", (), joint_run, joint=True)
+    metrics = run(joint, recs, {}, tmp_path / "out", dataset="line", report=False)
+    assert metrics["robots"]["robot1"]["ate_rmse_m"] == pytest.approx(0.1)
+    assert metrics["robots"]["robot2"]["ate_rmse_m"] == pytest.approx(0.2)
+    assert metrics["mean"]["ate_rmse_m"] == pytest.approx(0.15)
+    with pytest.raises(SettingsError, match="--robot all"):
+        run(joint, recs[0], {}, tmp_path / "other", dataset="line")

@@ -48,12 +48,17 @@ class Result:
 
 @dataclass(frozen=True)
 class Pipeline:
-    """A named, runnable method. ``run(recording, settings, rng, progress) -> Result``."""
+    """A named, runnable method. ``run(recording, settings, rng, progress) -> Result``.
+
+    A ``joint`` pipeline estimates several robots at once: given the list of a multi-robot dataset's
+    Recordings (``--robot all``) its ``run`` returns one Result per Recording, in the same order.
+    """
 
     name: str
     summary: str
     settings: tuple[Setting, ...]
     run: Callable
+    joint: bool = False
 
     def resolve(self, given: Mapping[str, object]) -> dict[str, object]:
         """Defaults overridden by ``given``; an unknown key is a SettingsError listing the valid ones."""

@@ -48,16 +48,27 @@ def run(
     resolved = pipeline.resolve(settings)
     with staging(out, force) as tmp:
         if isinstance(recordings, Recording):
+            if pipeline.joint:
+                raise SettingsError(
+                    f"pipeline {pipeline.name!r} estimates all robots at once: use --robot all"
+                )
             metrics = _run_one(pipeline, recordings, resolved, tmp, dataset, robot, seed, report, progress)
         else:
             per_robot = {}
-            for rec in recordings:
+            if pipeline.joint:
+                start = time.perf_counter()
+                rng = np.random.default_rng(seed)
+                results = pipeline.run(list(recordings), resolved, rng, progress_bar(progress))
+                runtime = time.perf_counter() - start
+            for i, rec in enumerate(recordings):
                 name = rec.metadata.get("robot", rec.name)
                 sub = tmp / f"robot{name}"
                 sub.mkdir()
-                per_robot[sub.name] = _run_one(
-                    pipeline, rec, resolved, sub, dataset, str(name), seed, report, progress
-                )
+                args = (pipeline, rec, resolved, sub, dataset, str(name), seed, report, progress)
+                if pipeline.joint:
+                    per_robot[sub.name] = _write_one(*args, results[i], runtime)
+                else:
+                    per_robot[sub.name] = _run_one(*args)
             metrics = _aggregate(pipeline, dataset, resolved, per_robot)
             write_json(tmp / "metrics.json", metrics)
     return metrics
@@ -101,6 +112,15 @@ def _run_one(pipeline, rec, settings, folder, dataset, robot, seed, report, prog
     start = time.perf_counter()
     result: Result = pipeline.run(rec, settings, rng, progress_bar(progress))
     runtime = time.perf_counter() - start
+    return _write_one(
+        pipeline, rec, settings, folder, dataset, robot, seed, report, progress, result, runtime
+    )
+
+
+def _write_one(
+    pipeline, rec, settings, folder, dataset, robot, seed, report, progress, result, runtime
+) -> dict:
+    """Write one Recording's outputs into ``folder``; return its metrics (``runtime`` [s] of the run)."""
     _write_estimates(folder, result)
     metrics = {
         "pipeline": pipeline.name,
