@@ -13,10 +13,10 @@ from ..data.sim import demo_scenario
 from ..evaluation.consistency import chi2_interval
 from ..plot import figures
 from ..report.html import Section, write_report
+from . import estimate
 from .demo_linear import linear_section
 from .demo_sonar import sonar_section
 from .demo_umbmark import umbmark_section
-from .registry import get
 from .runner import staging, write_json
 from .scoring import score
 
@@ -59,8 +59,7 @@ def _robot_section(seed: int, duration: float) -> tuple[Section, dict]:
     rec = demo_scenario(seed=seed, duration=duration)
     results, metrics, series = {}, {}, {}
     for label, (name, given) in FILTERS.items():
-        pipeline = get(name)
-        result = pipeline.run(rec, pipeline.resolve(given), np.random.default_rng(seed), lambda it, **_: it)
+        result = estimate(name, rec, seed, **given)
         key = name.split("-")[0]
         results[label] = result
         metrics[key], series[label] = score(result, rec.groundtruth)
