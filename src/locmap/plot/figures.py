@@ -32,7 +32,14 @@ def trajectory(
         first = next(iter(estimates.values()))
         for k in np.linspace(0, len(first) - 1, min(ellipses, len(first))).astype(int):
             ax.add_patch(_ellipse(first[k, :2], covs[k, :2, :2], sigma, "C0"))
-    ax.set_aspect("equal", adjustable="datalim")
+    # frame the paths and the map, not the ellipses (dead reckoning's grow far beyond them)
+    shown = [xy[:, :2] for xy in estimates.values()] + [a[:, :2] for a in (truth, landmarks) if a is not None]
+    points = np.concatenate([p for p in shown if len(p)])
+    lo, hi = points.min(axis=0), points.max(axis=0)
+    pad = 0.08 * max(float(np.max(hi - lo)), 1e-3)
+    ax.set_xlim(lo[0] - pad, hi[0] + pad)
+    ax.set_ylim(lo[1] - pad, hi[1] + pad)
+    ax.set_aspect("equal", adjustable="box")
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     ax.set_title(title)
@@ -81,4 +88,4 @@ def _ellipse(center, cov, sigma, color) -> Ellipse:
     vals = np.clip(vals, 0.0, None)
     angle = np.degrees(np.arctan2(vecs[1, 1], vecs[0, 1]))
     w, h = 2.0 * sigma * np.sqrt(vals[::-1])
-    return Ellipse(center, w, h, angle=angle, fill=False, color=color, lw=0.8, alpha=0.8)
+    return Ellipse(center, w, h, angle=angle, fill=False, color=color, lw=0.7, alpha=0.45, ls="--")
