@@ -14,9 +14,8 @@ import numpy as np
 
 from .._checks import as_points, as_vector
 from ..errors import GeometryError, InputError
-from ..estimation.least_squares import solve
 from ..geometry.angles import wrap
-from .fix import Fix, check_beacons, check_distinct, condition_number, sigmas
+from .fix import Fix, check_beacons, check_distinct, initial_guess, sigmas, weighted_fix
 
 
 @dataclass(frozen=True)
@@ -94,16 +93,12 @@ def beacon_pose(
         raise GeometryError(f"beacon pose needs at least 2 landmarks, got {len(lm)}")
     check_distinct(lm)
     sr, sb = sigmas(sigma_range, len(r), "sigma_range"), sigmas(sigma_bearing, len(r), "sigma_bearing")
-    if x0 is None:
-        body = np.column_stack([r * np.cos(phi), r * np.sin(phi)])
-        al = align_points(body, lm)
-        x0 = np.array([al.t[0], al.t[1], np.arctan2(al.R[1, 0], al.R[0, 0])])
-    else:
-        x0 = np.asarray(x0, dtype=float)
-        if x0.shape != (3,):
-            raise InputError(f"x0 must have shape (3,), got {x0.shape}")
+
+    def closed_form():
+        al = align_points(np.column_stack([r * np.cos(phi), r * np.sin(phi)]), lm)
+        return np.array([al.t[0], al.t[1], np.arctan2(al.R[1, 0], al.R[0, 0])])
+
     z = np.concatenate([r, phi])
-    s = np.concatenate([sr, sb])
     m = len(r)
 
     def residual(x):
@@ -111,21 +106,16 @@ def beacon_pose(
         e[m:] = wrap(e[m:])
         return e
 
-    res = solve(
+    return weighted_fix(
         residual,
         lambda x: range_bearing_jacobian(x, lm),
-        x0,
-        weights=1.0 / s**2,
+        initial_guess(x0, 3, closed_form),
+        np.concatenate([sr, sb]),
+        angle=2,
         loss=loss,
         loss_scale=loss_scale,
         tol=tol,
         max_iter=max_iter,
-    )
-    x = res.x.copy()
-    x[2] = wrap(x[2])
-    H = range_bearing_jacobian(x, lm)
-    return Fix(
-        x, res.cov, res.residuals, res.iterations, res.converged, condition_number(H, s), np.ones(m, bool)
     )
 
 

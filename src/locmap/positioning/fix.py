@@ -1,4 +1,5 @@
-"""The result of a snapshot fix and the input checks the positioning methods share."""
+"""The result of a snapshot fix, the weighted Gauss-Newton solve that makes one, and the input checks the
+positioning methods share."""
 
 from __future__ import annotations
 
@@ -8,6 +9,8 @@ import numpy as np
 
 from .._checks import as_points, as_vector
 from ..errors import GeometryError, InputError
+from ..estimation.least_squares import solve
+from ..geometry.angles import wrap
 
 
 @dataclass(frozen=True)
@@ -24,6 +27,51 @@ class Fix:
     converged: bool
     condition: float
     inliers: np.ndarray
+
+
+def weighted_fix(
+    residual, jacobian, x0, sigma, *, angle: int | None = None, loss=None, loss_scale=None, tol, max_iter
+) -> Fix:
+    """The Fix minimizing sum rho((z_i - h_i(x)) / sigma_i) by Gauss-Newton from ``x0`` ``(n,)``.
+
+    ``residual(x)`` gives z - h(x) ``(k,)``, ``jacobian(x)`` H = dh/dx ``(k, n)``, ``sigma`` ``(k,)`` the
+    measurement noise (weights 1 / sigma^2); ``loss``, ``loss_scale``, ``tol``, ``max_iter`` as in
+    ``locmap.estimation.least_squares.solve``. The covariance is (H^T R^-1 H)^-1 at the solution, the
+    condition number that of the whitened H there; component ``angle`` of the solution is wrapped to
+    [-pi, pi). All measurements are marked inliers.
+    """
+    res = solve(
+        residual,
+        jacobian,
+        x0,
+        weights=1.0 / sigma**2,
+        loss=loss,
+        loss_scale=loss_scale,
+        tol=tol,
+        max_iter=max_iter,
+    )
+    x = res.x.copy()
+    if angle is not None:
+        x[angle] = wrap(x[angle])
+    return Fix(
+        x,
+        res.cov,
+        res.residuals,
+        res.iterations,
+        res.converged,
+        condition_number(jacobian(x), sigma),
+        np.ones(len(sigma), dtype=bool),
+    )
+
+
+def initial_guess(x0, n: int, default) -> np.ndarray:
+    """``x0`` as a float ``(n,)`` array (InputError otherwise), or ``default()`` when it is None."""
+    if x0 is None:
+        return default()
+    x0 = np.asarray(x0, dtype=float)
+    if x0.shape != (n,):
+        raise InputError(f"x0 must have shape ({n},), got {x0.shape}")
+    return x0
 
 
 def check_beacons(beacons, values, name: str, dims=(2, 3), minimum: int = 1):

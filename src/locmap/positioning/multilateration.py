@@ -9,9 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..errors import GeometryError, InputError
-from ..estimation.least_squares import solve
-from .fix import Fix, check_beacons, condition_number, sigmas
+from ..errors import GeometryError
+from .fix import Fix, check_beacons, initial_guess, sigmas, weighted_fix
 
 OMEGA_EARTH = 7.2921151467e-5  # WGS-84 Earth rotation rate [rad/s]
 C_LIGHT = 299792458.0  # [m/s]
@@ -40,9 +39,7 @@ def multilaterate(
     if len(s) < 4:
         raise GeometryError(f"multilateration with a clock bias needs at least 4 satellites, got {len(s)}")
     sig = sigmas(sigma, len(rho))
-    x0 = np.zeros(4) if x0 is None else np.asarray(x0, dtype=float)
-    if x0.shape != (4,):
-        raise InputError(f"x0 must have shape (4,), got {x0.shape}")
+    x0 = initial_guess(x0, 4, lambda: np.zeros(4))
 
     def residual(x):
         return rho - (np.linalg.norm(_sat(s, x, earth_rotation) - x[:3], axis=1) + x[3])
@@ -50,25 +47,8 @@ def multilaterate(
     def jacobian(x):
         return pseudorange_jacobian(x, _sat(s, x, earth_rotation))
 
-    res = solve(
-        residual,
-        jacobian,
-        x0,
-        weights=1.0 / sig**2,
-        loss=loss,
-        loss_scale=loss_scale,
-        tol=tol,
-        max_iter=max_iter,
-    )
-    H = jacobian(res.x)
-    return Fix(
-        res.x,
-        res.cov,
-        res.residuals,
-        res.iterations,
-        res.converged,
-        condition_number(H, sig),
-        np.ones(len(rho), dtype=bool),
+    return weighted_fix(
+        residual, jacobian, x0, sig, loss=loss, loss_scale=loss_scale, tol=tol, max_iter=max_iter
     )
 
 

@@ -11,9 +11,8 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import GeometryError, InputError
-from ..estimation.least_squares import solve
 from ..geometry.angles import circular_mean, wrap
-from .fix import Fix, check_beacons, check_distinct, condition_number, sigmas
+from .fix import Fix, check_beacons, check_distinct, initial_guess, sigmas, weighted_fix
 
 MAX_CONDITION = 1e6
 
@@ -37,31 +36,24 @@ def triangulate(
     """
     b, phi = _prepare(beacons, bearings)
     s = sigmas(sigma, len(phi))
-    if x0 is None:
-        x0 = _best_triple_start(b, phi)
-    else:
-        x0 = np.asarray(x0, dtype=float)
-        if x0.shape != (3,):
-            raise InputError(f"x0 must have shape (3,), got {x0.shape}")
-    res = solve(
+    fix = weighted_fix(
         lambda x: wrap(phi - bearings_from(x, b)),
         lambda x: bearing_jacobian(x, b),
-        x0,
-        weights=1.0 / s**2,
+        initial_guess(x0, 3, lambda: _best_triple_start(b, phi)),
+        s,
+        angle=2,
         loss=loss,
         loss_scale=loss_scale,
         tol=tol,
         max_iter=max_iter,
     )
-    x = res.x.copy()
-    x[2] = wrap(x[2])
-    cond = condition_number(bearing_jacobian(x, b), s)
+    cond = fix.condition
     if not cond <= max_condition:
         raise GeometryError(
             f"the bearing geometry cannot support a fix: condition number {cond:.3g} > {max_condition:.3g} "
             "(robot and beacons near one circle, or bearings nearly equal)"
         )
-    return Fix(x, res.cov, res.residuals, res.iterations, res.converged, cond, np.ones(len(phi), dtype=bool))
+    return fix
 
 
 def triangulate_three(beacons, bearings, *, tol: float = 1e-9) -> np.ndarray:

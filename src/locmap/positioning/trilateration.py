@@ -11,8 +11,16 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import GeometryError, InputError
-from ..estimation.least_squares import solve
-from .fix import Fix, check_beacons, check_distinct, check_spread, condition_number, sigmas
+from .fix import (
+    Fix,
+    check_beacons,
+    check_distinct,
+    check_spread,
+    condition_number,
+    initial_guess,
+    sigmas,
+    weighted_fix,
+)
 
 
 def trilaterate(
@@ -37,30 +45,15 @@ def trilaterate(
     """
     b, r = _prepare(beacons, ranges, scale, offset)
     s = sigmas(sigma, len(r)) / abs(scale)
-    if x0 is None:
-        x0 = _linear(b, r, s)[0]
-    else:
-        x0 = np.asarray(x0, dtype=float)
-        if x0.shape != (b.shape[1],):
-            raise InputError(f"x0 must have shape ({b.shape[1]},), got {x0.shape}")
-    res = solve(
+    return weighted_fix(
         lambda p: r - np.linalg.norm(p - b, axis=1),
         lambda p: _range_jacobian(p, b),
-        x0,
-        weights=1.0 / s**2,
+        initial_guess(x0, b.shape[1], lambda: _linear(b, r, s)[0]),
+        s,
         loss=loss,
         loss_scale=loss_scale,
         tol=tol,
         max_iter=max_iter,
-    )
-    return Fix(
-        res.x,
-        res.cov,
-        res.residuals,
-        res.iterations,
-        res.converged,
-        condition_number(_range_jacobian(res.x, b), s),
-        np.ones(len(r), dtype=bool),
     )
 
 
