@@ -9,10 +9,12 @@ inversion. A new landmark comes from the inverse model l = g(x_r, z) with the cr
 P_l. = G_x P_r. and P_ll = G_x P_rr G_x^T + G_z R G_z^T (``RangeBearing.inverse_jacobians``).
 
 Data association: known (a label per reading, e.g. a barcode) or unknown, by gated nearest neighbour on the
-Mahalanobis distance with one reading per landmark per scan (greedy, closest pairs first). A reading farther
-than the ``new_gate`` quantile from every landmark starts a new one; one between the gates is discarded as
-ambiguous. A tentative landmark (fewer than ``confirm`` associations) that was predicted visible and missed
-``max_misses`` times, or is still tentative ``patience`` scans after it started, is removed as spurious.
+Mahalanobis distance with one reading per landmark per scan (greedy, closest pairs first), or JCBB; both from
+``locmap.estimation.association``, fed with this module's block-structured d2 and joint NIS. A reading
+farther than the ``new_gate`` quantile from every landmark starts a new one; one between the gates is
+discarded as ambiguous. A tentative landmark (fewer than ``confirm`` associations) that was predicted
+visible and missed ``max_misses`` times, or is still tentative ``patience`` scans after it started, is
+removed as spurious.
 
 ``sensor`` is a point sensor with ``h(x, l)``, ``jacobians(x, l) -> (H_x, H_l)``, ``residual``, ``inverse``
 and ``inverse_jacobians`` (``locmap.models.sensors.RangeBearing``); ``model`` a motion model with ``f(x, u)``
@@ -28,6 +30,7 @@ import numpy as np
 
 from .._checks import as_covariance, as_vector
 from ..errors import InputError
+from ..estimation.association import jcbb, nearest_neighbour
 from ..estimation.gating import chi2_threshold
 from ..estimation.gaussian import Gaussian, UpdateInfo
 from ..geometry.angles import wrap
@@ -291,18 +294,13 @@ class EkfSlam:
         nearest = d2.min(axis=1) if m else np.full(k, np.inf)
         slots = np.full(k, -1, dtype=np.int64)
         new = np.zeros(k, dtype=bool)
-        g = chi2_threshold(gate, 2)
         if m:
             taken = np.zeros(m, dtype=bool)
             if method == "jcbb":
                 slots = self.joint_compatibility(Z, gate, d2)
-                taken[slots[slots >= 0]] = True
             else:
-                order = np.argsort(d2, axis=None)
-                for flat in order[: np.count_nonzero(d2 <= g)]:
-                    i, j = divmod(int(flat), m)
-                    if slots[i] < 0 and not taken[j]:
-                        slots[i], taken[j] = j, True
+                slots = nearest_neighbour(d2, gate, 2)
+            taken[slots[slots >= 0]] = True
             visible = self._visible(max_range, fov) & ~taken
             self.misses[visible] += 1
         for i in np.flatnonzero(slots >= 0):
@@ -330,37 +328,8 @@ class EkfSlam:
         blocks of P, (2p, 2p).
         """
         Z = np.asarray(Z, dtype=float).reshape(-1, 2)
-        k = len(Z)
         d2 = self.mahalanobis(Z) if d2 is None else d2
-        g = chi2_threshold(gate, 2)
-        cand = [np.flatnonzero(d2[i] <= g)[np.argsort(d2[i][d2[i] <= g])] for i in range(k)]
-        best = {"pairs": [], "nis": np.inf}
-        nodes = 0
-
-        def search(i, pairs, used):
-            nonlocal nodes
-            if i == k or nodes >= max_nodes:
-                if len(pairs) > len(best["pairs"]) or (
-                    len(pairs) == len(best["pairs"]) and pairs and self._joint_nis(Z, pairs) < best["nis"]
-                ):
-                    best["pairs"] = list(pairs)
-                    best["nis"] = self._joint_nis(Z, pairs) if pairs else np.inf
-                return
-            for j in cand[i]:
-                if j in used or len(pairs) + 1 + (k - i - 1) < len(best["pairs"]):
-                    continue
-                nodes += 1
-                trial = pairs + [(i, int(j))]
-                if self._joint_nis(Z, trial) <= chi2_threshold(gate, 2 * len(trial)):
-                    search(i + 1, trial, used | {int(j)})
-            if len(pairs) + (k - i - 1) >= len(best["pairs"]):
-                search(i + 1, pairs, used)
-
-        search(0, [], frozenset())
-        slots = np.full(k, -1, dtype=np.int64)
-        for i, j in best["pairs"]:
-            slots[i] = j
-        return slots
+        return jcbb(d2, lambda pairs: self._joint_nis(Z, pairs), gate, 2, max_nodes)
 
     def _joint_nis(self, Z, pairs) -> float:
         """Joint NIS of readings Z[i] paired with landmarks j for (i, j) in ``pairs``."""
