@@ -21,9 +21,9 @@ from locmap.data.datasets import load_graph, resolve
 from locmap.pipelines.graph_slam import PIPELINE, problem_from_graph, solve_graph
 
 NAMES = ("m3500", "manhattan", "intel-graph", "sphere2500", "garage", "victoria-park-graph")
-# non-default settings shown too: Gauss-Newton on Victoria Park climbs first and then finds a lower basin than
-# either Levenberg-Marquardt
-EXTRA = (("victoria-park-graph", {"method": "gn"}),)
+# non-default settings shown too: plain Levenberg-Marquardt on Victoria Park stays in the basin of the
+# first-sighting landmarks (as GTSAM's does); the default gn-lm's Gauss-Newton steps climb out of it first
+EXTRA = (("victoria-park-graph", {"method": "lm"}), ("victoria-park-graph", {"method": "gn"}))
 
 
 def gtsam_values(graph, problem, values):

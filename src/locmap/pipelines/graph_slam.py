@@ -246,10 +246,15 @@ def _anchor(poses, graph: PoseGraph, pose_ids, root: int):
 
 PIPELINE = Pipeline(
     "graph-slam",
-    "Pose(-landmark) graph optimization of a g2o/TORO/GTSAM file: sparse Levenberg-Marquardt",
+    "Pose(-landmark) graph optimization of a g2o/TORO/GTSAM file: sparse Gauss-Newton / Levenberg-Marquardt",
     settings=(
         Setting("init", "auto", "", "initial guess: auto (LAGO 2-D, chordal 3-D), file, tree"),
-        Setting("method", "lm", "", "lm (Levenberg-Marquardt) or gn (Gauss-Newton)"),
+        Setting(
+            "method",
+            "gn-lm",
+            "",
+            "gn-lm (Gauss-Newton steps, then Levenberg-Marquardt from the best), lm, gn (Gauss-Newton)",
+        ),
         Setting("kernel", "none", "", "robust kernel: none, huber, cauchy"),
         Setting("kernel_scale", 1.0, "", "kernel threshold on sqrt(e^T Omega e)"),
         Setting("max_iterations", 100, "", "most linearizations"),

@@ -22,7 +22,9 @@ from .factors import POSE, Values, chi2
 from .kernels import Kernel
 from .linear import solve_factor
 
-METHODS = ("lm", "gn")
+METHODS = ("lm", "gn", "gn-lm")
+# a Gauss-Newton phase whose cost climbs past this multiple of its cheapest iterate has diverged
+_DIVERGED = 1e3
 
 
 @dataclass(frozen=True)
@@ -48,11 +50,16 @@ def optimize(
     kernel: Kernel | None = None,
     max_iterations: int = 100,
     rel_tol: float = 1e-6,
+    gn_iterations: int = 25,
 ) -> Solution:
     """Minimize sum rho(e^T Omega e) over ``factors`` from ``values``, holding the poses ``fixed`` constant.
 
-    ``method`` ``"lm"`` (Levenberg-Marquardt) or ``"gn"`` (Gauss-Newton, undamped). Stops when an accepted
-    step lowers the cost by less than ``rel_tol`` of it, or after ``max_iterations`` linearizations.
+    ``method`` ``"lm"`` (Levenberg-Marquardt), ``"gn"`` (Gauss-Newton, undamped) or ``"gn-lm"``: at most
+    ``gn_iterations`` undamped Gauss-Newton steps, which may raise the cost on their way (on landmark graphs
+    such as Victoria Park they leave the basin of the first-sighting initialization that a monotone method
+    stays in), then Levenberg-Marquardt from the cheapest of the iterates and the start, so that the result
+    is never worse than Levenberg-Marquardt's starting point. Stops when an accepted step lowers the cost by
+    less than ``rel_tol`` of it, or after ``max_iterations`` linearizations in all.
     """
     if method not in METHODS:
         raise InputError(f"method must be one of {METHODS}, got {method!r}")
@@ -60,47 +67,92 @@ def optimize(
         raise InputError(f"max_iterations must be at least 1, got {max_iterations!r}")
     system = _System(factors, values, fixed)
     cost, lin = system.linearize(values, kernel)
-    initial, history = cost, []
+    initial = cost
+    if method == "gn":
+        values, cost, lin, iterations, converged, history = _gauss_newton(
+            system, values, cost, lin, kernel, max_iterations, rel_tol, strict=True
+        )
+    elif method == "lm":
+        values, cost, iterations, converged, history = _levenberg_marquardt(
+            system, values, cost, lin, kernel, max_iterations, rel_tol
+        )
+    else:
+        gn = _gauss_newton(
+            system, values, cost, lin, kernel, min(gn_iterations, max_iterations), rel_tol, strict=False
+        )
+        values, cost, lin = gn[0], gn[1], gn[2]
+        rest = max_iterations - gn[3]
+        if rest > 0:
+            values, cost, it, converged, tail = _levenberg_marquardt(
+                system, values, cost, lin, kernel, rest, rel_tol
+            )
+        else:
+            it, converged, tail = 0, gn[4], []
+        iterations, history = gn[3] + it, gn[5] + tail
+    return Solution(values, float(initial), float(cost), iterations, converged, tuple(history))
+
+
+def _gauss_newton(system, values, cost, lin, kernel, max_iterations, rel_tol, *, strict):
+    """Undamped Gauss-Newton steps until the relative change of the cost falls below ``rel_tol``: (values,
+    cost, linearization, iterations, converged, history) of the last iterate, or with ``strict`` False of
+    the cheapest one (the start included), stopping at a singular system or a cost above ``_DIVERGED``
+    times the cheapest."""
+    best = (values, cost, lin)
+    history, converged, iterations = [], False, 0
+    while iterations < max_iterations and not converged:
+        H, g = system.normal_equations(lin, kernel)
+        F = system.factorize(H)
+        if F is None:
+            if strict:
+                raise InputError("Gauss-Newton met a singular system: use method='lm'")
+            break
+        iterations += 1
+        new_values = system.retract(values, solve_factor(F, -g))
+        new_cost, lin = system.linearize(new_values, kernel)
+        if not strict and not new_cost < _DIVERGED * best[1]:  # diverging (or not finite): stop here
+            history.append(best[1])
+            break
+        converged = abs(cost - new_cost) <= rel_tol * max(cost, 1e-300)
+        values, cost = new_values, new_cost
+        if strict or cost < best[1]:
+            best = (values, cost, lin)
+        history.append(best[1])
+    return (*best, iterations, converged, history)
+
+
+def _levenberg_marquardt(system, values, cost, lin, kernel, max_iterations, rel_tol):
+    """Levenberg-Marquardt with Marquardt's diagonal scaling and Nielsen's update of lambda: (values, cost,
+    iterations, converged, history)."""
     lam, nu = 1e-9, 2.0
-    converged = False
-    iterations = 0
+    history, converged, iterations = [], False, 0
     while iterations < max_iterations and not converged:
         iterations += 1
         H, g = system.normal_equations(lin, kernel)
-        if method == "gn":
-            F = system.factorize(H)
-            if F is None:
-                raise InputError("Gauss-Newton met a singular system: use method='lm'")
-            new_values = system.retract(values, solve_factor(F, -g))
-            new_cost, lin = system.linearize(new_values, kernel)
-            converged = abs(cost - new_cost) <= rel_tol * max(cost, 1e-300)
-            values, cost = new_values, new_cost
-        else:
-            diag = np.maximum(H[system.diag], 1e-12)
-            while True:
-                damped = H.copy()
-                damped[system.diag] += lam * diag
-                F = system.factorize(damped)
-                if F is not None:
-                    dx = solve_factor(F, -g)
-                    new_values = system.retract(values, dx)
-                    new_cost, new_lin = system.linearize(new_values, kernel)
-                    # the model's decrease -(2 g.dx + dx.H dx), with (H + lam D) dx = -g
-                    predicted = lam * dx @ (diag * dx) - g @ dx
-                    if new_cost < cost and predicted > 0:
-                        rho = (cost - new_cost) / predicted
-                        lam *= max(1.0 / 3.0, 1.0 - (2.0 * rho - 1.0) ** 3)
-                        nu = 2.0
-                        converged = cost - new_cost <= rel_tol * cost
-                        values, cost, lin = new_values, new_cost, new_lin
-                        break
-                lam *= nu
-                nu *= 2.0
-                if lam > 1e12:
-                    converged = True
+        diag = np.maximum(H[system.diag], 1e-12)
+        while True:
+            damped = H.copy()
+            damped[system.diag] += lam * diag
+            F = system.factorize(damped)
+            if F is not None:
+                dx = solve_factor(F, -g)
+                new_values = system.retract(values, dx)
+                new_cost, new_lin = system.linearize(new_values, kernel)
+                # the model's decrease -(2 g.dx + dx.H dx), with (H + lam D) dx = -g
+                predicted = lam * dx @ (diag * dx) - g @ dx
+                if new_cost < cost and predicted > 0:
+                    rho = (cost - new_cost) / predicted
+                    lam *= max(1.0 / 3.0, 1.0 - (2.0 * rho - 1.0) ** 3)
+                    nu = 2.0
+                    converged = cost - new_cost <= rel_tol * cost
+                    values, cost, lin = new_values, new_cost, new_lin
                     break
+            lam *= nu
+            nu *= 2.0
+            if lam > 1e12:
+                converged = True
+                break
         history.append(cost)
-    return Solution(values, float(initial), float(cost), iterations, converged, tuple(history))
+    return values, cost, iterations, converged, history
 
 
 @dataclass(frozen=True)
