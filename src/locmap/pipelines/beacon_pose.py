@@ -6,7 +6,8 @@ current body frame by the odometry since (the landmark's robot-relative point mo
 then restated as range and bearing: a virtual observation). The pose and its covariance come from
 ``locmap.positioning.beacon_pose.beacon_pose`` (closed-form Kabsch start, Gauss-Newton, robust loss); a fix
 whose predicted position sigma (sqrt of the trace of its position covariance) exceeds ``max_position_sigma``
-is refused: with two landmarks seen at nearly the same bearing the geometry cannot support it.
+is refused: with two landmarks seen at nearly the same bearing the geometry cannot support it. The epoch
+gathering (``landmark_epochs``) and the loop over epochs (``solve_epochs``) serve ``triangulation`` too.
 """
 
 from __future__ import annotations
@@ -27,20 +28,29 @@ from .trilateration import dead_reckon_at
 def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> Result:
     obs = landmark_epochs(rec, settings, min_count=max(int(settings["min_landmarks"]), 2))
     loss = None if settings["loss"] == "none" else settings["loss"]
+    sr0, sb0, odo, turn = (
+        float(settings[k]) for k in ("sigma_range", "sigma_bearing", "odometry_noise", "heading_noise")
+    )
+
+    def solve(e):
+        sr = np.hypot(sr0, odo * e.travel)
+        sb = e.bearing_sigma(sb0, odo, turn)
+        return beacon_pose(e.landmarks, e.ranges, e.bearings, sr, sb, loss=loss)
+
+    return solve_epochs(obs, solve, float(settings["max_position_sigma"]), progress, "beacon-pose")
+
+
+def solve_epochs(obs: LandmarkEpochs, solve, max_sigma: float, progress, desc: str) -> Result:
+    """The Result of ``solve(epoch) -> Fix`` (pose [x, y, theta]) over the gathered epochs ``obs``.
+
+    An epoch whose fix the geometry refuses (GeometryError) or whose predicted position sigma (sqrt of the
+    trace of the position covariance) exceeds ``max_sigma`` [m] is counted and left out.
+    """
     t, mean, cov = [], [], []
-    refused = 0
-    odo, max_sigma = float(settings["odometry_noise"]), float(settings["max_position_sigma"])
-    turn = float(settings["heading_noise"])
-    too_uncertain = 0
-    for e in progress(obs.epochs, total=len(obs.epochs), desc="beacon-pose"):
-        sr = np.hypot(float(settings["sigma_range"]), odo * e.travel)
-        sb = np.sqrt(
-            float(settings["sigma_bearing"]) ** 2
-            + (odo * e.travel / np.maximum(e.ranges, 0.1)) ** 2
-            + (turn * e.age) ** 2
-        )
+    refused = too_uncertain = 0
+    for e in progress(obs.epochs, total=len(obs.epochs), desc=desc):
         try:
-            fix = beacon_pose(e.landmarks, e.ranges, e.bearings, sr, sb, loss=loss)
+            fix = solve(e)
         except GeometryError:
             refused += 1
             continue
@@ -82,6 +92,13 @@ class Epoch:
     age: np.ndarray
     earlier: np.ndarray
     measured: np.ndarray
+
+    def bearing_sigma(self, sigma: float, odometry_noise: float, heading_noise: float) -> np.ndarray:
+        """Bearing noise ``(m,)`` [rad]: ``sigma`` [rad], the odometry's position error ``odometry_noise``
+        [m/m] over ``travel`` seen from the range (at least 0.1 m) and its heading error ``heading_noise``
+        [rad/s] over ``age``, added in quadrature."""
+        drift = odometry_noise * self.travel / np.maximum(self.ranges, 0.1)
+        return np.sqrt(sigma**2 + drift**2 + (heading_noise * self.age) ** 2)
 
 
 @dataclass(frozen=True)

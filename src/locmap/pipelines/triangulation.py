@@ -14,52 +14,27 @@ from __future__ import annotations
 import numpy as np
 
 from ..data.recording import Recording
-from ..errors import GeometryError
 from ..positioning.triangulation import triangulate
 from ..positioning.virtual import virtual_beacons, virtual_bearings
 from .base import Pipeline, Result, Setting
-from .beacon_pose import landmark_epochs
+from .beacon_pose import landmark_epochs, solve_epochs
 
 
 def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> Result:
     obs = landmark_epochs(rec, settings, min_count=max(int(settings["min_landmarks"]), 3))
     loss = None if settings["loss"] == "none" else settings["loss"]
     sb0, odo, turn = (float(settings[k]) for k in ("sigma_bearing", "odometry_noise", "heading_noise"))
-    max_sigma = float(settings["max_position_sigma"])
-    t, mean, cov = [], [], []
-    refused = too_uncertain = 0
-    for e in progress(obs.epochs, total=len(obs.epochs), desc="triangulation"):
+
+    def solve(e):
         phi = virtual_bearings(e.measured, e.earlier)
-        sb = np.sqrt(sb0**2 + (odo * e.travel / np.maximum(e.ranges, 0.1)) ** 2 + (turn * e.age) ** 2)
-        try:
-            fix = triangulate(e.landmarks, phi, sb, loss=loss)
-            if np.any(e.travel > 0.0):
-                vb = virtual_beacons(e.landmarks, e.earlier, fix.x[2])
-                fix = triangulate(vb, phi, sb, x0=fix.x, loss=loss)
-        except GeometryError:
-            refused += 1
-            continue
-        if np.sqrt(np.trace(fix.cov[:2, :2])) > max_sigma:
-            too_uncertain += 1
-            continue
-        t.append(e.t)
-        mean.append(fix.x)
-        cov.append(fix.cov)
-    counters = {
-        **obs.counters,
-        "epochs_solved": len(t),
-        "geometry_refused": refused,
-        "too_uncertain": too_uncertain,
-    }
-    extra = {"fraction_epochs_solved": len(t) / max(obs.counters["epochs"], 1)}
-    n = len(t)
-    return Result(
-        np.asarray(t, dtype=float),
-        np.asarray(mean).reshape(n, 3),
-        np.asarray(cov).reshape(n, 3, 3),
-        counters=counters,
-        extra_metrics=extra,
-    )
+        sb = e.bearing_sigma(sb0, odo, turn)
+        fix = triangulate(e.landmarks, phi, sb, loss=loss)
+        if np.any(e.travel > 0.0):
+            vb = virtual_beacons(e.landmarks, e.earlier, fix.x[2])
+            fix = triangulate(vb, phi, sb, x0=fix.x, loss=loss)
+        return fix
+
+    return solve_epochs(obs, solve, float(settings["max_position_sigma"]), progress, "triangulation")
 
 
 PIPELINE = Pipeline(
