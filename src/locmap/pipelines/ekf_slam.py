@@ -4,8 +4,14 @@ Readings come from a ``landmarks`` stream (MR.CLAM, the simulator: known associa
 =known``) or a ``detections`` stream (Victoria Park's trees: unknown association by gated nearest
 neighbour). The motion model follows the odometry: velocity commands drive the unicycle, wheel travels the
 differential drive, speed and steering the Ackermann car (``metadata["car"]``: wheelbase L, rear-left
-encoder offset H, laser L + a ahead of the rear axle and b to the left: ``laser_offset``). The map frame
-is the start pose (``init=origin``) unless ``init=truth``.
+encoder offset H, laser L + a ahead of the rear axle and b to the left: ``laser_offset``).
+
+The map frame is the start pose (``init=origin``) unless ``init=truth``. SLAM observes only relative
+geometry: with known association on MR.CLAM (surveyed landmarks) nothing in the data ties the map frame to
+the Vicon frame, and anchoring it to the truth would score the truth, not the filter. So the map frame stays
+the start pose, and the runner's ``ate_rmse_m`` (scored in the data frame) mostly measures where the start
+pose lies in the Vicon frame; the aligned scores below are the meaningful ones, and the report's
+``slam_aligned`` figure draws the path and the map after that alignment.
 
 Settings left at ``null`` take the dataset's profile (``PROFILES``); the values used are in metrics.json
 under ``profile``. Beside the runner's scores (in the data frame), ``ate_aligned_rmse_m`` is the position
@@ -267,45 +273,76 @@ def landmarks_csv(ids, xy, covs) -> bytes:
 
 
 def evaluate(rec: Recording, t, mean, ids, xy, gnss_outlier: float) -> tuple[dict, list[Section]]:
-    """Aligned trajectory and map errors against what the recording offers (module docstring)."""
+    """Aligned trajectory and map errors against what the recording offers (module docstring), and a figure
+    of the aligned path and map in the reference frame.
+
+    The figure's alignment is the GPS one where there is a ``gnss`` stream, else the path's onto the ground
+    truth, else (MR.CLAM Dataset1: landmarks surveyed, no robot truth) the map's onto the surveyed landmarks.
+    ``landmark_errors_m`` gives each scored landmark's error (by id) after the map alignment.
+    """
     out, paragraphs = {}, []
-    aligned_path, truth, lm_true = None, None, None
+    frame, truth, lm_true = None, None, None  # frame: (2x2 rotation, translation, what it aligns to)
     if rec.groundtruth is not None:
         inside = (t >= rec.groundtruth.t[0]) & (t <= rec.groundtruth.t[-1])
         if np.count_nonzero(inside) >= 2:
             truth = rec.groundtruth.interpolate(t[inside]).planar
             Rz, tr = _align2(mean[inside, :2], truth[:, :2])
-            aligned_path = mean[:, :2] @ Rz.T + tr
-            err = np.hypot(*(aligned_path[inside] - truth[:, :2]).T)
+            err = np.hypot(*(mean[inside, :2] @ Rz.T + tr - truth[:, :2]).T)
             out["ate_aligned_rmse_m"] = float(np.sqrt(np.mean(err**2)))
-    if rec.landmarks is not None and len(ids):
-        rows = rec.landmarks.index(ids)
+            frame = (Rz, tr, "the path onto the ground truth")
+    if rec.landmarks is not None:
+        lm_true = rec.landmarks.xy[:, :2]
+        rows = rec.landmarks.index(ids) if len(ids) else np.zeros(0, dtype=np.int64)
         ok = rows >= 0
         if np.count_nonzero(ok) >= 2:
-            lm_true = rec.landmarks.xy[rows[ok], :2]
-            Rz, tr = _align2(xy[ok], lm_true)
-            err = np.hypot(*(xy[ok] @ Rz.T + tr - lm_true).T)
+            Rz, tr = _align2(xy[ok], lm_true[rows[ok]])
+            err = np.hypot(*(xy[ok] @ Rz.T + tr - lm_true[rows[ok]]).T)
             out["landmark_rmse_m"] = float(np.sqrt(np.mean(err**2)))
             out["landmarks_scored"] = int(np.count_nonzero(ok))
+            out["landmark_errors_m"] = {
+                str(int(i)): round(float(e), 4) for i, e in zip(ids[ok], err, strict=True)
+            }
+            paragraphs.append(
+                f"Map error after aligning the {out['landmarks_scored']} estimated landmarks to the surveyed "
+                f"ones: RMSE {out['landmark_rmse_m']:.3f} m, largest {err.max():.3f} m "
+                f"(landmark {int(ids[ok][np.argmax(err)])})."
+            )
+            if frame is None:
+                frame = (Rz, tr, "the map onto the surveyed landmarks")
     if "gnss" in rec and len(rec["gnss"]):
-        gnss = _gnss_error(rec, t, mean, gnss_outlier)
-        out.update(gnss[0])
-        aligned_path = gnss[1] if gnss[1] is not None else aligned_path
-        truth = gnss[2] if gnss[2] is not None else truth
-    sections = []
-    if aligned_path is not None:
-        if "gnss_rmse_m" in out:
+        gnss, Rz, tr, fixes = _gnss_error(rec, t, mean, gnss_outlier)
+        out.update(gnss)
+        if gnss:
+            frame, truth = (Rz, tr, "the path onto the GPS fixes"), fixes
             paragraphs.append(
                 f"GPS error after SE(2) alignment: RMSE {out['gnss_rmse_m']:.2f} m over "
                 f"{out['gnss_fixes_scored']} fixes ({out['gnss_fixes_dropped']} outliers dropped)."
             )
-        fig = figures.trajectory(
-            {"estimate (aligned)": aligned_path}, truth, None, None, title="Aligned path and reference"
-        )
-        sections.append(
-            Section("SLAM against the reference", paragraphs, figures=[("slam_aligned", fig, "Aligned path")])
-        )
-    return out, sections
+    if frame is None:
+        return out, []
+    Rz, tr, what = frame
+    paragraphs.insert(
+        0,
+        "The map frame is the start pose: with known association nothing anchors it to the reference, so the "
+        f"path and the map are drawn after the SE(2) alignment of {what}, and the scores that matter are the "
+        "aligned ones (ate_aligned_rmse_m, landmark_rmse_m, gnss_rmse_m), not the runner's ate_rmse_m.",
+    )
+    fig = figures.trajectory(
+        {"estimate (aligned)": mean[:, :2] @ Rz.T + tr},
+        truth,
+        None,
+        lm_true,
+        title="Aligned path and map against the reference",
+    )
+    ax = fig.axes[0]
+    if len(xy):
+        est = xy @ Rz.T + tr
+        ax.plot(est[:, 0], est[:, 1], "x", color="C3", ms=5, label="estimated landmarks (aligned)")
+        ax.legend(loc="best", fontsize=8)
+    section = Section(
+        "SLAM against the reference", paragraphs, figures=[("slam_aligned", fig, "Aligned path and map")]
+    )
+    return out, [section]
 
 
 def uncertainty_section(t, cov, drop: float = 0.5, window: float = 60.0) -> tuple[int, Section]:
@@ -338,11 +375,12 @@ def uncertainty_section(t, cov, drop: float = 0.5, window: float = 60.0) -> tupl
 
 
 def _gnss_error(rec: Recording, t, mean, outlier: float):
-    """GPS RMSE after an SE(2) alignment refit without fixes farther than ``outlier`` m; path, fixes."""
+    """GPS RMSE after an SE(2) alignment refit without fixes farther than ``outlier`` m: (scores, 2x2
+    rotation, translation, fixes kept); the scores are empty where too few fixes fall in the run."""
     g = rec["gnss"]
     keep = (g.t >= t[0]) & (g.t <= t[-1])
     if np.count_nonzero(keep) < 3:
-        return {}, None, None
+        return {}, None, None, None
     fixes = np.asarray(g["xyz"], dtype=float)[keep, :2]
     est = np.column_stack([np.interp(g.t[keep], t, mean[:, 0]), np.interp(g.t[keep], t, mean[:, 1])])
     good = np.ones(len(fixes), dtype=bool)
@@ -351,13 +389,13 @@ def _gnss_error(rec: Recording, t, mean, outlier: float):
         err = np.hypot(*(est @ Rz.T + tr - fixes).T)
         good = err <= outlier
         if np.count_nonzero(good) < 3:
-            return {}, None, None
+            return {}, None, None, None
     out = {
         "gnss_rmse_m": float(np.sqrt(np.mean(err[good] ** 2))),
         "gnss_fixes_scored": int(np.count_nonzero(good)),
         "gnss_fixes_dropped": int(np.count_nonzero(~good)),
     }
-    return out, mean[:, :2] @ Rz.T + tr, fixes[good]
+    return out, Rz, tr, fixes[good]
 
 
 def _align2(src, dst) -> tuple[np.ndarray, np.ndarray]:
