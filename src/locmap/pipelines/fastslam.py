@@ -4,7 +4,10 @@ The glue is the ``ekf-slam`` pipeline's (``locmap.pipelines.ekf_slam``: streams,
 profiles, aligned scores, ``landmarks.csv``), with the particle filter's own settings. Unicycle motion
 steps are merged over at most ``merge_dt`` seconds of data (their increments and covariances add), so the
 cost does not grow with the odometry rate. The map written is the heaviest particle's at the end; estimates
-are the weighted particle mean and covariance after every scan and merged motion step.
+are the weighted particle mean and covariance after every scan and merged motion step. With unknown
+association each particle prunes its spurious landmarks (``confirm``, ``max_misses``, ``patience``, within
+``max_range`` and the detections' 180 degree field of view); counters ``new`` and ``removed`` are per particle
+on average, and the map written holds the heaviest particle's confirmed landmarks.
 """
 
 from __future__ import annotations
@@ -38,7 +41,7 @@ SETTINGS = (
     Setting("resample_threshold", 0.5, "", "resample when ESS < threshold * particles"),
     Setting("new_log_likelihood", -8.0, "", "log weight of a reading that starts a landmark"),
     Setting("merge_dt", 0.1, "s", "merge unicycle motion steps over at most this much data time"),
-) + tuple(s for s in EKF_SETTINGS if s.name not in ("confirm", "max_misses", "patience", "method"))
+) + tuple(s for s in EKF_SETTINGS if s.name != "method")
 
 
 def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> Result:
@@ -65,8 +68,9 @@ def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> R
     known = s["association"] == "known"
     merge = isinstance(motion.model, Unicycle)
     merge_dt = float(settings["merge_dt"])
+    fov = math.pi if kind == "detections" else 2.0 * math.pi
     counters = dict.fromkeys(
-        ("readings", "out_of_range", "unknown_ids", "associated", "new", "resamplings"), 0
+        ("readings", "out_of_range", "unknown_ids", "associated", "new", "removed", "resamplings"), 0
     )
     ts, means, covs = [], [], []
     pending = {"u": np.zeros(2), "U": np.zeros((2, 2)), "t0": None, "t": None}
@@ -112,17 +116,26 @@ def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> R
             counters["new"] += new
             counters["associated"] += int(np.count_nonzero(inside)) - unknown - new
         else:
-            matched, started = fs.observe_unknown(
-                Z[inside], rng, gate=float(s["gate"]), new_gate=float(s["new_gate"])
+            matched, started, removed = fs.observe_unknown(
+                Z[inside],
+                rng,
+                gate=float(s["gate"]),
+                new_gate=float(s["new_gate"]),
+                confirm=int(s["confirm"]),
+                max_misses=int(s["max_misses"]),
+                patience=int(s["patience"]),
+                max_range=float(s["max_range"]),
+                fov=fov,
             )
             counters["associated"] += matched / n
             counters["new"] += started / n
+            counters["removed"] += removed / n
         counters["resamplings"] += int(fs.resample(rng))
         record(step.t)
     flush()
     if not ts:
         raise SettingsError(f"recording {rec.name!r} has no odometry or readings to run on")
-    slots, xy, lcov = fs.best_map()
+    slots, xy, lcov = fs.best_map(0 if known else int(s["confirm"]))
     if known:
         label_of = {slot: label for label, slot in fs.labels.items()}
         ids = np.array([label_of[int(k)] for k in slots], dtype=np.int64)

@@ -18,7 +18,12 @@ so the entries its resampled siblings share stay intact. Unreferenced entries ar
 
 Data association is per particle: known (a label per reading, one slot per label in every particle) or
 gated nearest neighbour in each particle's own map; a reading outside ``new_gate`` of all of a particle's
-landmarks starts one there, weighted by the constant ``new_log_likelihood``.
+landmarks starts one there (in the particle's first free slot), weighted by the constant
+``new_log_likelihood``. Spurious landmarks are removed per particle as EKF-SLAM removes them: each slot counts
+its associations (hits) and the scans that predicted it inside the sensor's range and field of view without
+matching it (misses); a tentative landmark (fewer than ``confirm`` hits) with ``max_misses`` misses, or still
+tentative ``patience`` scans after it started, is dropped from that particle's map. The counts are integer
+rows beside the index rows, copied with them on resampling.
 """
 
 from __future__ import annotations
@@ -101,6 +106,10 @@ class FastSlam:
         self.motion_cov = np.zeros((p, 3, 3))  # FastSLAM 2.0: pose covariance since the last scan
         self.table = np.full((p, 8), -1, dtype=np.int64)  # pool index of each particle's landmark slots
         self.count = np.zeros(p, dtype=np.int64)
+        self.hits = np.zeros((p, 8), dtype=np.int64)  # associations per slot, its first sighting included
+        self.misses = np.zeros((p, 8), dtype=np.int64)  # scans that predicted the slot visible, unmatched
+        self.born = np.zeros((p, 8), dtype=np.int64)  # the scan that started the slot
+        self.scans = 0
         self.pool = LandmarkPool()
         self.labels: dict[int, int] = {}  # known association: label -> slot, the same in every particle
         self.resamplings = 0
@@ -158,30 +167,51 @@ class FastSlam:
         return new
 
     def observe_unknown(
-        self, Z, rng: np.random.Generator, gate: float = 0.99, new_gate: float = 0.9999
-    ) -> tuple[int, int]:
-        """A scan of unlabelled readings ``Z`` (k, 2), associated per particle by gated nearest neighbour.
+        self,
+        Z,
+        rng: np.random.Generator,
+        gate: float = 0.99,
+        new_gate: float = 0.9999,
+        confirm: int = 3,
+        max_misses: int = 3,
+        patience: int = 20,
+        max_range: float = np.inf,
+        fov: float = 2.0 * np.pi,
+    ) -> tuple[int, int, int]:
+        """A scan of unlabelled readings ``Z`` (k, 2), associated per particle by gated nearest neighbour,
+        then the spurious landmarks pruned (module docstring; ``max_range`` [m] and ``fov`` [rad] bound
+        where a landmark is predicted visible).
 
-        Returns (particle-readings associated, particle-readings that started a landmark).
+        Returns (particle-readings associated, particle-readings that started a landmark, particle-landmarks
+        removed).
         """
         Z = np.asarray(Z, dtype=float).reshape(-1, 2)
         g, g_new = chi2_threshold(gate, 2), chi2_threshold(new_gate, 2)
+        self.scans += 1
         mean, cov = self._proposal_start()
+        seen = np.zeros(self.table.shape, dtype=bool)  # slots matched or started by this scan
+        everyone = np.arange(self.size)
         matched = started = 0
         for z in Z:
             d2 = self._distances(z, mean, cov)  # (P, M)
             j = np.argmin(d2, axis=1) if d2.shape[1] else np.zeros(self.size, dtype=np.int64)
-            best = d2[np.arange(self.size), j] if d2.shape[1] else np.full(self.size, np.inf)
+            best = d2[everyone, j] if d2.shape[1] else np.full(self.size, np.inf)
             hit = np.flatnonzero(best <= g)
             fresh = np.flatnonzero(best > g_new)
             if hit.size:
                 self._correct(hit, j[hit], z, mean, cov)
+                self.hits[hit, j[hit]] += 1
+                seen[hit, j[hit]] = True
             if fresh.size:
-                self._start(fresh, self.count[fresh], z, mean)
+                slots = self._free_slots(fresh)
+                self._start(fresh, slots, z, mean)
+                seen = _widen(seen, self.table.shape[1], False)
+                seen[fresh, slots] = True
             matched += hit.size
             started += fresh.size
+        removed = self._prune(mean, seen, confirm, max_misses, patience, max_range, fov)
         self._proposal_end(mean, cov, rng)
-        return matched, started
+        return matched, started, removed
 
     # --- resample ------------------------------------------------------------------------------------------
 
@@ -194,6 +224,7 @@ class FastSlam:
         self.motion_cov = self.motion_cov[idx]
         self.table = self.table[idx]
         self.count = self.count[idx]
+        self.hits, self.misses, self.born = self.hits[idx], self.misses[idx], self.born[idx]
         self.log_w = np.zeros(self.size)
         self.resamplings += 1
         self._tidy()
@@ -212,11 +243,12 @@ class FastSlam:
         cov = (w[:, None] * d).T @ d + np.einsum("p,pij->ij", w, self.motion_cov)
         return mean, 0.5 * (cov + cov.T) + 1e-12 * np.eye(3)
 
-    def best_map(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(slots (M,), means (M, 2), covariances (M, 2, 2)) of the heaviest particle's map."""
+    def best_map(self, confirm: int = 0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(slots (M,), means (M, 2), covariances (M, 2, 2)) of the heaviest particle's map, its landmarks
+        with at least ``confirm`` hits."""
         p = int(np.argmax(self.log_w))
         idx = self.table[p, : self.count[p]]
-        slots = np.flatnonzero(idx >= 0)
+        slots = np.flatnonzero((idx >= 0) & (self.hits[p, : self.count[p]] >= confirm))
         return slots, self.pool.mean[idx[slots]].copy(), self.pool.cov[idx[slots]].copy()
 
     # --- helpers -------------------------------------------------------------------------------------------
@@ -225,6 +257,30 @@ class FastSlam:
         """Compact the pool once most of its entries are no longer referenced."""
         if self.pool.size > 4 * max(int(self.count.sum()), 256):
             self.table = self.pool.compact(self.table)
+
+    def _free_slots(self, ps) -> np.ndarray:
+        """Each particle's first empty slot (a pruned landmark's), else the one after its last."""
+        m = int(self.count[ps].max())
+        if m == 0:
+            return self.count[ps].copy()
+        free = self.table[ps, :m] < 0
+        free &= np.arange(m) < self.count[ps][:, None]
+        return np.where(free.any(axis=1), np.argmax(free, axis=1), self.count[ps])
+
+    def _prune(self, mean, seen, confirm, max_misses, patience, max_range, fov) -> int:
+        """Count misses of the unmatched slots predicted visible from ``mean`` (P, 3); drop the spurious."""
+        m = int(self.count.max())
+        idx = self.table[:, :m]
+        live = idx >= 0
+        if not live.any():
+            return 0
+        zhat = self.sensor.h(mean[:, None, :], self.pool.mean[np.where(live, idx, 0)])  # (P, M, 2)
+        visible = live & (zhat[..., 0] <= max_range) & (np.abs(zhat[..., 1]) <= 0.5 * fov)
+        self.misses[:, :m] += visible & ~seen[:, :m]
+        stale = (self.misses[:, :m] >= max_misses) | (self.scans - self.born[:, :m] >= patience)
+        spurious = live & (self.hits[:, :m] < confirm) & stale
+        self.table[:, :m][spurious] = -1
+        return int(np.count_nonzero(spurious))
 
     def _proposal_start(self):
         """The per-particle pose Gaussian the readings condition: (poses, Sigma_x) copies."""
@@ -306,16 +362,28 @@ class FastSlam:
         """A new landmark in slot ``slots[i]`` of particle ``ps[i]`` at the inverse reading from its pose."""
         need = int(slots.max()) + 1
         if need > self.table.shape[1]:
-            grown = np.full((self.size, max(need, 2 * self.table.shape[1])), -1, dtype=np.int64)
-            grown[:, : self.table.shape[1]] = self.table
-            self.table = grown
+            width = max(need, 2 * self.table.shape[1])
+            self.table = _widen(self.table, width, -1)
+            self.hits, self.misses, self.born = (
+                _widen(a, width, 0) for a in (self.hits, self.misses, self.born)
+            )
         x = mean[ps]
         zz = np.broadcast_to(z, (len(ps), 2))
         _, G_z = self.sensor.inverse_jacobians(x, zz)
         S = G_z @ self.R @ np.swapaxes(G_z, -1, -2)
         self.table[ps, slots] = self.pool.add(self.sensor.inverse(x, zz), S)
         self.count[ps] = np.maximum(self.count[ps], slots + 1)
+        self.hits[ps, slots], self.misses[ps, slots], self.born[ps, slots] = 1, 0, self.scans
         self.log_w[ps] += self.new_log_likelihood
+
+
+def _widen(a: np.ndarray, width: int, fill) -> np.ndarray:
+    """``a`` (P, w) padded with ``fill`` to (P, width) columns (unchanged if already that wide)."""
+    if a.shape[1] >= width:
+        return a
+    out = np.full((a.shape[0], width), fill, dtype=a.dtype)
+    out[:, : a.shape[1]] = a
+    return out
 
 
 def _inverse(C: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
