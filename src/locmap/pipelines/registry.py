@@ -19,6 +19,7 @@ _MODULES: tuple[str, ...] = (
     "ukf_localization",
     "ekf_slam",
     "fastslam",
+    "cooperative",
 )
 
 
