@@ -1,8 +1,13 @@
 """EKF step time, locmap against filterpy's ExtendedKalmanFilter, measured in the same run.
 
 One step is one predict (unicycle, noise in input space: P = F P F^T + G U G^T) and one range-bearing update
-to a known landmark. Both filters use the same model functions below, so the ratio measures the filter
-arithmetic and its overhead. Run: ``python benchmarks/bench_ekf.py``. Goal: ratio at most 0.5.
+to a known landmark. The model arithmetic is written once, on floats (``_unicycle``, ``_range_bearing``, ...);
+each filter gets it through adapters in its own array shapes (1-D for locmap, columns for filterpy), so both
+pay the same for the model. filterpy takes its process noise in state space, so its loop forms
+G U G^T itself (as a user of filterpy must). The runs are interleaved, many short repeats, best of each,
+so a busy machine slows both alike. Printed: the whole-step ratio, and the ratio of the filter arithmetic
+alone (each step minus its own model calls, timed separately). Run: ``python benchmarks/bench_ekf.py``.
+Goal: ratio at most 0.5.
 """
 
 from __future__ import annotations
@@ -20,128 +25,172 @@ DT = 0.1
 LX, LY = 4.0, 3.0  # the landmark [m]
 U_COV = np.diag([0.05, 0.02]) ** 2
 R = np.diag([0.1, np.deg2rad(2.0)]) ** 2
+X0, P0 = (0.0, 0.0, 0.1), np.diag([0.01, 0.01, 0.001])
 
 
 def wrap(a: float) -> float:
     return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
+def _unicycle(x, y, th, v, w):
+    """x' = x + dt [v cos th, v sin th, w] for the input [v, w] (m/s, rad/s), and its Jacobians F, G."""
+    c, s = math.cos(th), math.sin(th)
+    new = (x + DT * v * c, y + DT * v * s, wrap(th + DT * w))
+    F = ((1.0, 0.0, -DT * v * s), (0.0, 1.0, DT * v * c), (0.0, 0.0, 1.0))
+    G = ((DT * c, 0.0), (DT * s, 0.0), (0.0, DT))
+    return new, F, G
+
+
+def _range_bearing(x, y, th):
+    """z = [range, bearing] of the landmark (LX, LY) from the pose [x, y, th], and its Jacobian H."""
+    dx, dy = LX - x, LY - y
+    q = dx * dx + dy * dy
+    r = math.sqrt(q)
+    return (r, wrap(math.atan2(dy, dx) - th)), ((-dx / r, -dy / r, 0.0), (dy / q, -dx / q, -1.0))
+
+
 class Unicycle:
-    """x' = x + dt [v cos th, v sin th, w] for the input u = [v, w] (m/s, rad/s)."""
+    """locmap's adapter: 1-D states and inputs."""
 
     def f(self, x, u):
-        v, w = float(u[0]), float(u[1])
-        th = float(x[2])
-        return np.array([x[0] + DT * v * math.cos(th), x[1] + DT * v * math.sin(th), wrap(th + DT * w)])
+        x0, x1, th = x.tolist()
+        return np.array(_unicycle(x0, x1, th, *u.tolist())[0])
 
     def jacobians(self, x, u):
-        v = float(u[0])
-        c, s = math.cos(x[2]), math.sin(x[2])
-        F = np.array([[1.0, 0.0, -DT * v * s], [0.0, 1.0, DT * v * c], [0.0, 0.0, 1.0]])
-        G = np.array([[DT * c, 0.0], [DT * s, 0.0], [0.0, DT]])
-        return F, G
-
-    def normalize(self, x):
-        return np.array([x[0], x[1], wrap(float(x[2]))])
+        x0, x1, th = x.tolist()
+        _, F, G = _unicycle(x0, x1, th, *u.tolist())
+        return np.array(F), np.array(G)
 
 
 class RangeBearing:
-    """z = [range, bearing] of the landmark (LX, LY) seen from the pose x = [x, y, th]."""
+    """locmap's adapter: 1-D states and measurements; the state's heading is wrapped after an update."""
 
     def h(self, x):
-        dx, dy = LX - float(x[0]), LY - float(x[1])
-        return np.array([math.hypot(dx, dy), wrap(math.atan2(dy, dx) - float(x[2]))])
+        return np.array(_range_bearing(*x.tolist())[0])
 
     def jacobian(self, x):
-        dx, dy = LX - float(x[0]), LY - float(x[1])
-        q = dx * dx + dy * dy
-        r = math.sqrt(q)
-        return np.array([[-dx / r, -dy / r, 0.0], [dy / q, -dx / q, -1.0]])
+        return np.array(_range_bearing(*x.tolist())[1])
 
     def residual(self, z, zhat):
-        return np.array([z[0] - zhat[0], wrap(float(z[1] - zhat[1]))])
+        (z0, z1), (h0, h1) = z.tolist(), zhat.tolist()
+        return np.array((z0 - h0, wrap(z1 - h1)))
 
     def normalize(self, x):
-        return np.array([x[0], x[1], wrap(float(x[2]))])
+        x0, x1, th = x.tolist()
+        return np.array((x0, x1, wrap(th)))
 
 
-def run_locmap(steps, us, zs):
-    motion, sensor = Unicycle(), RangeBearing()
-    belief = Gaussian(np.array([0.0, 0.0, 0.1]), np.diag([0.01, 0.01, 0.001]))
-    t0 = time.perf_counter()
-    for i in range(steps):
-        belief = ekf.predict(belief, motion, us[i], u_cov=U_COV)
-        belief, _ = ekf.update(belief, zs[i], sensor, R)
-    return time.perf_counter() - t0, belief
+def _column(x):
+    return [v for (v,) in x.tolist()]
 
 
 class UnicycleEKF(ExtendedKalmanFilter):
     """filterpy's EKF with the unicycle as its state transition (predict_x is the documented override)."""
 
     def predict_x(self, u=0):
-        self.x = MOTION.f(self.x[:, 0], u)[:, None]
+        x0, x1, th = _column(self.x)
+        new = _unicycle(x0, x1, th, *u.tolist())[0]
+        self.x = np.array(new).reshape(3, 1)
 
 
-MOTION = Unicycle()
+def _fp_jacobians(x, u):
+    x0, x1, th = _column(x)
+    _, F, G = _unicycle(x0, x1, th, *u.tolist())
+    return np.array(F), np.array(G)
 
 
-def run_filterpy(steps, us, zs):
-    sensor = RangeBearing()
-    f = UnicycleEKF(dim_x=3, dim_z=2)
-    f.x = np.array([[0.0], [0.0], [0.1]])
-    f.P = np.diag([0.01, 0.01, 0.001])
-    f.R = R
-    hx = lambda x: sensor.h(x[:, 0])[:, None]
-    HJ = lambda x: sensor.jacobian(x[:, 0])
-    res = lambda a, b: np.array([[a[0, 0] - b[0, 0]], [wrap(a[1, 0] - b[1, 0])]])
-    t0 = time.perf_counter()
-    for i in range(steps):
-        F, G = MOTION.jacobians(f.x[:, 0], us[i])
-        f.F = F
-        f.Q = G @ U_COV @ G.T
-        f.predict(us[i])
-        f.update(zs[i][:, None], HJ, hx, residual=res)
-    return time.perf_counter() - t0, f
+def _fp_h(x):
+    return np.array(_range_bearing(*_column(x))[0]).reshape(2, 1)
 
 
-def run_models(steps, us, zs):
-    """The model calls one locmap step makes (f, F and G, h, H, residual, normalize), alone."""
+def _fp_jacobian(x):
+    return np.array(_range_bearing(*_column(x))[1])
+
+
+def _fp_residual(z, zhat):
+    (z0, z1), (h0, h1) = _column(z), _column(zhat)
+    return np.array((z0 - h0, wrap(z1 - h1))).reshape(2, 1)
+
+
+def run_locmap(us, zs):
     motion, sensor = Unicycle(), RangeBearing()
-    x = np.array([0.0, 0.0, 0.1])
+    belief = Gaussian(np.array(X0), P0)
     t0 = time.perf_counter()
-    for i in range(steps):
-        motion.f(x, us[i])
-        motion.jacobians(x, us[i])
-        sensor.residual(zs[i], sensor.h(x))
+    for u, z in zip(us, zs, strict=True):
+        belief = ekf.predict(belief, motion, u, u_cov=U_COV)
+        belief, _ = ekf.update(belief, z, sensor, R)
+    return time.perf_counter() - t0, belief.mean
+
+
+def run_filterpy(us, zs):
+    f = UnicycleEKF(dim_x=3, dim_z=2)
+    f.x, f.P, f.R = np.array(X0).reshape(3, 1), P0.copy(), R
+    zcols = zs.reshape(len(zs), 2, 1)
+    t0 = time.perf_counter()
+    for u, z in zip(us, zcols, strict=True):
+        F, G = _fp_jacobians(f.x, u)
+        f.F = F
+        f.Q = G.dot(U_COV).dot(G.T)
+        f.predict(u)
+        f.update(z, _fp_jacobian, _fp_h, residual=_fp_residual)
+    return time.perf_counter() - t0, f.x[:, 0]
+
+
+def models_locmap(us, zs):
+    """The model calls one locmap step makes (f, F and G, h, residual, H, normalize), alone."""
+    motion, sensor = Unicycle(), RangeBearing()
+    x = np.array(X0)
+    t0 = time.perf_counter()
+    for u, z in zip(us, zs, strict=True):
+        motion.f(x, u)
+        motion.jacobians(x, u)
+        sensor.residual(z, sensor.h(x))
         sensor.jacobian(x)
         sensor.normalize(x)
     return time.perf_counter() - t0
 
 
-def main(steps: int = 5000, repeats: int = 20) -> None:
+def models_filterpy(us, zs):
+    """The model calls one filterpy step makes (F and G, f, H, h, residual), alone."""
+    f = UnicycleEKF(dim_x=3, dim_z=2)
+    x = np.array(X0).reshape(3, 1)
+    f.x = x
+    zcols = zs.reshape(len(zs), 2, 1)
+    t0 = time.perf_counter()
+    for u, z in zip(us, zcols, strict=True):
+        _fp_jacobians(x, u)
+        f.predict_x(u)
+        f.x = x
+        _fp_jacobian(x)
+        _fp_residual(z, _fp_h(x))
+    return time.perf_counter() - t0
+
+
+def main(steps: int = 2000, repeats: int = 40) -> None:
     rng = np.random.default_rng(0)
     us = np.column_stack([1.0 + 0.1 * rng.standard_normal(steps), 0.2 * rng.standard_normal(steps)])
     zs = np.column_stack([5.0 + 0.1 * rng.standard_normal(steps), 0.6 + 0.05 * rng.standard_normal(steps)])
-    ours, theirs, models = [], [], []
+    runs = {"locmap": run_locmap, "filterpy": run_filterpy}
+    models = {"locmap": models_locmap, "filterpy": models_filterpy}
+    best = dict.fromkeys([*runs, "models locmap", "models filterpy"], math.inf)
     for _ in range(repeats):
-        t, belief = run_locmap(steps, us, zs)
-        ours.append(t)
-        t, f = run_filterpy(steps, us, zs)
-        theirs.append(t)
-        models.append(run_models(steps, us, zs))
-    agree = np.max(np.abs(belief.mean - f.x[:, 0]))
-    t_ours, t_theirs, t_models = min(ours) / steps, min(theirs) / steps, min(models) / steps
+        for name, run in runs.items():
+            t, mean = run(us, zs)
+            best[name] = min(best[name], t / steps)
+            best["models " + name] = min(best["models " + name], models[name](us, zs) / steps)
+            if name == "locmap":
+                ours = mean
+        agree = np.max(np.abs(ours - mean))
+    us_ = {k: v * 1e6 for k, v in best.items()}
+    own = us_["locmap"] - us_["models locmap"]
+    ref = us_["filterpy"] - us_["models filterpy"]
     print(f"EKF predict+update (3-state unicycle, range-bearing), best of {repeats} x {steps} steps")
-    print(f"  locmap   {t_ours * 1e6:8.2f} us/step")
-    print(f"  filterpy {t_theirs * 1e6:8.2f} us/step")
-    print(f"  of which the model calls both filters make: {t_models * 1e6:.2f} us/step")
-    own, ref = t_ours - t_models, t_theirs - t_models
+    print(f"  locmap   {us_['locmap']:7.2f} us/step, of which model calls {us_['models locmap']:.2f}")
+    print(f"  filterpy {us_['filterpy']:7.2f} us/step, of which model calls {us_['models filterpy']:.2f}")
+    print(f"  filter arithmetic alone: locmap {own:.2f}, filterpy {ref:.2f} us/step, ratio {own / ref:.3f}")
     print(
-        f"  filter arithmetic alone (step minus model calls): locmap {own * 1e6:.2f}, "
-        f"filterpy {ref * 1e6:.2f} us/step, ratio {own / ref:.3f}"
-    )
-    print(
-        f"  ratio locmap/filterpy = {t_ours / t_theirs:.3f}  (goal <= 0.5); final means differ by {agree:.1e}"
+        f"  ratio locmap/filterpy = {us_['locmap'] / us_['filterpy']:.3f}  (goal <= 0.5); "
+        f"final means differ by {agree:.1e}"
     )
 
 

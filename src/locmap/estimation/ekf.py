@@ -2,9 +2,15 @@
 
 A motion model brings its noise in input space: x' = f(x, u + w), w ~ N(0, U), so the predicted covariance is
 P' = F P F^T + G U G^T + Q with F = df/dx and G = df/du at (x, u); ``Q`` adds noise directly in state space.
-The update is the Kalman update (12.26)-(12.30) with H = dh/dx, the covariance in Joseph form
-P+ = (I - K H) P (I - K H)^T + K R K^T. Models follow ``locmap.estimation.interfaces``; a model without
-analytic Jacobians is linearized by central differences. Per-step work does only cheap shape checks.
+The update is the Kalman update (12.26)-(12.30) with H = dh/dx. Its covariance is by default the short form
+P+ = P - K S K^T, evaluated as P - M M^T with M = P H^T L^-T and S = L L^T (so the result is exactly symmetric
+and costs one product), with closed-form Cholesky factors for the 1- and 2-dimensional measurements of the
+usual sensors; ``form="joseph"`` gives P+ = (I - K H) P (I - K H)^T + K R K^T instead. The two are equal for
+the optimal gain K = P H^T S^-1 used here; Joseph's is a sum of positive semidefinite terms and first-order
+insensitive to errors in K, so it is preferable when a measurement is far more precise than the prior
+(R << H P H^T, where the short form subtracts nearly equal numbers and can lose positive definiteness).
+Models follow ``locmap.estimation.interfaces``; a model without analytic Jacobians is linearized by central
+differences. Per-step work does only cheap shape checks.
 """
 
 from __future__ import annotations
@@ -59,13 +65,16 @@ def predict(belief: Gaussian, model, u=None, u_cov=None, Q=None) -> Gaussian:
     return Gaussian._trusted(x_new, P_new)
 
 
-def update(belief: Gaussian, z, model, R, gate: float | None = None) -> tuple[Gaussian, UpdateInfo]:
+def update(
+    belief: Gaussian, z, model, R, gate: float | None = None, form: str = "short"
+) -> tuple[Gaussian, UpdateInfo]:
     """Correct ``belief`` with the measurement ``z ~ N(h(x), R)``, (12.26)-(12.30).
 
     Innovation nu = z - h(x) by the model's ``residual`` (angles wrapped), S = H P H^T + R, K = P H^T S^-1,
-    mean x + K nu wrapped by the model's ``normalize``, covariance in Joseph form. With ``gate`` (a chi-square
-    probability, e.g. 0.99) a measurement whose NIS exceeds the gate is rejected: the prior comes back
-    unchanged and ``info.accepted`` is False.
+    mean x + K nu wrapped by the model's ``normalize``, covariance P - K S K^T (``form="short"``) or in
+    Joseph form (``form="joseph"``, see the module notes). With ``gate`` (a chi-square probability, e.g.
+    0.99) a measurement whose NIS exceeds the gate is rejected: the prior comes back unchanged and
+    ``info.accepted`` is False.
     """
     x = belief.mean
     z = np.asarray(z, dtype=float)
@@ -73,17 +82,17 @@ def update(belief: Gaussian, z, model, R, gate: float | None = None) -> tuple[Ga
     if z.ndim != 1 or z.shape != zhat.shape:
         raise InputError(f"z must have shape {zhat.shape} (the shape of h(x)), got {z.shape}")
     H = _measurement_jacobian(model, x)
-    return _correct(belief, residual(model, z, zhat), H, R, model, gate)
+    return _correct(belief, residual(model, z, zhat), H, R, model, gate, form)
 
 
 def update_batch(
-    belief: Gaussian, zs, models, R_list, gate: float | None = None
+    belief: Gaussian, zs, models, R_list, gate: float | None = None, form: str = "short"
 ) -> tuple[Gaussian, UpdateInfo]:
     """One update with several measurements stacked (centralized fusion): z = [z_1; ...], R = diag(R_1, ...).
 
     The measurement noises are independent of each other. ``gate`` tests the stacked innovation as a whole
     (chi-square with the total measurement dimension). The state is wrapped by the first model's
-    ``normalize``.
+    ``normalize``; ``form`` as in ``update``.
     """
     zs, models, R_list = list(zs), list(models), list(R_list)
     if not (len(zs) == len(models) == len(R_list)) or not zs:
@@ -109,7 +118,7 @@ def update_batch(
             raise InputError(f"R_list[{i}] must have shape ({k}, {k}), got {Ri.shape}")
         R[start : start + k, start : start + k] = Ri
         start += k
-    return _correct(belief, np.concatenate(nus), np.vstack(Hs), R, models[0], gate)
+    return _correct(belief, np.concatenate(nus), np.vstack(Hs), R, models[0], gate, form)
 
 
 class FunctionModel:
@@ -205,10 +214,13 @@ def _measurement_jacobian(model, x):
     return numerical_jacobian(model.h, x, diff=lambda a, b: residual(model, a, b))
 
 
-def _correct(belief: Gaussian, nu, H, R, model, gate):
-    """The Kalman correction for an innovation ``nu`` with Jacobian ``H`` and noise ``R``, Joseph form.
+def _correct(belief: Gaussian, nu, H, R, model, gate, form):
+    """The Kalman correction for an innovation ``nu`` with Jacobian ``H`` and noise ``R``.
 
-    ``ndarray.dot`` rather than ``@``: for these small matrices it has a third of the matmul overhead.
+    With S = L L^T and M = P H^T L^-T: K = M L^-1, the NIS is |L^-1 nu|^2, log det S = 2 sum log diag L,
+    and K S K^T = M M^T, which numpy evaluates as a symmetric rank-k product (so P - M M^T is exactly
+    symmetric when P is). ``ndarray.dot`` rather than ``@``: for these small matrices it has a third of the
+    matmul overhead; every numpy call here costs about half a microsecond, so there are few of them.
     """
     x, P = belief.mean, belief.cov
     n, k = x.shape[0], nu.shape[0]
@@ -217,44 +229,74 @@ def _correct(belief: Gaussian, nu, H, R, model, gate):
     R = np.asarray(R, dtype=float)
     if R.shape != (k, k):
         raise InputError(f"R must have shape ({k}, {k}), got {R.shape}")
+    joseph = form == "joseph"
+    if not joseph and form != "short":
+        raise InputError(f"form must be 'short' or 'joseph', got {form!r}")
     PHt = P.dot(H.T)
-    S = H.dot(PHt) + R
-    S_inv, logdet = _inverse_logdet(S)
-    K = PHt.dot(S_inv)
-    y = S_inv.dot(nu)
-    nis = float(nu.dot(y))
+    S = H.dot(PHt)
+    S += R
+    LinvT, nis, logdet = _whiten(S, nu)
     if not math.isfinite(nis):
         raise InputError("the innovation is not finite (NaN or infinite values in z or the model's h)")
+    M = PHt.dot(LinvT)
+    K = M.dot(LinvT.T)
     log_likelihood = -0.5 * (nis + logdet + k * _LOG_2PI)
     if gate is not None and nis > chi2_threshold(gate, k):
-        return belief, UpdateInfo(nu, S, K, nis, log_likelihood, False)
-    A = _eye(n) - K.dot(H)
-    P_new = A.dot(P).dot(A.T) + K.dot(R).dot(K.T)
-    x_new = normalize(model, x + PHt.dot(y))
-    return Gaussian._trusted(x_new, P_new), UpdateInfo(nu, S, K, nis, log_likelihood, True)
+        return belief, _info(nu, S, K, nis, log_likelihood, False)
+    if joseph:
+        A = _eye(n) - K.dot(H)
+        P_new = A.dot(P).dot(A.T) + K.dot(R).dot(K.T)
+    else:
+        P_new = P - M.dot(M.T)
+    x_new = normalize(model, x + K.dot(nu))
+    return Gaussian._trusted(x_new, P_new), _info(nu, S, K, nis, log_likelihood, True)
 
 
-def _inverse_logdet(S):
-    """S^-1 and log det S of an innovation covariance; closed forms for 1x1 and 2x2 (the common sensors)."""
+def _whiten(S, nu):
+    """(L^-T, |L^-1 nu|^2, log det S) for the Cholesky factor S = L L^T; closed forms for k = 1 and 2.
+
+    Raises InputError when S is not positive definite.
+    """
     k = S.shape[0]
-    if k == 1:
-        det = S[0, 0]
-        inv = 1.0 / S if det > 0.0 else None
-    elif k == 2:
-        (a, b), (c, d) = S.tolist()
-        det = a * d - b * c
-        inv = np.array([[d / det, -b / det], [-c / det, a / det]]) if det > 0.0 and a > 0.0 else None
+    if k == 2:
+        (a, b), (_, d) = S.tolist()
+        if a > 0.0:
+            l11 = math.sqrt(a)
+            l21 = b / l11
+            q = d - l21 * l21
+            if q > 0.0:
+                l22 = math.sqrt(q)
+                i11, i22 = 1.0 / l11, 1.0 / l22
+                i21 = -l21 * i11 * i22
+                n1, n2 = nu.tolist()
+                w1, w2 = i11 * n1, i21 * n1 + i22 * n2
+                return np.array(((i11, i21), (0.0, i22))), w1 * w1 + w2 * w2, 2.0 * math.log(l11 * l22)
+    elif k == 1:
+        a = float(S[0, 0])
+        if a > 0.0:
+            i11 = 1.0 / math.sqrt(a)
+            w1 = i11 * float(nu[0])
+            return np.array(((i11,),)), w1 * w1, math.log(a)
     else:
         try:
             L = np.linalg.cholesky(S)
         except np.linalg.LinAlgError:
-            inv = None
+            pass
         else:
             Linv = np.linalg.inv(L)
-            return Linv.T @ Linv, 2.0 * float(np.sum(np.log(np.diag(L))))
-    if inv is None:
-        raise InputError("the innovation covariance S = H P H^T + R is not positive definite (check R and P)")
-    return inv, math.log(det)
+            w = Linv.dot(nu)
+            return Linv.T, float(w.dot(w)), 2.0 * float(np.sum(np.log(np.diag(L))))
+    raise InputError("the innovation covariance S = H P H^T + R is not positive definite (check R and P)")
+
+
+def _info(nu, S, K, nis, log_likelihood, accepted) -> UpdateInfo:
+    """UpdateInfo without the frozen dataclass's per-field ``__setattr__`` (a microsecond in the hot path)."""
+    info = _new(UpdateInfo)
+    info.__dict__.update(innovation=nu, S=S, K=K, nis=nis, log_likelihood=log_likelihood, accepted=accepted)
+    return info
+
+
+_new = object.__new__
 
 
 @lru_cache(maxsize=32)
