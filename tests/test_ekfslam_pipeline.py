@@ -77,6 +77,13 @@ def test_loop_closures_are_peaks_of_the_position_sigma_that_collapse():
     sigma = np.interp(t, [0, 100, 110, 200, 300, 330, 399], [0.1, 2.0, 0.3, 0.3, 1.0, 0.8, 0.9])
     cov = np.zeros((len(t), 3, 3))
     cov[:, 0, 0] = cov[:, 1, 1] = sigma**2 / 2
-    n, section = uncertainty_section(t, cov)
+    te = np.arange(0.0, 400.0, 2.0)
+    err = np.where(te < 106.0, 1.5, 0.25)  # the reference error drops when the sigma has halved
+    n, closures, section = uncertainty_section(t, cov, (te, err))
     assert n == 1  # the collapse at 100 s; the slow 20% dip after 300 s is no closure
     assert "1 peaks" in section.paragraphs[0]
+    (c,) = closures
+    assert c["t_s"] == 100.0 and c["fall_t_s"] == 106.0  # sigma 2.0 -> 0.3 over 10 s is below 1.0 at 105.9 s
+    assert c["sigma_peak_m"] == pytest.approx(2.0) and c["sigma_after_m"] == pytest.approx(0.3)
+    assert c["error_before_m"] == 1.5 and c["error_after_m"] == 0.25
+    assert section.tables[0][1][:2] == ["100", "106"]

@@ -161,9 +161,8 @@ def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> R
         ids, xy, lcov = ids[ok], xy[ok], lcov[ok]
         counters["landmarks_confirmed"] = int(np.count_nonzero(ok))
     t, mean, cov = np.asarray(ts), np.asarray(means), np.asarray(covs)
-    extra, sections = evaluate(rec, t, mean, ids, xy, float(settings["gnss_outlier"]))
-    closures, section = uncertainty_section(t, cov)
-    extra["loop_closures"] = closures
+    extra, sections, errors = evaluate_series(rec, t, mean, ids, xy, float(settings["gnss_outlier"]))
+    extra["loop_closures"], extra["loop_closure_corrections"], section = uncertainty_section(t, cov, errors)
     sections.append(section)
     return Result(
         t,
@@ -273,8 +272,16 @@ def landmarks_csv(ids, xy, covs) -> bytes:
 
 
 def evaluate(rec: Recording, t, mean, ids, xy, gnss_outlier: float) -> tuple[dict, list[Section]]:
-    """Aligned trajectory and map errors against what the recording offers (module docstring), and a figure
-    of the aligned path and map in the reference frame.
+    """(scores, report sections) of ``evaluate_series``."""
+    return evaluate_series(rec, t, mean, ids, xy, gnss_outlier)[:2]
+
+
+def evaluate_series(
+    rec: Recording, t, mean, ids, xy, gnss_outlier: float
+) -> tuple[dict, list[Section], tuple]:
+    """Aligned trajectory and map errors against what the recording offers (module docstring), a figure
+    of the aligned path and map in the reference frame, and the aligned position errors over time (times,
+    errors [m]) against the GPS or the ground truth (empty arrays without either).
 
     The figure's alignment is the GPS one where there is a ``gnss`` stream, else the path's onto the ground
     truth, else (MR.CLAM Dataset1: landmarks surveyed, no robot truth) the map's onto the surveyed landmarks.
@@ -282,6 +289,7 @@ def evaluate(rec: Recording, t, mean, ids, xy, gnss_outlier: float) -> tuple[dic
     """
     out, paragraphs = {}, []
     frame, truth, lm_true = None, None, None  # frame: (2x2 rotation, translation, what it aligns to)
+    errors = (np.zeros(0), np.zeros(0))
     if rec.groundtruth is not None:
         inside = (t >= rec.groundtruth.t[0]) & (t <= rec.groundtruth.t[-1])
         if np.count_nonzero(inside) >= 2:
@@ -289,7 +297,7 @@ def evaluate(rec: Recording, t, mean, ids, xy, gnss_outlier: float) -> tuple[dic
             Rz, tr = _align2(mean[inside, :2], truth[:, :2])
             err = np.hypot(*(mean[inside, :2] @ Rz.T + tr - truth[:, :2]).T)
             out["ate_aligned_rmse_m"] = float(np.sqrt(np.mean(err**2)))
-            frame = (Rz, tr, "the path onto the ground truth")
+            frame, errors = (Rz, tr, "the path onto the ground truth"), (t[inside], err)
     if rec.landmarks is not None:
         lm_true = rec.landmarks.xy[:, :2]
         rows = rec.landmarks.index(ids) if len(ids) else np.zeros(0, dtype=np.int64)
@@ -310,16 +318,16 @@ def evaluate(rec: Recording, t, mean, ids, xy, gnss_outlier: float) -> tuple[dic
             if frame is None:
                 frame = (Rz, tr, "the map onto the surveyed landmarks")
     if "gnss" in rec and len(rec["gnss"]):
-        gnss, Rz, tr, fixes = _gnss_error(rec, t, mean, gnss_outlier)
+        gnss, Rz, tr, fixes, fix_errors = _gnss_error(rec, t, mean, gnss_outlier)
         out.update(gnss)
         if gnss:
-            frame, truth = (Rz, tr, "the path onto the GPS fixes"), fixes
+            frame, truth, errors = (Rz, tr, "the path onto the GPS fixes"), fixes[:, 1:], fix_errors
             paragraphs.append(
                 f"GPS error after SE(2) alignment: RMSE {out['gnss_rmse_m']:.2f} m over "
                 f"{out['gnss_fixes_scored']} fixes ({out['gnss_fixes_dropped']} outliers dropped)."
             )
     if frame is None:
-        return out, []
+        return out, [], errors
     Rz, tr, what = frame
     paragraphs.insert(
         0,
@@ -342,45 +350,90 @@ def evaluate(rec: Recording, t, mean, ids, xy, gnss_outlier: float) -> tuple[dic
     section = Section(
         "SLAM against the reference", paragraphs, figures=[("slam_aligned", fig, "Aligned path and map")]
     )
-    return out, [section]
+    return out, [section], errors
 
 
-def uncertainty_section(t, cov, drop: float = 0.5, window: float = 60.0) -> tuple[int, Section]:
+def uncertainty_section(
+    t, cov, errors=None, drop: float = 0.5, window: float = 60.0
+) -> tuple[int, list[dict], Section]:
     """The position uncertainty sqrt(var x + var y) [m] over time, and the loop closures: its peaks (the
     largest within +-``window`` s) after which it falls below ``1 - drop`` of the peak within ``window`` s.
+
+    Each closure's correction: the sigma at the peak and ``window`` s after the fall, and where ``errors``
+    (times, aligned position errors [m] against the GPS or the truth) are given, their mean over the
+    ``window`` s before the fall and the ``window`` s after it. Returns (count, closures, section).
     """
     sigma = np.sqrt(cov[:, 0, 0] + cov[:, 1, 1])
     grid = np.arange(t[0], t[-1], 1.0)
     s = np.interp(grid, t, sigma)
     w = int(window)
-    closures = [
+    peaks = [
         k
         for k in range(len(s) - 1)
         if s[k] >= s[max(0, k - w) : k + w + 1].max() and s[k + 1 : k + w + 1].min() < (1.0 - drop) * s[k]
     ]
+    closures = []
+    for k in peaks:
+        fall = k + 1 + int(np.argmax(s[k + 1 : k + w + 1] < (1.0 - drop) * s[k]))
+        c = {
+            "t_s": float(grid[k] - t[0]),
+            "fall_t_s": float(grid[fall] - t[0]),
+            "sigma_peak_m": float(s[k]),
+            "sigma_after_m": float(s[min(fall + w, len(s) - 1)]),
+        }
+        if errors is not None and len(errors[0]):
+            te, e = errors
+            before = e[(te >= grid[fall] - window) & (te < grid[fall])]
+            after = e[(te >= grid[fall]) & (te < grid[fall] + window)]
+            c["error_before_m"] = float(before.mean()) if len(before) else None
+            c["error_after_m"] = float(after.mean()) if len(after) else None
+        closures.append(c)
     fig = Figure(figsize=(8, 3.5))
     ax = fig.add_subplot()
-    ax.plot(t - t[0], sigma, lw=0.8)
-    ax.plot(grid[closures] - t[0], s[closures], "rv", ms=5, label="loop closures")
+    ax.plot(t - t[0], sigma, lw=0.8, label="position sigma")
+    ax.plot(grid[peaks] - t[0], s[peaks], "rv", ms=5, label="loop closures")
+    if errors is not None and len(errors[0]):
+        ax.plot(errors[0] - t[0], errors[1], ".", color="C2", ms=2, label="aligned error vs reference")
     ax.set_xlabel("time [s]")
-    ax.set_ylabel("position sigma [m]")
+    ax.set_ylabel("[m]")
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
     text = (
         "The position uncertainty grows while the robot explores and collapses when it re-observes old "
-        f"landmarks: {len(closures)} peaks followed by a fall of more than {100 * drop:.0f}% within "
-        f"{window:.0f} s."
+        f"landmarks: {len(peaks)} peaks followed by a fall of more than {100 * drop:.0f}% within "
+        f"{window:.0f} s. The table gives each closure's sigma and the aligned error against the reference "
+        f"in the {window:.0f} s before and after the fall."
     )
-    return len(closures), Section("Loop closures", [text], figures=[("slam_sigma", fig, "Position sigma")])
+
+    def fmt(v):
+        return "-" if v is None else f"{v:.2f}"
+
+    rows = [
+        ["peak t [s]", "fall t [s]", "sigma peak [m]", "sigma after [m]", "error before [m]", "after [m]"]
+    ]
+    rows += [
+        [
+            f"{c['t_s']:.0f}",
+            f"{c['fall_t_s']:.0f}",
+            fmt(c["sigma_peak_m"]),
+            fmt(c["sigma_after_m"]),
+            fmt(c.get("error_before_m")),
+            fmt(c.get("error_after_m")),
+        ]
+        for c in closures
+    ]
+    section = Section("Loop closures", [text], tables=[rows], figures=[("slam_sigma", fig, "Position sigma")])
+    return len(peaks), closures, section
 
 
 def _gnss_error(rec: Recording, t, mean, outlier: float):
     """GPS RMSE after an SE(2) alignment refit without fixes farther than ``outlier`` m: (scores, 2x2
-    rotation, translation, fixes kept); the scores are empty where too few fixes fall in the run."""
+    rotation, translation, fixes kept as (k, 3) [t, x, y], their (times, errors)); the scores are empty where
+    too few fixes fall in the run."""
     g = rec["gnss"]
     keep = (g.t >= t[0]) & (g.t <= t[-1])
     if np.count_nonzero(keep) < 3:
-        return {}, None, None, None
+        return {}, None, None, None, None
     fixes = np.asarray(g["xyz"], dtype=float)[keep, :2]
     est = np.column_stack([np.interp(g.t[keep], t, mean[:, 0]), np.interp(g.t[keep], t, mean[:, 1])])
     good = np.ones(len(fixes), dtype=bool)
@@ -389,13 +442,14 @@ def _gnss_error(rec: Recording, t, mean, outlier: float):
         err = np.hypot(*(est @ Rz.T + tr - fixes).T)
         good = err <= outlier
         if np.count_nonzero(good) < 3:
-            return {}, None, None, None
+            return {}, None, None, None, None
     out = {
         "gnss_rmse_m": float(np.sqrt(np.mean(err[good] ** 2))),
         "gnss_fixes_scored": int(np.count_nonzero(good)),
         "gnss_fixes_dropped": int(np.count_nonzero(~good)),
     }
-    return out, Rz, tr, fixes[good]
+    tf = g.t[keep][good]
+    return out, Rz, tr, np.column_stack([tf, fixes[good]]), (tf, err[good])
 
 
 def _align2(src, dst) -> tuple[np.ndarray, np.ndarray]:

@@ -25,7 +25,7 @@ from .base import Pipeline, Result, Setting
 from .ekf_slam import SETTINGS as EKF_SETTINGS
 from .ekf_slam import (
     Motion,
-    evaluate,
+    evaluate_series,
     initial_pose,
     landmarks_csv,
     laser_offset,
@@ -144,9 +144,8 @@ def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> R
     counters["landmarks"] = len(slots)
     counters["pool_entries"] = fs.pool.size
     t, mean, cov = np.asarray(ts), np.asarray(means), np.asarray(covs)
-    extra, sections = evaluate(rec, t, mean, ids, xy, float(settings["gnss_outlier"]))
-    closures, section = uncertainty_section(t, cov)
-    extra["loop_closures"] = closures
+    extra, sections, errors = evaluate_series(rec, t, mean, ids, xy, float(settings["gnss_outlier"]))
+    extra["loop_closures"], extra["loop_closure_corrections"], section = uncertainty_section(t, cov, errors)
     sections.append(section)
     counters = {
         k: (round(v, 2) if isinstance(v, float) and not math.isnan(v) else v) for k, v in counters.items()
