@@ -62,22 +62,26 @@ def main():
 
     android = load_recording("android2021")
     print("gnss-wls on android2021 (7 epochs)")
-    for label, settings in (
-        ("default (Cauchy, scale 1)", {}),
-        ("Cauchy at 95% efficiency", {"loss_scale": 2.3849}),
+    variants = (
+        ("default (Cauchy 2.3849, scaled sigmas)", {}),
+        ("Cauchy 2.3849, reported sigmas", {"sigma_scale": "reported"}),
+        ("Huber 1.345, scaled sigmas", {"loss": "huber", "loss_scale": 1.345}),
         ("plain weighted LS", {"loss": "none"}),
-    ):
-        m = run("gnss-wls", android, tmp / label.split()[0], **settings)
+        ("Cauchy 1, reported (tuned here)", {"loss_scale": 1.0, "sigma_scale": "reported"}),
+    )
+    for label, settings in variants:
+        m = run("gnss-wls", android, tmp / f"gnss-{len(settings)}-{label.split()[0]}", **settings)
         print(
-            f"  {label:26s} horizontal RMSE {m['horizontal_rmse_m']:.3f} m  "
+            f"  {label:40s} horizontal RMSE {m['horizontal_rmse_m']:.3f} m  "
             f"p95 {m['horizontal_p95_m']:.3f} m  vertical RMSE {m['vertical_rmse_m']:.2f} m "
-            f"(mean {m['vertical_mean_m']:+.2f})  HDOP {m['hdop_mean']:.2f}"
+            f"(mean {m['vertical_mean_m']:+.2f})  HDOP {m['hdop_mean']:.2f}  "
+            f"sigma scale {m['sigma_scale_mean']:.2f}"
         )
     print("  gnss_lib_py's figure (about 1.7 m) drops the first epoch; on the last 6 epochs:")
     six = android.between(android["pseudoranges"].t[1], android.span[1] + 1.0)
-    for label, settings in (("default", {}), ("plain weighted LS", {"loss": "none"})):
-        m = run("gnss-wls", six, tmp / f"six-{label.split()[0]}", **settings)
-        print(f"  {label:26s} horizontal RMSE {m['horizontal_rmse_m']:.3f} m")
+    for label, settings in variants:
+        m = run("gnss-wls", six, tmp / f"six-{len(settings)}-{label.split()[0]}", **settings)
+        print(f"  {label:40s} horizontal RMSE {m['horizontal_rmse_m']:.3f} m")
     print(f"(run folders under {tmp})")
 
 

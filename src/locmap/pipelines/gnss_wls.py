@@ -3,9 +3,13 @@
 Each epoch of the ``pseudoranges`` stream (corrected pseudoranges, satellite ECEF positions, reported
 uncertainties) is solved alone by ``locmap.positioning.multilateration.multilaterate`` with weights
 1 / sigma^2 from the reported uncertainties, the Earth-rotation correction and a robust loss; its DOP comes
-from ``locmap.positioning.dop``. The estimate is in the local ENU frame at the first ground-truth point
-(``metadata["enu_origin"]``; else at the first fix). Files: ``estimate.tum`` (ENU, with the up component),
-``estimate.csv`` (t, ECEF, geodetic) and ``epochs.csv`` (clock bias, DOPs, satellites per epoch).
+from ``locmap.positioning.dop``. By default (``sigma_scale=estimated``) the reported uncertainties are
+taken as right up to a common factor per epoch, estimated from the residuals (the normalized median
+absolute residual, never below 1), and the loss scale is in units of the scaled sigmas: Cauchy at 2.3849,
+its 95 %-efficiency constant. Nothing is tuned to a particular log. The estimate is in the local ENU frame
+at the first ground-truth point (``metadata["enu_origin"]``; else at the first fix). Files:
+``estimate.tum`` (ENU, with the up component), ``estimate.csv`` (t, ECEF, geodetic) and ``epochs.csv``
+(clock bias, DOPs, satellites and the sigma scale per epoch).
 """
 
 from __future__ import annotations
@@ -33,6 +37,8 @@ def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> R
     loss = settings["loss"] if settings["loss"] not in ("none", None) else None
     if loss not in (None, "huber", "cauchy"):
         raise SettingsError(f"loss must be none, huber or cauchy, got {settings['loss']!r}")
+    if settings["sigma_scale"] not in ("estimated", "reported"):
+        raise SettingsError(f"sigma_scale must be estimated or reported, got {settings['sigma_scale']!r}")
     min_sats = int(settings["min_satellites"])
     if min_sats < 4:
         raise SettingsError(f"min_satellites must be at least 4, got {min_sats}")
@@ -54,6 +60,7 @@ def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> R
                 earth_rotation=bool(settings["earth_rotation"]),
                 loss=loss,
                 loss_scale=float(settings["loss_scale"]),
+                estimate_scale=settings["sigma_scale"] == "estimated",
             )
             d = dop(row["sat_xyz"], fix.x[:3])
         except GeometryError:
@@ -63,7 +70,9 @@ def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> R
         t.append(s.t[i])
         fixes.append(fix.x)
         covs.append(fix.cov)
-        rows.append((fix.x[3], d.gdop, d.pdop, d.hdop, d.vdop, d.tdop, len(row["pseudorange"])))
+        rows.append(
+            (fix.x[3], d.gdop, d.pdop, d.hdop, d.vdop, d.tdop, len(row["pseudorange"]), fix.sigma_scale)
+        )
     if not fixes:
         raise SettingsError(f"recording {rec.name!r}: no epoch could be solved")
     t, x, P = np.asarray(t), np.asarray(fixes), np.asarray(covs)
@@ -79,12 +88,13 @@ def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> R
     files = {
         "estimate.tum": _tum(t, enu),
         "estimate.csv": _csv(CSV_HEADER, np.column_stack([t, x[:, :3], np.rad2deg(lat), np.rad2deg(lon), h])),
-        "epochs.csv": _csv("t,clock_bias_m,gdop,pdop,hdop,vdop,tdop,satellites", epochs),
+        "epochs.csv": _csv("t,clock_bias_m,gdop,pdop,hdop,vdop,tdop,satellites,sigma_scale", epochs),
     }
     extra.update(
         clock_bias_m_mean=float(np.mean(x[:, 3])),
         hdop_mean=float(np.mean(epochs[:, 4])),
         pdop_mean=float(np.mean(epochs[:, 3])),
+        sigma_scale_mean=float(np.mean(epochs[:, 8])),
     )
     counters = {
         "epochs": len(s),
@@ -161,7 +171,15 @@ PIPELINE = Pipeline(
     "GNSS position and clock bias per epoch by weighted least squares on corrected pseudoranges",
     settings=(
         Setting("loss", "cauchy", "", "robust loss on the whitened residuals: none, huber or cauchy"),
-        Setting("loss_scale", 1.0, "sigma", "where the robust loss starts to downweight, in reported sigmas"),
+        Setting(
+            "loss_scale", 2.3849, "sigma", "where the robust loss starts to downweight, in (scaled) sigmas"
+        ),
+        Setting(
+            "sigma_scale",
+            "estimated",
+            "",
+            "estimated: scale the reported sigmas per epoch by the residuals' robust spread (>= 1); reported",
+        ),
         Setting(
             "earth_rotation", True, "", "rotate satellites by the Earth's turn during the signal's flight"
         ),

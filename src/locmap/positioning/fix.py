@@ -18,7 +18,9 @@ class Fix:
     """A snapshot estimate: ``x`` ``(n,)`` (position, pose or position and clock bias, per method), its
     covariance ``cov`` ``(n, n)``, the measurement ``residuals`` z - h(x) ``(k,)``, the Gauss-Newton
     ``iterations`` and whether it ``converged``, and the ``condition`` number of the whitened Jacobian at
-    ``x`` (large: the geometry barely supports the fix). ``inliers`` ``(k,)`` marks the measurements used."""
+    ``x`` (large: the geometry barely supports the fix). ``inliers`` ``(k,)`` marks the measurements used;
+    ``sigma_scale`` is the factor the given measurement sigmas were multiplied by (1 unless the method
+    estimates it from the residuals), already applied to ``cov``."""
 
     x: np.ndarray
     cov: np.ndarray
@@ -27,6 +29,7 @@ class Fix:
     converged: bool
     condition: float
     inliers: np.ndarray
+    sigma_scale: float = 1.0
 
 
 def weighted_fix(
