@@ -25,6 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import InputError
+from ..geometry.angles import wrap
 from ..models.motion import Unicycle, wrap_heading
 
 STATE_LABELS = ("x", "y", "theta", "k_v", "k_w", "b_w")
@@ -117,3 +118,135 @@ def _state(x) -> np.ndarray:
     if x.ndim == 0 or x.shape[-1] != 6:
         raise InputError(f"x must have shape (..., 6) ({', '.join(STATE_LABELS)}), got {x.shape}")
     return x
+
+
+SENSOR_LABELS = ("s_r", "o_r", "b_b")
+N_COMMAND = 6  # pose and command calibration, STATE_LABELS
+N_FIXED = N_COMMAND + len(SENSOR_LABELS)  # then one range error per landmark
+
+
+@dataclass(frozen=True)
+class SensorCalibration:
+    """The range-bearing sensor's calibration states and the correlated range error of each landmark.
+
+    A reading of landmark i is z = [s_r r + o_r + e_i, b + b_b] + white noise, with r, b the true range and
+    bearing, s_r, o_r the range scale and offset and b_b a bearing bias (random constants, prior standard
+    deviations ``scale_std`` [-], ``offset_std`` [m], ``bearing_bias_std`` [rad]), and e_i [m] a first-order
+    Gauss-Markov error of each landmark (stationary std ``range_error_std``, correlation time
+    ``range_error_tau`` [s]): on MR.CLAM the range errors of one landmark correlate at 0.9 over 0.5 s and 0.6
+    over 2-5 s (``evidence/localization_errors.py``), so the readings are not independent.
+    """
+
+    scale_std: float = 0.03
+    offset_std: float = 0.05
+    bearing_bias_std: float = 0.01
+    range_error_std: float = 0.15
+    range_error_tau: float = 5.0
+
+    def __post_init__(self):
+        for name in ("scale_std", "offset_std", "bearing_bias_std", "range_error_std"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v >= 0):
+                raise InputError(f"{name} must be finite and non-negative, got {v!r}")
+        if not (math.isfinite(self.range_error_tau) and self.range_error_tau > 0):
+            raise InputError(f"range_error_tau must be positive, got {self.range_error_tau!r}")
+
+    def prior(self, n_landmarks: int) -> tuple[np.ndarray, np.ndarray]:
+        """Prior mean and variances ``(3 + M,)`` of [s_r, o_r, b_b, e_1..e_M]."""
+        mean = np.zeros(3 + n_landmarks)
+        mean[0] = 1.0
+        var = np.full(3 + n_landmarks, self.range_error_std**2)
+        var[:3] = self.scale_std**2, self.offset_std**2, self.bearing_bias_std**2
+        return mean, var
+
+    def decay(self, dt: float) -> float:
+        """The landmark range errors' factor exp(-dt / tau) over ``dt`` [s]."""
+        return math.exp(-dt / self.range_error_tau)
+
+    def q(self, dt: float) -> float:
+        """Variance [m^2] of a landmark range error's innovation over ``dt``: sigma^2 (1 - a^2)."""
+        a = self.decay(dt)
+        return self.range_error_std**2 * (1.0 - a * a)
+
+
+@dataclass(frozen=True)
+class AugmentedStep:
+    """One step of ``dt`` [s] of the full state [STATE_LABELS, SENSOR_LABELS, e_1..e_M] (n = 9 + M).
+
+    The first six states move by ``CalibratedStep``, the sensor calibration is constant and the landmark
+    range errors decay by exp(-dt / tau). u = commanded [ds, dtheta].
+    """
+
+    command: CommandCalibration
+    sensor: SensorCalibration
+    dt: float
+
+    def f(self, x, u) -> np.ndarray:
+        x = np.asarray(x, dtype=float)
+        out = np.array(x)
+        out[..., :N_COMMAND] = CalibratedStep(self.command, self.dt).f(x[..., :N_COMMAND], u)
+        out[..., N_FIXED:] *= self.sensor.decay(self.dt)
+        return out
+
+    def jacobians(self, x, u) -> tuple[np.ndarray, np.ndarray]:
+        x = np.asarray(x, dtype=float)
+        n = x.shape[-1]
+        F6, G6 = CalibratedStep(self.command, self.dt).jacobians(x[:N_COMMAND], u)
+        F = np.eye(n)
+        F[:N_COMMAND, :N_COMMAND] = F6
+        F[range(N_FIXED, n), range(N_FIXED, n)] = self.sensor.decay(self.dt)
+        G = np.zeros((n, 2))
+        G[:N_COMMAND] = G6
+        return F, G
+
+    def Q(self, n: int) -> np.ndarray:
+        """Process noise ``(n, n)`` of the step."""
+        Q = np.zeros((n, n))
+        Q[:N_COMMAND, :N_COMMAND] = self.command.Q(self.dt)
+        Q[range(N_FIXED, n), range(N_FIXED, n)] = self.sensor.q(self.dt)
+        return Q
+
+    def normalize(self, x) -> np.ndarray:
+        return wrap_heading(x)
+
+
+@dataclass(frozen=True)
+class CalibratedReading:
+    """Range-bearing reading of the landmark at ``xy`` (2,) whose range error is state ``N_FIXED + row``.
+
+    h(x) = [s_r r + o_r + e_row, wrap(b + b_b)], r and b the range and bearing from the pose x[:3].
+    """
+
+    xy: np.ndarray
+    row: int
+
+    def h(self, x) -> np.ndarray:
+        x = np.asarray(x, dtype=float)
+        dx, dy = self.xy[0] - x[..., 0], self.xy[1] - x[..., 1]
+        r = np.hypot(dx, dy)
+        b = np.arctan2(dy, dx) - x[..., 2] + x[..., N_COMMAND + 2]
+        rng = x[..., N_COMMAND] * r + x[..., N_COMMAND + 1] + x[..., N_FIXED + self.row]
+        return np.stack([rng, wrap(b)], axis=-1)
+
+    def jacobian(self, x) -> np.ndarray:
+        x = np.asarray(x, dtype=float)
+        dx, dy = self.xy[0] - x[0], self.xy[1] - x[1]
+        q = dx * dx + dy * dy
+        r = math.sqrt(q)
+        H = np.zeros((2, x.shape[0]))
+        s = x[N_COMMAND]
+        H[0, :2] = -s * dx / r, -s * dy / r
+        H[1, :3] = dy / q, -dx / q, -1.0
+        H[0, N_COMMAND] = r
+        H[0, N_COMMAND + 1] = 1.0
+        H[0, N_FIXED + self.row] = 1.0
+        H[1, N_COMMAND + 2] = 1.0
+        return H
+
+    def residual(self, z, zhat) -> np.ndarray:
+        d = np.asarray(z, dtype=float) - zhat
+        d[..., 1] = wrap(d[..., 1])
+        return d
+
+    def normalize(self, x) -> np.ndarray:
+        return wrap_heading(x)

@@ -25,6 +25,7 @@ from ..estimation.smoother import rts_smooth
 from ..geometry.angles import wrap
 from ..models.motion import wrap_heading
 from ..models.sensors import RangeBearing
+from .calibration import N_COMMAND, N_FIXED, AugmentedStep, CalibratedReading
 
 ESTIMATORS = {"ekf": _ekf, "ukf": _ukf}
 
@@ -203,6 +204,7 @@ def smooth(run: LocalizationRun) -> tuple[np.ndarray, np.ndarray]:
 
     The smoother differences headings (x_s[k+1] - x_p[k+1]), so the filtered and predicted headings are first
     unwrapped together, in the order they were produced (p[0], f[0], p[1], f[1], ...), and the result wrapped.
+    States with zero variance throughout are kept as filtered.
     """
     if run.F is None:
         raise InputError("smoothing needs a run recorded with track_jacobians=True")
@@ -212,7 +214,12 @@ def smooth(run: LocalizationRun) -> tuple[np.ndarray, np.ndarray]:
     heading = np.unwrap(heading)
     xf, xp = run.means.copy(), run.means_p.copy()
     xp[:, 2], xf[:, 2] = heading[0::2], heading[1::2]
-    xs, Ps = rts_smooth(xf, run.covs, xp, run.covs_p, run.F)
+    # states that never had variance (a frozen calibration) stay as filtered; the others are smoothed
+    a = np.flatnonzero(np.min(np.diagonal(run.covs_p, axis1=1, axis2=2), axis=0) > 0)
+    block = np.ix_(range(N), a, a)
+    xs_a, Ps_a = rts_smooth(xf[:, a], run.covs[block], xp[:, a], run.covs_p[block], run.F[block])
+    xs, Ps = xf, np.zeros_like(run.covs)
+    xs[:, a], Ps[block] = xs_a, Ps_a
     return wrap_heading(xs), Ps
 
 
@@ -270,3 +277,237 @@ def _carried(z, poses, to):
     """Range-bearing readings ``z`` (k, 2) taken at ``poses`` (k, 3) as seen from the pose ``to`` (3,)."""
     world = RangeBearing().inverse(poses, z)
     return RangeBearing().h(to, world)
+
+
+class CalibratedLocalizer:
+    """Known-map localization over the calibrated state of ``locmap.localization.calibration``.
+
+    The state is [x, y, theta, k_v, k_w, b_w, s_r, o_r, b_b, e_1..e_M] (n = 9 + M for M landmarks): the pose,
+    the command calibration (``CommandCalibration``), the range-bearing sensor's scale, offset and bearing
+    bias and each landmark's correlated range error (``SensorCalibration``). ``estimator="ekf"`` runs the EKF
+    (12.24)-(12.30) in place with the Jacobians' sparsity (only the first six states move with the robot, a
+    reading touches seven states); ``"ukf"`` the unscented filter of ``locmap.estimation.ukf`` on the same
+    models (``AugmentedStep``, ``CalibratedReading``). ``alpha`` is the unicycle input noise of the commanded
+    increments (``Unicycle.input_noise``), ``R`` (2, 2) the white part of the reading noise, ``gate`` the
+    chi-square probability of the NIS test (None: none). ``track_jacobians`` keeps the motion Jacobians for
+    ``smooth``; ``run()`` returns the record as ``LandmarkLocalizer.run`` does.
+    """
+
+    def __init__(
+        self,
+        belief: Gaussian,
+        landmark_ids,
+        landmark_xy,
+        R,
+        command,
+        sensor,
+        alpha,
+        *,
+        gate: float | None = 0.99,
+        estimator: str = "ekf",
+        track_jacobians: bool = False,
+    ):
+        ids = np.asarray(landmark_ids)
+        xy = as_points(landmark_xy, "landmark_xy", 2)
+        if ids.shape != (xy.shape[0],):
+            raise InputError(f"landmark_ids must have shape ({xy.shape[0]},), got {ids.shape}")
+        n = N_FIXED + xy.shape[0]
+        if not isinstance(belief, Gaussian) or belief.dim != n:
+            raise InputError(f"belief must be a locmap Gaussian over the {n} calibrated states")
+        if estimator not in ESTIMATORS:
+            raise InputError(f"estimator must be one of {', '.join(ESTIMATORS)}, got {estimator!r}")
+        self.x = np.array(belief.mean, dtype=float)
+        self.P = np.array(belief.cov, dtype=float)
+        self.R = as_covariance(R, "R", 2)
+        self.command, self.sensor = command, sensor
+        self.alpha = tuple(float(a) for a in as_vector(alpha, "alpha"))
+        if len(self.alpha) != 4:
+            raise InputError(f"alpha must have 4 entries, got {len(self.alpha)}")
+        self.gate = gate
+        self._limit = math.inf if gate is None else chi2_threshold(gate, 2)
+        self._ukf = estimator == "ukf"
+        self._rows = {int(i): k for k, i in enumerate(ids.tolist())}
+        self._xy = xy
+        self._track = track_jacobians
+        self._F = np.eye(n) if track_jacobians else None
+        # the UKF's sigma points span the states that are uncertain (a frozen calibration has zero variance)
+        self._active = np.flatnonzero(np.diag(self.P) > 0)
+        self._prior = None
+        self._record: list[tuple] = []
+        self._nis: list[float] = []
+        self.counters = {"used": 0, "gated_out": 0, "unknown_id": 0}
+
+    @property
+    def belief(self) -> Gaussian:
+        return Gaussian(self.x.copy(), self.P.copy())
+
+    def predict(self, ds: float, dtheta: float, dt: float) -> None:
+        """Move by the commanded increments ``ds`` [m], ``dtheta`` [rad] held over ``dt`` [s]."""
+        a1, a2, a3, a4 = self.alpha
+        ads, adth = abs(ds), abs(dtheta)
+        U = (max(a3 * ads + a4 * adth, 1e-12), max(a1 * adth + a2 * ads, 1e-12))
+        if self._ukf:
+            step = AugmentedStep(self.command, self.sensor, dt)
+            a = self._active
+            Q = step.Q(self.x.shape[0])[np.ix_(a, a)]
+            belief = _ukf.predict(
+                self._sub_belief(), _Sub(step, self.x, a), np.array([ds, dtheta]), np.diag(U), Q
+            )
+            self._set_sub(belief)
+            return
+        x, P = self.x, self.P
+        F, G = _command_jacobians(x, ds, dtheta, dt, self.command.bias_tau)
+        a_e = self.sensor.decay(dt)
+        # the pose moves by the actual increments (CalibratedStep.f)
+        kv, kw, bw = x[3], x[4], x[5]
+        x[:3] = _arc(x[:3], kv * ds, kw * dtheta + bw * dt)
+        x[5] = bw * F[5, 5]
+        x[N_FIXED:] *= a_e
+        P[:N_COMMAND] = F @ P[:N_COMMAND]
+        P[:, :N_COMMAND] = P[:, :N_COMMAND] @ F.T
+        P[:N_COMMAND, :N_COMMAND] += (G * U) @ G.T + self.command.Q(dt)
+        P[N_FIXED:] *= a_e
+        P[:, N_FIXED:] *= a_e
+        k = np.arange(N_FIXED, x.shape[0])
+        P[k, k] += self.sensor.q(dt)
+        if self._track:
+            self._F[:N_COMMAND] = F @ self._F[:N_COMMAND]
+            self._F[N_FIXED:] *= a_e
+
+    def observe(self, landmark_id: int, z) -> bool | None:
+        """Update with ``z`` = [range, bearing] of ``landmark_id``: True used, False gated, None unknown."""
+        row = self._rows.get(int(landmark_id))
+        if row is None:
+            self.counters["unknown_id"] += 1
+            return None
+        if self._prior is None:
+            self._prior = (self.x.copy(), self.P.copy())
+        model = CalibratedReading(self._xy[row], row)
+        if self._ukf:
+            sub = _Sub(model, self.x, self._active)
+            belief, info = _ukf.update(self._sub_belief(), np.asarray(z, float), sub, self.R, self.gate)
+            nis, accepted = info.nis, info.accepted
+            if accepted:
+                self._set_sub(belief)
+        else:
+            nis, accepted = self._ekf_update(model, z)
+        self._nis.append(nis)
+        if not accepted:
+            self.counters["gated_out"] += 1
+            return False
+        self.counters["used"] += 1
+        return True
+
+    def _sub_belief(self) -> Gaussian:
+        a = self._active
+        return Gaussian(self.x[a], self.P[np.ix_(a, a)])
+
+    def _set_sub(self, belief: Gaussian) -> None:
+        a = self._active
+        self.x[a] = belief.mean
+        self.P[np.ix_(a, a)] = belief.cov
+
+    def _ekf_update(self, model, z) -> tuple[float, bool]:
+        x, P = self.x, self.P
+        idx = [0, 1, 2, N_COMMAND, N_COMMAND + 1, N_COMMAND + 2, N_FIXED + model.row]
+        H = model.jacobian(x)[:, idx]
+        zhat = model.h(x)
+        nu0, nu1 = z[0] - zhat[0], wrap(z[1] - zhat[1])
+        PHt = P[:, idx] @ H.T
+        S = H @ PHt[idx] + self.R
+        det = S[0, 0] * S[1, 1] - S[0, 1] * S[1, 0]
+        Si = np.array([[S[1, 1], -S[0, 1]], [-S[1, 0], S[0, 0]]]) / det
+        nis = float(nu0 * (Si[0, 0] * nu0 + Si[0, 1] * nu1) + nu1 * (Si[1, 0] * nu0 + Si[1, 1] * nu1))
+        if nis > self._limit:
+            return nis, False
+        K = PHt @ Si
+        x += K @ np.array([nu0, nu1])
+        x[2] = wrap(x[2])
+        P -= K @ PHt.T
+        self.P = 0.5 * (P + P.T)
+        return nis, True
+
+    def record(self, t: float) -> None:
+        """Close an estimate epoch at ``t`` [s] (as ``LandmarkLocalizer.record``)."""
+        prior = (self.x.copy(), self.P.copy()) if self._prior is None else self._prior
+        F = self._F.copy() if self._track else None
+        self._record.append((float(t), self.x.copy(), self.P.copy(), prior, F))
+        self._prior = None
+        if self._track:
+            self._F = np.eye(self.x.shape[0])
+
+    def run(self) -> LocalizationRun:
+        """The record so far."""
+        if not self._record:
+            raise InputError("no estimate epoch was recorded")
+        t = np.array([r[0] for r in self._record])
+        means = np.stack([r[1] for r in self._record])
+        covs = np.stack([r[2] for r in self._record])
+        means_p = np.stack([r[3][0] for r in self._record])
+        covs_p = np.stack([r[3][1] for r in self._record])
+        F = np.stack([r[4] for r in self._record]) if self._track else None
+        return LocalizationRun(t, means, covs, means_p, covs_p, F, dict(self.counters), np.array(self._nis))
+
+
+@dataclass(frozen=True)
+class _Sub:
+    """A motion or measurement model of the full state seen on the states ``index``, the others at ``x``."""
+
+    model: object
+    x: np.ndarray
+    index: np.ndarray
+
+    def _full(self, xs) -> np.ndarray:
+        xs = np.asarray(xs, dtype=float)
+        full = np.broadcast_to(self.x, xs.shape[:-1] + self.x.shape).copy()
+        full[..., self.index] = xs
+        return full
+
+    def f(self, xs, u) -> np.ndarray:
+        return self.model.f(self._full(xs), u)[..., self.index]
+
+    def h(self, xs) -> np.ndarray:
+        return self.model.h(self._full(xs))
+
+    def residual(self, z, zhat) -> np.ndarray:
+        return self.model.residual(z, zhat)
+
+    def normalize(self, xs) -> np.ndarray:
+        return wrap_heading(xs)
+
+
+def _command_jacobians(x, ds, dtheta, dt, tau):
+    """(F (6, 6), G (6, 2)) of ``CalibratedStep`` at ``x`` for the commanded increments, in scalar math."""
+    kv, kw, bw = x[3], x[4], x[5]
+    a_ds, a_dth = kv * ds, kw * dtheta + bw * dt
+    half = 0.5 * a_dth
+    if abs(half) < 1e-4:
+        c, dc = 1.0 - half * half / 6.0, -half / 3.0
+    else:
+        sh, ch = math.sin(half), math.cos(half)
+        c, dc = sh / half, (half * ch - sh) / (half * half)
+    mid = x[2] + half
+    cm, sm = math.cos(mid), math.sin(mid)
+    g00, g10 = c * cm, c * sm
+    g01, g11 = 0.5 * a_ds * (dc * cm - c * sm), 0.5 * a_ds * (dc * sm + c * cm)
+    decay = math.exp(-dt / tau)
+    F = np.array(
+        [
+            [1.0, 0.0, -a_ds * c * sm, g00 * ds, g01 * dtheta, g01 * dt],
+            [0.0, 1.0, a_ds * c * cm, g10 * ds, g11 * dtheta, g11 * dt],
+            [0.0, 0.0, 1.0, 0.0, dtheta, dt],
+            [0.0, 0.0, 0.0, 1.0, 0.0, 0.0],
+            [0.0, 0.0, 0.0, 0.0, 1.0, 0.0],
+            [0.0, 0.0, 0.0, 0.0, 0.0, decay],
+        ]
+    )
+    G = np.array([[g00 * kv, g01 * kw], [g10 * kv, g11 * kw], [0.0, kw], [0.0, 0.0], [0.0, 0.0], [0.0, 0.0]])
+    return F, G
+
+
+def _arc(pose, ds, dtheta):
+    """The exact-arc unicycle pose after increments ``ds``, ``dtheta`` (``Unicycle.f``), scalar math."""
+    half = 0.5 * dtheta
+    c = 1.0 - half * half / 6.0 if abs(half) < 1e-4 else math.sin(half) / half
+    mid = pose[2] + half
+    return pose[0] + ds * c * math.cos(mid), pose[1] + ds * c * math.sin(mid), wrap(pose[2] + dtheta)

@@ -10,18 +10,14 @@ fix from two or more landmarks (``init=data``) or at the true pose (``init=truth
 
 from __future__ import annotations
 
-from dataclasses import replace
-
 import numpy as np
 
 from ..data.recording import Recording, Stream
 from ..errors import SettingsError
 from ..estimation.gaussian import Gaussian
-from ..localization.calibration import STATE_LABELS, CommandCalibration
-from ..localization.ekf import LandmarkLocalizer, first_fix, smooth
-from ..models.motion import Unicycle, velocity_increment
+from ..localization.calibration import SENSOR_LABELS, STATE_LABELS, CommandCalibration, SensorCalibration
+from ..localization.ekf import CalibratedLocalizer, first_fix, smooth
 from .base import Pipeline, Result, Setting
-from .odometry import HELD, odometry_stream, walk
 
 SETTINGS = (
     Setting(
@@ -29,11 +25,22 @@ SETTINGS = (
     ),
     Setting("init_window", 5.0, "s", "readings of the first fix lie within this window"),
     Setting("init_landmarks", 3, "", "distinct landmarks the first fix needs (at least 2)"),
-    Setting("range_std", 0.15, "m", "range noise (standard deviation)"),
-    Setting("bearing_std", 0.02, "rad", "bearing noise (standard deviation)"),
+    Setting("range_std", 0.07, "m", "white range noise (standard deviation)"),
+    Setting("bearing_std", 0.02, "rad", "white bearing noise (standard deviation)"),
+    Setting("range_scale_std", 0.03, "", "prior standard deviation of the range scale"),
+    Setting("range_offset_std", 0.05, "m", "prior standard deviation of the range offset"),
+    Setting("bearing_bias_std", 0.01, "rad", "prior standard deviation of the bearing bias"),
+    Setting("range_error_std", 0.15, "m", "stationary std of each landmark's correlated range error"),
+    Setting("range_error_tau", 5.0, "s", "correlation time of the landmarks' range errors"),
     Setting("gate", 0.99, "", "chi-square probability of the NIS validation gate (1 disables it)"),
     Setting("alpha", [0.01, 0.001, 0.001, 0.0001], "", "input noise (a1 rad, a2 rad^2/m, a3 m, a4 m^2/rad)"),
-    Setting("calibrate", True, "", "estimate speed/turn-rate scales and a correlated turn-rate error online"),
+    Setting(
+        "calibrate",
+        True,
+        "",
+        "estimate command scales, a correlated turn-rate error, the range scale/offset, the bearing bias and "
+        "the landmarks' correlated range errors online",
+    ),
     Setting("lag", 0.2, "s", "dead time between a logged command and the drive acting on it"),
     Setting("scale_prior_std", [0.1, 0.3], "", "prior standard deviation of the speed and turn-rate scales"),
     Setting(
@@ -62,69 +69,91 @@ def _run(rec, settings, rng, progress, estimator) -> Result:
     s = _checked(settings, estimator)
     if rec.landmarks is None or "landmarks" not in rec:
         raise SettingsError(f"recording {rec.name!r} has no landmark map and landmark readings")
-    odo = odometry_stream(rec)
-    if s["lag"] and odo in HELD:
-        moved = rec[odo]
-        rec = replace(rec, streams={**rec.streams, odo: Stream(moved.t + s["lag"], moved.fields)})
+    if "velocity" not in rec:
+        raise SettingsError(f"recording {rec.name!r} has no velocity commands (a 'velocity' stream)")
     t_obs, ids, z = _flat_readings(rec["landmarks"])
     z = _with_outliers(z, s["outliers"], rng)
     R = np.diag([s["range_std"] ** 2, s["bearing_std"] ** 2])
-    t0, belief = _initial_belief(rec, s, t_obs, ids, z, R)
-    calibration = CommandCalibration(tuple(s["scale_walk"]), s["bias_std"], s["bias_tau"])
-    filt = LandmarkLocalizer(
+    if s["calibrate"]:
+        command = CommandCalibration(tuple(s["scale_walk"]), s["bias_std"], s["bias_tau"])
+        sensor = SensorCalibration(
+            s["range_scale_std"],
+            s["range_offset_std"],
+            s["bearing_bias_std"],
+            s["range_error_std"],
+            s["range_error_tau"],
+        )
+    else:  # the extra states stay at their nominal values: a plain pose EKF
+        command, sensor = CommandCalibration((0.0, 0.0), 0.0), SensorCalibration(0.0, 0.0, 0.0, 0.0)
+    t0, belief = _initial_belief(rec, s, t_obs, ids, z, R, sensor)
+    filt = CalibratedLocalizer(
         belief,
         rec.landmarks.ids,
         rec.landmarks.xy[:, :2],
         R,
+        command,
+        sensor,
+        s["alpha"],
         gate=None if s["gate"] >= 1 else s["gate"],
         estimator=estimator,
         track_jacobians=s["smooth"],
     )
-    unicycle = Unicycle()
-    held = odo in HELD
-    last_record, pending = t0, None
-    filt.record(t0)
+    events = rec["landmarks"].t
     flat_index = _flat_index(rec["landmarks"])
-    events = walk(rec, odo, ("landmarks",))
-    for step in progress(events, desc=rec.name):
-        if step.t <= t0:
-            continue
-        if pending is not None and step.t > pending:
-            filt.record(pending)
-            last_record, pending = pending, None
-        if step.u is None:
-            for j in flat_index[step.index]:
+    cmd = rec["velocity"]
+    t_end = max(float(cmd.t[-1]), float(events[-1]) if len(events) else -np.inf)
+    times, event = _epochs(t0, t_end, events, s["epoch"])
+    ds, dth = _held_increments(cmd.t + s["lag"], cmd["v"], cmd["omega"], times)
+    dt = np.diff(times)
+    filt.record(t0)
+    for k in progress(range(1, len(times)), total=len(times) - 1, desc=rec.name):
+        filt.predict(ds[k - 1], dth[k - 1], dt[k - 1])
+        if event[k] >= 0:
+            for j in flat_index[event[k]]:
                 filt.observe(ids[j], z[j])
-            pending = step.t
-            continue
-        span = min(step.dt, step.t - t0) if held else step.dt
-        # a held command is integrated piecewise, cut where an estimate epoch falls due
-        cuts, due = [], last_record + s["epoch"]
-        while held and due < step.t - 1e-9:
-            cuts.append(max(due, step.t - span))
-            due = cuts[-1] + s["epoch"]
-        previous = step.t - span
-        for end in [*cuts, step.t]:
-            dt = end - previous
-            u = velocity_increment(step.u[0], step.u[1], dt) if held else step.u
-            U = unicycle.input_noise(u, s["alpha"])
-            if s["calibrate"]:
-                filt.predict(calibration.step(dt), u, U, calibration.Q(dt))
-            else:
-                filt.predict(unicycle, u, U)
-            previous = end
-            if end - last_record >= s["epoch"] * (1.0 - 1e-6):
-                filt.record(end)
-                last_record = end
-    if pending is not None:
-        filt.record(pending)
+        if k == len(times) - 1 or times[k + 1] > times[k]:  # one epoch per time
+            filt.record(times[k])
     out = filt.run()
     means, covs = smooth(out) if s["smooth"] else (out.means, out.covs)
     counters = {**out.counters, "before_fix": int(np.sum(t_obs <= t0)), "skipped_barcodes": _skipped(rec)}
     extra = {"start_time": t0, "nis_mean": float(np.mean(out.nis)) if len(out.nis) else None}
     if s["calibrate"]:
-        extra.update({f"final_{k}": float(out.means[-1, i]) for i, k in enumerate(STATE_LABELS) if i >= 3})
+        labels = STATE_LABELS + SENSOR_LABELS
+        extra.update({f"final_{k}": float(out.means[-1, i]) for i, k in enumerate(labels) if i >= 3})
     return Result(out.t, means[:, :3], covs[:, :3, :3], counters=counters, extra_metrics=extra)
+
+
+def _epochs(t0: float, t_end: float, events: np.ndarray, epoch: float) -> tuple[np.ndarray, np.ndarray]:
+    """Times (K,) from ``t0`` to ``t_end`` [s] at which the filter moves: each reading event after ``t0`` and
+    fill-ins so that none lie more than ``epoch`` apart; with the index of the event at each (-1: none)."""
+    k = np.flatnonzero(events > t0)
+    marks = np.concatenate([[t0], events[k]])
+    ev = np.concatenate([[-1], k])
+    if t_end > marks[-1]:
+        marks, ev = np.append(marks, t_end), np.append(ev, -1)
+    gaps = np.diff(marks)
+    reps = np.maximum(np.ceil(gaps / epoch - 1e-6).astype(int), 1)
+    first = np.cumsum(reps) - reps
+    j = np.arange(int(np.sum(reps))) - np.repeat(first, reps) + 1
+    times = np.concatenate([marks[:1], np.repeat(marks[:-1], reps) + np.repeat(gaps / reps, reps) * j])
+    index = np.full(len(times), -1)
+    index[np.cumsum(reps)] = ev[1:]
+    return times, index
+
+
+def _held_increments(tc, v, omega, times) -> tuple[np.ndarray, np.ndarray]:
+    """Commanded increments [ds, dtheta] over each interval of ``times`` (K,) (K - 1 each) of the commands
+    ``v`` [m/s], ``omega`` [rad/s] issued at ``tc`` and held until the next (zero before the first)."""
+    d = np.diff(tc)
+    S = np.concatenate([[0.0], np.cumsum(v[:-1] * d)])
+    W = np.concatenate([[0.0], np.cumsum(omega[:-1] * d)])
+    k = np.searchsorted(tc, times, side="right") - 1
+    inside = k >= 0
+    kk = np.maximum(k, 0)
+    tau = np.where(inside, times - tc[kk], 0.0)
+    s = np.where(inside, S[kk] + v[kk] * tau, 0.0)
+    w = np.where(inside, W[kk] + omega[kk] * tau, 0.0)
+    return np.diff(s), np.diff(w)
 
 
 def _checked(settings: dict, estimator: str) -> dict:
@@ -133,10 +162,18 @@ def _checked(settings: dict, estimator: str) -> dict:
         raise SettingsError(f"init must be 'data' or 'truth', got {s['init']!r}")
     if not isinstance(s["init_landmarks"], int) or s["init_landmarks"] < 2:
         raise SettingsError(f"init_landmarks must be an integer >= 2, got {s['init_landmarks']!r}")
-    for key in ("range_std", "bearing_std", "bias_tau", "epoch"):
+    for key in ("range_std", "bearing_std", "bias_tau", "epoch", "range_error_tau"):
         if not isinstance(s[key], int | float) or not s[key] > 0:
             raise SettingsError(f"{key} must be a positive number, got {s[key]!r}")
-    for key in ("init_window", "lag", "bias_std"):
+    for key in (
+        "init_window",
+        "lag",
+        "bias_std",
+        "range_scale_std",
+        "range_offset_std",
+        "bearing_bias_std",
+        "range_error_std",
+    ):
         if not isinstance(s[key], int | float) or s[key] < 0:
             raise SettingsError(f"{key} must be a non-negative number, got {s[key]!r}")
     if not isinstance(s["gate"], int | float) or not 0 < s["gate"] <= 1:
@@ -187,7 +224,7 @@ def _with_outliers(z: np.ndarray, fraction: float, rng) -> np.ndarray:
     return z
 
 
-def _initial_belief(rec, s, t_obs, ids, z, R) -> tuple[float, Gaussian]:
+def _initial_belief(rec, s, t_obs, ids, z, R, sensor) -> tuple[float, Gaussian]:
     """(start time, initial belief over the filter's state) from the first fix or the truth."""
     if s["init"] == "truth":
         if rec.groundtruth is None:
@@ -213,13 +250,15 @@ def _initial_belief(rec, s, t_obs, ids, z, R) -> tuple[float, Gaussian]:
                 "for a first fix (use init=truth or a longer init_window)"
             )
         _, t0, pose = fix
-    if not s["calibrate"]:
-        return t0, pose
-    mean = np.concatenate([pose.mean, [1.0, 1.0, 0.0]])
-    cov = np.zeros((6, 6))
+    m = len(rec.landmarks.ids)
+    mean = np.concatenate([pose.mean, [1.0, 1.0, 0.0], *sensor.prior(m)[:1]])
+    var = np.zeros(len(mean))
+    if s["calibrate"]:
+        sv, sw = s["scale_prior_std"]
+        var[3:6] = sv * sv, sw * sw, s["bias_std"] ** 2
+        var[6:] = sensor.prior(m)[1]
+    cov = np.diag(var)
     cov[:3, :3] = pose.cov
-    sv, sw = s["scale_prior_std"]
-    cov[3:, 3:] = np.diag([sv * sv, sw * sw, s["bias_std"] ** 2])
     return t0, Gaussian(mean, cov)
 
 
