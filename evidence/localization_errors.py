@@ -1,10 +1,11 @@
 """Evidence: what MR.CLAM Dataset7's sensor and command errors look like against the Vicon ground truth.
 
-Analysis only (ground truth is used here, never in a filter). Per robot: range error ``z_r - r_true`` regressed
-on the true range (offset, scale), its robust spread after the fit, the per-landmark median residual; the
-bearing bias and spread; the lag of the commanded turn rate behind... (the shift maximizing the correlation of
-commanded and true rates), the true/commanded scale at that lag, and the correlation time of the turn-rate
-error (1/e of its autocorrelation). Run: ``python evidence/localization_errors.py``.
+Analysis only (ground truth is used here, never in a filter). Per robot: range error ``z_r - r_true``
+regressed on the true range (offset, scale), its spread after the fit, the spread of the per-landmark medians;
+the bearing bias and spread; the correlation of two errors of one landmark against the time between them;
+the lag of the true speed and turn rate behind the commanded ones (the shift maximizing their correlation),
+the true/commanded scale at that lag, and how the integrated command errors grow with the window length.
+Run: ``python evidence/localization_errors.py``.
 """
 
 from __future__ import annotations
@@ -35,7 +36,7 @@ def readings(rec):
     d = xy[inside] - pose[:, :2]
     r_true = np.hypot(d[:, 0], d[:, 1])
     b_true = wrap(np.arctan2(d[:, 1], d[:, 0]) - pose[:, 2])
-    return ids[inside], r[inside], r_true, wrap(b[inside] - b_true)
+    return t[inside], ids[inside], r[inside], r_true, wrap(b[inside] - b_true)
 
 
 def velocities(rec):
@@ -45,10 +46,8 @@ def velocities(rec):
     p = gt.interpolate(t).planar
     th = np.unwrap(p[:, 2])
     w_true = np.gradient(th, GRID)
-    heading = 0.5 * (th[1:] + th[:-1])
     v_true = np.gradient(p[:, 0], GRID) * np.cos(th) + np.gradient(p[:, 1], GRID) * np.sin(th)
     k = np.searchsorted(cmd.t, t, side="right") - 1
-    del heading
     return t, v_true, w_true, cmd["v"][k], cmd["omega"][k]
 
 
@@ -64,20 +63,12 @@ def lag_and_scale(true, cmd):
     return s * GRID, float(x @ y / (x @ x)), float(np.max(corr))
 
 
-def correlation_time(e):
-    e = e - e.mean()
-    f = np.fft.rfft(e, 2 * len(e))
-    ac = np.fft.irfft(f * np.conj(f))[: len(e)]
-    ac /= ac[0]
-    return GRID * int(np.argmax(ac < np.exp(-1)))
-
-
 def main() -> None:
     print("range error e = z - r_true = offset + (scale - 1) r_true; bearing error; per robot, Vicon truth")
-    print("robot  n     offset_m  scale   std_fit_m  mad_fit_m  lm_median_spread_m  bear_bias_rad  bear_mad")
+    print("robot  n     offset_m  scale  std_fit_m  mad_fit_m  lm_median_spread_m  bear_bias_rad  bear_mad")
     recs = load_recording("mrclam7")
     for rec in recs:
-        ids, r, rt, eb = readings(rec)
+        _, ids, r, rt, eb = readings(rec)
         e = r - rt
         ok = np.abs(e - np.median(e)) < 5 * _mad(e)
         A = np.column_stack([np.ones(ok.sum()), rt[ok]])
@@ -85,36 +76,70 @@ def main() -> None:
         res = e - off - slope * rt
         med = [np.median(res[ok & (ids == i)]) for i in np.unique(ids) if np.sum(ok & (ids == i)) > 20]
         bb = eb[np.abs(eb) < 0.3]
-        print(
-            f"{rec.metadata['robot']:>5}  {len(e):>4}  {off:+.3f}    {1 + slope:.3f}   {np.std(res[ok]):.3f}      "
-            f"{_mad(res[ok]):.3f}      {np.std(med):.3f}               {np.median(bb):+.4f}        {_mad(bb):.4f}"
-        )
+        cells = [f"{off:+.3f}", f"{1 + slope:.3f}", f"{np.std(res[ok]):.3f}", f"{_mad(res[ok]):.3f}"]
+        cells += [f"{np.std(med):.3f}", f"{np.median(bb):+.4f}", f"{_mad(bb):.4f}"]
+        print(f"{rec.metadata['robot']:>5}  {len(e):>4}  " + "  ".join(f"{c:>9}" for c in cells))
         edges = [0, 1, 2, 3, 4, 5, 7]
-        band = [
-            f"{lo}-{hi} m: {np.median(e[ok & (rt >= lo) & (rt < hi)]):+.3f} (n={np.sum(ok & (rt >= lo) & (rt < hi))})"
-            for lo, hi in zip(edges[:-1], edges[1:], strict=True)
-            if np.sum(ok & (rt >= lo) & (rt < hi)) > 10
-        ]
+        band = []
+        for lo, hi in zip(edges[:-1], edges[1:], strict=True):
+            m = ok & (rt >= lo) & (rt < hi)
+            if np.sum(m) > 10:
+                band.append(f"{lo}-{hi} m: {np.median(e[m]):+.3f} (n={np.sum(m)})")
         print("       median range error by true range: " + ", ".join(band))
     print()
+    print("correlation of two range (bearing) errors of one landmark against the time between them")
+    for rec in recs:
+        t, ids, r, rt, eb = readings(rec)
+        e = r - rt
+        ok = np.abs(e) < 0.6
+        cells = []
+        for lo, hi in [(0, 0.5), (0.5, 2), (2, 5), (5, 20), (20, 100)]:
+            pairs = [[], [], [], []]
+            for i in np.unique(ids):
+                m = np.flatnonzero((ids == i) & ok)
+                gap = t[m][:, None] - t[m][None, :]
+                a, b = np.nonzero((gap > lo) & (gap <= hi))
+                for lst, v in zip(pairs, (e[m][a], e[m][b], eb[m][a], eb[m][b]), strict=True):
+                    lst.append(v)
+            ra, rb, ba, bb = (np.concatenate(p) for p in pairs)
+            cells.append(f"{lo}-{hi} s: {np.corrcoef(ra, rb)[0, 1]:.2f} ({np.corrcoef(ba, bb)[0, 1]:.2f})")
+        print(f"{rec.metadata['robot']:>5}  " + " | ".join(cells))
+    print()
     print(
-        "commands vs truth (0.02 s grid): lag maximizing correlation, true/commanded scale, peak correlation;"
+        "commands vs truth (0.02 s grid): the lag maximizing the correlation of the true and commanded rate,"
     )
-    print("correlation time (1/e) of the rate error w_true - k w_cmd(t - lag); error std")
-    print(
-        "robot  v_lag_s  v_scale  v_corr  w_lag_s  w_scale  w_corr  w_err_tau_s  w_err_std  v_err_tau_s  v_err_std"
-    )
+    print("the true/commanded scale at that lag, the peak correlation, for the speed v and the turn rate w")
+    print("robot  v_lag_s  v_scale  v_corr  w_lag_s  w_scale  w_corr")
+    lags = {}
     for rec in recs:
         t, vt, wt, vc, wc = velocities(rec)
         lv, kv, cv = lag_and_scale(vt, vc)
         lw, kw, cw = lag_and_scale(wt, wc)
-        sv, sw = int(round(lv / GRID)), int(round(lw / GRID))
-        ew = wt[sw:] - kw * wc[: len(wc) - sw]
-        ev = vt[sv:] - kv * vc[: len(vc) - sv]
-        print(
-            f"{rec.metadata['robot']:>5}  {lv:.2f}     {kv:.3f}    {cv:.3f}   {lw:.2f}     {kw:.3f}    {cw:.3f}   "
-            f"{correlation_time(ew):.2f}         {np.std(ew):.3f}      {correlation_time(ev):.2f}         {np.std(ev):.3f}"
-        )
+        lags[rec.metadata["robot"]] = lw
+        print(f"{rec.metadata['robot']:>5}  " + "  ".join(f"{c:7.3f}" for c in (lv, kv, cv, lw, kw, cw)))
+    print()
+    print("integrated command errors over windows of T s (lag applied, scale fitted per window length):")
+    print(
+        "std of the heading change error [rad] and of the distance error [m]; a random walk grows as sqrt(T)"
+    )
+    for rec in recs:
+        t, vt, wt, vc, wc = velocities(rec)
+        shift = int(round(lags[rec.metadata["robot"]] / GRID))
+        cells = []
+        for T in (0.1, 0.5, 1.0, 2.0, 5.0, 10.0):
+            n = int(round(T / GRID))
+            a = np.arange(0, len(wc) - shift - n - 1, n)
+            d_true = _window(wt, a + shift, n), _window(vt, a + shift, n)
+            d_cmd = _window(wc, a, n), _window(vc, a, n)
+            sd = [np.std(x - (x @ c / (c @ c)) * c) for x, c in zip(d_true, d_cmd, strict=True)]
+            cells.append(f"T={T:g}: {sd[0]:.3f} {sd[1]:.3f}")
+        print(f"{rec.metadata['robot']:>5}  " + " | ".join(cells))
+
+
+def _window(rate, start, n):
+    """Integrals [rate * s] of a rate on the grid over windows of n samples from ``start``."""
+    c = np.concatenate([[0.0], np.cumsum(rate)]) * GRID
+    return c[start + n] - c[start]
 
 
 if __name__ == "__main__":
