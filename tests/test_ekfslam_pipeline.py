@@ -87,3 +87,20 @@ def test_loop_closures_are_peaks_of_the_position_sigma_that_collapse():
     assert c["sigma_peak_m"] == pytest.approx(2.0) and c["sigma_after_m"] == pytest.approx(0.3)
     assert c["error_before_m"] == 1.5 and c["error_after_m"] == 0.25
     assert section.tables[0][1][:2] == ["100", "106"]
+
+
+def test_mrclam1_excerpt_scores_the_map_without_robot_truth(data, tmp_path):
+    """Dataset1 has no robot truth: the map alone is scored and drawn aligned to the surveyed landmarks."""
+    rec = load_recording(data / "mrclam" / "MRCLAM_Dataset1", robot=1)
+    assert rec.groundtruth is None
+    rec = rec.between(rec.span[0], rec.span[0] + 150.0)
+    out = tmp_path / "d1"
+    m = runner.run(PIPELINE, rec, {}, out, dataset="mrclam1")
+    assert "ate_aligned_rmse_m" not in m and m["landmarks_scored"] >= 8
+    errors = m["landmark_errors_m"]
+    assert len(errors) == m["landmarks_scored"]
+    assert m["landmark_rmse_m"] == pytest.approx(np.sqrt(np.mean(np.square(list(errors.values())))), abs=1e-4)
+    # 11 and 17 are exchanged in Dataset1's survey (evidence/slam.py); the rest is mapped to centimetres
+    assert all(e < 0.3 for k, e in errors.items() if k not in ("11", "17"))
+    assert (out / "slam_aligned.png").stat().st_size > 0
+    assert "surveyed landmarks" in (out / "report.html").read_text()

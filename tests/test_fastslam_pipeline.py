@@ -49,3 +49,16 @@ def test_cli_run_and_bad_settings(data, tmp_path):
         ]
     )
     assert code == 2
+
+
+def test_victoria_park_excerpt_prunes_spurious_landmarks(data, tmp_path):
+    rec = load_recording(data / "victoria_park")
+    rec = rec.between(rec.span[0], rec.span[0] + 60.0)
+    m = runner.run(PIPELINE, rec, {"particles": 30}, tmp_path / "vp", dataset="vp", report=False)
+    c = m["counters"]
+    assert m["profile"]["association"] == "unknown"
+    assert c["removed"] > 0.1 * c["new"]  # tentative trees that the laser then missed are dropped
+    assert 20 < c["landmarks"] < c["new"]  # the map written holds the confirmed ones
+    assert m["gnss_rmse_m"] < 3.5 and m["gnss_fixes_scored"] > 150
+    rows = list(csv.DictReader(open(tmp_path / "vp" / "landmarks.csv")))
+    assert len(rows) == c["landmarks"]
