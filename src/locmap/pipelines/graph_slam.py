@@ -171,9 +171,16 @@ def solve_graph(graph: PoseGraph, settings: dict) -> tuple[GraphProblem, Solutio
 
 
 def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> Result:
-    """Optimize the graph named by ``rec.metadata["graph"]`` (see ``graph_recording``)."""
+    """Optimize the graph named by ``rec.metadata["graph"]`` (see ``graph_recording``), or for a recording
+    with streams the graph of its odometry and landmark readings (``graph_slam_recording``)."""
     if "graph" not in rec.metadata:
-        raise SettingsError("graph-slam runs on a pose-graph file (g2o, TORO or GTSAM text), not a recording")
+        if not rec.streams:
+            raise SettingsError(
+                f"recording {rec.name!r} has no streams and names no pose-graph file (g2o, TORO, GTSAM text)"
+            )
+        from .graph_slam_recording import run as run_recording
+
+        return run_recording(rec, settings, rng, progress)
     graph = load_graph(rec.metadata["graph"])
     problem, solution, solve_s = solve_graph(graph, settings)
     values = solution.values
@@ -218,10 +225,15 @@ def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> R
     )
 
 
-def _kernel(settings: dict) -> Kernel | None:
-    if settings["kernel"] in (None, "none"):
+def _kernel(settings: dict, default: str = "none", default_scale: float = 1.0) -> Kernel | None:
+    """The robust kernel the settings name, ``default`` (and ``default_scale``) where they leave it null."""
+    name = default if settings["kernel"] is None else settings["kernel"]
+    if name == "none":
         return None
-    return Kernel(settings["kernel"], float(settings["kernel_scale"]))
+    scale = default_scale if settings["kernel_scale"] is None else settings["kernel_scale"]
+    if isinstance(scale, bool) or not isinstance(scale, int | float):
+        raise SettingsError(f"setting kernel_scale must be a number, got {scale!r}")
+    return Kernel(name, float(scale))
 
 
 def _anchor(poses, graph: PoseGraph, pose_ids, root: int):
@@ -246,7 +258,7 @@ def _anchor(poses, graph: PoseGraph, pose_ids, root: int):
 
 PIPELINE = Pipeline(
     "graph-slam",
-    "Pose(-landmark) graph optimization of a g2o/TORO/GTSAM file: sparse Gauss-Newton / Levenberg-Marquardt",
+    "Pose(-landmark) graph SLAM of a g2o/TORO/GTSAM file or a recording: sparse Gauss-Newton / LM",
     settings=(
         Setting("init", "auto", "", "initial guess: auto (LAGO 2-D, chordal 3-D), file, tree"),
         Setting(
@@ -255,9 +267,16 @@ PIPELINE = Pipeline(
             "",
             "gn-lm (Gauss-Newton steps, then Levenberg-Marquardt from the best), lm, gn (Gauss-Newton)",
         ),
-        Setting("kernel", "none", "", "robust kernel: none, huber, cauchy"),
-        Setting("kernel_scale", 1.0, "", "kernel threshold on sqrt(e^T Omega e)"),
+        Setting("kernel", None, "", "robust kernel: none, huber, cauchy (null: none for files, huber else)"),
+        Setting("kernel_scale", None, "", "kernel threshold on sqrt(e^T Omega e) (null: 1 files, 3 else)"),
         Setting("max_iterations", 100, "", "most linearizations"),
+        Setting("mode", "batch", "", "recordings: batch (one solve at the end) or online (sliding windows)"),
+        Setting("window", 30, "", "recordings, online: keyframes relinearized per update"),
+        Setting("solve_every", 1.0, "s", "recordings, online: data time between window updates"),
+        Setting("keyframe_dt", 1.0, "s", "recordings: a keyframe at least this often while moving"),
+        Setting("range_std", None, "m", "recordings: range noise (null: ekf-slam's landmarks profile)"),
+        Setting("bearing_std", None, "rad", "recordings: bearing noise (null: ekf-slam's landmarks profile)"),
+        Setting("alpha", None, "", "recordings: unicycle input noise (null: ekf-slam's landmarks profile)"),
         Setting(
             "rel_tol", 1e-5, "", "stop when the chi-square falls by less than this fraction (GTSAM's default)"
         ),

@@ -1,0 +1,191 @@
+"""``graph-slam`` on a recording: a pose-landmark graph from its odometry and landmark readings (known
+association by id), solved in batch or online in sliding windows (``locmap.slam.graph.incremental``).
+
+Keyframes are taken at every reading epoch (the readings attach to the pose at their time) and at least every
+``keyframe_dt`` s of motion; the odometry between keyframes (MR.CLAM: the commanded velocities held between
+commands) is integrated with the motion model, its covariance from the ``alpha`` input noise. The map frame is
+the start pose. ``mode=batch`` solves the whole graph once at the end; ``mode=online`` re-solves the last
+``window`` keyframes and their landmarks every ``solve_every`` s of data and reports those online estimates
+(each keyframe's pose right after its update) as the trajectory, the map from a final batch solve, and
+``realtime_factor``, the data's duration over the time spent building and solving. Scores as ``ekf-slam``'s
+(``ate_aligned_rmse_m``, ``landmark_rmse_m`` after alignment); landmarks.csv has each landmark's marginal
+covariance and optimized.g2o the graph (keyframe poses under ids 0..N-1, landmarks after them).
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from ..data.formats.g2o import format_g2o
+from ..data.formats.posegraph import PoseGraph
+from ..data.recording import Recording
+from ..errors import SettingsError
+from ..slam.graph.incremental import GraphBuilder, solve_all, solve_window
+from ..slam.graph.solver import marginals
+from .base import Result
+from .ekf_slam import PROFILES, Motion, evaluate, landmarks_csv, readings
+from .graph_slam import GraphProblem, _kernel, optimized_graph
+from .odometry import walk
+
+MODES = ("batch", "online")
+
+
+def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> Result:
+    """Build and solve the graph of ``rec``; see the module docstring."""
+    if "landmarks" not in rec:
+        raise SettingsError(
+            f"recording {rec.name!r}: graph-slam needs a landmarks stream with ids (known association)"
+        )
+    mode = settings["mode"]
+    if mode not in MODES:
+        raise SettingsError(f"mode must be one of {MODES}, got {mode!r}")
+    s = dict(PROFILES["landmarks"])
+    for key in ("range_std", "bearing_std", "alpha"):
+        if settings[key] is not None:
+            s[key] = settings[key]
+    for key in ("range_std", "bearing_std", "keyframe_dt", "solve_every"):
+        value = s.get(key, settings[key])
+        if isinstance(value, bool) or not isinstance(value, int | float) or not value > 0:
+            raise SettingsError(f"setting {key} must be a positive number, got {value!r}")
+    motion = Motion(rec, s)
+    R = np.diag([float(s["range_std"]) ** 2, float(s["bearing_std"]) ** 2])
+    kernel = _kernel(settings, "huber", 3.0)
+    options = dict(method=settings["method"], kernel=kernel, rel_tol=float(settings["rel_tol"]))
+    window, every, kf_dt = (
+        int(settings["window"]),
+        float(settings["solve_every"]),
+        float(settings["keyframe_dt"]),
+    )
+    online = mode == "online"
+    builder = GraphBuilder()
+    counters = dict.fromkeys(("readings", "unknown_ids", "window_solves"), 0)
+    online_t, online_pose = [], []
+    last_kf, last_solve, moved = -np.inf, -np.inf, False
+    start = time.perf_counter()
+    for step in progress(_epochs(rec, motion.stream), desc="graph-slam"):
+        t, kind = step[0], step[1]
+        if kind == "move":
+            u, U = motion.step(step[2])
+            builder.move(motion.model, u, U)
+            moved = True
+            if t - last_kf < kf_dt:
+                continue
+            labels, Z = np.zeros(0, dtype=np.int64), np.zeros((0, 2))
+        else:
+            labels, Z = step[2]
+            counters["readings"] += len(Z)
+            known = labels >= 0
+            counters["unknown_ids"] += int(np.count_nonzero(~known))
+            labels, Z = labels[known], Z[known]
+        if moved or not builder.times:
+            builder.keyframe(t)
+            last_kf, moved = t, False
+        if len(Z):
+            builder.observe(labels, Z, R)
+        if online and t - last_solve >= every:
+            if solve_window(builder, window, max_iterations=int(settings["max_iterations"]), **options):
+                counters["window_solves"] += 1
+            last_solve = t
+        if online:
+            online_t.append(t)
+            online_pose.append(builder.current)
+    if len(builder.poses) < 2 or not builder.points:
+        raise SettingsError(
+            f"recording {rec.name!r} has no odometry and landmark readings to build a graph from"
+        )
+    online_s = time.perf_counter() - start
+    solve_start = time.perf_counter()
+    solution = solve_all(builder, max_iterations=int(settings["max_iterations"]), **options)
+    solve_s = time.perf_counter() - solve_start
+    factors, values = builder.factors(), builder.values()
+    ids = np.array(builder.landmark_ids, dtype=np.int64)
+    cov = marginals(factors, values, points=range(len(ids)), fixed=(0,), kernel=kernel).points
+    t_kf = np.array(builder.times)
+    if online:
+        # an online estimate per epoch; several epochs share a keyframe time: keep the last of each
+        t_est, pose = np.array(online_t), np.array(online_pose)
+        keep = np.r_[np.diff(t_est) > 0, True]
+        t_est, pose = t_est[keep], pose[keep]
+    else:
+        t_est, pose = t_kf, values.poses
+    extra, sections = evaluate(rec, t_est, pose, ids, values.points, 10.0)
+    duration = float(t_kf[-1] - t_kf[0])
+    extra.update(
+        mode=mode,
+        initial_cost=solution.initial_cost,
+        final_cost=solution.cost,
+        iterations=solution.iterations,
+        converged=solution.converged,
+        solve_s=solve_s,
+        profile={k: s[k] for k in ("range_std", "bearing_std", "alpha")},
+    )
+    if online:
+        extra["online_s"] = online_s
+        extra["online_realtime_factor"] = duration / online_s
+        batch_eval, _ = evaluate(rec, t_kf, values.poses, ids, values.points, 10.0)
+        extra["batch_ate_aligned_rmse_m"] = batch_eval.get("ate_aligned_rmse_m")
+    counters.update(keyframes=len(t_kf), landmarks=len(ids), sightings=len(factors[1].keys))
+    return Result(
+        t_est,
+        pose,
+        np.zeros((len(t_est), 3, 3)),
+        counters=counters,
+        sections=sections,
+        files={
+            "landmarks.csv": landmarks_csv(ids, values.points, cov),
+            "optimized.g2o": format_g2o(_pose_graph(factors, values, ids)).encode("ascii"),
+        },
+        extra_metrics=extra,
+    )
+
+
+def _epochs(rec: Recording, odometry: str):
+    """(t, "move", step) for odometry and (t, "read", (ids, Z)) per reading epoch (all readings of one time
+    together), in time order."""
+    stream = rec["landmarks"]
+    pending, pending_t = [], None
+    for step in walk(rec, odometry, ("landmarks",)):
+        if step.u is None:
+            if pending and step.t != pending_t:
+                yield pending_t, "read", _gather(stream, pending)
+                pending = []
+            pending.append(step.index)
+            pending_t = step.t
+            continue
+        if pending:
+            yield pending_t, "read", _gather(stream, pending)
+            pending = []
+        yield step.t, "move", step
+    if pending:
+        yield pending_t, "read", _gather(stream, pending)
+
+
+def _gather(stream, rows):
+    parts = [readings(stream, i) for i in rows]
+    return np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts])
+
+
+def _pose_graph(factors, values, ids) -> PoseGraph:
+    """The graph as g2o holds it (``graph_slam.optimized_graph``): keyframes 0..N-1, landmark id k as vertex
+    N + k, sightings as EDGE_SE2_XY."""
+    n = len(values.poses)
+    between, sights = factors[0], factors[1]
+    pose_ids, mark_ids = np.arange(n), n + ids
+    graph = PoseGraph(
+        2,
+        pose_ids,
+        values.poses,
+        between.keys,
+        between.measurement,
+        between.information,
+        fixed=np.array([0]),
+        landmark_ids=mark_ids,
+        landmarks=values.points,
+        landmark_edge_ids=np.column_stack([sights.keys[:, 0], mark_ids[sights.keys[:, 1]]]),
+        landmark_measurements=sights.measurement,
+        landmark_information=sights.information,
+        landmark_kind="bearing_range",
+    )
+    return optimized_graph(graph, GraphProblem(factors, values, np.array([0]), pose_ids, mark_ids), values)

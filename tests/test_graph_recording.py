@@ -1,0 +1,116 @@
+"""graph-slam on recordings: the odometry factor's covariance against Monte Carlo, windowed solves against
+the batch optimum, and MR.CLAM 7 excerpts against Vicon and the surveyed map (batch and online)."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from locmap.data.datasets import load_recording
+from locmap.data.formats.posegraph import read_graph
+from locmap.models.motion import Unicycle
+from locmap.pipelines import runner
+from locmap.pipelines.dead_reckoning import PIPELINE as DEAD_RECKONING
+from locmap.pipelines.ekf_slam import evaluate
+from locmap.pipelines.graph_slam import PIPELINE
+from locmap.slam.graph.incremental import GraphBuilder, solve_all, solve_window
+
+
+def test_between_factor_matches_monte_carlo_and_closed_form():
+    model = Unicycle()
+    rng = np.random.default_rng(3)
+    u = np.tile([0.05, 0.02], (40, 1))
+    U = np.diag([1e-4, 4e-4])
+    b = GraphBuilder()
+    b.keyframe(0.0)
+    for k in range(len(u)):
+        b.move(model, u[k], U)
+    b.keyframe(1.0)
+    between = b.factors()[0]
+    z = between.measurement[0]
+    # a constant-curvature arc: 2 m along, 0.8 rad of turning
+    radius = 2.0 / 0.8
+    np.testing.assert_allclose(z, [radius * np.sin(0.8), radius * (1 - np.cos(0.8)), 0.8], atol=1e-9)
+    # the factor's covariance against 4000 noisy runs, both of the Log error e = [R_z^T (t - t_z), dtheta]
+    x = np.zeros((4000, 3))
+    for k in range(len(u)):
+        x = model.f(x, u[k] + rng.multivariate_normal(np.zeros(2), U, size=len(x)))
+    c, s = np.cos(z[2]), np.sin(z[2])
+    d = x - z
+    e = np.column_stack([c * d[:, 0] + s * d[:, 1], -s * d[:, 0] + c * d[:, 1], d[:, 2]])
+    cov = np.linalg.inv(between.information[0])
+    sample = np.cov(e.T)
+    # sampling error of a covariance from 4000 draws: about 2 / sqrt(4000) = 3% of each variance
+    np.testing.assert_allclose(np.diag(sample), np.diag(cov), rtol=0.1)
+    corr = sample[0, 1] / np.sqrt(sample[0, 0] * sample[1, 1])
+    assert corr == pytest.approx(cov[0, 1] / np.sqrt(cov[0, 0] * cov[1, 1]), abs=0.05)
+
+
+@pytest.fixture(scope="module")
+def excerpt(data):
+    rec = load_recording(data / "mrclam" / "MRCLAM_Dataset7", robot=1)
+    t0 = rec.span[0] + 100.0
+    return rec.between(t0, t0 + 300.0)
+
+
+@pytest.fixture(scope="module")
+def dead_reckoning_ate(excerpt, tmp_path_factory):
+    """The aligned ATE [m] of dead reckoning on the same commands (the graph's initial guess)."""
+    out = tmp_path_factory.mktemp("dr") / "run"
+    runner.run(DEAD_RECKONING, excerpt, {}, out, dataset="mrclam7", report=False)
+    est = np.load(out / "estimate.npz")
+    return evaluate(excerpt, est["t"], est["mean"], np.zeros(0, np.int64), np.zeros((0, 2)), 10.0)[0][
+        "ate_aligned_rmse_m"
+    ]
+
+
+def test_a_window_over_the_whole_graph_is_the_batch_solve(excerpt):
+    excerpt = excerpt.between(excerpt.span[0], excerpt.span[0] + 100.0)
+    from locmap.pipelines.ekf_slam import PROFILES, Motion
+    from locmap.pipelines.graph_slam_recording import _epochs
+
+    motion = Motion(excerpt, PROFILES["landmarks"])
+    R = np.diag([0.15**2, 0.05**2])
+    builders = [GraphBuilder(), GraphBuilder()]
+    for t, kind, item in _epochs(excerpt, motion.stream):
+        for b in builders:
+            if kind == "move":
+                b.move(motion.model, *motion.step(item))
+            else:
+                b.keyframe(t)
+                b.observe(*item, R)
+    whole = solve_all(builders[0], method="lm", rel_tol=1e-9, max_iterations=200)
+    window = solve_window(builders[1], len(builders[1].poses), method="lm", rel_tol=1e-9, max_iterations=200)
+    assert whole.converged and window.converged
+    assert window.cost == pytest.approx(whole.cost, rel=1e-6)
+    np.testing.assert_allclose(builders[1].values().points, builders[0].values().points, atol=1e-4)
+    # a short window holds the older poses: it changes only the newest keyframes
+    before = np.array(builders[1].poses)
+    builders[1].poses[-1] = builders[1].poses[-1] + [0.3, 0.0, 0.0]
+    solve_window(builders[1], 5, method="gn-lm")
+    after = np.array(builders[1].poses)
+    np.testing.assert_array_equal(after[:-5], before[:-5])
+    np.testing.assert_allclose(after[-1], before[-1], atol=0.05)
+
+
+@pytest.mark.parametrize("mode", ["batch", "online"])
+def test_graph_slam_on_a_mrclam7_excerpt(excerpt, dead_reckoning_ate, tmp_path, mode):
+    out = tmp_path / mode
+    metrics = runner.run(PIPELINE, excerpt, {"mode": mode}, out, dataset="mrclam7", report=False)
+    written = json.loads((out / "metrics.json").read_text())
+    assert written["landmark_rmse_m"] == pytest.approx(metrics["landmark_rmse_m"])
+    assert metrics["converged"]
+    # five minutes of dead reckoning drift by 0.8 m (aligned); the graph's landmarks pull it back
+    assert dead_reckoning_ate > 0.6
+    assert metrics["ate_aligned_rmse_m"] < 0.5 * dead_reckoning_ate
+    assert metrics["landmark_rmse_m"] < 0.3 and metrics["landmarks_scored"] == 15
+    rows = np.loadtxt(out / "landmarks.csv", delimiter=",", skiprows=1, ndmin=2)
+    assert len(rows) == 15 and np.all(rows[:, 3] > 0) and np.all(rows[:, 5] > 0)
+    graph = read_graph(out / "optimized.g2o")
+    assert len(graph.ids) == metrics["counters"]["keyframes"]
+    assert len(graph.landmark_edge_ids) == metrics["counters"]["sightings"]
+    if mode == "online":
+        assert metrics["online_realtime_factor"] > 1.0
+        assert metrics["counters"]["window_solves"] > 200
