@@ -3,12 +3,13 @@
 A motion model brings its noise in input space: x' = f(x, u + w), w ~ N(0, U), so the predicted covariance is
 P' = F P F^T + G U G^T + Q with F = df/dx and G = df/du at (x, u); ``Q`` adds noise directly in state space.
 The update is the Kalman update (12.26)-(12.30) with H = dh/dx. Its covariance is by default the short form
-P+ = P - K S K^T, evaluated as P - M M^T with M = P H^T L^-T and S = L L^T (so the result is exactly symmetric
-and costs one product), with closed-form Cholesky factors for the 1- and 2-dimensional measurements of the
-usual sensors; ``form="joseph"`` gives P+ = (I - K H) P (I - K H)^T + K R K^T instead. The two are equal for
-the optimal gain K = P H^T S^-1 used here; Joseph's is a sum of positive semidefinite terms and first-order
-insensitive to errors in K, so it is preferable when a measurement is far more precise than the prior
-(R << H P H^T, where the short form subtracts nearly equal numbers and can lose positive definiteness).
+P+ = P - K S K^T, evaluated as P - K (P H^T)^T (one product: K S = P H^T), with S^-1, the NIS and log det S
+in closed form for the 1- and 2-dimensional measurements of the usual sensors (no ``np.linalg`` call);
+``form="joseph"`` gives P+ = (I - K H) P (I - K H)^T + K R K^T instead. The two are equal for the optimal
+gain K = P H^T S^-1 used here; Joseph's is a sum of positive semidefinite terms and first-order insensitive
+to errors in K, so it is preferable when a measurement is far more precise than the prior (R << H P H^T,
+where the short form subtracts nearly equal numbers and can lose positive definiteness) or when P is badly
+conditioned. Neither form forces symmetry: both stay symmetric to rounding, as filterpy's.
 Models follow ``locmap.estimation.interfaces``; a model without analytic Jacobians is linearized by central
 differences. Per-step work does only cheap shape checks.
 """
@@ -39,30 +40,39 @@ def predict(belief: Gaussian, model, u=None, u_cov=None, Q=None) -> Gaussian:
     x, P = belief.mean, belief.cov
     n = x.shape[0]
     if u is not None:
-        u = np.asarray(u, dtype=float)
+        u = np.asarray(u, float)
     elif u_cov is not None:
         raise InputError("u_cov needs the input u")
-    x_new = np.asarray(model.f(x, u), dtype=float)
-    if x_new.shape != (n,):
-        raise InputError(f"model.f returned shape {x_new.shape}, expected ({n},)")
-    F, G = _motion_jacobians(model, x, u, u_cov is not None)
-    if F.shape != (n, n):
-        raise InputError(f"the motion Jacobian F has shape {F.shape}, expected ({n}, {n})")
+    x_new = np.asarray(model.f(x, u), float)
+    own = getattr(model, "jacobians", None)
+    if own is not None:
+        F, G = own(x, u)
+        F, G = np.asarray(F, float), np.asarray(G, float)
+    else:
+        F, G = _numerical_motion_jacobians(model, x, u, u_cov is not None)
+    if x_new.shape != (n,) or F.shape != (n, n):
+        raise InputError(
+            f"model.f returned shape {x_new.shape} and the motion Jacobian F {F.shape}, expected ({n},) and "
+            f"({n}, {n})"
+        )
     P_new = F.dot(P).dot(F.T)
     if u_cov is not None:
-        U = np.asarray(u_cov, dtype=float)
+        U = np.asarray(u_cov, float)
         m = u.shape[0]
-        if U.shape != (m, m):
-            raise InputError(f"u_cov must have shape ({m}, {m}), got {U.shape}")
-        if G.shape != (n, m):
-            raise InputError(f"the input Jacobian G has shape {G.shape}, expected ({n}, {m})")
+        if U.shape != (m, m) or G.shape != (n, m):
+            raise InputError(
+                f"u_cov must have shape ({m}, {m}) and the input Jacobian G ({n}, {m}), got {U.shape} "
+                f"and {G.shape}"
+            )
         P_new += G.dot(U).dot(G.T)
     if Q is not None:
-        Q = np.asarray(Q, dtype=float)
+        Q = np.asarray(Q, float)
         if Q.shape != (n, n):
             raise InputError(f"Q must have shape ({n}, {n}), got {Q.shape}")
         P_new += Q
-    return Gaussian._trusted(x_new, P_new)
+    g = _new(Gaussian)
+    g.__dict__.update(mean=x_new, cov=P_new)
+    return g
 
 
 def update(
@@ -77,12 +87,15 @@ def update(
     ``info.accepted`` is False.
     """
     x = belief.mean
-    z = np.asarray(z, dtype=float)
-    zhat = np.asarray(model.h(x), dtype=float)
+    z = np.asarray(z, float)
+    zhat = np.asarray(model.h(x), float)
     if z.ndim != 1 or z.shape != zhat.shape:
         raise InputError(f"z must have shape {zhat.shape} (the shape of h(x)), got {z.shape}")
-    H = _measurement_jacobian(model, x)
-    return _correct(belief, residual(model, z, zhat), H, R, model, gate, form)
+    own = getattr(model, "jacobian", None)
+    H = np.asarray(own(x), float) if own is not None else _numerical_measurement_jacobian(model, x)
+    own = getattr(model, "residual", None)
+    nu = own(z, zhat) if own is not None else z - zhat
+    return _correct(belief, nu, H, R, model, gate, form)
 
 
 def update_batch(
@@ -108,7 +121,10 @@ def update_batch(
         if z.ndim != 1 or z.shape != zhat.shape:
             raise InputError(f"zs[{i}] must have shape {zhat.shape} (the shape of h(x)), got {z.shape}")
         nus.append(residual(model, z, zhat))
-        Hs.append(_measurement_jacobian(model, x))
+        own = getattr(model, "jacobian", None)
+        Hs.append(
+            np.asarray(own(x), dtype=float) if own is not None else _numerical_measurement_jacobian(model, x)
+        )
     sizes = [nu.shape[0] for nu in nus]
     R = np.zeros((sum(sizes), sum(sizes)))
     start = 0
@@ -196,101 +212,96 @@ def _evaluate(fun_or_array, x, u):
     return fun_or_array(x, u) if callable(fun_or_array) else fun_or_array
 
 
-def _motion_jacobians(model, x, u, need_G: bool):
-    own = getattr(model, "jacobians", None)
-    if own is not None:
-        F, G = own(x, u)
-        return np.asarray(F, dtype=float), np.asarray(G, dtype=float)
+def _numerical_motion_jacobians(model, x, u, need_G: bool):
     state_diff = lambda a, b: normalize(model, a - b)
     F = numerical_jacobian(lambda xx: model.f(xx, u), x, diff=state_diff)
     G = numerical_jacobian(lambda uu: model.f(x, uu), u, diff=state_diff) if need_G else None
     return F, G
 
 
-def _measurement_jacobian(model, x):
-    own = getattr(model, "jacobian", None)
-    if own is not None:
-        return np.asarray(own(x), dtype=float)
+def _numerical_measurement_jacobian(model, x):
     return numerical_jacobian(model.h, x, diff=lambda a, b: residual(model, a, b))
 
 
 def _correct(belief: Gaussian, nu, H, R, model, gate, form):
     """The Kalman correction for an innovation ``nu`` with Jacobian ``H`` and noise ``R``.
 
-    With S = L L^T and M = P H^T L^-T: K = M L^-1, the NIS is |L^-1 nu|^2, log det S = 2 sum log diag L,
-    and K S K^T = M M^T, which numpy evaluates as a symmetric rank-k product (so P - M M^T is exactly
-    symmetric when P is). ``ndarray.dot`` rather than ``@``: for these small matrices it has a third of the
-    matmul overhead; every numpy call here costs about half a microsecond, so there are few of them.
+    ``ndarray.dot`` rather than ``@``: for these small matrices it has a third of the matmul overhead. Every
+    numpy call here costs about half a microsecond, so there are few of them; the 2x2 arithmetic is on floats.
     """
     x, P = belief.mean, belief.cov
     n, k = x.shape[0], nu.shape[0]
-    if H.shape != (k, n):
-        raise InputError(f"the measurement Jacobian H has shape {H.shape}, expected ({k}, {n})")
-    R = np.asarray(R, dtype=float)
-    if R.shape != (k, k):
-        raise InputError(f"R must have shape ({k}, {k}), got {R.shape}")
-    joseph = form == "joseph"
-    if not joseph and form != "short":
+    R = np.asarray(R, float)
+    if H.shape != (k, n) or R.shape != (k, k):
+        raise InputError(
+            f"R must have shape ({k}, {k}) and the measurement Jacobian H ({k}, {n}), got {R.shape} "
+            f"and {H.shape}"
+        )
+    if form != "short" and form != "joseph":
         raise InputError(f"form must be 'short' or 'joseph', got {form!r}")
     PHt = P.dot(H.T)
     S = H.dot(PHt)
     S += R
-    LinvT, nis, logdet = _whiten(S, nu)
+    if k == 2:  # the usual range-bearing (or 2-D position) measurement: S^-1 = adj(S) / det S
+        (a, b), (_, d) = S.tolist()
+        det = a * d - b * b
+        if not (a > 0.0 and det > 0.0):
+            raise InputError(_NOT_PD)
+        n1, n2 = nu.tolist()
+        s11, s12, s22 = d / det, -b / det, a / det
+        nis = s11 * n1 * n1 + 2.0 * s12 * n1 * n2 + s22 * n2 * n2
+        logdet = math.log(det)
+        S_inv = np.array(((s11, s12), (s12, s22)))
+    else:
+        S_inv, nis, logdet = _inverse_nis_logdet(S, nu)
     if not math.isfinite(nis):
         raise InputError("the innovation is not finite (NaN or infinite values in z or the model's h)")
-    M = PHt.dot(LinvT)
-    K = M.dot(LinvT.T)
+    K = PHt.dot(S_inv)
     log_likelihood = -0.5 * (nis + logdet + k * _LOG_2PI)
     if gate is not None and nis > chi2_threshold(gate, k):
         return belief, _info(nu, S, K, nis, log_likelihood, False)
-    if joseph:
+    if form == "joseph":
         A = _eye(n) - K.dot(H)
         P_new = A.dot(P).dot(A.T) + K.dot(R).dot(K.T)
     else:
-        P_new = P - M.dot(M.T)
-    x_new = normalize(model, x + K.dot(nu))
-    return Gaussian._trusted(x_new, P_new), _info(nu, S, K, nis, log_likelihood, True)
+        P_new = P - K.dot(PHt.T)
+    x_new = K.dot(nu)
+    x_new += x
+    own = getattr(model, "normalize", None)
+    g = _new(Gaussian)
+    g.__dict__.update(mean=x_new if own is None else own(x_new), cov=P_new)
+    return g, _info(nu, S, K, nis, log_likelihood, True)
 
 
-def _whiten(S, nu):
-    """(L^-T, |L^-1 nu|^2, log det S) for the Cholesky factor S = L L^T; closed forms for k = 1 and 2.
+_NOT_PD = "the innovation covariance S = H P H^T + R is not positive definite (check R and P)"
+
+
+def _inverse_nis_logdet(S, nu):
+    """(S^-1, nu^T S^-1 nu, log det S) of a k != 2 measurement: closed form for k = 1, else by Cholesky.
 
     Raises InputError when S is not positive definite.
     """
-    k = S.shape[0]
-    if k == 2:
-        (a, b), (_, d) = S.tolist()
-        if a > 0.0:
-            l11 = math.sqrt(a)
-            l21 = b / l11
-            q = d - l21 * l21
-            if q > 0.0:
-                l22 = math.sqrt(q)
-                i11, i22 = 1.0 / l11, 1.0 / l22
-                i21 = -l21 * i11 * i22
-                n1, n2 = nu.tolist()
-                w1, w2 = i11 * n1, i21 * n1 + i22 * n2
-                return np.array(((i11, i21), (0.0, i22))), w1 * w1 + w2 * w2, 2.0 * math.log(l11 * l22)
-    elif k == 1:
-        a = float(S[0, 0])
-        if a > 0.0:
-            i11 = 1.0 / math.sqrt(a)
-            w1 = i11 * float(nu[0])
-            return np.array(((i11,),)), w1 * w1, math.log(a)
-    else:
-        try:
-            L = np.linalg.cholesky(S)
-        except np.linalg.LinAlgError:
-            pass
-        else:
-            Linv = np.linalg.inv(L)
-            w = Linv.dot(nu)
-            return Linv.T, float(w.dot(w)), 2.0 * float(np.sum(np.log(np.diag(L))))
-    raise InputError("the innovation covariance S = H P H^T + R is not positive definite (check R and P)")
+    if S.shape[0] == 1:
+        s = float(S[0, 0])
+        if not s > 0.0:
+            raise InputError(_NOT_PD)
+        e = float(nu[0])
+        return np.array(((1.0 / s,),)), e * e / s, math.log(s)
+    try:
+        L = np.linalg.cholesky(S)
+    except np.linalg.LinAlgError:
+        raise InputError(_NOT_PD) from None
+    Linv = np.linalg.inv(L)
+    w = Linv.dot(nu)
+    return Linv.T.dot(Linv), float(w.dot(w)), 2.0 * float(np.sum(np.log(np.diag(L))))
 
 
 def _info(nu, S, K, nis, log_likelihood, accepted) -> UpdateInfo:
-    """UpdateInfo without the frozen dataclass's per-field ``__setattr__`` (a microsecond in the hot path)."""
+    """UpdateInfo without the frozen dataclass's per-field ``__setattr__`` (a microsecond in the hot path).
+
+    The step functions build their Gaussians the same way (valid by construction, as ``Gaussian._trusted``
+    at half its cost).
+    """
     info = _new(UpdateInfo)
     info.__dict__.update(innovation=nu, S=S, K=K, nis=nis, log_likelihood=log_likelihood, accepted=accepted)
     return info
