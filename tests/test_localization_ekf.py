@@ -40,18 +40,24 @@ def _run(pipeline, rec, **settings):
 def test_calibrated_step_jacobians_match_finite_differences():
     step = CommandCalibration().step(0.05)
     for x, u in [
-        ([1.0, -2.0, 0.3, 0.9, 0.8, 0.02], [0.01, 0.02]),
-        ([0, 0, 3.1, 1.1, 0.6, -0.1], [0.03, -0.4]),
+        ([1.0, -2.0, 0.3, 0.9, 0.8, 0.02, 0.5, 0.6], [0.01, 0.02]),
+        ([0, 0, 3.1, 1.1, 0.6, -0.1, 1.2, 0.5], [0.03, -0.4]),
+        ([0, 0, 3.1, 1.1, 0.6, -0.1, 1.2, 0.5], [0.0, -0.4]),  # in place: k_s
     ]:
         assert check_jacobians(step, np.array(x), np.array(u)).passed
 
 
 def test_calibrated_step_moves_by_the_scaled_command():
     step = CommandCalibration(bias_tau=1.0).step(0.5)
-    x = step.f(np.array([0.0, 0.0, 0.0, 0.5, 0.5, 0.2]), np.array([1.0, 0.0]))
+    x = step.f(np.array([0.0, 0.0, 0.0, 0.5, 0.5, 0.2, 0.3, 0.7]), np.array([1.0, 0.0]))
     # an arc of length 0.5 turning by 0.1: radius 5
     assert x[:3] == pytest.approx([5 * math.sin(0.1), 5 * (1 - math.cos(0.1)), 0.1])
     assert x[5] == pytest.approx(0.2 * math.exp(-0.5))
+    # turning at |omega| = 0.4 rad/s slows the speed by c_v |omega| = 0.12; in place k_s scales the turn
+    x = step.f(np.array([0.0, 0.0, 0.0, 1.0, 0.5, 0.0, 0.3, 0.7]), np.array([1.0, 0.2]))
+    assert x[2] == pytest.approx(0.1) and np.hypot(x[0], x[1]) == pytest.approx(0.88 * np.sinc(0.05 / np.pi))
+    x = step.f(np.array([0.0, 0.0, 0.0, 1.0, 0.5, 0.0, 0.3, 0.7]), np.array([0.0, 0.2]))
+    assert x[:3] == pytest.approx([0.0, 0.0, 0.14])
 
 
 def test_pose_from_landmarks_recovers_the_pose_from_exact_readings():

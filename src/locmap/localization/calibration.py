@@ -1,20 +1,23 @@
-"""Online calibration of commanded velocities: a unicycle whose speed and turn-rate scales are filter states.
+"""Online calibration of commanded velocities and of a range-bearing sensor, as filter states.
 
-Robots that log *commanded* velocities (MR.CLAM) move by something else: they turn at only a fraction of the
-commanded rate, with a delay, and with errors that persist for seconds. Inflating white input noise cannot
-describe that (the errors are correlated in time), so the state is augmented with the calibration
+Robots that log *commanded* velocities (MR.CLAM) move by something else. Against the Vicon truth
+(``evidence/localization_errors.py``) all five robots of Dataset7 act on a command about 0.2 s after it is
+logged, drive at the commanded speed when going straight but slower while turning (true/commanded speed 1.0,
+0.9, 0.8, 0.6 at |omega| of 0, 0.1, 0.2, 0.45 rad/s: about 1 - 0.85 |omega|), and turn at 0.8-0.9 of the
+commanded rate while moving but only 0.5-0.7 when turning in place. The state is augmented with that
+calibration,
 
-    x = [x, y, theta, k_v, k_w, b_w]     [m, m, rad, -, -, rad/s]
+    x = [x, y, theta, k_v, k_w, b_w, c_v, k_s]     [m, m, rad, -, -, rad/s, s/rad, -]
 
 and a step of length dt driven by the commanded increments u = [ds, dtheta] = [v dt, omega dt] moves the pose
 by the unicycle (``locmap.models.motion.Unicycle``) with the actual increments
 
-    ds_a = k_v ds,    dtheta_a = k_w dtheta + b_w dt,
+    ds_a = (k_v - c_v |dtheta| / dt) ds,    dtheta_a = k dtheta + b_w dt,   k = k_w moving, k_s in place,
 
-where k_v, k_w are random walks (slowly varying scales) and b_w a first-order Gauss-Markov turn-rate error,
-b_w' = a b_w + w_b, a = exp(-dt / tau_b), var(w_b) = sigma_b^2 (1 - a^2), stationary std sigma_b.
-A dead time of the drive (the robot acts on a command some 0.2 s after it is logged) is handled outside the
-model by shifting the command times.
+(in place: |ds| <= ``SPIN_SPEED`` dt), where k_v, k_w, c_v, k_s are random walks (slowly varying) and b_w a
+first-order Gauss-Markov turn-rate error, b_w' = a b_w + w_b, a = exp(-dt / tau_b), var(w_b) =
+sigma_b^2 (1 - a^2), stationary std sigma_b. The dead time is handled outside the model by shifting the
+command times.
 """
 
 from __future__ import annotations
@@ -28,14 +31,16 @@ from ..errors import InputError
 from ..geometry.angles import wrap
 from ..models.motion import Unicycle, wrap_heading
 
-STATE_LABELS = ("x", "y", "theta", "k_v", "k_w", "b_w")
+STATE_LABELS = ("x", "y", "theta", "k_v", "k_w", "b_w", "c_v", "k_s")
+SPIN_SPEED = 0.005  # m/s: a command slower than this turns in place
 
 
 @dataclass(frozen=True)
 class CommandCalibration:
     """The calibrated command model's noise: random-walk densities of the scales and the turn-rate error.
 
-    ``scale_walk`` = (q_v, q_w): standard deviations [1/sqrt(s)] of the random walks of k_v and k_w;
+    ``scale_walk`` = (q_v, q_w): standard deviations [1/sqrt(s)] of the random walks of k_v (and c_v
+    [s/rad]) and of k_w (and k_s);
     ``bias_std`` sigma_b [rad/s] and ``bias_tau`` tau_b [s] of the Gauss-Markov turn-rate error.
     """
 
@@ -59,10 +64,10 @@ class CommandCalibration:
         return CalibratedStep(self, float(dt))
 
     def Q(self, dt: float) -> np.ndarray:
-        """State-space process noise ``(6, 6)`` of one step: the scales' walks and the error's innovation."""
+        """State-space process noise ``(8, 8)`` of one step: the scales' walks and the error's innovation."""
         a = math.exp(-dt / self.bias_tau)
-        q_v, q_w = self.scale_walk
-        return np.diag([0.0, 0.0, 0.0, q_v * q_v * dt, q_w * q_w * dt, self.bias_std**2 * (1.0 - a * a)])
+        qv, qw = self.scale_walk[0] ** 2 * dt, self.scale_walk[1] ** 2 * dt
+        return np.diag([0.0, 0.0, 0.0, qv, qw, self.bias_std**2 * (1.0 - a * a), qv, qw])
 
 
 @dataclass(frozen=True)
@@ -73,28 +78,36 @@ class CalibratedStep:
     dt: float
 
     def f(self, x, u) -> np.ndarray:
-        """Next state(s) ``(..., 6)`` from states ``(..., 6)`` and commanded increments ``u`` (2,)."""
+        """Next state(s) ``(..., 8)`` from states ``(..., 8)`` and commanded increments ``u`` (2,)."""
         x = _state(x)
         u = np.asarray(u, dtype=float)
         out = np.array(x, dtype=float)
-        out[..., :3] = _UNICYCLE.f(x[..., :3], self._actual(x, u))
+        ds, dth = self._actual(x, u)
+        out[..., :3] = _UNICYCLE.f(x[..., :3], np.stack([ds, dth], axis=-1))
         out[..., 5] = x[..., 5] * self._decay
         return out
 
     def jacobians(self, x, u) -> tuple[np.ndarray, np.ndarray]:
-        """(F ``(6, 6)``, G ``(6, 2)``) at one state ``x`` (6,) and commanded increments ``u`` (2,)."""
+        """(F ``(8, 8)``, G ``(8, 2)``) at one state ``x`` (8,) and commanded increments ``u`` (2,)."""
         x = _state(x)
         u = np.asarray(u, dtype=float)
-        F3, G3 = _UNICYCLE.jacobians(x[:3], self._actual(x, u))
-        F = np.eye(6)
+        ds_a, dth_a = self._actual(x, u)
+        F3, G3 = _UNICYCLE.jacobians(x[:3], np.array([ds_a, dth_a]))
+        rate = abs(u[1]) / self.dt if self.dt > 0 else 0.0
+        speed = u[0] / self.dt if self.dt > 0 else 0.0
+        moving = self._moving(u)
+        F = np.eye(8)
         F[:3, :3] = F3
         F[:3, 3] = G3[:, 0] * u[0]
-        F[:3, 4] = G3[:, 1] * u[1]
+        F[:3, 6] = -G3[:, 0] * rate * u[0]
+        F[:3, 4] = G3[:, 1] * u[1] * moving
+        F[:3, 7] = G3[:, 1] * u[1] * (1.0 - moving)
         F[:3, 5] = G3[:, 1] * self.dt
         F[5, 5] = self._decay
-        G = np.zeros((6, 2))
-        G[:3, 0] = G3[:, 0] * x[3]
-        G[:3, 1] = G3[:, 1] * x[4]
+        k = x[4] if moving else x[7]
+        A = np.array([[x[3] - x[6] * rate, -x[6] * math.copysign(1.0, u[1]) * speed], [0.0, k]])
+        G = np.zeros((8, 2))
+        G[:3] = G3 @ A
         return F, G
 
     def normalize(self, x) -> np.ndarray:
@@ -105,9 +118,14 @@ class CalibratedStep:
     def _decay(self) -> float:
         return math.exp(-self.dt / self.calibration.bias_tau)
 
-    def _actual(self, x, u) -> np.ndarray:
-        """Actual increments [k_v ds, k_w dtheta + b_w dt] ``(..., 2)``."""
-        return np.stack([x[..., 3] * u[0], x[..., 4] * u[1] + x[..., 5] * self.dt], axis=-1)
+    def _moving(self, u) -> float:
+        return 1.0 if abs(u[0]) > SPIN_SPEED * self.dt else 0.0
+
+    def _actual(self, x, u) -> tuple[np.ndarray, np.ndarray]:
+        """Actual increments (ds_a, dtheta_a), each ``(...)``."""
+        rate = abs(u[1]) / self.dt if self.dt > 0 else 0.0
+        k = x[..., 4] if self._moving(u) else x[..., 7]
+        return (x[..., 3] - x[..., 6] * rate) * u[0], k * u[1] + x[..., 5] * self.dt
 
 
 _UNICYCLE = Unicycle()
@@ -115,13 +133,13 @@ _UNICYCLE = Unicycle()
 
 def _state(x) -> np.ndarray:
     x = np.asarray(x, dtype=float)
-    if x.ndim == 0 or x.shape[-1] != 6:
+    if x.ndim == 0 or x.shape[-1] != 8:
         raise InputError(f"x must have shape (..., 6) ({', '.join(STATE_LABELS)}), got {x.shape}")
     return x
 
 
 SENSOR_LABELS = ("s_r", "o_r", "b_b")
-N_COMMAND = 6  # pose and command calibration, STATE_LABELS
+N_COMMAND = len(STATE_LABELS)  # pose and command calibration
 N_FIXED = N_COMMAND + len(SENSOR_LABELS)  # then one range error per landmark
 
 
@@ -171,9 +189,9 @@ class SensorCalibration:
 
 @dataclass(frozen=True)
 class AugmentedStep:
-    """One step of ``dt`` [s] of the full state [STATE_LABELS, SENSOR_LABELS, e_1..e_M] (n = 9 + M).
+    """One step of ``dt`` [s] of the full state [STATE_LABELS, SENSOR_LABELS, e_1..e_M] (n = 11 + M).
 
-    The first six states move by ``CalibratedStep``, the sensor calibration is constant and the landmark
+    The first eight states move by ``CalibratedStep``, the sensor calibration is constant and the landmark
     range errors decay by exp(-dt / tau). u = commanded [ds, dtheta].
     """
 

@@ -25,7 +25,7 @@ from ..estimation.smoother import rts_smooth
 from ..geometry.angles import wrap
 from ..models.motion import wrap_heading
 from ..models.sensors import RangeBearing
-from .calibration import N_COMMAND, N_FIXED, AugmentedStep, CalibratedReading
+from .calibration import N_COMMAND, N_FIXED, SPIN_SPEED, AugmentedStep, CalibratedReading
 
 ESTIMATORS = {"ekf": _ekf, "ukf": _ukf}
 
@@ -282,15 +282,16 @@ def _carried(z, poses, to):
 class CalibratedLocalizer:
     """Known-map localization over the calibrated state of ``locmap.localization.calibration``.
 
-    The state is [x, y, theta, k_v, k_w, b_w, s_r, o_r, b_b, e_1..e_M] (n = 9 + M for M landmarks): the pose,
+    The state is [x, y, theta, k_v, k_w, b_w, c_v, k_s, s_r, o_r, b_b, e_1..e_M] (n = 11 + M): the pose,
     the command calibration (``CommandCalibration``), the range-bearing sensor's scale, offset and bearing
     bias and each landmark's correlated range error (``SensorCalibration``). ``estimator="ekf"`` runs the EKF
-    (12.24)-(12.30) in place with the Jacobians' sparsity (only the first six states move with the robot, a
+    (12.24)-(12.30) in place with the Jacobians' sparsity (only the first eight states move with the robot, a
     reading touches seven states); ``"ukf"`` the unscented filter of ``locmap.estimation.ukf`` on the same
     models (``AugmentedStep``, ``CalibratedReading``). ``alpha`` is the unicycle input noise of the commanded
     increments (``Unicycle.input_noise``), ``R`` (2, 2) the white part of the reading noise, ``gate`` the
     chi-square probability of the NIS test (None: none). ``track_jacobians`` keeps the motion Jacobians for
-    ``smooth``; ``run()`` returns the record as ``LandmarkLocalizer.run`` does.
+    ``smooth``; ``iterations`` > 1 iterates the EKF update (IEKF); ``run()`` returns the record as
+    ``LandmarkLocalizer.run`` does.
     """
 
     def __init__(
@@ -306,6 +307,7 @@ class CalibratedLocalizer:
         gate: float | None = 0.99,
         estimator: str = "ekf",
         track_jacobians: bool = False,
+        iterations: int = 1,
     ):
         ids = np.asarray(landmark_ids)
         xy = as_points(landmark_xy, "landmark_xy", 2)
@@ -323,6 +325,9 @@ class CalibratedLocalizer:
         self.alpha = tuple(float(a) for a in as_vector(alpha, "alpha"))
         if len(self.alpha) != 4:
             raise InputError(f"alpha must have 4 entries, got {len(self.alpha)}")
+        if not (isinstance(iterations, int) and iterations >= 1):
+            raise InputError(f"iterations must be a positive integer, got {iterations!r}")
+        self.iterations = iterations
         self.gate = gate
         self._limit = math.inf if gate is None else chi2_threshold(gate, 2)
         self._ukf = estimator == "ukf"
@@ -335,11 +340,19 @@ class CalibratedLocalizer:
         self._prior = None
         self._record: list[tuple] = []
         self._nis: list[float] = []
-        self.counters = {"used": 0, "gated_out": 0, "unknown_id": 0}
+        self.counters = {"used": 0, "gated_out": 0, "unknown_id": 0, "relocalized": 0}
 
     @property
     def belief(self) -> Gaussian:
         return Gaussian(self.x.copy(), self.P.copy())
+
+    def reset_pose(self, pose: Gaussian) -> None:
+        """Relocalize: the pose becomes ``pose`` (mean (3,), covariance (3, 3)), with no correlation."""
+        self.x[:3] = pose.mean
+        self.P[:3, :] = 0.0
+        self.P[:, :3] = 0.0
+        self.P[:3, :3] = pose.cov
+        self.counters["relocalized"] += 1
 
     def predict(self, ds: float, dtheta: float, dt: float) -> None:
         """Move by the commanded increments ``ds`` [m], ``dtheta`` [rad] held over ``dt`` [s]."""
@@ -356,12 +369,10 @@ class CalibratedLocalizer:
             self._set_sub(belief)
             return
         x, P = self.x, self.P
-        F, G = _command_jacobians(x, ds, dtheta, dt, self.command.bias_tau)
+        F, G, (px, py, th) = _command_step(x, ds, dtheta, dt, self.command.bias_tau)
         a_e = self.sensor.decay(dt)
-        # the pose moves by the actual increments (CalibratedStep.f)
-        kv, kw, bw = x[3], x[4], x[5]
-        x[:3] = _arc(x[:3], kv * ds, kw * dtheta + bw * dt)
-        x[5] = bw * F[5, 5]
+        x[0], x[1], x[2] = px, py, th
+        x[5] *= F[5, 5]
         x[N_FIXED:] *= a_e
         P[:N_COMMAND] = F @ P[:N_COMMAND]
         P[:, :N_COMMAND] = P[:, :N_COMMAND] @ F.T
@@ -408,21 +419,35 @@ class CalibratedLocalizer:
         self.P[np.ix_(a, a)] = belief.cov
 
     def _ekf_update(self, model, z) -> tuple[float, bool]:
+        """The EKF update (12.27)-(12.30), iterated (Gauss-Newton on the prior and the reading) up to
+        ``iterations`` times; the gate tests the NIS at the prior."""
         x, P = self.x, self.P
         idx = [0, 1, 2, N_COMMAND, N_COMMAND + 1, N_COMMAND + 2, N_FIXED + model.row]
-        H = model.jacobian(x)[:, idx]
-        zhat = model.h(x)
-        nu0, nu1 = z[0] - zhat[0], wrap(z[1] - zhat[1])
-        PHt = P[:, idx] @ H.T
-        S = H @ PHt[idx] + self.R
-        det = S[0, 0] * S[1, 1] - S[0, 1] * S[1, 0]
-        Si = np.array([[S[1, 1], -S[0, 1]], [-S[1, 0], S[0, 0]]]) / det
-        nis = float(nu0 * (Si[0, 0] * nu0 + Si[0, 1] * nu1) + nu1 * (Si[1, 0] * nu0 + Si[1, 1] * nu1))
-        if nis > self._limit:
-            return nis, False
-        K = PHt @ Si
-        x += K @ np.array([nu0, nu1])
-        x[2] = wrap(x[2])
+        xi = x
+        for it in range(self.iterations):
+            H = model.jacobian(xi)[:, idx]
+            zhat = model.h(xi)
+            nu = np.array([z[0] - zhat[0], _wrap(z[1] - zhat[1])])
+            PHt = P[:, idx] @ H.T
+            S = H @ PHt[idx] + self.R
+            det = S[0, 0] * S[1, 1] - S[0, 1] * S[1, 0]
+            Si = np.array([[S[1, 1], -S[0, 1]], [-S[1, 0], S[0, 0]]]) / det
+            if it == 0:
+                nis = float(nu @ Si @ nu)
+                if nis > self._limit:
+                    return nis, False
+            else:
+                d = xi[idx] - x[idx]
+                d[2] = _wrap(d[2])
+                nu += H @ d  # z - h(x_i) - H_i (x - x_i)
+            K = PHt @ Si
+            step = K @ nu
+            done = it > 0 and float(np.max(np.abs(x + step - xi))) < 1e-6
+            xi = x + step
+            xi[2] = _wrap(xi[2])
+            if done:
+                break
+        self.x = xi
         P -= K @ PHt.T
         self.P = 0.5 * (P + P.T)
         return nis, True
@@ -476,10 +501,14 @@ class _Sub:
         return wrap_heading(xs)
 
 
-def _command_jacobians(x, ds, dtheta, dt, tau):
-    """(F (6, 6), G (6, 2)) of ``CalibratedStep`` at ``x`` for the commanded increments, in scalar math."""
-    kv, kw, bw = x[3], x[4], x[5]
-    a_ds, a_dth = kv * ds, kw * dtheta + bw * dt
+def _command_step(x, ds, dtheta, dt, tau):
+    """``CalibratedStep`` in scalar math at ``x`` for the commanded increments: (F (8, 8), G (8, 2), pose)."""
+    kv, kw, bw, cv, ks = x[3], x[4], x[5], x[6], x[7]
+    rate = abs(dtheta) / dt if dt > 0 else 0.0
+    speed = ds / dt if dt > 0 else 0.0
+    moving = abs(ds) > SPIN_SPEED * dt
+    k = kw if moving else ks
+    a_ds, a_dth = (kv - cv * rate) * ds, k * dtheta + bw * dt
     half = 0.5 * a_dth
     if abs(half) < 1e-4:
         c, dc = 1.0 - half * half / 6.0, -half / 3.0
@@ -490,24 +519,23 @@ def _command_jacobians(x, ds, dtheta, dt, tau):
     cm, sm = math.cos(mid), math.sin(mid)
     g00, g10 = c * cm, c * sm
     g01, g11 = 0.5 * a_ds * (dc * cm - c * sm), 0.5 * a_ds * (dc * sm + c * cm)
-    decay = math.exp(-dt / tau)
-    F = np.array(
-        [
-            [1.0, 0.0, -a_ds * c * sm, g00 * ds, g01 * dtheta, g01 * dt],
-            [0.0, 1.0, a_ds * c * cm, g10 * ds, g11 * dtheta, g11 * dt],
-            [0.0, 0.0, 1.0, 0.0, dtheta, dt],
-            [0.0, 0.0, 0.0, 1.0, 0.0, 0.0],
-            [0.0, 0.0, 0.0, 0.0, 1.0, 0.0],
-            [0.0, 0.0, 0.0, 0.0, 0.0, decay],
-        ]
-    )
-    G = np.array([[g00 * kv, g01 * kw], [g10 * kv, g11 * kw], [0.0, kw], [0.0, 0.0], [0.0, 0.0], [0.0, 0.0]])
-    return F, G
+    F = np.eye(N_COMMAND)
+    F[0, 2], F[1, 2] = -a_ds * sm * c, a_ds * cm * c
+    F[:3, 3] = g00 * ds, g10 * ds, 0.0
+    F[:3, 6] = -g00 * rate * ds, -g10 * rate * ds, 0.0
+    F[:3, 4 if moving else 7] = g01 * dtheta, g11 * dtheta, dtheta
+    F[:3, 5] = g01 * dt, g11 * dt, dt
+    F[5, 5] = math.exp(-dt / tau)
+    dv = kv - cv * rate
+    dw = -cv * math.copysign(1.0, dtheta) * speed
+    G = np.zeros((N_COMMAND, 2))
+    G[:3, 0] = g00 * dv, g10 * dv, 0.0
+    G[:3, 1] = g00 * dw + g01 * k, g10 * dw + g11 * k, k
+    pose = x[0] + a_ds * c * cm, x[1] + a_ds * c * sm, _wrap(x[2] + a_dth)
+    return F, G, pose
 
 
-def _arc(pose, ds, dtheta):
-    """The exact-arc unicycle pose after increments ``ds``, ``dtheta`` (``Unicycle.f``), scalar math."""
-    half = 0.5 * dtheta
-    c = 1.0 - half * half / 6.0 if abs(half) < 1e-4 else math.sin(half) / half
-    mid = pose[2] + half
-    return pose[0] + ds * c * math.cos(mid), pose[1] + ds * c * math.sin(mid), wrap(pose[2] + dtheta)
+def _wrap(a: float) -> float:
+    """A scalar angle wrapped to [-pi, pi)."""
+    r = (a + math.pi) % (2.0 * math.pi) - math.pi
+    return r - 2.0 * math.pi if r >= math.pi else r

@@ -17,6 +17,7 @@ from ..errors import SettingsError
 from ..estimation.gaussian import Gaussian
 from ..localization.calibration import SENSOR_LABELS, STATE_LABELS, CommandCalibration, SensorCalibration
 from ..localization.ekf import CalibratedLocalizer, first_fix, smooth
+from ..models.motion import wrap_heading
 from .base import Pipeline, Result, Setting
 
 SETTINGS = (
@@ -41,6 +42,13 @@ SETTINGS = (
         "estimate command scales, a correlated turn-rate error, the range scale/offset, the bearing bias and "
         "the landmarks' correlated range errors online",
     ),
+    Setting(
+        "slowdown_prior",
+        [0.8, 0.3],
+        "s/rad",
+        "prior mean and std of c_v: the speed is (k_v - c_v |omega|) times the commanded speed",
+    ),
+    Setting("spin_scale_prior", [0.6, 0.3], "", "prior mean and std of the turn-rate scale in place"),
     Setting("lag", 0.2, "s", "dead time between a logged command and the drive acting on it"),
     Setting("scale_prior_std", [0.1, 0.3], "", "prior standard deviation of the speed and turn-rate scales"),
     Setting(
@@ -48,6 +56,14 @@ SETTINGS = (
     ),
     Setting("bias_std", 0.05, "rad/s", "stationary std of the correlated turn-rate error"),
     Setting("bias_tau", 2.0, "s", "correlation time of the turn-rate error"),
+    Setting(
+        "relocalize_after",
+        5,
+        "",
+        "after this many readings gated out in a row, reset the pose to a closed-form fix (0: never)",
+    ),
+    Setting("relocalize_std", 0.3, "m", "a relocalization fix must determine x and y to this std"),
+    Setting("iterations", 1, "", "EKF update iterations (more than 1: iterated EKF)"),
     Setting("epoch", 0.1, "s", "longest time between estimate epochs"),
     Setting("smooth", False, "", "Rauch-Tung-Striebel smoothing of the filtered run"),
     Setting(
@@ -97,6 +113,7 @@ def _run(rec, settings, rng, progress, estimator) -> Result:
         gate=None if s["gate"] >= 1 else s["gate"],
         estimator=estimator,
         track_jacobians=s["smooth"],
+        iterations=s["iterations"],
     )
     events = rec["landmarks"].t
     flat_index = _flat_index(rec["landmarks"])
@@ -106,11 +123,19 @@ def _run(rec, settings, rng, progress, estimator) -> Result:
     ds, dth = _held_increments(cmd.t + s["lag"], cmd["v"], cmd["omega"], times)
     dt = np.diff(times)
     filt.record(t0)
+    streak, dr = 0, _dead_reckoning(rec, t_obs)
+    R_fix = _fix_noise(s)
     for k in progress(range(1, len(times)), total=len(times) - 1, desc=rec.name):
         filt.predict(ds[k - 1], dth[k - 1], dt[k - 1])
         if event[k] >= 0:
             for j in flat_index[event[k]]:
-                filt.observe(ids[j], z[j])
+                used = filt.observe(ids[j], z[j])
+                streak = streak + 1 if used is False else 0 if used else streak
+                if s["relocalize_after"] and streak >= s["relocalize_after"]:
+                    fix = _relocalization(rec, s, t_obs, ids, z, R_fix, dr, j)
+                    if fix is not None and np.sqrt(np.max(np.diag(fix.cov)[:2])) <= s["relocalize_std"]:
+                        filt.reset_pose(fix)
+                        streak = 0
         if k == len(times) - 1 or times[k + 1] > times[k]:  # one epoch per time
             filt.record(times[k])
     out = filt.run()
@@ -160,9 +185,13 @@ def _checked(settings: dict, estimator: str) -> dict:
     s = dict(settings)
     if s["init"] not in ("data", "truth"):
         raise SettingsError(f"init must be 'data' or 'truth', got {s['init']!r}")
+    if not isinstance(s["relocalize_after"], int) or s["relocalize_after"] < 0:
+        raise SettingsError(f"relocalize_after must be a non-negative integer, got {s['relocalize_after']!r}")
+    if not isinstance(s["iterations"], int) or s["iterations"] < 1:
+        raise SettingsError(f"iterations must be a positive integer, got {s['iterations']!r}")
     if not isinstance(s["init_landmarks"], int) or s["init_landmarks"] < 2:
         raise SettingsError(f"init_landmarks must be an integer >= 2, got {s['init_landmarks']!r}")
-    for key in ("range_std", "bearing_std", "bias_tau", "epoch", "range_error_tau"):
+    for key in ("range_std", "bearing_std", "bias_tau", "epoch", "range_error_tau", "relocalize_std"):
         if not isinstance(s[key], int | float) or not s[key] > 0:
             raise SettingsError(f"{key} must be a positive number, got {s[key]!r}")
     for key in (
@@ -180,7 +209,13 @@ def _checked(settings: dict, estimator: str) -> dict:
         raise SettingsError(f"gate must be a probability in (0, 1], got {s['gate']!r}")
     if not isinstance(s["outliers"], int | float) or not 0 <= s["outliers"] < 1:
         raise SettingsError(f"outliers must be a fraction in [0, 1), got {s['outliers']!r}")
-    for key, n in (("alpha", 4), ("scale_prior_std", 2), ("scale_walk", 2)):
+    for key, n in (
+        ("alpha", 4),
+        ("scale_prior_std", 2),
+        ("scale_walk", 2),
+        ("slowdown_prior", 2),
+        ("spin_scale_prior", 2),
+    ):
         v = s[key]
         if not (
             isinstance(v, list) and len(v) == n and all(isinstance(a, int | float) and a >= 0 for a in v)
@@ -232,7 +267,7 @@ def _initial_belief(rec, s, t_obs, ids, z, R, sensor) -> tuple[float, Gaussian]:
         t0 = max(float(rec.span[0]), float(rec.groundtruth.t[0]))
         pose = Gaussian(rec.groundtruth.interpolate(np.array([t0])).planar[0], np.diag([1e-4, 1e-4, 1e-4]))
     else:
-        R_fix = R + np.diag([0.05, 0.05 / 3.0]) ** 2  # the robot moves a little over the window
+        R_fix = _fix_noise(s)
         fix = first_fix(
             t_obs,
             ids,
@@ -251,15 +286,59 @@ def _initial_belief(rec, s, t_obs, ids, z, R, sensor) -> tuple[float, Gaussian]:
             )
         _, t0, pose = fix
     m = len(rec.landmarks.ids)
-    mean = np.concatenate([pose.mean, [1.0, 1.0, 0.0], *sensor.prior(m)[:1]])
+    cv, cv_std = s["slowdown_prior"] if s["calibrate"] else (0.0, 0.0)
+    ks, ks_std = s["spin_scale_prior"] if s["calibrate"] else (1.0, 0.0)
+    mean = np.concatenate([pose.mean, [1.0, 1.0, 0.0, cv, ks], sensor.prior(m)[0]])
     var = np.zeros(len(mean))
     if s["calibrate"]:
         sv, sw = s["scale_prior_std"]
-        var[3:6] = sv * sv, sw * sw, s["bias_std"] ** 2
-        var[6:] = sensor.prior(m)[1]
+        var[3:8] = sv * sv, sw * sw, s["bias_std"] ** 2, cv_std**2, ks_std**2
+        var[8:] = sensor.prior(m)[1]
     cov = np.diag(var)
     cov[:3, :3] = pose.cov
     return t0, Gaussian(mean, cov)
+
+
+def _fix_noise(s) -> np.ndarray:
+    """Reading noise (2, 2) for a closed-form fix: white and correlated range error, bearing noise, and the
+    robot's motion over the window (0.05 m, 0.05/3 rad)."""
+    return np.diag(
+        [s["range_std"] ** 2 + s["range_error_std"] ** 2 + 0.05**2, s["bearing_std"] ** 2 + (0.05 / 3.0) ** 2]
+    )
+
+
+def _relocalization(rec, s, t_obs, ids, z, R_fix, dr, j) -> Gaussian | None:
+    """A closed-form pose at reading ``j`` from the readings of the ``init_window`` before it, carried by
+    dead reckoning ``dr`` (K, 3) from the fix's reading to reading ``j``; None without a consistent fix."""
+    lo = int(np.searchsorted(t_obs, t_obs[j] - s["init_window"]))
+    fix = first_fix(
+        t_obs[lo : j + 1],
+        ids[lo : j + 1],
+        z[lo : j + 1],
+        rec.landmarks.ids,
+        rec.landmarks.xy[:, :2],
+        R_fix,
+        s["init_window"],
+        s["init_landmarks"],
+        odometry=None if dr is None else dr[lo : j + 1],
+    )
+    if fix is None:
+        return None
+    i, _, pose = fix
+    if dr is None:
+        return pose
+    a, b = dr[lo + i], dr[j]
+    c, sn = np.cos(a[2]), np.sin(a[2])
+    d = np.array([c * (b[0] - a[0]) + sn * (b[1] - a[1]), -sn * (b[0] - a[0]) + c * (b[1] - a[1])])
+    x, y, th = pose.mean
+    moved = np.array(
+        [
+            x + np.cos(th) * d[0] - np.sin(th) * d[1],
+            y + np.sin(th) * d[0] + np.cos(th) * d[1],
+            th + b[2] - a[2],
+        ]
+    )
+    return Gaussian(wrap_heading(moved), pose.cov)
 
 
 def _dead_reckoning(rec: Recording, t: np.ndarray) -> np.ndarray | None:
