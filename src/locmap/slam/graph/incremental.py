@@ -41,26 +41,67 @@ class GraphBuilder:
         self._between: tuple[list, list, list] = ([], [], [])  # keys, measurements, information
         self._sightings: tuple[list, list, list] = ([], [], [])
         self._rel, self._cov = np.zeros(3), np.zeros((3, 3))
+        self._pending: list = []
+        self._model = None
+        self._arrays = [
+            (np.zeros((0, 2), np.int64), np.zeros((0, 3)), np.zeros((0, 3, 3))),
+            (np.zeros((0, 2), np.int64), np.zeros((0, 2)), np.zeros((0, 2, 2))),
+        ]
 
     @property
     def current(self) -> np.ndarray:
         """The current pose estimate [x, y, theta]: the last keyframe composed with the pending motion."""
+        self._integrate()
         return _compose(self.poses[-1], self._rel)
 
     def move(self, model, u, U) -> None:
-        """Integrate one odometry increment ``u`` with covariance ``U`` of ``model`` (f and jacobians, as
-        ``locmap.models.motion.Unicycle``) into the motion since the last keyframe: r' = f(r, u),
-        Sigma' = F Sigma F^T + G U G^T (in the last keyframe's frame)."""
-        F, G = model.jacobians(self._rel, u)
-        self._rel = model.f(self._rel, u)
-        self._cov = F @ self._cov @ F.T + G @ np.asarray(U, dtype=float) @ G.T
+        """Add one odometry increment ``u`` with covariance ``U`` of ``model`` (f and jacobians, as
+        ``locmap.models.motion.Unicycle``: a planar model invariant to the pose it starts from) to the motion
+        since the last keyframe: r' = f(r, u), Sigma' = F Sigma F^T + G U G^T (in the last keyframe's
+        frame). Increments are integrated in batches when the motion is needed (``_integrate``)."""
+        if self._model is not None and model is not self._model:
+            self._integrate()
+        self._model = model
+        self._pending.append((np.asarray(u, dtype=float), np.asarray(U, dtype=float)))
+
+    def _integrate(self) -> None:
+        """The pending increments folded into the relative motion r and Sigma, vectorized: the body-frame
+        increments d_k = f(0, u_k) and G_k = dF/du at 0 compose as r_k = r_(k-1) (+) d_k; a pose-invariant
+        model has F_k = I + [-dy_k, dx_k, 0] in its heading column (dx, dy the world-frame step), so the
+        Jacobian from step k to the end is I + [-(y_N - y_k), x_N - x_k, 0] in that column, and Sigma_N =
+        Phi_0 Sigma_0 Phi_0^T + sum_k Phi_k G_k U_k G_k^T Phi_k^T."""
+        if not self._pending:
+            return
+        u = np.array([p[0] for p in self._pending])
+        U = np.array([p[1] for p in self._pending])
+        self._pending = []
+        zero = np.zeros((len(u), 3))
+        d = self._model.f(zero, u)
+        _, G = self._model.jacobians(zero, u)
+        heading = self._rel[2] + np.concatenate([[0.0], np.cumsum(d[:, 2])])
+        c, s = np.cos(heading[:-1]), np.sin(heading[:-1])
+        Rk = np.zeros((len(u), 3, 3))
+        Rk[:, 0, 0], Rk[:, 0, 1], Rk[:, 1, 0], Rk[:, 1, 1], Rk[:, 2, 2] = c, -s, s, c, 1.0
+        step = np.einsum("nij,nj->ni", Rk[:, :2, :2], d[:, :2])
+        xy = self._rel[:2] + np.cumsum(step, axis=0)
+        end = xy[-1]
+        Phi = np.tile(np.eye(3), (len(u), 1, 1))
+        Phi[:, 0, 2] = -(end[1] - xy[:, 1])
+        Phi[:, 1, 2] = end[0] - xy[:, 0]
+        B = Phi @ Rk @ G
+        phi0 = np.eye(3)
+        phi0[0, 2], phi0[1, 2] = -(end[1] - self._rel[1]), end[0] - self._rel[0]
+        self._cov = phi0 @ self._cov @ phi0.T + np.einsum("nij,njk,nlk->il", B, U, B)
+        self._rel = np.array([end[0], end[1], wrap(heading[-1])])
 
     def keyframe(self, t: float) -> int:
         """Start a keyframe at the current pose at time ``t`` [s] (the first call names pose 0's time): the
         pending motion becomes a between factor with the information of its Log error (Sigma's translation
         block rotated into the measured relative frame). Returns the keyframe's pose index."""
+        self._integrate()
         if not self.times:
             self.times.append(float(t))
+            self._rel, self._cov = np.zeros(3), np.zeros((3, 3))
             return 0
         z = self._rel.copy()
         c, s = np.cos(z[2]), np.sin(z[2])
@@ -107,16 +148,23 @@ class GraphBuilder:
         return fx.Values(np.array(self.poses), np.array(self.points).reshape(-1, 2))
 
     def factors(self) -> tuple:
-        """The factor batches (between, then bearing-range where there are sightings)."""
+        """The factor batches (between, then bearing-range where there are sightings); the arrays are kept
+        and only the factors added since the last call are converted."""
         out = []
-        for cls, (keys, zs, infos), r in (
-            (fx.Between2D, self._between, 3),
-            (fx.BearingRange2D, self._sightings, 2),
+        for n, (cls, lists) in enumerate(
+            ((fx.Between2D, self._between), (fx.BearingRange2D, self._sightings))
         ):
-            if keys:
-                out.append(cls(np.array(keys), np.array(zs), np.array(infos)))
-            elif cls is fx.Between2D:
-                out.append(cls(np.zeros((0, 2), np.int64), np.zeros((0, 3)), np.zeros((0, r, r))))
+            keys, zs, infos = lists
+            done = self._arrays[n]
+            if len(keys) > len(done[0]):
+                k = len(done[0])
+                done = tuple(
+                    np.concatenate([a, np.array(new, dtype=a.dtype).reshape(-1, *a.shape[1:])])
+                    for a, new in zip(done, (keys[k:], zs[k:], infos[k:]), strict=True)
+                )
+                self._arrays[n] = done
+            if len(done[0]) or cls is fx.Between2D:
+                out.append(cls(*done))
         return tuple(out)
 
     def set_values(self, values: fx.Values, poses=None, points=None) -> None:
