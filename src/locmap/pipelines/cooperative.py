@@ -1,21 +1,25 @@
 """cooperative-localization: one centralized EKF over all robots, with their readings of one another.
 
-The state stacks one block per robot, ``[x, y, theta]`` or, with ``calibrate``, the calibrated command state
-``[x, y, theta, k_v, k_w, b_w]`` of ``locmap.localization.calibration`` (15 or 30 states for MR.CLAM's five
-robots). Each robot's block moves by its own held velocity commands (delayed by ``lag``), through the
-single-robot filter's models: ``CommandCalibration.step`` (or the ``Unicycle``) with the input noise of
-``Unicycle.input_noise``. A robot's landmark reading (range, bearing of a mapped landmark, ``landmarks``
-stream) updates its block; its reading of another robot (``robots`` stream: id = the observed robot's number,
-range, bearing) updates both blocks through h(x_i, p_j) = range and bearing of robot j's position p_j from
-robot i's pose x_i, whose Jacobian [H_r on block i, H_l on p_j] carries the correction to both and
-correlates them. Every update passes the NIS chi-square gate.
+The state stacks one block per robot. With ``calibrate`` a block is the single-robot filter's state of
+``locmap.localization.calibration`` (pose, command calibration, range-bearing sensor calibration and each
+landmark's correlated range error: ``STATE_LABELS + SENSOR_LABELS + e_1..e_M``), moved by its
+``AugmentedStep`` and corrected by its ``CalibratedReading``; without, a block is the pose ``[x, y, theta]``
+moved by the ``Unicycle`` and read by ``RangeBearing``. The input noise of the commanded increments is
+``Unicycle.input_noise`` (``alpha``), the commands are delayed by ``lag``. Each robot's block moves by its own
+held velocity commands; its landmark readings (``landmarks`` stream) update it; its readings of another robot
+(``robots`` stream: id = the observed robot's number, range, bearing) update both blocks through
+h = range and bearing of robot j's position p_j seen from robot i's pose (with i's range scale and offset and
+bearing bias when calibrated), whose Jacobian, nonzero on block i and on p_j, carries the correction to both
+and correlates them. Every update passes the NIS chi-square gate.
 
-The robots share one clock. Propagation is lazy: a robot's block is advanced to a time only when one of its
-readings, a reading of it, or an estimate epoch needs it there (a block's prediction involves no other block,
-so this equals advancing all of them together). A robot enters the filter at its own first closed-form fix
-from landmarks (``localization.ekf.first_fix``, as ``ekf-localization`` starts), uncorrelated with the others;
-readings of a robot not yet started are skipped and counted. Estimates: every robot at each ``epoch`` of the
-shared clock, and a robot after each of its updates.
+The robots share one clock. The prediction of a block involves no other block, so it runs in place on the
+block's rows and columns of P (F_b P_b: , P_:b F_b^T, + G U G^T + Q on the block), lazily: a block is advanced
+to a time only when one of its readings, a reading of it, a new command or an estimate epoch needs it there.
+An update touches the states its Jacobian is nonzero on: P H^T = P[:, idx] H_idx^T, O(n) per reading for
+S, O(n^2) for P -= K S K^T. A robot enters the filter at its own first closed-form fix from landmarks
+(``localization.ekf.first_fix``, as ``ekf-localization`` starts), uncorrelated with the others; readings of a
+robot not yet started are skipped and counted. Estimates: every robot at each ``epoch`` of the shared clock,
+and a robot after each of its updates.
 """
 
 from __future__ import annotations
@@ -26,10 +30,18 @@ import numpy as np
 
 from ..data.recording import Recording, Stream
 from ..errors import SettingsError
-from ..estimation import ekf
+from ..estimation.gating import chi2_threshold
 from ..estimation.gaussian import Gaussian
 from ..geometry.angles import wrap
-from ..localization.calibration import STATE_LABELS, CommandCalibration
+from ..localization.calibration import (
+    N_COMMAND,
+    SENSOR_LABELS,
+    STATE_LABELS,
+    AugmentedStep,
+    CalibratedReading,
+    CommandCalibration,
+    SensorCalibration,
+)
 from ..localization.ekf import first_fix
 from ..models.motion import Unicycle, velocity_increment
 from ..models.sensors import RangeBearing
@@ -40,14 +52,21 @@ SETTINGS = (
     Setting("init", "data", "", "data: each robot's first fix from landmarks; truth: the true poses"),
     Setting("init_window", 5.0, "s", "readings of a first fix lie within this window"),
     Setting("init_landmarks", 3, "", "distinct landmarks a first fix needs (at least 2)"),
-    Setting("range_std", 0.15, "m", "landmark range noise (standard deviation)"),
-    Setting("bearing_std", 0.02, "rad", "landmark bearing noise (standard deviation)"),
+    Setting("range_std", 0.07, "m", "white landmark range noise (standard deviation)"),
+    Setting("bearing_std", 0.02, "rad", "white landmark bearing noise (standard deviation)"),
+    Setting("range_scale_std", 0.03, "", "prior standard deviation of each robot's range scale"),
+    Setting("range_offset_std", 0.05, "m", "prior standard deviation of each robot's range offset"),
+    Setting("bearing_bias_std", 0.01, "rad", "prior standard deviation of each robot's bearing bias"),
+    Setting("range_error_std", 0.15, "m", "stationary std of each landmark's correlated range error"),
+    Setting("range_error_tau", 5.0, "s", "correlation time of the landmarks' range errors"),
     Setting("robot_range_std", 0.15, "m", "range noise of a reading of another robot"),
     Setting("robot_bearing_std", 0.02, "rad", "bearing noise of a reading of another robot"),
     Setting("use_robots", True, "", "use the robots' readings of each other (false: independent filters)"),
     Setting("gate", 0.99, "", "chi-square probability of the NIS validation gate (1 disables it)"),
     Setting("alpha", [0.01, 0.001, 0.001, 0.0001], "", "input noise (a1 rad, a2 rad^2/m, a3 m, a4 m^2/rad)"),
-    Setting("calibrate", True, "", "estimate each robot's speed/turn-rate scales and turn-rate error online"),
+    Setting(
+        "calibrate", True, "", "each robot's command and sensor calibration as states (ekf-localization's)"
+    ),
     Setting("lag", 0.2, "s", "dead time between a logged command and the drive acting on it"),
     Setting("scale_prior_std", [0.1, 0.3], "", "prior standard deviation of the speed and turn-rate scales"),
     Setting(
@@ -61,65 +80,9 @@ SETTINGS = (
 _COMMAND, _LANDMARK, _ROBOT = 0, 1, 2
 _SENSOR = RangeBearing()
 _UNICYCLE = Unicycle()
-
-
-def run(recordings: list[Recording], settings: dict, rng: np.random.Generator, progress) -> list[Result]:
-    """One Result per Recording (robot), in order, from the joint filter over all of them."""
-    s = _checked(settings)
-    recs = [_delayed(rec, s["lag"]) for rec in _checked_recordings(recordings)]
-    number = {int(rec.metadata["robot"]): i for i, rec in enumerate(recs)}
-    readings = [_readings(rec["landmarks"]) for rec in recs]
-    rows = [rec.landmarks.index(obs[1]) for rec, obs in zip(recs, readings, strict=True)]
-    R = np.diag([s["range_std"] ** 2, s["bearing_std"] ** 2])
-    R_robot = np.diag([s["robot_range_std"] ** 2, s["robot_bearing_std"] ** 2])
-    starts = [_start(rec, s, *obs, R) for rec, obs in zip(recs, readings, strict=True)]
-    calibration = CommandCalibration(tuple(s["scale_walk"]), s["bias_std"], s["bias_tau"])
-    filt = JointFilter(len(recs), 6 if s["calibrate"] else 3, calibration if s["calibrate"] else None)
-    t, kind, robot, index = _events(recs, s["use_robots"])
-    commands = [np.column_stack([rec["velocity"]["v"], rec["velocity"]["omega"]]) for rec in recs]
-    sightings = [_readings(rec["robots"]) for rec in recs]
-    gate = None if s["gate"] >= 1 else s["gate"]
-    counters = [dict.fromkeys(_COUNTERS, 0) for _ in recs]
-    order = np.argsort([start[0] for start in starts], kind="stable")
-    pending = list(order)  # robots not started yet, by start time
-    due = min(start[0] for start in starts)
-    for k in progress(range(len(t)), total=len(t), desc="cooperative"):
-        tk = float(t[k])
-        while (pending and starts[pending[0]][0] <= tk) or due < tk:
-            first = starts[pending[0]][0] if pending else np.inf
-            if first <= tk and (first <= due or due >= tk):
-                i = pending.pop(0)
-                filt.start(i, first, _prior(starts[i][1], s))
-            else:
-                filt.epoch(due, s["alpha"])
-                due += s["epoch"]
-        i, j = int(robot[k]), int(index[k])
-        if kind[k] == _COMMAND:
-            filt.command(i, tk, commands[i][j], s["alpha"])
-        elif not filt.active[i] or tk <= starts[i][0]:
-            counters[i]["before_fix"] += 1
-        elif kind[k] == _LANDMARK:
-            row = rows[i][j]
-            if row < 0:
-                counters[i]["unknown_id"] += 1
-            else:
-                landmark = recs[i].landmarks.xy[row, :2]
-                used = filt.observe_landmark(i, tk, landmark, readings[i][2][j], R, gate, s["alpha"])
-                counters[i]["used" if used else "gated_out"] += 1
-        else:
-            _, ids, z = sightings[i]
-            target = number.get(int(ids[j]), -1)
-            if target < 0 or target == i:
-                counters[i]["robot_unknown_id"] += 1
-            elif not filt.active[target]:
-                counters[i]["robot_not_started"] += 1
-            else:
-                used = filt.observe_robot(i, target, tk, z[j], R_robot, gate, s["alpha"])
-                counters[i]["robot_used" if used else "robot_gated_out"] += 1
-    filt.epoch(float(t[-1]), s["alpha"])
-    return [_result(filt, i, counters[i], starts[i][0], s["calibrate"]) for i in range(len(recs))]
-
-
+# command calibration states: nominal value, entry of scale_prior_std for the prior std (None: bias_std)
+_PRIOR = {"k_v": (1.0, 0), "k_w": (1.0, 1), "b_w": (0.0, None), "c_v": (0.0, 0), "k_s": (1.0, 1)}
+_SENSOR_STDS = ("range_scale_std", "range_offset_std", "bearing_bias_std", "range_error_std")
 _COUNTERS = (
     "used",
     "gated_out",
@@ -132,173 +95,270 @@ _COUNTERS = (
 )
 
 
-class JointFilter:
-    """The centralized belief over ``robots`` blocks of ``block`` states each (3: pose; 6: pose and command
-    calibration ``calibration``), each block with its own clock, held command and record of estimates."""
+def run(recordings: list[Recording], settings: dict, rng: np.random.Generator, progress) -> list[Result]:
+    """One Result per Recording (robot), in order, from the joint filter over all of them."""
+    s = _checked(settings)
+    logged = _checked_recordings(recordings)
+    readings = [_readings(rec["landmarks"]) for rec in logged]
+    R = np.diag([s["range_std"] ** 2, s["bearing_std"] ** 2])
+    starts = [_start(rec, s, *obs, R) for rec, obs in zip(logged, readings, strict=True)]
+    recs = [_delayed(rec, s["lag"]) for rec in logged]
+    number = {int(rec.metadata["robot"]): i for i, rec in enumerate(recs)}
+    rows = [rec.landmarks.index(obs[1]) for rec, obs in zip(recs, readings, strict=True)]
+    R_robot = np.diag([s["robot_range_std"] ** 2, s["robot_bearing_std"] ** 2])
+    kit = RobotModels.from_settings(s)
+    priors = [_prior(pose, s, kit, len(rec.landmarks)) for (_, pose), rec in zip(starts, recs, strict=True)]
+    filt = JointFilter([p.dim for p in priors], kit, s["alpha"])
+    t, kind, robot, index = _events(recs, s["use_robots"])
+    commands = [np.column_stack([rec["velocity"]["v"], rec["velocity"]["omega"]]) for rec in recs]
+    sightings = [_readings(rec["robots"]) for rec in recs]
+    gate = None if s["gate"] >= 1 else s["gate"]
+    counters = [dict.fromkeys(_COUNTERS, 0) for _ in recs]
+    pending = list(np.argsort([start[0] for start in starts], kind="stable"))  # not started, by start time
+    due = min(start[0] for start in starts)
+    for k in progress(range(len(t)), total=len(t), desc="cooperative"):
+        tk = float(t[k])
+        while (pending and starts[pending[0]][0] <= tk) or due < tk:
+            first = starts[pending[0]][0] if pending else np.inf
+            if first <= tk and (first <= due or due >= tk):
+                i = int(pending.pop(0))
+                filt.start(i, first, priors[i])
+            else:
+                filt.epoch(due)
+                due += s["epoch"]
+        i, j = int(robot[k]), int(index[k])
+        if kind[k] == _COMMAND:
+            filt.command(i, tk, commands[i][j])
+        elif not filt.active[i] or tk <= starts[i][0]:
+            counters[i]["before_fix"] += 1
+        elif kind[k] == _LANDMARK:
+            row = int(rows[i][j])
+            if row < 0:
+                counters[i]["unknown_id"] += 1
+            else:
+                xy = recs[i].landmarks.xy[row, :2]
+                used = filt.observe_landmark(i, tk, xy, row, readings[i][2][j], R, gate)
+                counters[i]["used" if used else "gated_out"] += 1
+        else:
+            _, ids, z = sightings[i]
+            target = number.get(int(ids[j]), -1)
+            if target < 0 or target == i:
+                counters[i]["robot_unknown_id"] += 1
+            elif not filt.active[target]:
+                counters[i]["robot_not_started"] += 1
+            else:
+                used = filt.observe_robot(i, target, tk, z[j], R_robot, gate)
+                counters[i]["robot_used" if used else "robot_gated_out"] += 1
+    filt.epoch(float(t[-1]))
+    return [_result(filt, i, counters[i], starts[i][0], s["calibrate"]) for i in range(len(recs))]
 
-    def __init__(self, robots: int, block: int, calibration: CommandCalibration | None):
-        n = robots * block
-        self.block, self.calibration = block, calibration
-        self.belief = Gaussian._trusted(np.zeros(n), np.eye(n))
-        self.active = np.zeros(robots, dtype=bool)
-        self.time = np.full(robots, -np.inf)
-        self.held = [None] * robots
-        self.records: list[list[tuple[float, np.ndarray, np.ndarray]]] = [[] for _ in range(robots)]
+
+@dataclass(frozen=True)
+class RobotModels:
+    """The models of one robot's block: with ``command`` and ``sensor`` calibrations the single-robot
+    calibrated filter's (``AugmentedStep``, ``CalibratedReading``), without them the pose's (``Unicycle``,
+    ``RangeBearing``)."""
+
+    command: CommandCalibration | None = None
+    sensor: SensorCalibration | None = None
+
+    @classmethod
+    def from_settings(cls, s: dict) -> RobotModels:
+        if not s["calibrate"]:
+            return cls()
+        command = CommandCalibration(tuple(s["scale_walk"]), s["bias_std"], s["bias_tau"])
+        keys = (
+            "range_scale_std",
+            "range_offset_std",
+            "bearing_bias_std",
+            "range_error_std",
+            "range_error_tau",
+        )
+        return cls(command, SensorCalibration(*(s[k] for k in keys)))
+
+    @property
+    def calibrated(self) -> bool:
+        return self.command is not None
+
+    def motion(self, dt: float, n: int):
+        """(model, Q) of a step of ``dt`` [s] of an ``n``-state block."""
+        if not self.calibrated:
+            return _UNICYCLE, None
+        step = AugmentedStep(self.command, self.sensor, dt)
+        return step, step.Q(n)
+
+    def landmark(self, xy, row: int):
+        """The reading model of the landmark at ``xy`` (row ``row`` of the map) on a block."""
+        return CalibratedReading(np.asarray(xy, dtype=float), row) if self.calibrated else PointReading(xy)
+
+
+class JointFilter:
+    """The centralized belief x ``(n,)``, P ``(n, n)`` over robot blocks of sizes ``sizes``, each with its
+    own clock, held command and record of estimates; ``models`` a ``RobotModels``, ``alpha`` the input noise
+    of ``Unicycle.input_noise``."""
+
+    def __init__(self, sizes, models: RobotModels, alpha):
+        self.offsets = np.concatenate([[0], np.cumsum(sizes)]).astype(int)
+        n = int(self.offsets[-1])
+        self.models, self.alpha = models, tuple(alpha)
+        self.x, self.P = np.zeros(n), np.eye(n)
+        self.active = np.zeros(len(sizes), dtype=bool)
+        self.time = np.full(len(sizes), -np.inf)
+        self.held: list = [None] * len(sizes)
+        self.records: list[list[tuple[float, np.ndarray, np.ndarray]]] = [[] for _ in sizes]
+
+    def block(self, i: int) -> slice:
+        return slice(int(self.offsets[i]), int(self.offsets[i + 1]))
 
     def start(self, i: int, t: float, prior: Gaussian) -> None:
         """Start robot ``i`` at time ``t`` with belief ``prior`` over its block, uncorrelated with others."""
-        b = self._slice(i)
-        x, P = self.belief.mean.copy(), self.belief.cov.copy()
-        x[b] = prior.mean
-        P[b, :] = 0.0
-        P[:, b] = 0.0
-        P[b, b] = prior.cov
-        self.belief = Gaussian._trusted(x, P)
+        b = self.block(i)
+        self.x[b] = prior.mean
+        self.P[b, :] = 0.0
+        self.P[:, b] = 0.0
+        self.P[b, b] = prior.cov
         self.active[i], self.time[i] = True, t
         self._record(i, t)
 
-    def command(self, i: int, t: float, u, alpha) -> None:
+    def command(self, i: int, t: float, u) -> None:
         """Robot ``i``'s new held command ``u`` [v, omega] from time ``t`` on."""
         if self.active[i]:
-            self.advance(i, t, alpha)
+            self.advance(i, t)
         self.held[i] = np.asarray(u, dtype=float)
 
-    def advance(self, i: int, t: float, alpha) -> None:
-        """Move robot ``i``'s block to time ``t`` under its held command (no motion before the first)."""
+    def advance(self, i: int, t: float) -> None:
+        """Move robot ``i``'s block to time ``t`` under its held command (no motion before the first), in
+        place on its rows and columns: (12.39) with F = blockdiag(I, F_b, I)."""
         dt = t - self.time[i]
         if dt > 0.0 and self.held[i] is not None:
+            b = self.block(i)
             u = velocity_increment(self.held[i][0], self.held[i][1], dt)
-            U = _UNICYCLE.input_noise(u, alpha)
-            if self.calibration is None:
-                model, Q = _UNICYCLE, None
-            else:
-                model, Q = self.calibration.step(dt), self.calibration.Q(dt)
-            n = self.belief.dim
-            self.belief = ekf.predict(
-                self.belief, BlockMotion(model, self._slice(i), n), u, U, _spread(Q, i, n)
-            )
+            U = _UNICYCLE.input_noise(u, self.alpha)
+            model, Q = self.models.motion(dt, b.stop - b.start)
+            F, G = model.jacobians(self.x[b], u)
+            self.x[b] = model.f(self.x[b], u)
+            P = self.P
+            P[b, :] = F @ P[b, :]
+            P[:, b] = P[:, b] @ F.T
+            P[b, b] += G @ U @ G.T + (0.0 if Q is None else Q)
         self.time[i] = max(self.time[i], t)
 
-    def observe_landmark(self, i: int, t: float, landmark, z, R, gate, alpha) -> bool:
-        """Update with robot ``i``'s reading ``z`` [r, b] of ``landmark`` [x, y] at ``t``; True: accepted."""
-        self.advance(i, t, alpha)
-        return self._update(
-            SightingModel(self.block, i, None, np.asarray(landmark, float)), z, R, gate, (i,), t
-        )
+    def observe_landmark(self, i: int, t: float, xy, row: int, z, R, gate) -> bool:
+        """Update with robot ``i``'s reading ``z`` [r, b] of the landmark at ``xy`` (map row ``row``) at
+        ``t``; True if the gate accepted it."""
+        self.advance(i, t)
+        b = self.block(i)
+        return self._update(self.models.landmark(xy, row), np.arange(b.start, b.stop), z, R, gate, (i,), t)
 
-    def observe_robot(self, i: int, j: int, t: float, z, R, gate, alpha) -> bool:
+    def observe_robot(self, i: int, j: int, t: float, z, R, gate) -> bool:
         """Update with robot ``i``'s reading ``z`` [r, b] of robot ``j``'s position at ``t``; True: used."""
-        self.advance(i, t, alpha)
-        self.advance(j, t, alpha)
-        return self._update(SightingModel(self.block, i, j, None), z, R, gate, (i, j), t)
+        self.advance(i, t)
+        self.advance(j, t)
+        b, o = self.block(i), int(self.offsets[j])
+        idx = np.concatenate([np.arange(b.start, b.stop), [o, o + 1]])
+        model = RobotReading(b.stop - b.start, self.models.calibrated)
+        return self._update(model, idx, z, R, gate, (i, j), t)
 
-    def epoch(self, t: float, alpha) -> None:
+    def epoch(self, t: float) -> None:
         """Advance every started robot to ``t`` and record it."""
         for i in np.flatnonzero(self.active):
-            self.advance(int(i), t, alpha)
+            self.advance(int(i), t)
             self._record(int(i), t)
 
-    def _update(self, model, z, R, gate, robots, t) -> bool:
-        belief, info = ekf.update(self.belief, np.asarray(z, dtype=float), model, R, gate=gate)
-        if info.accepted:
-            self.belief = belief
-            for i in robots:
-                self._record(i, t)
-        return info.accepted
+    def _update(self, model, idx, z, R, gate, robots, t) -> bool:
+        """(12.26)-(12.30) with H nonzero on the states ``idx`` only: P H^T = P[:, idx] H_idx^T."""
+        xs = self.x[idx]
+        H = model.jacobian(xs)
+        nu = model.residual(np.asarray(z, dtype=float), model.h(xs))
+        PHt = self.P[:, idx] @ H.T
+        S = H @ PHt[idx] + R
+        S_inv = np.linalg.inv(S)
+        nis = float(nu @ S_inv @ nu)
+        if gate is not None and not nis <= chi2_threshold(gate, 2):
+            return False
+        K = PHt @ S_inv
+        self.x += K @ nu
+        heading = self.offsets[:-1] + 2
+        self.x[heading] = wrap(self.x[heading])
+        P = self.P - K @ PHt.T
+        self.P = 0.5 * (P + P.T)
+        for i in robots:
+            self._record(i, t)
+        return True
 
     def _record(self, i: int, t: float) -> None:
-        b = self._slice(i)
-        entry = (t, self.belief.mean[b].copy(), self.belief.cov[b, b].copy())
+        b = self.block(i)
+        entry = (t, self.x[b].copy(), self.P[b.start : b.start + 3, b.start : b.start + 3].copy())
         if self.records[i] and self.records[i][-1][0] == t:
             self.records[i][-1] = entry
         else:
             self.records[i].append(entry)
 
-    def _slice(self, i: int) -> slice:
-        return slice(i * self.block, (i + 1) * self.block)
-
 
 @dataclass(frozen=True)
-class BlockMotion:
-    """A motion model of one block ``part`` of an ``n``-state (the others stay): f, jacobians, normalize."""
+class PointReading:
+    """Range and bearing of the fixed point ``xy`` [x, y] from the pose x[:3] (world frame; m, rad)."""
 
-    model: object
-    part: slice
-    n: int
-
-    def f(self, x, u) -> np.ndarray:
-        out = np.array(x, dtype=float)
-        out[self.part] = self.model.f(x[self.part], u)
-        return out
-
-    def jacobians(self, x, u) -> tuple[np.ndarray, np.ndarray]:
-        Fb, Gb = self.model.jacobians(x[self.part], u)
-        F = np.eye(self.n)
-        F[self.part, self.part] = Fb
-        G = np.zeros((self.n, Gb.shape[-1]))
-        G[self.part] = Gb
-        return F, G
-
-
-@dataclass(frozen=True)
-class SightingModel:
-    """Range and bearing seen from robot ``i``'s pose of a fixed ``landmark`` [x, y] or of robot ``j``'s
-    position, in a state of ``block``-sized robot blocks (world frame; m and rad)."""
-
-    block: int
-    i: int
-    j: int | None
-    landmark: np.ndarray | None
+    xy: np.ndarray
 
     def h(self, x) -> np.ndarray:
-        return _SENSOR.h(self._pose(x), self._target(x))
+        return _SENSOR.h(x[:3], self.xy)
 
     def jacobian(self, x) -> np.ndarray:
-        H_r, H_l = _SENSOR.jacobians(self._pose(x), self._target(x))
         H = np.zeros((2, len(x)))
-        o = self.i * self.block
-        H[:, o : o + 3] = H_r
-        if self.j is not None:
-            o = self.j * self.block
-            H[:, o : o + 2] = H_l
+        H[:, :3] = _SENSOR.jacobians(x[:3], self.xy)[0]
         return H
 
     def residual(self, z, zhat) -> np.ndarray:
         return _SENSOR.residual(z, zhat)
 
-    def normalize(self, x) -> np.ndarray:
-        x = np.array(x, dtype=float)
-        x[2 :: self.block] = wrap(x[2 :: self.block])
-        return x
 
-    def _pose(self, x):
-        return x[self.i * self.block : self.i * self.block + 3]
+@dataclass(frozen=True)
+class RobotReading:
+    """Range and bearing of robot j's position from robot i's pose, on the sub-state [block_i (n_i), p_j (2)].
 
-    def _target(self, x):
-        if self.j is None:
-            return self.landmark
-        return x[self.j * self.block : self.j * self.block + 2]
+    h = [s_r r + o_r, wrap(b + b_b)] with r, b the range and bearing of p_j from the pose block_i[:3] and,
+    when ``calibrated``, robot i's range scale s_r, offset o_r and bearing bias b_b (the block's
+    ``SENSOR_LABELS`` at ``N_COMMAND``); uncalibrated s_r = 1, o_r = b_b = 0.
+    """
 
+    n_i: int
+    calibrated: bool
 
-def _spread(Q, i: int, n: int):
-    """A block's process noise ``Q`` placed at robot ``i``'s block of an ``n``-state (None stays None)."""
-    if Q is None:
-        return None
-    b = Q.shape[0]
-    out = np.zeros((n, n))
-    out[i * b : (i + 1) * b, i * b : (i + 1) * b] = Q
-    return out
+    def h(self, xs) -> np.ndarray:
+        r, b = _SENSOR.h(xs[:3], xs[self.n_i : self.n_i + 2])
+        if self.calibrated:
+            s_r, o_r, b_b = xs[N_COMMAND : N_COMMAND + 3]
+            r, b = s_r * r + o_r, wrap(b + b_b)
+        return np.array([r, b])
+
+    def jacobian(self, xs) -> np.ndarray:
+        H_r, H_l = _SENSOR.jacobians(xs[:3], xs[self.n_i : self.n_i + 2])
+        H = np.zeros((2, self.n_i + 2))
+        H[:, :3], H[:, self.n_i :] = H_r, H_l
+        if self.calibrated:
+            H[0, :3] *= xs[N_COMMAND]
+            H[0, self.n_i :] *= xs[N_COMMAND]
+            H[0, N_COMMAND] = _SENSOR.h(xs[:3], xs[self.n_i : self.n_i + 2])[0]
+            H[0, N_COMMAND + 1] = 1.0
+            H[1, N_COMMAND + 2] = 1.0
+        return H
+
+    def residual(self, z, zhat) -> np.ndarray:
+        return _SENSOR.residual(z, zhat)
 
 
 def _result(filt: JointFilter, i: int, counters: dict, t0: float, calibrate: bool) -> Result:
     rec = filt.records[i]
     t = np.array([r[0] for r in rec])
-    means = np.stack([r[1] for r in rec])
+    means = np.stack([r[1][:3] for r in rec])
     covs = np.stack([r[2] for r in rec])
     extra = {"start_time": t0}
     if calibrate:
-        extra.update({f"final_{k}": float(means[-1, m]) for m, k in enumerate(STATE_LABELS) if m >= 3})
-    return Result(t, means[:, :3], covs[:, :3, :3], counters=counters, extra_metrics=extra)
+        final = rec[-1][1]
+        labels = STATE_LABELS + SENSOR_LABELS
+        extra.update({f"final_{k}": float(final[m]) for m, k in enumerate(labels) if m >= 3})
+    return Result(t, means, covs, counters=counters, extra_metrics=extra)
 
 
 def _checked(settings: dict) -> dict:
@@ -307,11 +367,19 @@ def _checked(settings: dict) -> dict:
         raise SettingsError(f"init must be 'data' or 'truth', got {s['init']!r}")
     if not isinstance(s["init_landmarks"], int) or s["init_landmarks"] < 2:
         raise SettingsError(f"init_landmarks must be an integer >= 2, got {s['init_landmarks']!r}")
-    positive = ("range_std", "bearing_std", "robot_range_std", "robot_bearing_std", "bias_tau", "epoch")
+    positive = (
+        "range_std",
+        "bearing_std",
+        "robot_range_std",
+        "robot_bearing_std",
+        "range_error_tau",
+        "bias_tau",
+        "epoch",
+    )
     for key in positive:
         if not isinstance(s[key], int | float) or not s[key] > 0:
             raise SettingsError(f"{key} must be a positive number, got {s[key]!r}")
-    for key in ("init_window", "lag", "bias_std"):
+    for key in ("init_window", "lag", "bias_std", *_SENSOR_STDS):
         if not isinstance(s[key], int | float) or s[key] < 0:
             raise SettingsError(f"{key} must be a non-negative number, got {s[key]!r}")
     if not isinstance(s["gate"], int | float) or not 0 < s["gate"] <= 1:
@@ -409,15 +477,22 @@ def _start(rec: Recording, s: dict, t_obs, ids, z, R) -> tuple[float, Gaussian]:
     return fix[1], fix[2]
 
 
-def _prior(pose: Gaussian, s: dict) -> Gaussian:
-    """The block prior: the pose and, with calibration, unit scales and no turn-rate error."""
-    if not s["calibrate"]:
+def _prior(pose: Gaussian, s: dict, models: RobotModels, n_landmarks: int) -> Gaussian:
+    """A block's prior: the pose and, calibrated, nominal command calibration (unit scales, no turn-rate
+    error; prior stds ``scale_prior_std``, ``bias_std``) and the sensor calibration's prior."""
+    if not models.calibrated:
         return pose
-    cov = np.zeros((6, 6))
+    mean, var = [pose.mean], [np.zeros(3)]
+    for label in STATE_LABELS[3:N_COMMAND]:
+        if label not in _PRIOR:
+            raise SettingsError(f"cooperative-localization has no prior for the calibration state {label!r}")
+        value, k = _PRIOR[label]
+        mean.append([value])
+        var.append([(s["bias_std"] if k is None else s["scale_prior_std"][k]) ** 2])
+    sensor_mean, sensor_var = models.sensor.prior(n_landmarks)
+    cov = np.diag(np.concatenate([*var, sensor_var]))
     cov[:3, :3] = pose.cov
-    sv, sw = s["scale_prior_std"]
-    cov[3:, 3:] = np.diag([sv * sv, sw * sw, s["bias_std"] ** 2])
-    return Gaussian(np.concatenate([pose.mean, [1.0, 1.0, 0.0]]), cov)
+    return Gaussian(np.concatenate([*mean, sensor_mean]), cov)
 
 
 def _odometry_at(rec: Recording, t: np.ndarray) -> np.ndarray:

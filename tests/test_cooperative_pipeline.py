@@ -1,0 +1,110 @@
+"""cooperative-localization: the joint filter's models, its agreement with the single-robot EKF, and the
+robots' readings of each other on a minute of all five MR.CLAM Dataset7 robots."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from locmap.data.datasets import load_recording
+from locmap.errors import SettingsError
+from locmap.estimation.jacobians import check_jacobians
+from locmap.localization.calibration import N_COMMAND
+from locmap.pipelines import cooperative, ekf_localization, runner
+from locmap.pipelines.scoring import score
+
+
+def _quiet(iterable, total=None, desc=""):
+    return iterable
+
+
+@pytest.fixture(scope="module")
+def minute(data):
+    """A minute of all five robots, 100 s into the run (one shared clock)."""
+    recs = load_recording("mrclam7", data_dir=data)
+    t0 = max(rec.span[0] for rec in recs) + 100.0
+    return [rec.between(t0, t0 + 60.0) for rec in recs]
+
+
+@pytest.fixture(scope="module")
+def joint(minute):
+    """The joint filter without and with the robots' readings of each other, and without them started at
+    the true poses."""
+    out = {}
+    for key, given in (("alone", {"use_robots": False}), ("truth", {"use_robots": False, "init": "truth"})):
+        out[key] = cooperative.run(minute, cooperative.PIPELINE.resolve(given), None, _quiet)
+    out["joint"] = cooperative.run(minute, cooperative.PIPELINE.resolve({}), None, _quiet)
+    return out
+
+
+@pytest.mark.parametrize("calibrated", [False, True])
+def test_robot_reading_jacobian_matches_finite_differences(calibrated):
+    rng = np.random.default_rng(0)
+    n_i = 12 if calibrated else 3
+    xs = rng.normal(size=n_i + 2)
+    xs[-2:] += [3.0, -1.0]  # robot j a few metres away
+    if calibrated:
+        xs[N_COMMAND] = 1.05  # range scale
+    model = cooperative.RobotReading(n_i, calibrated)
+    assert check_jacobians(model, xs).passed
+    assert check_jacobians(cooperative.PointReading(np.array([3.0, -1.0])), xs[:3]).passed
+
+
+def test_without_robot_readings_the_joint_filter_is_the_single_robot_ekf(minute, joint):
+    """Blocks that never interact must give each robot exactly what ekf-localization gives it (same
+    default settings, both started at the true pose), at the epochs both report."""
+    settings = ekf_localization.PIPELINE.resolve({"init": "truth"})
+    for rec, res in zip(minute, joint["truth"], strict=True):
+        single = ekf_localization.PIPELINE.run(rec, settings, np.random.default_rng(0), _quiet)
+        common, a, b = np.intersect1d(res.t, single.t, return_indices=True)
+        assert len(common) > 20
+        # the same models; only the integration of held commands is cut at other times (mm)
+        np.testing.assert_allclose(res.mean[a, :2], single.mean[b, :2], atol=5e-3)
+        np.testing.assert_allclose(
+            np.sqrt(np.diagonal(res.cov[a], axis1=1, axis2=2)),
+            np.sqrt(np.diagonal(single.cov[b], axis1=1, axis2=2)),
+            rtol=0.3,
+        )
+        assert res.counters["used"] == single.counters["used"]
+        assert res.counters["robot_used"] == 0
+
+
+def test_robot_readings_improve_the_mean_position_error_against_vicon(minute, joint):
+    """Both start from their own first fixes; the readings of one another lower the mean RMSE by 10% (0.30
+    to 0.20 m here) and help every robot."""
+    err = {
+        key: [score(r, rec.groundtruth)[0]["ate_rmse_m"] for r, rec in zip(joint[key], minute, strict=True)]
+        for key in ("alone", "joint")
+    }
+    used = sum(r.counters["robot_used"] for r in joint["joint"])
+    gated = sum(r.counters["robot_gated_out"] for r in joint["joint"])
+    assert used > 100 and gated < used
+    assert np.mean(err["joint"]) < 0.9 * np.mean(err["alone"])
+    assert all(c < a + 0.01 for c, a in zip(err["joint"], err["alone"], strict=True))
+    assert max(err["joint"]) < 0.4
+
+
+def test_runner_writes_one_folder_per_robot_and_the_joint_metrics(minute, tmp_path):
+    short = [rec.between(rec.span[0], rec.span[0] + 20.0) for rec in minute]
+    metrics = runner.run(cooperative.PIPELINE, short, {}, tmp_path / "out", dataset="mrclam7", report=False)
+    top = json.loads((tmp_path / "out" / "metrics.json").read_text())
+    assert top["robot"] == "all" and sorted(top["robots"]) == [f"robot{n}" for n in range(1, 6)]
+    assert metrics["mean"]["ate_rmse_m"] == pytest.approx(
+        np.mean([m["ate_rmse_m"] for m in top["robots"].values()])
+    )
+    for n in range(1, 6):
+        folder = tmp_path / "out" / f"robot{n}"
+        assert (folder / "estimate.tum").is_file() and (folder / "groundtruth.tum").is_file()
+        t = np.load(folder / "estimate.npz")["t"]
+        assert np.all(np.diff(t) > 0) and np.max(np.diff(t)) <= 0.1 + 1e-6
+
+
+def test_user_mistakes_are_settings_errors(minute, tmp_path):
+    with pytest.raises(SettingsError, match="--robot all"):
+        runner.run(cooperative.PIPELINE, minute[0], {}, tmp_path / "one", dataset="mrclam7", report=False)
+    with pytest.raises(SettingsError, match="use_robots"):
+        cooperative.run(minute, cooperative.PIPELINE.resolve({"use_robots": "yes"}), None, _quiet)
+    with pytest.raises(SettingsError, match="robot"):
+        cooperative.run([minute[0], minute[0]], cooperative.PIPELINE.resolve({}), None, _quiet)
