@@ -12,12 +12,15 @@ calibration,
 and a step of length dt driven by the commanded increments u = [ds, dtheta] = [v dt, omega dt] moves the pose
 by the unicycle (``locmap.models.motion.Unicycle``) with the actual increments
 
-    ds_a = (k_v - c_v |dtheta| / dt) ds,    dtheta_a = k dtheta + b_w dt,   k = k_w moving, k_s in place,
+    ds_a = (k_v - c_v |dtheta| / dt) ds,    dtheta_a = k dtheta + m b_w dt,   k = k_w moving, k_s in place,
 
-(in place: |ds| <= ``SPIN_SPEED`` dt), where k_v, k_w, c_v, k_s are random walks (slowly varying) and b_w a
-first-order Gauss-Markov turn-rate error, b_w' = a b_w + w_b, a = exp(-dt / tau_b), var(w_b) =
-sigma_b^2 (1 - a^2), stationary std sigma_b. The dead time is handled outside the model by shifting the
-command times.
+(in place: |ds| <= ``SPIN_SPEED`` dt; m = 0 for a robot commanded to stand still, |dtheta| <= STILL_RATE
+dt as well: a robot at rest does not turn, and its heading uncertainty must not grow), where k_v, k_w,
+c_v, k_s are random walks (slowly varying) and b_w a first-order Gauss-Markov turn-rate error,
+b_w' = a b_w + w_b, a = exp(-dt / tau_b), var(w_b) = sigma_b^2 (1 - a^2), stationary std sigma_b. The dead
+time is handled outside the model by shifting the command times. ``SensorCalibration`` adds the range
+sensor's scale and offset, a bearing bias and the correlated range errors; ``AugmentedStep`` and
+``CalibratedReading`` are the motion and measurement models of the whole state.
 """
 
 from __future__ import annotations
@@ -33,6 +36,7 @@ from ..models.motion import Unicycle, wrap_heading
 
 STATE_LABELS = ("x", "y", "theta", "k_v", "k_w", "b_w", "c_v", "k_s")
 SPIN_SPEED = 0.005  # m/s: a command slower than this turns in place
+STILL_RATE = 0.005  # rad/s: a command slower than this and than SPIN_SPEED keeps the robot still
 
 
 @dataclass(frozen=True)
@@ -102,7 +106,7 @@ class CalibratedStep:
         F[:3, 6] = -G3[:, 0] * rate * u[0]
         F[:3, 4] = G3[:, 1] * u[1] * moving
         F[:3, 7] = G3[:, 1] * u[1] * (1.0 - moving)
-        F[:3, 5] = G3[:, 1] * self.dt
+        F[:3, 5] = G3[:, 1] * self.dt * self._active(u)
         F[5, 5] = self._decay
         k = x[4] if moving else x[7]
         A = np.array([[x[3] - x[6] * rate, -x[6] * math.copysign(1.0, u[1]) * speed], [0.0, k]])
@@ -121,11 +125,14 @@ class CalibratedStep:
     def _moving(self, u) -> float:
         return 1.0 if abs(u[0]) > SPIN_SPEED * self.dt else 0.0
 
+    def _active(self, u) -> float:
+        return 1.0 if self._moving(u) or abs(u[1]) > STILL_RATE * self.dt else 0.0
+
     def _actual(self, x, u) -> tuple[np.ndarray, np.ndarray]:
         """Actual increments (ds_a, dtheta_a), each ``(...)``."""
         rate = abs(u[1]) / self.dt if self.dt > 0 else 0.0
         k = x[..., 4] if self._moving(u) else x[..., 7]
-        return (x[..., 3] - x[..., 6] * rate) * u[0], k * u[1] + x[..., 5] * self.dt
+        return (x[..., 3] - x[..., 6] * rate) * u[0], k * u[1] + x[..., 5] * self.dt * self._active(u)
 
 
 _UNICYCLE = Unicycle()
@@ -138,21 +145,24 @@ def _state(x) -> np.ndarray:
     return x
 
 
-SENSOR_LABELS = ("s_r", "o_r", "b_b")
+SENSOR_LABELS = ("s_r", "o_r", "b_b", "c_r")
 N_COMMAND = len(STATE_LABELS)  # pose and command calibration
 N_FIXED = N_COMMAND + len(SENSOR_LABELS)  # then one range error per landmark
+N_MARKOV = N_FIXED - 1  # the Gauss-Markov range errors [c_r, e_1..e_M] start here
 
 
 @dataclass(frozen=True)
 class SensorCalibration:
-    """The range-bearing sensor's calibration states and the correlated range error of each landmark.
+    """The range-bearing sensor's calibration states and its correlated range errors.
 
-    A reading of landmark i is z = [s_r r + o_r + e_i, b + b_b] + white noise, with r, b the true range and
-    bearing, s_r, o_r the range scale and offset and b_b a bearing bias (random constants, prior standard
-    deviations ``scale_std`` [-], ``offset_std`` [m], ``bearing_bias_std`` [rad]), and e_i [m] a first-order
-    Gauss-Markov error of each landmark (stationary std ``range_error_std``, correlation time
-    ``range_error_tau`` [s]): on MR.CLAM the range errors of one landmark correlate at 0.9 over 0.5 s and 0.6
-    over 2-5 s (``evidence/localization_errors.py``), so the readings are not independent.
+    A reading of landmark i is z = [s_r r + o_r + c_r + e_i, b + b_b] + white noise, with r, b the true range
+    and bearing, s_r, o_r the range scale and offset and b_b a bearing bias (random constants, prior standard
+    deviations ``scale_std`` [-], ``offset_std`` [m], ``bearing_bias_std`` [rad]); c_r [m] a range error
+    common to all landmarks and e_i [m] one of each landmark, first-order Gauss-Markov (stationary stds
+    ``common_std``, ``range_error_std``, correlation times ``common_tau``, ``range_error_tau`` [s]). On
+    MR.CLAM (``evidence/localization_errors.py``) the range errors of one landmark correlate at 0.9 over 0.5 s and 0.6
+    over 2-5 s, and the median error of the landmarks seen together (std 0.1-0.2 m) at 0.4-0.65 over 2 s and
+    about 0 over 10 s: the readings are not independent.
     """
 
     scale_std: float = 0.03
@@ -160,36 +170,44 @@ class SensorCalibration:
     bearing_bias_std: float = 0.01
     range_error_std: float = 0.15
     range_error_tau: float = 5.0
+    common_std: float = 0.0
+    common_tau: float = 3.0
 
     def __post_init__(self):
-        for name in ("scale_std", "offset_std", "bearing_bias_std", "range_error_std"):
+        for name in ("scale_std", "offset_std", "bearing_bias_std", "range_error_std", "common_std"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0):
                 raise InputError(f"{name} must be finite and non-negative, got {v!r}")
-        if not (math.isfinite(self.range_error_tau) and self.range_error_tau > 0):
-            raise InputError(f"range_error_tau must be positive, got {self.range_error_tau!r}")
+        for name in ("range_error_tau", "common_tau"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v > 0):
+                raise InputError(f"{name} must be positive, got {v!r}")
 
     def prior(self, n_landmarks: int) -> tuple[np.ndarray, np.ndarray]:
-        """Prior mean and variances ``(3 + M,)`` of [s_r, o_r, b_b, e_1..e_M]."""
-        mean = np.zeros(3 + n_landmarks)
+        """Prior mean and variances ``(4 + M,)`` of [s_r, o_r, b_b, c_r, e_1..e_M]."""
+        mean = np.zeros(4 + n_landmarks)
         mean[0] = 1.0
-        var = np.full(3 + n_landmarks, self.range_error_std**2)
-        var[:3] = self.scale_std**2, self.offset_std**2, self.bearing_bias_std**2
+        var = np.full(4 + n_landmarks, self.range_error_std**2)
+        var[:4] = self.scale_std**2, self.offset_std**2, self.bearing_bias_std**2, self.common_std**2
         return mean, var
 
-    def decay(self, dt: float) -> float:
-        """The landmark range errors' factor exp(-dt / tau) over ``dt`` [s]."""
-        return math.exp(-dt / self.range_error_tau)
+    def decay(self, dt: float, n_landmarks: int) -> np.ndarray:
+        """Factors exp(-dt / tau) ``(1 + M,)`` of [c_r, e_1..e_M] over ``dt`` [s]."""
+        a = np.full(1 + n_landmarks, math.exp(-dt / self.range_error_tau))
+        a[0] = math.exp(-dt / self.common_tau)
+        return a
 
-    def q(self, dt: float) -> float:
-        """Variance [m^2] of a landmark range error's innovation over ``dt``: sigma^2 (1 - a^2)."""
-        a = self.decay(dt)
-        return self.range_error_std**2 * (1.0 - a * a)
+    def q(self, dt: float, n_landmarks: int) -> np.ndarray:
+        """Innovation variances [m^2] ``(1 + M,)`` of [c_r, e_1..e_M] over ``dt``: sigma^2 (1 - a^2)."""
+        a = self.decay(dt, n_landmarks)
+        std = np.full(1 + n_landmarks, self.range_error_std)
+        std[0] = self.common_std
+        return std**2 * (1.0 - a * a)
 
 
 @dataclass(frozen=True)
 class AugmentedStep:
-    """One step of ``dt`` [s] of the full state [STATE_LABELS, SENSOR_LABELS, e_1..e_M] (n = 11 + M).
+    """One step of ``dt`` [s] of the full state [STATE_LABELS, SENSOR_LABELS, e_1..e_M] (n = 12 + M).
 
     The first eight states move by ``CalibratedStep``, the sensor calibration is constant and the landmark
     range errors decay by exp(-dt / tau). u = commanded [ds, dtheta].
@@ -203,7 +221,7 @@ class AugmentedStep:
         x = np.asarray(x, dtype=float)
         out = np.array(x)
         out[..., :N_COMMAND] = CalibratedStep(self.command, self.dt).f(x[..., :N_COMMAND], u)
-        out[..., N_FIXED:] *= self.sensor.decay(self.dt)
+        out[..., N_MARKOV:] *= self.sensor.decay(self.dt, x.shape[-1] - N_FIXED)
         return out
 
     def jacobians(self, x, u) -> tuple[np.ndarray, np.ndarray]:
@@ -212,7 +230,7 @@ class AugmentedStep:
         F6, G6 = CalibratedStep(self.command, self.dt).jacobians(x[:N_COMMAND], u)
         F = np.eye(n)
         F[:N_COMMAND, :N_COMMAND] = F6
-        F[range(N_FIXED, n), range(N_FIXED, n)] = self.sensor.decay(self.dt)
+        F[range(N_MARKOV, n), range(N_MARKOV, n)] = self.sensor.decay(self.dt, n - N_FIXED)
         G = np.zeros((n, 2))
         G[:N_COMMAND] = G6
         return F, G
@@ -221,7 +239,7 @@ class AugmentedStep:
         """Process noise ``(n, n)`` of the step."""
         Q = np.zeros((n, n))
         Q[:N_COMMAND, :N_COMMAND] = self.command.Q(self.dt)
-        Q[range(N_FIXED, n), range(N_FIXED, n)] = self.sensor.q(self.dt)
+        Q[range(N_MARKOV, n), range(N_MARKOV, n)] = self.sensor.q(self.dt, n - N_FIXED)
         return Q
 
     def normalize(self, x) -> np.ndarray:
@@ -232,7 +250,7 @@ class AugmentedStep:
 class CalibratedReading:
     """Range-bearing reading of the landmark at ``xy`` (2,) whose range error is state ``N_FIXED + row``.
 
-    h(x) = [s_r r + o_r + e_row, wrap(b + b_b)], r and b the range and bearing from the pose x[:3].
+    h(x) = [s_r r + o_r + c_r + e_row, wrap(b + b_b)], r and b the range and bearing from the pose x[:3].
     """
 
     xy: np.ndarray
@@ -243,7 +261,7 @@ class CalibratedReading:
         dx, dy = self.xy[0] - x[..., 0], self.xy[1] - x[..., 1]
         r = np.hypot(dx, dy)
         b = np.arctan2(dy, dx) - x[..., 2] + x[..., N_COMMAND + 2]
-        rng = x[..., N_COMMAND] * r + x[..., N_COMMAND + 1] + x[..., N_FIXED + self.row]
+        rng = x[..., N_COMMAND] * r + x[..., N_COMMAND + 1] + x[..., N_MARKOV] + x[..., N_FIXED + self.row]
         return np.stack([rng, wrap(b)], axis=-1)
 
     def jacobian(self, x) -> np.ndarray:
@@ -257,6 +275,7 @@ class CalibratedReading:
         H[1, :3] = dy / q, -dx / q, -1.0
         H[0, N_COMMAND] = r
         H[0, N_COMMAND + 1] = 1.0
+        H[0, N_MARKOV] = 1.0
         H[0, N_FIXED + self.row] = 1.0
         H[1, N_COMMAND + 2] = 1.0
         return H

@@ -25,7 +25,15 @@ from ..estimation.smoother import rts_smooth
 from ..geometry.angles import wrap
 from ..models.motion import wrap_heading
 from ..models.sensors import RangeBearing
-from .calibration import N_COMMAND, N_FIXED, SPIN_SPEED, AugmentedStep, CalibratedReading
+from .calibration import (
+    N_COMMAND,
+    N_FIXED,
+    N_MARKOV,
+    SPIN_SPEED,
+    STILL_RATE,
+    AugmentedStep,
+    CalibratedReading,
+)
 
 ESTIMATORS = {"ekf": _ekf, "ukf": _ukf}
 
@@ -282,11 +290,11 @@ def _carried(z, poses, to):
 class CalibratedLocalizer:
     """Known-map localization over the calibrated state of ``locmap.localization.calibration``.
 
-    The state is [x, y, theta, k_v, k_w, b_w, c_v, k_s, s_r, o_r, b_b, e_1..e_M] (n = 11 + M): the pose,
+    The state is [x, y, theta, k_v, k_w, b_w, c_v, k_s, s_r, o_r, b_b, c_r, e_1..e_M] (n = 12 + M): the pose,
     the command calibration (``CommandCalibration``), the range-bearing sensor's scale, offset and bearing
     bias and each landmark's correlated range error (``SensorCalibration``). ``estimator="ekf"`` runs the EKF
     (12.24)-(12.30) in place with the Jacobians' sparsity (only the first eight states move with the robot, a
-    reading touches seven states); ``"ukf"`` the unscented filter of ``locmap.estimation.ukf`` on the same
+    reading touches eight states); ``"ukf"`` the unscented filter of ``locmap.estimation.ukf`` on the same
     models (``AugmentedStep``, ``CalibratedReading``). ``alpha`` is the unicycle input noise of the commanded
     increments (``Unicycle.input_noise``), ``R`` (2, 2) the white part of the reading noise, ``gate`` the
     chi-square probability of the NIS test (None: none). ``track_jacobians`` keeps the motion Jacobians for
@@ -370,20 +378,20 @@ class CalibratedLocalizer:
             return
         x, P = self.x, self.P
         F, G, (px, py, th) = _command_step(x, ds, dtheta, dt, self.command.bias_tau)
-        a_e = self.sensor.decay(dt)
+        a_e = self.sensor.decay(dt, x.shape[0] - N_FIXED)
         x[0], x[1], x[2] = px, py, th
         x[5] *= F[5, 5]
-        x[N_FIXED:] *= a_e
+        x[N_MARKOV:] *= a_e
         P[:N_COMMAND] = F @ P[:N_COMMAND]
         P[:, :N_COMMAND] = P[:, :N_COMMAND] @ F.T
         P[:N_COMMAND, :N_COMMAND] += (G * U) @ G.T + self.command.Q(dt)
-        P[N_FIXED:] *= a_e
-        P[:, N_FIXED:] *= a_e
-        k = np.arange(N_FIXED, x.shape[0])
-        P[k, k] += self.sensor.q(dt)
+        P[N_MARKOV:] *= a_e[:, None]
+        P[:, N_MARKOV:] *= a_e
+        k = np.arange(N_MARKOV, x.shape[0])
+        P[k, k] += self.sensor.q(dt, x.shape[0] - N_FIXED)
         if self._track:
             self._F[:N_COMMAND] = F @ self._F[:N_COMMAND]
-            self._F[N_FIXED:] *= a_e
+            self._F[N_MARKOV:] *= a_e[:, None]
 
     def observe(self, landmark_id: int, z) -> bool | None:
         """Update with ``z`` = [range, bearing] of ``landmark_id``: True used, False gated, None unknown."""
@@ -422,7 +430,7 @@ class CalibratedLocalizer:
         """The EKF update (12.27)-(12.30), iterated (Gauss-Newton on the prior and the reading) up to
         ``iterations`` times; the gate tests the NIS at the prior."""
         x, P = self.x, self.P
-        idx = [0, 1, 2, N_COMMAND, N_COMMAND + 1, N_COMMAND + 2, N_FIXED + model.row]
+        idx = [0, 1, 2, N_COMMAND, N_COMMAND + 1, N_COMMAND + 2, N_MARKOV, N_FIXED + model.row]
         xi = x
         for it in range(self.iterations):
             H = model.jacobian(xi)[:, idx]
@@ -508,7 +516,8 @@ def _command_step(x, ds, dtheta, dt, tau):
     speed = ds / dt if dt > 0 else 0.0
     moving = abs(ds) > SPIN_SPEED * dt
     k = kw if moving else ks
-    a_ds, a_dth = (kv - cv * rate) * ds, k * dtheta + bw * dt
+    drift = dt if moving or abs(dtheta) > STILL_RATE * dt else 0.0  # a robot at rest does not turn
+    a_ds, a_dth = (kv - cv * rate) * ds, k * dtheta + bw * drift
     half = 0.5 * a_dth
     if abs(half) < 1e-4:
         c, dc = 1.0 - half * half / 6.0, -half / 3.0
@@ -524,7 +533,7 @@ def _command_step(x, ds, dtheta, dt, tau):
     F[:3, 3] = g00 * ds, g10 * ds, 0.0
     F[:3, 6] = -g00 * rate * ds, -g10 * rate * ds, 0.0
     F[:3, 4 if moving else 7] = g01 * dtheta, g11 * dtheta, dtheta
-    F[:3, 5] = g01 * dt, g11 * dt, dt
+    F[:3, 5] = g01 * drift, g11 * drift, drift
     F[5, 5] = math.exp(-dt / tau)
     dv = kv - cv * rate
     dw = -cv * math.copysign(1.0, dtheta) * speed

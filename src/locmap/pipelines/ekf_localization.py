@@ -33,6 +33,8 @@ SETTINGS = (
     Setting("bearing_bias_std", 0.01, "rad", "prior standard deviation of the bearing bias"),
     Setting("range_error_std", 0.15, "m", "stationary std of each landmark's correlated range error"),
     Setting("range_error_tau", 5.0, "s", "correlation time of the landmarks' range errors"),
+    Setting("range_common_std", 0.1, "m", "stationary std of the range error common to all landmarks"),
+    Setting("range_common_tau", 3.0, "s", "correlation time of the common range error"),
     Setting("gate", 0.99, "", "chi-square probability of the NIS validation gate (1 disables it)"),
     Setting("alpha", [0.01, 0.001, 0.001, 0.0001], "", "input noise (a1 rad, a2 rad^2/m, a3 m, a4 m^2/rad)"),
     Setting(
@@ -98,6 +100,8 @@ def _run(rec, settings, rng, progress, estimator) -> Result:
             s["bearing_bias_std"],
             s["range_error_std"],
             s["range_error_tau"],
+            s["range_common_std"],
+            s["range_common_tau"],
         )
     else:  # the extra states stay at their nominal values: a plain pose EKF
         command, sensor = CommandCalibration((0.0, 0.0), 0.0), SensorCalibration(0.0, 0.0, 0.0, 0.0)
@@ -191,7 +195,15 @@ def _checked(settings: dict, estimator: str) -> dict:
         raise SettingsError(f"iterations must be a positive integer, got {s['iterations']!r}")
     if not isinstance(s["init_landmarks"], int) or s["init_landmarks"] < 2:
         raise SettingsError(f"init_landmarks must be an integer >= 2, got {s['init_landmarks']!r}")
-    for key in ("range_std", "bearing_std", "bias_tau", "epoch", "range_error_tau", "relocalize_std"):
+    for key in (
+        "range_std",
+        "bearing_std",
+        "bias_tau",
+        "epoch",
+        "range_error_tau",
+        "range_common_tau",
+        "relocalize_std",
+    ):
         if not isinstance(s[key], int | float) or not s[key] > 0:
             raise SettingsError(f"{key} must be a positive number, got {s[key]!r}")
     for key in (
@@ -202,6 +214,7 @@ def _checked(settings: dict, estimator: str) -> dict:
         "range_offset_std",
         "bearing_bias_std",
         "range_error_std",
+        "range_common_std",
     ):
         if not isinstance(s[key], int | float) or s[key] < 0:
             raise SettingsError(f"{key} must be a non-negative number, got {s[key]!r}")
@@ -303,7 +316,10 @@ def _fix_noise(s) -> np.ndarray:
     """Reading noise (2, 2) for a closed-form fix: white and correlated range error, bearing noise, and the
     robot's motion over the window (0.05 m, 0.05/3 rad)."""
     return np.diag(
-        [s["range_std"] ** 2 + s["range_error_std"] ** 2 + 0.05**2, s["bearing_std"] ** 2 + (0.05 / 3.0) ** 2]
+        [
+            s["range_std"] ** 2 + s["range_error_std"] ** 2 + s["range_common_std"] ** 2 + 0.05**2,
+            s["bearing_std"] ** 2 + (0.05 / 3.0) ** 2,
+        ]
     )
 
 
