@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -13,6 +14,7 @@ from scipy.stats import chi2, multivariate_normal
 from locmap.data.datasets import load_recording
 from locmap.data.sim import demo_scenario
 from locmap.errors import InputError
+from locmap.estimation.particles import ParticleSet
 from locmap.localization.particle import (
     MCL,
     MCLBelief,
@@ -100,7 +102,7 @@ def _run(rec, mcl: MCL, belief: MCLBelief, rng, kidnap_at=None, shift=(0.0, 0.0)
             continue
         if kidnap_at is not None and step.t >= kidnap_at:
             states = belief.particles.states + [shift[0], shift[1], 0.0]
-            belief = MCLBelief(type(belief.particles)(states, belief.particles.log_weights))
+            belief = replace(belief, particles=ParticleSet(states, belief.particles.log_weights))
             kidnap_at = None
         row = stream.row(step.index)
         if len(row["id"]) == 0:
@@ -159,3 +161,19 @@ def test_pipeline_runs_on_the_demo_recording():
     assert res.mean.shape[1] == 3 and res.cov.shape[1:] == (3, 3)
     assert m["ate_rmse_m"] < 0.1
     assert 0.3 < m["nees_mean"] < 6.0
+
+
+def test_kidnapped_robot_recovers_only_with_injection():
+    rec = demo_scenario(seed=5, duration=70.0)
+    x0 = rec.groundtruth.planar[0]
+    errs = {}
+    for alpha_fast in (0.0, 0.2):
+        rng = np.random.default_rng(5)
+        mcl = MCL(
+            extent=rec.metadata["world"]["extent"], alpha_slow=0.01, alpha_fast=alpha_fast, inject_ratio=0.5
+        )
+        start = MCLBelief(ParticleSet.uniform(x0 + rng.normal(0, 0.05, (3000, 3))))
+        t, err, _ = _run(rec, mcl, start, rng, kidnap_at=15.0, shift=(4.0, -3.0))
+        errs[alpha_fast] = err[t > 65.0]
+    assert np.median(errs[0.0]) > 1.0  # without injection the filter stays lost
+    assert np.sqrt(np.mean(errs[0.2] ** 2)) < 0.3

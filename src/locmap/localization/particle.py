@@ -15,7 +15,9 @@ Two additions, both optional:
   while drawing, so the count is fixed before one vectorized resampling.
 - Recovery from kidnapping (augmented MCL, Thrun et al. 2005): short- and long-term averages w_fast, w_slow of
   the per-measurement likelihood; at resampling a fraction max(0, 1 - w_fast / w_slow) of the particles is
-  replaced by draws from the uniform prior, and both averages restart from the next measurement.
+  replaced by draws from the uniform prior (with ``inject_ratio`` r < 1: max(0, 1 - w_fast / (r w_slow)), so
+  the ordinary scatter of real likelihoods does not inject). The averages start as plain means of the first
+  updates, so neither rests on the first, possibly tiny, likelihood of a uniform prior.
 
 States are ``(P, n)`` with the pose ``[x, y, theta]`` first [m, m, rad]; extra components (a calibration) may
 follow and are carried along by the motion model. Everything is vectorized over particles and measurements.
@@ -41,12 +43,13 @@ _LOG_2PI = math.log(2.0 * math.pi)
 
 @dataclass(frozen=True)
 class MCLBelief:
-    """The particle set and the likelihood averages ``w_slow``, ``w_fast`` of kidnapping recovery (0:
-    unset)."""
+    """The particle set, the likelihood averages ``w_slow``, ``w_fast`` of kidnapping recovery and the number
+    of ``updates`` they average (0: unset)."""
 
     particles: ParticleSet
     w_slow: float = 0.0
     w_fast: float = 0.0
+    updates: int = 0
 
     def mean(self) -> np.ndarray:
         """Weighted mean ``(n,)``, the heading (component 2) averaged on the circle."""
@@ -74,7 +77,8 @@ class MCL:
     ``resample_threshold`` in [0, 1]: resample when ESS < threshold * P; ``method`` a resampler of
     ``locmap.estimation.particles``. ``kld`` enables KLD-adaptive sizes with ``kld_epsilon``, ``kld_delta``,
     ``kld_bin`` (x, y, theta bin sizes [m, m, rad]) within [``n_min``, ``n_max``]. ``alpha_slow`` <
-    ``alpha_fast`` are the averaging rates of kidnapping recovery (``alpha_fast`` 0 disables injection).
+    ``alpha_fast`` are the averaging rates of kidnapping recovery (``alpha_fast`` 0 disables injection);
+    particles are injected only after ``warmup`` updates and when w_fast < ``inject_ratio`` w_slow.
     """
 
     extent: tuple[float, float, float, float]
@@ -88,6 +92,8 @@ class MCL:
     n_max: int = 100000
     alpha_slow: float = 0.001
     alpha_fast: float = 0.0
+    inject_ratio: float = 1.0
+    warmup: int = 10
 
     def __post_init__(self):
         ext = np.asarray(self.extent, dtype=float)
@@ -108,6 +114,10 @@ class MCL:
             raise InputError("alpha_slow and alpha_fast must lie in [0, 1]")
         if self.alpha_fast and not self.alpha_slow < self.alpha_fast:
             raise InputError("alpha_slow must be smaller than alpha_fast")
+        if not 0.0 < self.inject_ratio <= 1.0:
+            raise InputError(f"inject_ratio must lie in (0, 1], got {self.inject_ratio}")
+        if int(self.warmup) != self.warmup or self.warmup < 0:
+            raise InputError(f"warmup must be a non-negative integer, got {self.warmup!r}")
 
     def uniform(self, n: int, rng: np.random.Generator, extra=None) -> MCLBelief:
         """Global localization: ``n`` equally weighted poses uniform over the extent and all headings.
@@ -120,13 +130,15 @@ class MCL:
         """Move every particle by ``model`` with its own input sample (12.68b); weights unchanged."""
         p = belief.particles
         states = sample_motion(p.states, model, u, u_cov, rng)
-        return MCLBelief(ParticleSet(states, p.log_weights), belief.w_slow, belief.w_fast)
+        return MCLBelief(ParticleSet(states, p.log_weights), belief.w_slow, belief.w_fast, belief.updates)
 
     def update(self, belief: MCLBelief, log_likelihood, count: int = 1) -> tuple[MCLBelief, UpdateStats]:
         """Reweight by ``log_likelihood (P,)`` of ``count`` measurements (12.68b), normalize (12.69).
 
-        The mean likelihood sum_i w_i p(z | x_i), per measurement (its count-th root), updates w_slow and
-        w_fast. A measurement impossible under every particle leaves the weights as they were.
+        The mean likelihood w = sum_i w_i p(z | x_i), per measurement (its count-th root), updates the
+        averages w_a += max(alpha_a, 1 / n) (w - w_a) of the n-th update: the first updates average plainly
+        (no start from a single, possibly tiny, value), later ones decay exponentially. A measurement
+        impossible under every particle leaves the weights as they were.
         """
         p = belief.particles
         ll = np.asarray(log_likelihood, dtype=float)
@@ -137,18 +149,19 @@ class MCL:
         if not np.isfinite(total):
             return belief, UpdateStats(-np.inf, p.ess, count)
         per = total / max(count, 1)
-        w = math.exp(max(per, -700.0))
-        w_slow = w if belief.w_slow == 0.0 else belief.w_slow + self.alpha_slow * (w - belief.w_slow)
-        w_fast = w if belief.w_fast == 0.0 else belief.w_fast + self.alpha_fast * (w - belief.w_fast)
+        w = math.exp(min(max(per, -700.0), 700.0))
+        n = belief.updates + 1
+        w_slow = belief.w_slow + max(self.alpha_slow, 1.0 / n) * (w - belief.w_slow)
+        w_fast = belief.w_fast + max(self.alpha_fast, 1.0 / n) * (w - belief.w_fast)
         out = ParticleSet(p.states, joint - total)
-        return MCLBelief(out, w_slow, w_fast), UpdateStats(per, out.ess, count)
+        return MCLBelief(out, w_slow, w_fast, n), UpdateStats(per, out.ess, count)
 
     def resample(
         self, belief: MCLBelief, rng: np.random.Generator, extra=None, force: bool = False
     ) -> tuple[MCLBelief, bool]:
         """Resample when ESS < threshold * P (or ``force``): to the KLD size when enabled, with uniform
-        particles injected in proportion max(0, 1 - w_fast / w_slow). Returns the belief and whether it
-        resampled."""
+        particles injected in proportion max(0, 1 - w_fast / (inject_ratio w_slow)) once ``warmup``
+        updates have been averaged. Returns the belief and whether it resampled."""
         p = belief.particles
         if not force and not p.ess < self.resample_threshold * p.size:
             return belief, False
@@ -156,36 +169,65 @@ class MCL:
         n = kld_size(p.states, w, self.kld_bin, self.kld_epsilon, self.kld_delta, self.n_min, self.n_max)
         n = n if self.kld else p.size
         inject = 0
-        if self.alpha_fast and belief.w_slow > 0.0:
-            inject = int(rng.binomial(n, max(0.0, 1.0 - belief.w_fast / belief.w_slow)))
+        if self.alpha_fast and belief.updates >= self.warmup and belief.w_slow > 0.0:
+            inject = int(rng.binomial(n, max(0.0, 1.0 - belief.w_fast / (self.inject_ratio * belief.w_slow))))
         idx = RESAMPLERS[self.method](w, rng, size=n - inject) if inject < n else np.empty(0, dtype=int)
         states = p.states[idx]
         if inject:
             states = np.concatenate([states, uniform_states(self.extent, inject, rng, extra)])
-        ws, wf = (0.0, 0.0) if inject else (belief.w_slow, belief.w_fast)  # averages restart after injecting
-        return MCLBelief(ParticleSet(states, np.full(n, -math.log(n))), ws, wf), True
+        out = ParticleSet(states, np.full(n, -math.log(n)))
+        return MCLBelief(out, belief.w_slow, belief.w_fast, belief.updates), True
 
 
 @dataclass(frozen=True)
-class TurnScaledUnicycle:
-    """The unicycle with a per-particle turn-rate scale k as a fourth state: x = [x, y, theta, k].
+class CalibratedUnicycle:
+    """The unicycle driven by commands, with the command calibration as per-particle states.
 
-    Input ``u = [ds, dtheta, dk]`` (commanded travel [m] and turn [rad], and the random-walk step of k): k'
-    = k + dk, then the pose moves by ``locmap.models.motion.Unicycle`` with [ds, k' dtheta]. For robots that
-    turn by a persistent fraction of the commanded rate (MR.CLAM); the particles estimate k as they run.
+    x = [x, y, theta, k_v, k_w, b_w] [m, m, rad, -, -, rad/s] as ``locmap.localization.calibration``: speed
+    and turn-rate scales (random walks) and a first-order Gauss-Markov turn-rate error of correlation time
+    ``bias_tau`` [s]. Input ``u = [ds, dtheta, dt, n_v, n_w, n_b, n_x, n_y, n_theta]``: commanded travel [m]
+    and turn [rad] over ``dt`` [s], the process-noise draws of the three calibration states and a pose
+    diffusion [m, m, rad] (world frame). One step: k_v' = k_v + n_v, k_w' = k_w + n_w, the pose moves by
+    ``locmap.models.motion.Unicycle`` with [k_v' ds, k_w' dtheta + b_w dt] and then by [n_x, n_y, n_theta],
+    and b_w' = exp(-dt / tau) b_w + n_b. Sampled per particle, the states follow errors that persist in
+    time (the robots' turn-rate shortfall), which white input noise cannot describe.
     """
 
+    bias_tau: float = 2.0
     base: Unicycle = Unicycle()
 
+    def __post_init__(self):
+        if not (math.isfinite(self.bias_tau) and self.bias_tau > 0):
+            raise InputError(f"bias_tau must be positive, got {self.bias_tau!r}")
+
     def f(self, x, u) -> np.ndarray:
-        """Next states ``(..., 4)`` from states ``(..., 4)`` and inputs ``(..., 3)``."""
+        """Next states ``(..., 6)`` from states ``(..., 6)`` and inputs ``(..., 9)``."""
         x = np.asarray(x, dtype=float)
         u = np.asarray(u, dtype=float)
-        if x.shape[-1] != 4 or u.shape[-1] != 3:
-            raise InputError(f"x must be (..., 4) and u (..., 3), got {x.shape} and {u.shape}")
-        k = x[..., 3] + u[..., 2]
-        pose = self.base.f(x[..., :3], np.stack([u[..., 0], k * u[..., 1]], axis=-1))
-        return np.concatenate([pose, k[..., None]], axis=-1)
+        if x.shape[-1] != 6 or u.shape[-1] != 9:
+            raise InputError(f"x must be (..., 6) and u (..., 9), got {x.shape} and {u.shape}")
+        k_v = x[..., 3] + u[..., 3]
+        k_w = x[..., 4] + u[..., 4]
+        dt = u[..., 2]
+        actual = np.stack([k_v * u[..., 0], k_w * u[..., 1] + x[..., 5] * dt], axis=-1)
+        pose = self.base.f(x[..., :3], actual) + u[..., 6:9]
+        pose[..., 2] = wrap(pose[..., 2])
+        b_w = x[..., 5] * np.exp(-dt / self.bias_tau) + u[..., 5]
+        return np.concatenate([pose, np.stack([k_v, k_w, b_w], axis=-1)], axis=-1)
+
+    def noise(self, u, u_cov, dt: float, scale_walk, bias_std: float, pose_walk) -> np.ndarray:
+        """The input covariance ``(9, 9)`` of one step of ``dt`` [s]: ``u_cov (2, 2)`` of the commanded
+        increments, the random walks of the scales with densities ``scale_walk`` (q_v, q_w) [1/sqrt(s)], the
+        Gauss-Markov innovation sigma_b^2 (1 - exp(-2 dt / tau)) and the pose diffusion ``pose_walk``
+        (q_xy [m/sqrt(s)], q_theta [rad/sqrt(s)])."""
+        q_v, q_w = scale_walk
+        q_p, q_t = pose_walk
+        U = np.zeros((9, 9))
+        U[:2, :2] = u_cov
+        decay = 1.0 - math.exp(-2.0 * dt / self.bias_tau)
+        U[3:, 3:] = np.diag([q_v * q_v, q_w * q_w, 0.0, q_p * q_p, q_p * q_p, q_t * q_t]) * dt
+        U[5, 5] = bias_std**2 * decay
+        return U
 
 
 def uniform_states(extent, n: int, rng: np.random.Generator, extra=None) -> np.ndarray:
@@ -201,6 +243,30 @@ def uniform_states(extent, n: int, rng: np.random.Generator, extra=None) -> np.n
         lo += e[:, 0].tolist()
         hi += e[:, 1].tolist()
     return rng.uniform(lo, hi, size=(int(n), len(lo)))
+
+
+def reading_states(landmark, z, R, n: int, rng: np.random.Generator, extra=None) -> np.ndarray:
+    """``n`` poses ``(n, 3 + n_extra)`` drawn from p(x | z) of one range-bearing reading ``z`` = [r, b]
+    [m, rad] of ``landmark`` (2,) under a uniform prior: heading uniform in [-pi, pi), range and bearing
+    from N(z, R), the position l - r [cos(theta + b), sin(theta + b)]. Global localization from the first
+    reading: the particles cover the two-dimensional set of poses consistent with it, not the whole
+    three-dimensional space. Components after the pose are uniform within ``extra`` rows (low, high).
+    """
+    if int(n) != n or n < 1:
+        raise InputError(f"the particle count must be a positive integer, got {n!r}")
+    lm = np.asarray(landmark, dtype=float)
+    z = np.asarray(z, dtype=float)
+    if lm.shape != (2,) or z.shape != (2,):
+        raise InputError(f"landmark and z must have shape (2,), got {lm.shape} and {z.shape}")
+    L = np.linalg.cholesky(as_covariance(R, "R", 2))
+    rb = z + rng.standard_normal((int(n), 2)) @ L.T
+    theta = rng.uniform(-math.pi, math.pi, int(n))
+    a = theta + rb[:, 1]
+    pose = np.column_stack([lm[0] - rb[:, 0] * np.cos(a), lm[1] - rb[:, 0] * np.sin(a), theta])
+    if extra is None:
+        return pose
+    e = as_matrix(extra, "extra", (None, 2))
+    return np.column_stack([pose, rng.uniform(e[:, 0], e[:, 1], (int(n), e.shape[0]))])
 
 
 def sample_motion(states, model, u, u_cov, rng: np.random.Generator) -> np.ndarray:
