@@ -161,8 +161,8 @@ class SensorCalibration:
     common to all landmarks and e_i [m] one of each landmark, first-order Gauss-Markov (stationary stds
     ``common_std``, ``range_error_std``, correlation times ``common_tau``, ``range_error_tau`` [s]). On
     MR.CLAM (``evidence/localization_errors.py``) the range errors of one landmark correlate at 0.9 over
-    0.5 s and 0.6 over 2-5 s, and the median error of the landmarks seen together (std 0.1-0.2 m) at 0.4-0.65 over 2 s and
-    about 0 over 10 s: the readings are not independent.
+    0.5 s and 0.6 over 2-5 s, and the median error of the landmarks seen together (std 0.1-0.2 m) at
+    0.4-0.65 over 2 s and about 0 over 10 s: the readings are not independent.
     """
 
     scale_std: float = 0.03
