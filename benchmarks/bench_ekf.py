@@ -166,7 +166,7 @@ def models_filterpy(us, zs):
     return time.perf_counter() - t0
 
 
-def main(steps: int = 2000, repeats: int = 40) -> None:
+def main(steps: int = 100, repeats: int = 600) -> None:
     rng = np.random.default_rng(0)
     us = np.column_stack([1.0 + 0.1 * rng.standard_normal(steps), 0.2 * rng.standard_normal(steps)])
     zs = np.column_stack([5.0 + 0.1 * rng.standard_normal(steps), 0.6 + 0.05 * rng.standard_normal(steps)])

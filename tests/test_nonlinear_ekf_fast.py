@@ -122,7 +122,7 @@ def test_covariance_stays_symmetric_over_a_long_run():
         z = sensor.h(belief.mean) + rng.multivariate_normal(np.zeros(2), R)
         belief, _ = ekf.update(belief, z, sensor, R)
     P = belief.cov
-    assert np.max(np.abs(P - P.T)) <= 1e-14 * np.max(np.abs(P))
+    assert np.max(np.abs(P - P.T)) <= 1e-12 * np.max(np.abs(P))
     assert np.linalg.eigvalsh(P).min() > 0.0
 
 

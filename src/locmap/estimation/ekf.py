@@ -86,7 +86,7 @@ def update(
     0.99) a measurement whose NIS exceeds the gate is rejected: the prior comes back unchanged and
     ``info.accepted`` is False.
     """
-    x = belief.mean
+    x, P = belief.mean, belief.cov
     z = np.asarray(z, float)
     zhat = np.asarray(model.h(x), float)
     if z.ndim != 1 or z.shape != zhat.shape:
@@ -95,7 +95,49 @@ def update(
     H = np.asarray(own(x), float) if own is not None else _numerical_measurement_jacobian(model, x)
     own = getattr(model, "residual", None)
     nu = own(z, zhat) if own is not None else z - zhat
-    return _correct(belief, nu, H, R, model, gate, form)
+    # one function, few numpy calls (each about half a microsecond), 2x2 arithmetic on floats; ndarray.dot
+    # rather than @: for these small matrices it has a third of the matmul overhead
+    n, k = x.shape[0], nu.shape[0]
+    R = np.asarray(R, float)
+    if H.shape != (k, n) or R.shape != (k, k):
+        raise InputError(
+            f"R must have shape ({k}, {k}) and the measurement Jacobian H ({k}, {n}), got {R.shape} "
+            f"and {H.shape}"
+        )
+    if form != "short" and form != "joseph":
+        raise InputError(f"form must be 'short' or 'joseph', got {form!r}")
+    PHt = P.dot(H.T)
+    S = H.dot(PHt)
+    S += R
+    if k == 2:  # the usual range-bearing (or 2-D position) measurement: S^-1 = adj(S) / det S
+        (a, b), (_, d) = S.tolist()
+        det = a * d - b * b
+        if not (a > 0.0 and det > 0.0):
+            raise InputError(_NOT_PD)
+        n1, n2 = nu.tolist()
+        s11, s12, s22 = d / det, -b / det, a / det
+        nis = s11 * n1 * n1 + 2.0 * s12 * n1 * n2 + s22 * n2 * n2
+        logdet = math.log(det)
+        S_inv = np.array(((s11, s12), (s12, s22)))
+    else:
+        S_inv, nis, logdet = _inverse_nis_logdet(S, nu)
+    if not math.isfinite(nis):
+        raise InputError("the innovation is not finite (NaN or infinite values in z or the model's h)")
+    K = PHt.dot(S_inv)
+    log_likelihood = -0.5 * (nis + logdet + k * _LOG_2PI)
+    if gate is not None and nis > chi2_threshold(gate, k):
+        return belief, _info(nu, S, K, nis, log_likelihood, False)
+    if form == "joseph":
+        A = _eye(n) - K.dot(H)
+        P_new = A.dot(P).dot(A.T) + K.dot(R).dot(K.T)
+    else:
+        P_new = P - K.dot(PHt.T)
+    x_new = K.dot(nu)
+    x_new += x
+    own = getattr(model, "normalize", None)
+    g = _new(Gaussian)
+    g.__dict__.update(mean=x_new if own is None else own(x_new), cov=P_new)
+    return g, _info(nu, S, K, nis, log_likelihood, True)
 
 
 def update_batch(
@@ -134,7 +176,8 @@ def update_batch(
             raise InputError(f"R_list[{i}] must have shape ({k}, {k}), got {Ri.shape}")
         R[start : start + k, start : start + k] = Ri
         start += k
-    return _correct(belief, np.concatenate(nus), np.vstack(Hs), R, models[0], gate, form)
+    nu = np.concatenate(nus)
+    return update(belief, nu, _Linearized(nu, np.vstack(Hs), models[0]), R, gate, form)
 
 
 class FunctionModel:
@@ -200,6 +243,24 @@ class FunctionModel:
         return self.normalize(a - b)
 
 
+class _Linearized:
+    """update_batch's models, already evaluated at the prior mean: given z = the stacked innovation,
+    ``h`` is zero, so the innovation passes through unchanged; ``jacobian`` the stacked Jacobians, and the
+    state is wrapped by the first model's ``normalize``."""
+
+    def __init__(self, nu, H, first):
+        self._zero, self._H = np.zeros_like(nu), H
+        own = getattr(first, "normalize", None)
+        if own is not None:
+            self.normalize = own
+
+    def h(self, x):
+        return self._zero
+
+    def jacobian(self, x):
+        return self._H
+
+
 def _rows(fun, x):
     """fun on one state, or row by row on a batch ``(N, n)``."""
     x = np.asarray(x, dtype=float)
@@ -221,56 +282,6 @@ def _numerical_motion_jacobians(model, x, u, need_G: bool):
 
 def _numerical_measurement_jacobian(model, x):
     return numerical_jacobian(model.h, x, diff=lambda a, b: residual(model, a, b))
-
-
-def _correct(belief: Gaussian, nu, H, R, model, gate, form):
-    """The Kalman correction for an innovation ``nu`` with Jacobian ``H`` and noise ``R``.
-
-    ``ndarray.dot`` rather than ``@``: for these small matrices it has a third of the matmul overhead. Every
-    numpy call here costs about half a microsecond, so there are few of them; the 2x2 arithmetic is on floats.
-    """
-    x, P = belief.mean, belief.cov
-    n, k = x.shape[0], nu.shape[0]
-    R = np.asarray(R, float)
-    if H.shape != (k, n) or R.shape != (k, k):
-        raise InputError(
-            f"R must have shape ({k}, {k}) and the measurement Jacobian H ({k}, {n}), got {R.shape} "
-            f"and {H.shape}"
-        )
-    if form != "short" and form != "joseph":
-        raise InputError(f"form must be 'short' or 'joseph', got {form!r}")
-    PHt = P.dot(H.T)
-    S = H.dot(PHt)
-    S += R
-    if k == 2:  # the usual range-bearing (or 2-D position) measurement: S^-1 = adj(S) / det S
-        (a, b), (_, d) = S.tolist()
-        det = a * d - b * b
-        if not (a > 0.0 and det > 0.0):
-            raise InputError(_NOT_PD)
-        n1, n2 = nu.tolist()
-        s11, s12, s22 = d / det, -b / det, a / det
-        nis = s11 * n1 * n1 + 2.0 * s12 * n1 * n2 + s22 * n2 * n2
-        logdet = math.log(det)
-        S_inv = np.array(((s11, s12), (s12, s22)))
-    else:
-        S_inv, nis, logdet = _inverse_nis_logdet(S, nu)
-    if not math.isfinite(nis):
-        raise InputError("the innovation is not finite (NaN or infinite values in z or the model's h)")
-    K = PHt.dot(S_inv)
-    log_likelihood = -0.5 * (nis + logdet + k * _LOG_2PI)
-    if gate is not None and nis > chi2_threshold(gate, k):
-        return belief, _info(nu, S, K, nis, log_likelihood, False)
-    if form == "joseph":
-        A = _eye(n) - K.dot(H)
-        P_new = A.dot(P).dot(A.T) + K.dot(R).dot(K.T)
-    else:
-        P_new = P - K.dot(PHt.T)
-    x_new = K.dot(nu)
-    x_new += x
-    own = getattr(model, "normalize", None)
-    g = _new(Gaussian)
-    g.__dict__.update(mean=x_new if own is None else own(x_new), cov=P_new)
-    return g, _info(nu, S, K, nis, log_likelihood, True)
 
 
 _NOT_PD = "the innovation covariance S = H P H^T + R is not positive definite (check R and P)"
