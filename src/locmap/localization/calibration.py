@@ -145,7 +145,7 @@ def _state(x) -> np.ndarray:
     return x
 
 
-SENSOR_LABELS = ("s_r", "o_r", "b_b", "c_r")
+SENSOR_LABELS = ("s_r", "d_r", "o_r", "b_b", "c_r")
 N_COMMAND = len(STATE_LABELS)  # pose and command calibration
 N_FIXED = N_COMMAND + len(SENSOR_LABELS)  # then one range error per landmark
 N_MARKOV = N_FIXED - 1  # the Gauss-Markov range errors [c_r, e_1..e_M] start here
@@ -155,9 +155,12 @@ N_MARKOV = N_FIXED - 1  # the Gauss-Markov range errors [c_r, e_1..e_M] start he
 class SensorCalibration:
     """The range-bearing sensor's calibration states and its correlated range errors.
 
-    A reading of landmark i is z = [s_r r + o_r + c_r + e_i, b + b_b] + white noise, with r, b the true range
-    and bearing, s_r, o_r the range scale and offset and b_b a bearing bias (random constants, prior standard
-    deviations ``scale_std`` [-], ``offset_std`` [m], ``bearing_bias_std`` [rad]); c_r [m] a range error
+    A reading of landmark i is z = [(s_r + d_r b^2) r + o_r + c_r + e_i, b + b_b] + white noise, with r, b the
+    true range and bearing, s_r, o_r the range scale and offset, d_r [1/rad^2] the range distortion across the
+    field of view and b_b a bearing bias (random constants, prior means 1, 0, 0, 0 and standard deviations
+    ``scale_std`` [-], ``distortion_std`` [1/rad^2], ``offset_std`` [m], ``bearing_bias_std`` [rad]). On all
+    five MR.CLAM robots the relative range error is 0.025-0.05 - (0.44..0.51) b^2, which leaves 0.03-0.06 m
+    of the 0.12-0.20 m error std; c_r [m] a range error
     common to all landmarks and e_i [m] one of each landmark, first-order Gauss-Markov (stationary stds
     ``common_std``, ``range_error_std``, correlation times ``common_tau``, ``range_error_tau`` [s]). On
     MR.CLAM (``evidence/localization_errors.py``) the range errors of one landmark correlate at 0.9 over
@@ -165,7 +168,8 @@ class SensorCalibration:
     0.4-0.65 over 2 s and about 0 over 10 s: the readings are not independent.
     """
 
-    scale_std: float = 0.03
+    scale_std: float = 0.05
+    distortion_std: float = 1.0
     offset_std: float = 0.05
     bearing_bias_std: float = 0.01
     range_error_std: float = 0.15
@@ -174,7 +178,15 @@ class SensorCalibration:
     common_tau: float = 3.0
 
     def __post_init__(self):
-        for name in ("scale_std", "offset_std", "bearing_bias_std", "range_error_std", "common_std"):
+        names = (
+            "scale_std",
+            "distortion_std",
+            "offset_std",
+            "bearing_bias_std",
+            "range_error_std",
+            "common_std",
+        )
+        for name in names:
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0):
                 raise InputError(f"{name} must be finite and non-negative, got {v!r}")
@@ -184,11 +196,17 @@ class SensorCalibration:
                 raise InputError(f"{name} must be positive, got {v!r}")
 
     def prior(self, n_landmarks: int) -> tuple[np.ndarray, np.ndarray]:
-        """Prior mean and variances ``(4 + M,)`` of [s_r, o_r, b_b, c_r, e_1..e_M]."""
-        mean = np.zeros(4 + n_landmarks)
+        """Prior mean and variances ``(5 + M,)`` of [s_r, d_r, o_r, b_b, c_r, e_1..e_M]."""
+        mean = np.zeros(5 + n_landmarks)
         mean[0] = 1.0
-        var = np.full(4 + n_landmarks, self.range_error_std**2)
-        var[:4] = self.scale_std**2, self.offset_std**2, self.bearing_bias_std**2, self.common_std**2
+        var = np.full(5 + n_landmarks, self.range_error_std**2)
+        var[:5] = (
+            self.scale_std**2,
+            self.distortion_std**2,
+            self.offset_std**2,
+            self.bearing_bias_std**2,
+            self.common_std**2,
+        )
         return mean, var
 
     def decay(self, dt: float, n_landmarks: int) -> np.ndarray:
@@ -207,7 +225,7 @@ class SensorCalibration:
 
 @dataclass(frozen=True)
 class AugmentedStep:
-    """One step of ``dt`` [s] of the full state [STATE_LABELS, SENSOR_LABELS, e_1..e_M] (n = 12 + M).
+    """One step of ``dt`` [s] of the full state [STATE_LABELS, SENSOR_LABELS, e_1..e_M] (n = 13 + M).
 
     The first eight states move by ``CalibratedStep``, the sensor calibration is constant and the landmark
     range errors decay by exp(-dt / tau). u = commanded [ds, dtheta].
@@ -250,7 +268,8 @@ class AugmentedStep:
 class CalibratedReading:
     """Range-bearing reading of the landmark at ``xy`` (2,) whose range error is state ``N_FIXED + row``.
 
-    h(x) = [s_r r + o_r + c_r + e_row, wrap(b + b_b)], r and b the range and bearing from the pose x[:3].
+    h(x) = [(s_r + d_r b^2) r + o_r + c_r + e_row, wrap(b + b_b)], r and b the range and bearing of the
+    landmark from the pose x[:3] (d_r: the range distortion across the camera's field of view).
     """
 
     xy: np.ndarray
@@ -260,24 +279,27 @@ class CalibratedReading:
         x = np.asarray(x, dtype=float)
         dx, dy = self.xy[0] - x[..., 0], self.xy[1] - x[..., 1]
         r = np.hypot(dx, dy)
-        b = np.arctan2(dy, dx) - x[..., 2] + x[..., N_COMMAND + 2]
-        rng = x[..., N_COMMAND] * r + x[..., N_COMMAND + 1] + x[..., N_MARKOV] + x[..., N_FIXED + self.row]
-        return np.stack([rng, wrap(b)], axis=-1)
+        b = wrap(np.arctan2(dy, dx) - x[..., 2])
+        s_r, d_r, o_r, b_b = (x[..., N_COMMAND + k] for k in range(4))
+        rng = (s_r + d_r * b * b) * r + o_r + x[..., N_MARKOV] + x[..., N_FIXED + self.row]
+        return np.stack([rng, wrap(b + b_b)], axis=-1)
 
     def jacobian(self, x) -> np.ndarray:
         x = np.asarray(x, dtype=float)
         dx, dy = self.xy[0] - x[0], self.xy[1] - x[1]
         q = dx * dx + dy * dy
         r = math.sqrt(q)
+        b = float(wrap(math.atan2(dy, dx) - x[2]))
+        s_r, d_r = x[N_COMMAND], x[N_COMMAND + 1]
+        k, kb = s_r + d_r * b * b, 2.0 * d_r * b * r
+        db = np.array([dy / q, -dx / q, -1.0])
         H = np.zeros((2, x.shape[0]))
-        s = x[N_COMMAND]
-        H[0, :2] = -s * dx / r, -s * dy / r
-        H[1, :3] = dy / q, -dx / q, -1.0
-        H[0, N_COMMAND] = r
-        H[0, N_COMMAND + 1] = 1.0
+        H[0, :3] = np.array([-k * dx / r, -k * dy / r, 0.0]) + kb * db
+        H[1, :3] = db
+        H[0, N_COMMAND : N_COMMAND + 3] = r, r * b * b, 1.0
         H[0, N_MARKOV] = 1.0
         H[0, N_FIXED + self.row] = 1.0
-        H[1, N_COMMAND + 2] = 1.0
+        H[1, N_COMMAND + 3] = 1.0
         return H
 
     def residual(self, z, zhat) -> np.ndarray:

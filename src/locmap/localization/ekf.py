@@ -290,11 +290,12 @@ def _carried(z, poses, to):
 class CalibratedLocalizer:
     """Known-map localization over the calibrated state of ``locmap.localization.calibration``.
 
-    The state is [x, y, theta, k_v, k_w, b_w, c_v, k_s, s_r, o_r, b_b, c_r, e_1..e_M] (n = 12 + M): the pose,
-    the command calibration (``CommandCalibration``), the range-bearing sensor's scale, offset and bearing
-    bias and each landmark's correlated range error (``SensorCalibration``). ``estimator="ekf"`` runs the EKF
-    (12.24)-(12.30) in place with the Jacobians' sparsity (only the first eight states move with the robot, a
-    reading touches eight states); ``"ukf"`` the unscented filter of ``locmap.estimation.ukf`` on the same
+    The state is [x, y, theta, k_v, k_w, b_w, c_v, k_s, s_r, d_r, o_r, b_b, c_r, e_1..e_M] (n = 13 + M):
+    the pose, the command calibration (``CommandCalibration``), the range-bearing sensor's scale, distortion,
+    offset and bearing bias, and the range errors common to all landmarks and of each landmark
+    (``SensorCalibration``). ``estimator="ekf"`` runs the EKF (12.24)-(12.30) in place with the Jacobians'
+    sparsity (only the first eight states move with the robot, a reading touches nine states); ``"ukf"`` the
+    unscented filter of ``locmap.estimation.ukf`` on the same
     models (``AugmentedStep``, ``CalibratedReading``). ``alpha`` is the unicycle input noise of the commanded
     increments (``Unicycle.input_noise``), ``R`` (2, 2) the white part of the reading noise, ``gate`` the
     chi-square probability of the NIS test (None: none). ``track_jacobians`` keeps the motion Jacobians for
@@ -430,7 +431,7 @@ class CalibratedLocalizer:
         """The EKF update (12.27)-(12.30), iterated (Gauss-Newton on the prior and the reading) up to
         ``iterations`` times; the gate tests the NIS at the prior."""
         x, P = self.x, self.P
-        idx = [0, 1, 2, N_COMMAND, N_COMMAND + 1, N_COMMAND + 2, N_MARKOV, N_FIXED + model.row]
+        idx = [0, 1, 2, *range(N_COMMAND, N_MARKOV + 1), N_FIXED + model.row]
         xi = x
         for it in range(self.iterations):
             H = model.jacobian(xi)[:, idx]

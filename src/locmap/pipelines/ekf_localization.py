@@ -28,7 +28,13 @@ SETTINGS = (
     Setting("init_landmarks", 3, "", "distinct landmarks the first fix needs (at least 2)"),
     Setting("range_std", 0.07, "m", "white range noise (standard deviation)"),
     Setting("bearing_std", 0.02, "rad", "white bearing noise (standard deviation)"),
-    Setting("range_scale_std", 0.03, "", "prior standard deviation of the range scale"),
+    Setting("range_scale_std", 0.05, "", "prior standard deviation of the range scale"),
+    Setting(
+        "range_distortion_std",
+        1.0,
+        "1/rad^2",
+        "prior std of d_r: the range is (s_r + d_r bearing^2) times the true one (a camera's distortion)",
+    ),
     Setting("range_offset_std", 0.05, "m", "prior standard deviation of the range offset"),
     Setting("bearing_bias_std", 0.01, "rad", "prior standard deviation of the bearing bias"),
     Setting("range_error_std", 0.15, "m", "stationary std of each landmark's correlated range error"),
@@ -64,6 +70,7 @@ SETTINGS = (
         "",
         "after this many readings gated out in a row, reset the pose to a closed-form fix (0: never)",
     ),
+    Setting("relocalize_window", 2.0, "s", "readings of a relocalization fix lie within this window"),
     Setting("relocalize_std", 0.3, "m", "a relocalization fix must determine x and y to this std"),
     Setting("iterations", 1, "", "EKF update iterations (more than 1: iterated EKF)"),
     Setting("epoch", 0.1, "s", "longest time between estimate epochs"),
@@ -96,6 +103,7 @@ def _run(rec, settings, rng, progress, estimator) -> Result:
         command = CommandCalibration(tuple(s["scale_walk"]), s["bias_std"], s["bias_tau"])
         sensor = SensorCalibration(
             s["range_scale_std"],
+            s["range_distortion_std"],
             s["range_offset_std"],
             s["bearing_bias_std"],
             s["range_error_std"],
@@ -104,7 +112,7 @@ def _run(rec, settings, rng, progress, estimator) -> Result:
             s["range_common_tau"],
         )
     else:  # the extra states stay at their nominal values: a plain pose EKF
-        command, sensor = CommandCalibration((0.0, 0.0), 0.0), SensorCalibration(0.0, 0.0, 0.0, 0.0)
+        command, sensor = CommandCalibration((0.0, 0.0), 0.0), SensorCalibration(0.0, 0.0, 0.0, 0.0, 0.0)
     t0, belief = _initial_belief(rec, s, t_obs, ids, z, R, sensor)
     filt = CalibratedLocalizer(
         belief,
@@ -208,9 +216,11 @@ def _checked(settings: dict, estimator: str) -> dict:
             raise SettingsError(f"{key} must be a positive number, got {s[key]!r}")
     for key in (
         "init_window",
+        "relocalize_window",
         "lag",
         "bias_std",
         "range_scale_std",
+        "range_distortion_std",
         "range_offset_std",
         "bearing_bias_std",
         "range_error_std",
@@ -324,9 +334,9 @@ def _fix_noise(s) -> np.ndarray:
 
 
 def _relocalization(rec, s, t_obs, ids, z, R_fix, dr, j) -> Gaussian | None:
-    """A closed-form pose at reading ``j`` from the readings of the ``init_window`` before it, carried by
+    """A closed-form pose at reading ``j`` from the readings of ``relocalize_window`` before it, carried by
     dead reckoning ``dr`` (K, 3) from the fix's reading to reading ``j``; None without a consistent fix."""
-    lo = int(np.searchsorted(t_obs, t_obs[j] - s["init_window"]))
+    lo = int(np.searchsorted(t_obs, t_obs[j] - s["relocalize_window"]))
     fix = first_fix(
         t_obs[lo : j + 1],
         ids[lo : j + 1],
@@ -334,7 +344,7 @@ def _relocalization(rec, s, t_obs, ids, z, R_fix, dr, j) -> Gaussian | None:
         rec.landmarks.ids,
         rec.landmarks.xy[:, :2],
         R_fix,
-        s["init_window"],
+        s["relocalize_window"],
         s["init_landmarks"],
         odometry=None if dr is None else dr[lo : j + 1],
     )
