@@ -1,7 +1,8 @@
 """solve_s of the graph-slam solver against GTSAM's LevenbergMarquardtOptimizer.optimize() on the same files.
 
 Run: python benchmarks/bench_graph.py [name ...]  (registered graph names; default the four benchmarks and
-Victoria Park, GTSAM reading g2o files with readG2o and text graphs with load2D).
+Victoria Park, GTSAM reading g2o files with readG2o and text graphs with load2D), or
+python benchmarks/bench_graph.py --online  (MR.CLAM 7 robot 1: the online window solves against ISAM2).
 Both stop on the same relative decrease of the cost, GTSAM's default 1e-5 and then 1e-6; each is timed best
 of 3 and the ratio ours / GTSAM is printed (goal <= 1, never > 3).
 """
@@ -12,9 +13,14 @@ import sys
 import time
 
 import gtsam
+import numpy as np
 
-from locmap.data.datasets import load_graph, resolve
+from locmap.data.datasets import load_graph, load_recording, resolve
+from locmap.pipelines.ekf_slam import PROFILES, Motion, evaluate
 from locmap.pipelines.graph_slam import PIPELINE, solve_graph
+from locmap.pipelines.graph_slam_recording import _epochs
+from locmap.slam.graph.incremental import GraphBuilder, solve_window
+from locmap.slam.graph.kernels import Kernel
 
 NAMES = ("m3500", "intel-graph", "sphere2500", "garage", "victoria-park-graph")
 
@@ -50,5 +56,87 @@ def main(names) -> None:
             print(f"{name:<12} {rel_tol:7.0e} {ours:8.3f} {theirs:8.3f} {ours / theirs:6.2f}")
 
 
+def online_against_isam2(dataset: str = "mrclam7", robot: int = 1) -> None:
+    """The online mode's window solves against GTSAM's ISAM2 fed the same factors and initial estimates at
+    the same updates (every ``solve_every`` s of data), the solver calls alone timed (Huber 3 on every
+    factor in both); the last estimate's aligned ATE of each as a check that both did the work."""
+    rec = load_recording(dataset, robot=robot)
+    s = PIPELINE.resolve({"mode": "online"})
+    profile = dict(PROFILES["landmarks"])
+    motion = Motion(rec, profile)
+    R = np.diag([profile["range_std"] ** 2, profile["bearing_std"] ** 2])
+    kernel = Kernel("huber", 3.0)
+    builder = GraphBuilder()
+    updates, ours, last = [], 0.0, -np.inf
+    for t, kind, item in _epochs(rec, motion.stream):
+        if kind == "move":
+            builder.move(motion.model, *motion.step(item))
+            if t - builder.times[-1] < s["keyframe_dt"] if builder.times else True:
+                continue
+            builder.keyframe(t)
+        else:
+            builder.keyframe(t)
+            builder.observe(*item, R)
+        if t - last >= s["solve_every"]:
+            f = builder.factors()
+            updates.append(
+                (len(f[0].keys), len(f[1].keys) if len(f) > 1 else 0, builder.values(), len(builder.poses))
+            )
+            start = time.perf_counter()
+            solve_window(builder, int(s["window"]), method="gn-lm", kernel=kernel, rel_tol=s["rel_tol"])
+            ours += time.perf_counter() - start
+            last = t
+    f = builder.factors()
+    params = gtsam.ISAM2Params()
+    params.setFactorization("QR")  # its default Cholesky reports an indeterminate system at update 113
+    isam = gtsam.ISAM2(params)
+    done_b, done_s, done_p, done_l, theirs = 0, 0, 0, 0, 0.0
+    huber = gtsam.noiseModel.mEstimator.Huber.Create(3.0)
+    for nb, ns, values, _ in updates:
+        graph, new = gtsam.NonlinearFactorGraph(), gtsam.Values()
+        if done_p == 0:
+            graph.add(
+                gtsam.PriorFactorPose2(0, gtsam.Pose2(0, 0, 0), gtsam.noiseModel.Isotropic.Sigma(3, 1e-6))
+            )
+        for k in range(done_b, nb):
+            i, j = f[0].keys[k]
+            noise = gtsam.noiseModel.Robust.Create(
+                huber, gtsam.noiseModel.Gaussian.Information(f[0].information[k])
+            )
+            graph.add(gtsam.BetweenFactorPose2(int(i), int(j), gtsam.Pose2(*f[0].measurement[k]), noise))
+        for k in range(done_s, ns):
+            i, lm = f[1].keys[k]
+            b, r = f[1].measurement[k]
+            noise = gtsam.noiseModel.Robust.Create(
+                huber, gtsam.noiseModel.Gaussian.Information(f[1].information[k])
+            )
+            graph.add(gtsam.BearingRangeFactor2D(int(i), gtsam.symbol("l", int(lm)), gtsam.Rot2(b), r, noise))
+        for p in range(done_p, len(values.poses)):
+            new.insert(p, gtsam.Pose2(*values.poses[p]))
+        for lm in range(done_l, len(values.points)):
+            new.insert(gtsam.symbol("l", lm), gtsam.Point2(*values.points[lm]))
+        start = time.perf_counter()
+        isam.update(graph, new)
+        theirs += time.perf_counter() - start
+        done_b, done_s, done_p, done_l = nb, ns, len(values.poses), len(values.points)
+    est = isam.calculateEstimate()
+    isam_poses = np.array(
+        [[est.atPose2(p).x(), est.atPose2(p).y(), est.atPose2(p).theta()] for p in range(done_p)]
+    )
+    t_kf = np.array(builder.times)
+    none = (np.zeros(0, np.int64), np.zeros((0, 2)))
+    ate_ours = evaluate(rec, t_kf, np.array(builder.poses), *none, 10.0)[0]["ate_aligned_rmse_m"]
+    ate_isam = evaluate(rec, t_kf[:done_p], isam_poses, *none, 10.0)[0]["ate_aligned_rmse_m"]
+    span = float(t_kf[-1] - t_kf[0])
+    print(
+        f"\n{dataset} robot {robot}: {len(updates)} updates over {span:.0f} s; window solves {ours:.2f} s"
+        f" (realtime x{span / ours:.0f}), ISAM2 updates {theirs:.2f} s (x{span / theirs:.0f}); ratio"
+        f" {ours / theirs:.2f}; last estimate's aligned ATE {ate_ours:.3f} m vs ISAM2 {ate_isam:.3f} m"
+    )
+
+
 if __name__ == "__main__":
-    main(sys.argv[1:] or NAMES)
+    if sys.argv[1:] == ["--online"]:
+        online_against_isam2()
+    else:
+        main(sys.argv[1:] or NAMES)

@@ -1,6 +1,7 @@
 """Evidence for graph SLAM (issue 7) on the whole benchmark graphs against GTSAM; run by hand.
 
-    python evidence/graph_slam.py [name ...]
+    python evidence/graph_slam.py [name ...]        # benchmark graphs (default: all of NAMES)
+    python evidence/graph_slam.py --recordings       # MR.CLAM 7 (robots 1-5, batch and online) and 1
 
 For each graph: our initial and final chi-square (the pipeline's defaults), iterations, solve_s
 (initialization and optimization), GTSAM's error of our optimum and of its own Levenberg-Marquardt optimum
@@ -8,6 +9,10 @@ For each graph: our initial and final chi-square (the pipeline's defaults), iter
 or for an edges-only file from odometry composed along a spanning tree), their ratio (at most 1.001 is
 the same optimum), and the time ratio ours / GTSAM (each timed once, in the same run). g2o files are read
 by ``readG2o``, GTSAM text files by ``load2D`` (landmarks keyed l<id>).
+
+``--recordings``: the graph-slam pipeline on MR.CLAM Dataset7 (ATE against Vicon after SE(2) alignment and
+the landmark error against the surveyed map after alignment; batch and online) and Dataset1 (landmark error;
+no robot truth), with the solve time, the keyframes and the online realtime factor.
 """
 
 from __future__ import annotations
@@ -16,8 +21,9 @@ import sys
 import time
 
 import gtsam
+import numpy as np
 
-from locmap.data.datasets import load_graph, resolve
+from locmap.data.datasets import load_graph, load_recording, resolve
 from locmap.pipelines.graph_slam import PIPELINE, problem_from_graph, solve_graph
 
 NAMES = ("m3500", "manhattan", "intel-graph", "sphere2500", "garage", "victoria-park-graph")
@@ -77,5 +83,29 @@ def main(runs) -> None:
         )
 
 
+def recordings() -> None:
+    print(
+        f"{'dataset':<8} {'robot':>5} {'mode':<6} {'keyframes':>9} {'ate_al_m':>8} {'lm_rmse_m':>9}"
+        f" {'solve_s':>7} {'online_s':>8} {'rt_online':>9}"
+    )
+    runs = [("mrclam7", r, m) for r in range(1, 6) for m in ("batch", "online")]
+    runs += [("mrclam1", r, "batch") for r in range(1, 6)]
+    for dataset, robot, mode in runs:
+        rec = load_recording(dataset, robot=robot)
+        res = PIPELINE.run(
+            rec, PIPELINE.resolve({"mode": mode}), np.random.default_rng(0), lambda it, **_: it
+        )
+        m = res.extra_metrics
+        ate = m.get("ate_aligned_rmse_m", float("nan"))
+        print(
+            f"{dataset:<8} {robot:>5} {mode:<6} {res.counters['keyframes']:>9} {ate:8.3f}"
+            f" {m['landmark_rmse_m']:9.3f} {m['solve_s']:7.3f} {m.get('online_s', float('nan')):8.2f}"
+            f" {m.get('online_realtime_factor', float('nan')):9.1f}"
+        )
+
+
 if __name__ == "__main__":
-    main([(n, {}) for n in sys.argv[1:]] or [(n, {}) for n in NAMES] + list(EXTRA))
+    if sys.argv[1:] == ["--recordings"]:
+        recordings()
+    else:
+        main([(n, {}) for n in sys.argv[1:]] or [(n, {}) for n in NAMES] + list(EXTRA))
