@@ -233,9 +233,9 @@ class Motion:
 def laser_offset(rec: Recording) -> np.ndarray:
     """The range-bearing sensor's mounting [x, y, theta] on the robot: Victoria Park's (L + a, b, 0), else 0.
 
-    info.txt's drawing is not shipped. Read as offsets from the rear axle, (a, b) = (0.95, 0.5) m leave three
-    times as many tree readings ambiguous (between the gates) over the first 150 s as (L + a, b), the laser
-    a = 0.95 m ahead of the front axle, which also starts 30% fewer landmarks and fits the GPS better.
+    info.txt's drawing is not shipped; the data place the laser a = 0.95 m ahead of the front axle: read as
+    offsets from the rear axle, (a, b) lose most GPS fixes beyond 10 m over the first 300 s, start 60% more
+    landmarks and leave four times as many tree readings ambiguous (``locmap.data.loaders.victoria_park``).
     """
     car = rec.metadata.get("car")
     if isinstance(car, dict) and {"a", "b", "L"} <= set(car):
