@@ -71,7 +71,8 @@ def predict(belief: Gaussian, model, u=None, u_cov=None, Q=None) -> Gaussian:
             raise InputError(f"Q must have shape ({n}, {n}), got {Q.shape}")
         P_new += Q
     g = _new(Gaussian)
-    g.__dict__.update(mean=x_new, cov=P_new)
+    fields = g.__dict__
+    fields["mean"], fields["cov"] = x_new, P_new
     return g
 
 
@@ -136,7 +137,8 @@ def update(
     x_new += x
     own = getattr(model, "normalize", None)
     g = _new(Gaussian)
-    g.__dict__.update(mean=x_new if own is None else own(x_new), cov=P_new)
+    fields = g.__dict__
+    fields["mean"], fields["cov"] = (x_new if own is None else own(x_new)), P_new
     return g, _info(nu, S, K, nis, log_likelihood, True)
 
 
@@ -314,7 +316,9 @@ def _info(nu, S, K, nis, log_likelihood, accepted) -> UpdateInfo:
     at half its cost).
     """
     info = _new(UpdateInfo)
-    info.__dict__.update(innovation=nu, S=S, K=K, nis=nis, log_likelihood=log_likelihood, accepted=accepted)
+    fields = info.__dict__
+    fields["innovation"], fields["S"], fields["K"] = nu, S, K
+    fields["nis"], fields["log_likelihood"], fields["accepted"] = nis, log_likelihood, accepted
     return info
 
 
