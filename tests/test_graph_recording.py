@@ -10,6 +10,7 @@ import pytest
 
 from locmap.data.datasets import load_recording
 from locmap.data.formats.posegraph import read_graph
+from locmap.evaluation.align import se2_alignment
 from locmap.models.motion import Unicycle
 from locmap.pipelines import runner
 from locmap.pipelines.dead_reckoning import PIPELINE as DEAD_RECKONING
@@ -114,3 +115,27 @@ def test_graph_slam_on_a_mrclam7_excerpt(excerpt, dead_reckoning_ate, tmp_path, 
     if mode == "online":
         assert metrics["online_realtime_factor"] > 1.0
         assert metrics["counters"]["window_solves"] > 200
+
+
+def test_graph_slam_map_of_mrclam1_against_the_survey(data, tmp_path):
+    rec = load_recording(data / "mrclam" / "MRCLAM_Dataset1", robot=1)
+    t0 = rec.span[0] + 100.0
+    metrics = runner.run(
+        PIPELINE, rec.between(t0, t0 + 300.0), {}, tmp_path / "run", dataset="mrclam1", report=False
+    )
+    assert metrics["converged"] and metrics["landmarks_scored"] == 15
+    rows = np.loadtxt(tmp_path / "run" / "landmarks.csv", delimiter=",", skiprows=1, ndmin=2)
+    ids, xy = rows[:, 0].astype(np.int64), rows[:, 1:3]
+    truth = {int(i): p[:2] for i, p in zip(rec.landmarks.ids, rec.landmarks.xy, strict=True)}
+    # Dataset1's landmarks 11 and 17 sit at each other's surveyed positions (EKF-SLAM maps them the same
+    # way): align on the other 13, then score 11 and 17 against whichever of the two surveyed places fits
+    others = ~np.isin(ids, [11, 17])
+    lift = np.column_stack
+    src = lift([xy[others], np.zeros(int(others.sum()))])
+    R3, t3 = se2_alignment(src, lift([np.array([truth[i] for i in ids[others]]), np.zeros(len(src))]))
+    placed = dict(zip(ids.tolist(), xy @ R3[:2, :2].T + t3[:2], strict=True))
+    err = {i: np.hypot(*(placed[i] - truth[i])) for i in ids.tolist()}
+    assert max(err[i] for i in ids[others].tolist()) < 0.4
+    assert np.sqrt(np.mean([err[i] ** 2 for i in ids[others].tolist()])) < 0.2
+    swapped = [np.hypot(*(placed[11] - truth[17])), np.hypot(*(placed[17] - truth[11]))]
+    assert min(err[11], swapped[0]) < 0.4 and min(err[17], swapped[1]) < 0.4
