@@ -1,4 +1,10 @@
-"""The ``graph-slam`` pipeline: optimize a pose(-landmark) graph read from a g2o, TORO or GTSAM text file.
+"""The ``graph-slam`` pipeline: optimize a pose(-landmark) graph read from a g2o, TORO or GTSAM text file, or
+built from a recording's odometry and landmark readings (``graph_slam_recording``: MR.CLAM).
+
+The default solver ``gn-lm`` takes Gauss-Newton steps first and polishes with Levenberg-Marquardt from the
+cheapest iterate (``locmap.slam.graph.solver.optimize``): on Victoria Park, LM alone (ours as GTSAM's) settles
+in the basin of the first-sighting landmarks at twice GTSAM's LM error, Gauss-Newton climbs out of it to a
+third of that error; on the pose graphs both give the same optimum.
 
 A graph has no time axis: the Result's ``t`` is the vertex index (as float), ``mean`` the optimized poses
 (``[x, y, theta]`` in 2-D, ``[x, y, z, qw, qx, qy, qz]`` in 3-D) in the order of increasing vertex id, and

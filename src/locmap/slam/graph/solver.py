@@ -4,7 +4,8 @@ The normal equations H dx = -g, H = sum J^T W Omega J and g = sum J^T W Omega e 
 weights, 1 without one), are assembled into the lower triangle of H, whose sparsity pattern and CHOLMOD
 symbolic factorization are computed once per solve (``linear`` has the measurements that chose CHOLMOD);
 fixed poses (the gauge) are left out of the system. Levenberg-Marquardt damps with lambda diag(H)
-(Marquardt's scaling) and adapts lambda by the gain ratio (Nielsen's rule). The cost is the chi-square sum
+(Marquardt's scaling) and adapts lambda by the gain ratio (Nielsen's rule); ``gn-lm`` runs undamped
+Gauss-Newton steps first and Levenberg-Marquardt from the cheapest of them. The cost is the chi-square sum
 sum rho(e^T Omega e) (GTSAM's ``error`` is half of it without a kernel).
 """
 
