@@ -104,7 +104,8 @@ def test_cli_run_on_a_folder_by_path_agrees_with_eval_ape(data, tmp_path, capsys
     text = capsys.readouterr().out
     rmse = float(text.split("rmse")[1].split()[0])
     assert rmse == pytest.approx(metrics["ate_rmse_m"], rel=1e-4)
-    assert metrics["ate_rmse_m"] < 0.3 and metrics["counters"]["used"] > 50
+    # a cold start 100 s into the run: the first fix from three landmarks at 4-6 m is off by ~0.5 m
+    assert metrics["ate_rmse_m"] < 0.4 and metrics["counters"]["used"] > 50
 
 
 def test_simulated_ekf_and_ukf_are_consistent_over_seeded_runs():

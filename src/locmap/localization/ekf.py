@@ -299,8 +299,8 @@ class CalibratedLocalizer:
     models (``AugmentedStep``, ``CalibratedReading``). ``alpha`` is the unicycle input noise of the commanded
     increments (``Unicycle.input_noise``), ``R`` (2, 2) the white part of the reading noise, ``gate`` the
     chi-square probability of the NIS test (None: none). ``track_jacobians`` keeps the motion Jacobians for
-    ``smooth``; ``iterations`` > 1 iterates the EKF update (IEKF); ``run()`` returns the record as
-    ``LandmarkLocalizer.run`` does.
+    ``smooth`` (and records the full covariances; without it only the pose block (3, 3)); ``iterations`` > 1
+    iterates the EKF update (IEKF); ``run()`` returns the record as ``LandmarkLocalizer.run`` does.
     """
 
     def __init__(
@@ -346,6 +346,15 @@ class CalibratedLocalizer:
         self._F = np.eye(n) if track_jacobians else None
         # the UKF's sigma points span the states that are uncertain (a frozen calibration has zero variance)
         self._active = np.flatnonzero(np.diag(self.P) > 0)
+        self._decay = np.ones(n)
+        self._q = np.zeros(n - 3)
+        self._markov_var = np.full(n - N_MARKOV, sensor.range_error_std**2)
+        self._markov_var[0] = sensor.common_std**2
+        self._q_flat = np.arange(3, n) * (n + 1)  # the diagonal of the states after the pose
+        self._columns = [  # the states a reading of each landmark depends on
+            np.array([0, 1, 2, *range(N_COMMAND, N_MARKOV + 1), N_FIXED + row]) for row in range(n - N_FIXED)
+        ]
+        self._keep = n if track_jacobians else 3  # covariances recorded: all, or the pose block
         self._prior = None
         self._record: list[tuple] = []
         self._nis: list[float] = []
@@ -377,22 +386,29 @@ class CalibratedLocalizer:
             )
             self._set_sub(belief)
             return
+        # F = D F' with F' the identity but for the pose rows F3 (3, 8) and D = diag(d) the decays of b_w
+        # and of the range errors: P <- D (F' P F'^T) D + G U G^T + Q, touching only what moves
         x, P = self.x, self.P
-        F, G, (px, py, th) = _command_step(x, ds, dtheta, dt, self.command.bias_tau)
-        a_e = self.sensor.decay(dt, x.shape[0] - N_FIXED)
-        x[0], x[1], x[2] = px, py, th
-        x[5] *= F[5, 5]
-        x[N_MARKOV:] *= a_e
-        P[:N_COMMAND] = F @ P[:N_COMMAND]
-        P[:, :N_COMMAND] = P[:, :N_COMMAND] @ F.T
-        P[:N_COMMAND, :N_COMMAND] += (G * U) @ G.T + self.command.Q(dt)
-        P[N_MARKOV:] *= a_e[:, None]
-        P[:, N_MARKOV:] *= a_e
-        k = np.arange(N_MARKOV, x.shape[0])
-        P[k, k] += self.sensor.q(dt, x.shape[0] - N_FIXED)
+        F3, G3, d5, pose = _command_step(x, ds, dtheta, dt, self.command.bias_tau)
+        d = self._decay
+        d[5] = d5
+        d[N_MARKOV] = math.exp(-dt / self.sensor.common_tau)
+        d[N_FIXED:] = math.exp(-dt / self.sensor.range_error_tau)
+        x[:3] = pose
+        x *= d
+        P[:3] = F3 @ P[:N_COMMAND]
+        P[:, :3] = P[:, :N_COMMAND] @ F3.T
+        P *= d
+        P *= d[:, None]
+        P[:3, :3] += (G3 * U) @ G3.T
+        qv, qw = self.command.scale_walk[0] ** 2 * dt, self.command.scale_walk[1] ** 2 * dt
+        q = self._q
+        q[:5] = qv, qw, self.command.bias_std**2 * (1.0 - d5 * d5), qv, qw
+        q[N_MARKOV - 3 :] = self._markov_var * (1.0 - d[N_MARKOV:] ** 2)  # the sensor constants: none
+        P.flat[self._q_flat] += q
         if self._track:
-            self._F[:N_COMMAND] = F @ self._F[:N_COMMAND]
-            self._F[N_MARKOV:] *= a_e[:, None]
+            self._F[:3] = F3 @ self._F[:N_COMMAND]
+            self._F *= d[:, None]
 
     def observe(self, landmark_id: int, z) -> bool | None:
         """Update with ``z`` = [range, bearing] of ``landmark_id``: True used, False gated, None unknown."""
@@ -429,14 +445,13 @@ class CalibratedLocalizer:
 
     def _ekf_update(self, model, z) -> tuple[float, bool]:
         """The EKF update (12.27)-(12.30), iterated (Gauss-Newton on the prior and the reading) up to
-        ``iterations`` times; the gate tests the NIS at the prior."""
+        ``iterations`` times; the gate tests the NIS at the prior. ``CalibratedReading`` in scalar math."""
         x, P = self.x, self.P
-        idx = [0, 1, 2, *range(N_COMMAND, N_MARKOV + 1), N_FIXED + model.row]
+        idx = self._columns[model.row]
         xi = x
         for it in range(self.iterations):
-            H = model.jacobian(xi)[:, idx]
-            zhat = model.h(xi)
-            nu = np.array([z[0] - zhat[0], _wrap(z[1] - zhat[1])])
+            zr, zb, H = _reading(xi, model.xy, N_FIXED + model.row)
+            nu = np.array([z[0] - zr, _wrap(z[1] - zb)])
             PHt = P[:, idx] @ H.T
             S = H @ PHt[idx] + self.R
             det = S[0, 0] * S[1, 1] - S[0, 1] * S[1, 0]
@@ -463,9 +478,11 @@ class CalibratedLocalizer:
 
     def record(self, t: float) -> None:
         """Close an estimate epoch at ``t`` [s] (as ``LandmarkLocalizer.record``)."""
-        prior = (self.x.copy(), self.P.copy()) if self._prior is None else self._prior
+        k = self._keep
+        x, P = self.x.copy(), self.P[:k, :k].copy()
+        prior = (x, P) if self._prior is None else (self._prior[0], self._prior[1][:k, :k])
         F = self._F.copy() if self._track else None
-        self._record.append((float(t), self.x.copy(), self.P.copy(), prior, F))
+        self._record.append((float(t), x, P, prior, F))
         self._prior = None
         if self._track:
             self._F = np.eye(self.x.shape[0])
@@ -511,7 +528,8 @@ class _Sub:
 
 
 def _command_step(x, ds, dtheta, dt, tau):
-    """``CalibratedStep`` in scalar math at ``x`` for the commanded increments: (F (8, 8), G (8, 2), pose)."""
+    """``CalibratedStep`` in scalar math at ``x`` for the commanded increments: (F3 (3, 8) the pose rows of
+    its F, G3 (3, 2) those of its G, the decay of b_w, the next pose)."""
     kv, kw, bw, cv, ks = x[3], x[4], x[5], x[6], x[7]
     rate = abs(dtheta) / dt if dt > 0 else 0.0
     speed = ds / dt if dt > 0 else 0.0
@@ -529,20 +547,38 @@ def _command_step(x, ds, dtheta, dt, tau):
     cm, sm = math.cos(mid), math.sin(mid)
     g00, g10 = c * cm, c * sm
     g01, g11 = 0.5 * a_ds * (dc * cm - c * sm), 0.5 * a_ds * (dc * sm + c * cm)
-    F = np.eye(N_COMMAND)
-    F[0, 2], F[1, 2] = -a_ds * sm * c, a_ds * cm * c
-    F[:3, 3] = g00 * ds, g10 * ds, 0.0
-    F[:3, 6] = -g00 * rate * ds, -g10 * rate * ds, 0.0
-    F[:3, 4 if moving else 7] = g01 * dtheta, g11 * dtheta, dtheta
-    F[:3, 5] = g01 * drift, g11 * drift, drift
-    F[5, 5] = math.exp(-dt / tau)
+    w, ws = (dtheta, 0.0) if moving else (0.0, dtheta)
+    F3 = np.array(
+        [
+            [1.0, 0.0, -a_ds * sm * c, g00 * ds, g01 * w, g01 * drift, -g00 * rate * ds, g01 * ws],
+            [0.0, 1.0, a_ds * cm * c, g10 * ds, g11 * w, g11 * drift, -g10 * rate * ds, g11 * ws],
+            [0.0, 0.0, 1.0, 0.0, w, drift, 0.0, ws],
+        ]
+    )
     dv = kv - cv * rate
     dw = -cv * math.copysign(1.0, dtheta) * speed
-    G = np.zeros((N_COMMAND, 2))
-    G[:3, 0] = g00 * dv, g10 * dv, 0.0
-    G[:3, 1] = g00 * dw + g01 * k, g10 * dw + g11 * k, k
-    pose = x[0] + a_ds * c * cm, x[1] + a_ds * c * sm, _wrap(x[2] + a_dth)
-    return F, G, pose
+    G3 = np.array([[g00 * dv, g00 * dw + g01 * k], [g10 * dv, g10 * dw + g11 * k], [0.0, k]])
+    pose = (x[0] + a_ds * c * cm, x[1] + a_ds * c * sm, _wrap(x[2] + a_dth))
+    return F3, G3, math.exp(-dt / tau), pose
+
+
+def _reading(x, xy, e_index):
+    """``CalibratedReading`` h and Jacobian at ``x`` in scalar math: (range, bearing, H (2, 9)) with H over
+    the states [x, y, theta, s_r, d_r, o_r, b_b, c_r, e_row] (``e_index`` the index of e_row)."""
+    s_r, d_r, o_r, b_b, c_r = x[N_COMMAND : N_MARKOV + 1]
+    dx, dy = xy[0] - x[0], xy[1] - x[1]
+    q = dx * dx + dy * dy
+    r = math.sqrt(q)
+    b = _wrap(math.atan2(dy, dx) - x[2])
+    k, kb = s_r + d_r * b * b, 2.0 * d_r * b * r
+    b0, b1 = dy / q, -dx / q
+    H = np.array(
+        [
+            [-k * dx / r + kb * b0, -k * dy / r + kb * b1, -kb, r, r * b * b, 1.0, 0.0, 1.0, 1.0],
+            [b0, b1, -1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0],
+        ]
+    )
+    return k * r + o_r + c_r + x[e_index], _wrap(b + b_b), H
 
 
 def _wrap(a: float) -> float:
