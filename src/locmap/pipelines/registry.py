@@ -9,6 +9,7 @@ from .base import Pipeline
 
 _MODULES: tuple[str, ...] = (
     "pf_localization",
+    "range_only",
     "dead_reckoning",
     "graph_slam",
     "gnss_wls",
