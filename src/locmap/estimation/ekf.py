@@ -70,10 +70,7 @@ def predict(belief: Gaussian, model, u=None, u_cov=None, Q=None) -> Gaussian:
         if Q.shape != (n, n):
             raise InputError(f"Q must have shape ({n}, {n}), got {Q.shape}")
         P_new += Q
-    g = _new(Gaussian)
-    fields = g.__dict__
-    fields["mean"], fields["cov"] = x_new, P_new
-    return g
+    return Gaussian._trusted(x_new, P_new)
 
 
 def update(
@@ -136,10 +133,9 @@ def update(
     x_new = K.dot(nu)
     x_new += x
     own = getattr(model, "normalize", None)
-    g = _new(Gaussian)
-    fields = g.__dict__
-    fields["mean"], fields["cov"] = (x_new if own is None else own(x_new)), P_new
-    return g, _info(nu, S, K, nis, log_likelihood, True)
+    return Gaussian._trusted(x_new if own is None else own(x_new), P_new), _info(
+        nu, S, K, nis, log_likelihood, True
+    )
 
 
 def update_batch(
@@ -310,19 +306,7 @@ def _inverse_nis_logdet(S, nu):
 
 
 def _info(nu, S, K, nis, log_likelihood, accepted) -> UpdateInfo:
-    """UpdateInfo without the frozen dataclass's per-field ``__setattr__`` (a microsecond in the hot path).
-
-    The step functions build their Gaussians the same way (valid by construction, as ``Gaussian._trusted``
-    at half its cost).
-    """
-    info = _new(UpdateInfo)
-    fields = info.__dict__
-    fields["innovation"], fields["S"], fields["K"] = nu, S, K
-    fields["nis"], fields["log_likelihood"], fields["accepted"] = nis, log_likelihood, accepted
-    return info
-
-
-_new = object.__new__
+    return UpdateInfo._trusted(nu, S, K, nis, log_likelihood, accepted)
 
 
 @lru_cache(maxsize=32)

@@ -46,10 +46,10 @@ class Gaussian:
 
     @classmethod
     def _trusted(cls, mean: np.ndarray, cov: np.ndarray) -> Gaussian:
-        """Build without validation: for estimators whose output is valid by construction."""
+        """Build without validation: for estimators whose output is valid by construction (hot paths: the
+        fields are set directly, skipping the frozen dataclass's per-field ``__setattr__``)."""
         g = object.__new__(cls)
-        object.__setattr__(g, "mean", mean)
-        object.__setattr__(g, "cov", cov)
+        g.__dict__.update(mean=mean, cov=cov)
         return g
 
 
@@ -68,3 +68,12 @@ class UpdateInfo:
     nis: float
     log_likelihood: float
     accepted: bool
+
+    @classmethod
+    def _trusted(cls, innovation, S, K, nis, log_likelihood, accepted) -> UpdateInfo:
+        """Build without the frozen dataclass's per-field ``__setattr__``, for estimators' hot paths."""
+        info = object.__new__(cls)
+        info.__dict__.update(
+            innovation=innovation, S=S, K=K, nis=nis, log_likelihood=log_likelihood, accepted=accepted
+        )
+        return info
