@@ -8,9 +8,8 @@ moved by the ``Unicycle`` and read by ``RangeBearing``. The input noise of the c
 ``Unicycle.input_noise`` (``alpha``), the commands are delayed by ``lag``. Each robot's block moves by its own
 held velocity commands; its landmark readings (``landmarks`` stream) update it; its readings of another robot
 (``robots`` stream: id = the observed robot's number, range, bearing) update both blocks through
-h = range and bearing of robot j's position p_j seen from robot i's pose (with i's range scale and offset and
-bearing bias when calibrated), whose Jacobian, nonzero on block i and on p_j, carries the correction to both
-and correlates them. Every update passes the NIS chi-square gate.
+h = range and bearing of robot j's position p_j seen from robot i's pose, whose Jacobian, nonzero on block i
+and on p_j, carries the correction to both and correlates them. Every update passes the NIS chi-square gate.
 
 The robots share one clock. The prediction of a block involves no other block, so it runs in place on the
 block's rows and columns of P (F_b P_b: , P_:b F_b^T, + G U G^T + Q on the block), lazily: a block is advanced
@@ -18,8 +17,8 @@ to a time only when one of its readings, a reading of it, a new command or an es
 An update touches the states its Jacobian is nonzero on: P H^T = P[:, idx] H_idx^T, O(n) per reading for
 S, O(n^2) for P -= K S K^T. A robot enters the filter at its own first closed-form fix from landmarks
 (``localization.ekf.first_fix``, as ``ekf-localization`` starts), uncorrelated with the others; readings of a
-robot not yet started are skipped and counted. Estimates: every robot at each ``epoch`` of the shared clock,
-and a robot after each of its updates.
+robot not yet started are skipped and counted. Estimates: every robot at each multiple of ``epoch`` on the
+shared clock, and a robot after each of its updates.
 """
 
 from __future__ import annotations
@@ -54,11 +53,14 @@ SETTINGS = (
     Setting("init_landmarks", 3, "", "distinct landmarks a first fix needs (at least 2)"),
     Setting("range_std", 0.07, "m", "white landmark range noise (standard deviation)"),
     Setting("bearing_std", 0.02, "rad", "white landmark bearing noise (standard deviation)"),
-    Setting("range_scale_std", 0.03, "", "prior standard deviation of each robot's range scale"),
+    Setting("range_scale_std", 0.05, "", "prior standard deviation of each robot's range scale"),
+    Setting("range_distortion_std", 1.0, "1/rad^2", "prior std of each robot's range distortion d_r"),
     Setting("range_offset_std", 0.05, "m", "prior standard deviation of each robot's range offset"),
     Setting("bearing_bias_std", 0.01, "rad", "prior standard deviation of each robot's bearing bias"),
     Setting("range_error_std", 0.15, "m", "stationary std of each landmark's correlated range error"),
     Setting("range_error_tau", 5.0, "s", "correlation time of the landmarks' range errors"),
+    Setting("range_common_std", 0.1, "m", "stationary std of the range error common to all landmarks"),
+    Setting("range_common_tau", 3.0, "s", "correlation time of the common range error"),
     Setting("robot_range_std", 0.15, "m", "range noise of a reading of another robot"),
     Setting("robot_bearing_std", 0.02, "rad", "bearing noise of a reading of another robot"),
     Setting("use_robots", True, "", "use the robots' readings of each other (false: independent filters)"),
@@ -67,6 +69,8 @@ SETTINGS = (
     Setting(
         "calibrate", True, "", "each robot's command and sensor calibration as states (ekf-localization's)"
     ),
+    Setting("slowdown_prior", [0.8, 0.3], "s/rad", "prior mean and std of c_v (speed loss while turning)"),
+    Setting("spin_scale_prior", [0.6, 0.3], "", "prior mean and std of the turn-rate scale in place"),
     Setting("lag", 0.2, "s", "dead time between a logged command and the drive acting on it"),
     Setting("scale_prior_std", [0.1, 0.3], "", "prior standard deviation of the speed and turn-rate scales"),
     Setting(
@@ -80,9 +84,16 @@ SETTINGS = (
 _COMMAND, _LANDMARK, _ROBOT = 0, 1, 2
 _SENSOR = RangeBearing()
 _UNICYCLE = Unicycle()
-# command calibration states: nominal value, entry of scale_prior_std for the prior std (None: bias_std)
-_PRIOR = {"k_v": (1.0, 0), "k_w": (1.0, 1), "b_w": (0.0, None), "c_v": (0.0, 0), "k_s": (1.0, 1)}
-_SENSOR_STDS = ("range_scale_std", "range_offset_std", "bearing_bias_std", "range_error_std")
+_SENSOR_FIELDS = {  # SensorCalibration field: setting
+    "scale_std": "range_scale_std",
+    "distortion_std": "range_distortion_std",
+    "offset_std": "range_offset_std",
+    "bearing_bias_std": "bearing_bias_std",
+    "range_error_std": "range_error_std",
+    "range_error_tau": "range_error_tau",
+    "common_std": "range_common_std",
+    "common_tau": "range_common_tau",
+}
 _COUNTERS = (
     "used",
     "gated_out",
@@ -115,7 +126,8 @@ def run(recordings: list[Recording], settings: dict, rng: np.random.Generator, p
     gate = None if s["gate"] >= 1 else s["gate"]
     counters = [dict.fromkeys(_COUNTERS, 0) for _ in recs]
     pending = list(np.argsort([start[0] for start in starts], kind="stable"))  # not started, by start time
-    due = min(start[0] for start in starts)
+    tick = int(np.ceil(min(start[0] for start in starts) / s["epoch"]))  # epochs at multiples of the epoch
+    due = tick * s["epoch"]
     for k in progress(range(len(t)), total=len(t), desc="cooperative"):
         tk = float(t[k])
         while (pending and starts[pending[0]][0] <= tk) or due < tk:
@@ -125,7 +137,8 @@ def run(recordings: list[Recording], settings: dict, rng: np.random.Generator, p
                 filt.start(i, first, priors[i])
             else:
                 filt.epoch(due)
-                due += s["epoch"]
+                tick += 1
+                due = tick * s["epoch"]
         i, j = int(robot[k]), int(index[k])
         if kind[k] == _COMMAND:
             filt.command(i, tk, commands[i][j])
@@ -167,14 +180,7 @@ class RobotModels:
         if not s["calibrate"]:
             return cls()
         command = CommandCalibration(tuple(s["scale_walk"]), s["bias_std"], s["bias_tau"])
-        keys = (
-            "range_scale_std",
-            "range_offset_std",
-            "bearing_bias_std",
-            "range_error_std",
-            "range_error_tau",
-        )
-        return cls(command, SensorCalibration(*(s[k] for k in keys)))
+        return cls(command, SensorCalibration(**{f: s[k] for f, k in _SENSOR_FIELDS.items()}))
 
     @property
     def calibrated(self) -> bool:
@@ -256,7 +262,7 @@ class JointFilter:
         self.advance(j, t)
         b, o = self.block(i), int(self.offsets[j])
         idx = np.concatenate([np.arange(b.start, b.stop), [o, o + 1]])
-        model = RobotReading(b.stop - b.start, self.models.calibrated)
+        model = RobotReading(b.stop - b.start)
         return self._update(model, idx, z, R, gate, (i, j), t)
 
     def epoch(self, t: float) -> None:
@@ -315,33 +321,20 @@ class PointReading:
 
 @dataclass(frozen=True)
 class RobotReading:
-    """Range and bearing of robot j's position from robot i's pose, on the sub-state [block_i (n_i), p_j (2)].
-
-    h = [s_r r + o_r, wrap(b + b_b)] with r, b the range and bearing of p_j from the pose block_i[:3] and,
-    when ``calibrated``, robot i's range scale s_r, offset o_r and bearing bias b_b (the block's
-    ``SENSOR_LABELS`` at ``N_COMMAND``); uncalibrated s_r = 1, o_r = b_b = 0.
-    """
+    """Range and bearing of robot j's position from robot i's pose, on the sub-state [block_i (n_i), p_j (2)]
+    (world frame; m, rad). The landmark sensor's calibration is not applied: robot readings have their own
+    white noise (on MR.CLAM 7 their errors against Vicon have a median of 0.04 m and a robust std of 0.08 m
+    in range, 0.008 rad in bearing)."""
 
     n_i: int
-    calibrated: bool
 
     def h(self, xs) -> np.ndarray:
-        r, b = _SENSOR.h(xs[:3], xs[self.n_i : self.n_i + 2])
-        if self.calibrated:
-            s_r, o_r, b_b = xs[N_COMMAND : N_COMMAND + 3]
-            r, b = s_r * r + o_r, wrap(b + b_b)
-        return np.array([r, b])
+        return _SENSOR.h(xs[:3], xs[self.n_i : self.n_i + 2])
 
     def jacobian(self, xs) -> np.ndarray:
         H_r, H_l = _SENSOR.jacobians(xs[:3], xs[self.n_i : self.n_i + 2])
         H = np.zeros((2, self.n_i + 2))
         H[:, :3], H[:, self.n_i :] = H_r, H_l
-        if self.calibrated:
-            H[0, :3] *= xs[N_COMMAND]
-            H[0, self.n_i :] *= xs[N_COMMAND]
-            H[0, N_COMMAND] = _SENSOR.h(xs[:3], xs[self.n_i : self.n_i + 2])[0]
-            H[0, N_COMMAND + 1] = 1.0
-            H[1, N_COMMAND + 2] = 1.0
         return H
 
     def residual(self, z, zhat) -> np.ndarray:
@@ -373,18 +366,27 @@ def _checked(settings: dict) -> dict:
         "robot_range_std",
         "robot_bearing_std",
         "range_error_tau",
+        "range_common_tau",
         "bias_tau",
         "epoch",
     )
     for key in positive:
         if not isinstance(s[key], int | float) or not s[key] > 0:
             raise SettingsError(f"{key} must be a positive number, got {s[key]!r}")
-    for key in ("init_window", "lag", "bias_std", *_SENSOR_STDS):
+    sensor_stds = [k for k in _SENSOR_FIELDS.values() if not k.endswith("_tau")]
+    for key in ("init_window", "lag", "bias_std", *sensor_stds):
         if not isinstance(s[key], int | float) or s[key] < 0:
             raise SettingsError(f"{key} must be a non-negative number, got {s[key]!r}")
     if not isinstance(s["gate"], int | float) or not 0 < s["gate"] <= 1:
         raise SettingsError(f"gate must be a probability in (0, 1], got {s['gate']!r}")
-    for key, n in (("alpha", 4), ("scale_prior_std", 2), ("scale_walk", 2)):
+    lists = (
+        ("alpha", 4),
+        ("scale_prior_std", 2),
+        ("scale_walk", 2),
+        ("slowdown_prior", 2),
+        ("spin_scale_prior", 2),
+    )
+    for key, n in lists:
         v = s[key]
         if not (
             isinstance(v, list) and len(v) == n and all(isinstance(a, int | float) and a >= 0 for a in v)
@@ -478,21 +480,26 @@ def _start(rec: Recording, s: dict, t_obs, ids, z, R) -> tuple[float, Gaussian]:
 
 
 def _prior(pose: Gaussian, s: dict, models: RobotModels, n_landmarks: int) -> Gaussian:
-    """A block's prior: the pose and, calibrated, nominal command calibration (unit scales, no turn-rate
-    error; prior stds ``scale_prior_std``, ``bias_std``) and the sensor calibration's prior."""
+    """A block's prior: the pose and, calibrated, the command calibration's (unit scales, no turn-rate error,
+    the slowdown and in-place turn scale of ``slowdown_prior``, ``spin_scale_prior``) and the sensor's."""
     if not models.calibrated:
         return pose
-    mean, var = [pose.mean], [np.zeros(3)]
-    for label in STATE_LABELS[3:N_COMMAND]:
-        if label not in _PRIOR:
-            raise SettingsError(f"cooperative-localization has no prior for the calibration state {label!r}")
-        value, k = _PRIOR[label]
-        mean.append([value])
-        var.append([(s["bias_std"] if k is None else s["scale_prior_std"][k]) ** 2])
+    sv, sw = s["scale_prior_std"]
+    known = {
+        "k_v": (1.0, sv),
+        "k_w": (1.0, sw),
+        "b_w": (0.0, s["bias_std"]),
+        "c_v": tuple(s["slowdown_prior"]),
+        "k_s": tuple(s["spin_scale_prior"]),
+    }
+    unknown = [label for label in STATE_LABELS[3:N_COMMAND] if label not in known]
+    if unknown:
+        raise SettingsError(f"cooperative-localization has no prior for the calibration states {unknown}")
+    command = np.array([known[label] for label in STATE_LABELS[3:N_COMMAND]]).reshape(-1, 2)
     sensor_mean, sensor_var = models.sensor.prior(n_landmarks)
-    cov = np.diag(np.concatenate([*var, sensor_var]))
+    cov = np.diag(np.concatenate([np.zeros(3), command[:, 1] ** 2, sensor_var]))
     cov[:3, :3] = pose.cov
-    return Gaussian(np.concatenate([*mean, sensor_mean]), cov)
+    return Gaussian(np.concatenate([pose.mean, command[:, 0], sensor_mean]), cov)
 
 
 def _odometry_at(rec: Recording, t: np.ndarray) -> np.ndarray:
