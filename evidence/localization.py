@@ -1,12 +1,17 @@
-"""Evidence: ekf-localization (and ukf-localization) on every robot of MR.CLAM Dataset7, one set of settings.
+"""Evidence: ekf-localization and ukf-localization on every robot of MR.CLAM Dataset7, one set of settings.
 
-Prints position RMSE, heading RMSE, mean NEES, the fraction of epochs inside the 95% NEES band and the
-readings used / gated out per robot, and the means. Run: ``python evidence/localization.py [ekf|ukf]``.
+Tables (default settings for every robot): position RMSE, heading RMSE, mean NEES of the pose, the fraction of
+epochs inside the 95% NEES band, readings used / gated out, relocalizations and the realtime factor (data
+duration over the wall time and over the process CPU time); the RTS-smoothed EKF against the filter; the
+gated EKF with 10% of the readings replaced by outliers against the clean run. Run:
+``python evidence/localization.py [ekf|ukf|smooth|outliers|all]`` (default all). The measured sensor and
+command errors behind the model are printed by ``evidence/localization_errors.py``.
 """
 
 from __future__ import annotations
 
 import sys
+import time
 
 import numpy as np
 
@@ -15,22 +20,70 @@ from locmap.pipelines import ekf_localization, ukf_localization
 from locmap.pipelines.scoring import score
 
 
-def main(which: str = "ekf") -> None:
+def _run(pipeline, rec, **settings):
+    wall, cpu = time.perf_counter(), time.process_time()
+    res = pipeline.run(rec, pipeline.resolve(settings), np.random.default_rng(0), lambda it, **k: it)
+    wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
+    m, _ = score(res, rec.groundtruth)
+    return res, m, rec.duration / wall, rec.duration / cpu
+
+
+def table(which: str, recs) -> list[list[float]]:
     pipeline = {"ekf": ekf_localization, "ukf": ukf_localization}[which].PIPELINE
+    print(f"\n{pipeline.name} on mrclam7, default settings")
+    print("robot  rmse_m  heading_rad  nees_mean  within95  used  gated_out  relocalized  rt_wall  rt_cpu")
     rows = []
-    print(f"{pipeline.name} on mrclam7, default settings")
-    print("robot  rmse_m  heading_rad  nees_mean  within95  used  gated_out")
-    for rec in load_recording("mrclam7"):
-        res = pipeline.run(rec, pipeline.resolve({}), np.random.default_rng(0), lambda it, **k: it)
-        m, _ = score(res, rec.groundtruth)
+    for rec in recs:
+        res, m, rt_wall, rt_cpu = _run(pipeline, rec)
         c = res.counters
         rows.append([m["ate_rmse_m"], m["heading_rmse_rad"], m["nees_mean"], m["nees_within_95"]])
         print(
             f"{rec.metadata['robot']:>5}  {m['ate_rmse_m']:.3f}   {m['heading_rmse_rad']:.3f}        "
-            f"{m['nees_mean']:7.1f}    {m['nees_within_95']:.2f}   {c['used']:>5}  {c['gated_out']:>5}"
+            f"{m['nees_mean']:7.2f}    {m['nees_within_95']:.2f}   {c['used']:>5}  {c['gated_out']:>5}      "
+            f"{c['relocalized']:>5}    {rt_wall:>5.0f}   {rt_cpu:>5.0f}"
         )
     mean = np.mean(rows, axis=0)
-    print(f" mean  {mean[0]:.3f}   {mean[1]:.3f}        {mean[2]:7.1f}    {mean[3]:.2f}")
+    print(f" mean  {mean[0]:.3f}   {mean[1]:.3f}        {mean[2]:7.2f}    {mean[3]:.2f}")
+    return rows
+
+
+def smoothed(recs) -> None:
+    pipeline = ekf_localization.PIPELINE
+    print("\nekf-localization: RTS smoothing (smooth=true) against the filter")
+    print("robot  filter_rmse_m  smoothed_rmse_m  filter_nees  smoothed_nees")
+    rows = []
+    for rec in recs:
+        _, f, _, _ = _run(pipeline, rec)
+        _, s, _, _ = _run(pipeline, rec, smooth=True)
+        rows.append([f["ate_rmse_m"], s["ate_rmse_m"], f["nees_mean"], s["nees_mean"]])
+        print(f"{rec.metadata['robot']:>5}  " + "  ".join(f"{v:13.3f}" for v in rows[-1]))
+    print(" mean  " + "  ".join(f"{v:13.3f}" for v in np.mean(rows, axis=0)))
+
+
+def outliers(recs) -> None:
+    pipeline = ekf_localization.PIPELINE
+    print("\nekf-localization: 10% of the readings replaced by uniform outliers (outliers=0.1), gated")
+    print("robot  clean_rmse_m  outlier_rmse_m  growth  gated_out  nees")
+    for rec in recs:
+        _, clean, _, _ = _run(pipeline, rec)
+        res, dirty, _, _ = _run(pipeline, rec, outliers=0.1)
+        growth = dirty["ate_rmse_m"] / clean["ate_rmse_m"] - 1.0
+        print(
+            f"{rec.metadata['robot']:>5}  {clean['ate_rmse_m']:12.3f}  {dirty['ate_rmse_m']:14.3f}  "
+            f"{100 * growth:+5.1f}%  {res.counters['gated_out']:>9}  {dirty['nees_mean']:5.2f}"
+        )
+
+
+def main(which: str = "all") -> None:
+    recs = load_recording("mrclam7")
+    if which in ("ekf", "all"):
+        table("ekf", recs)
+    if which in ("smooth", "all"):
+        smoothed(recs)
+    if which in ("outliers", "all"):
+        outliers(recs)
+    if which in ("ukf", "all"):
+        table("ukf", recs)
 
 
 if __name__ == "__main__":
