@@ -28,8 +28,16 @@ from locmap.pipelines.graph_slam import PIPELINE, problem_from_graph, solve_grap
 
 NAMES = ("m3500", "manhattan", "intel-graph", "sphere2500", "garage", "victoria-park-graph")
 # non-default settings shown too: plain Levenberg-Marquardt on Victoria Park stays in the basin of the
-# first-sighting landmarks (as GTSAM's does); the default gn-lm's Gauss-Newton steps climb out of it first
-EXTRA = (("victoria-park-graph", {"method": "lm"}), ("victoria-park-graph", {"method": "gn"}))
+# first-sighting landmarks (as GTSAM's does); gn-lm's Gauss-Newton steps climb out of it to a lower one; the
+# default's Cauchy warm start (warm_kernel) reaches a far lower one
+EXTRA = tuple(
+    ("victoria-park-graph", s)
+    for s in (
+        {"warm_kernel": "none"},
+        {"warm_kernel": "none", "method": "lm"},
+        {"warm_kernel": "none", "method": "gn"},
+    )
+)
 
 
 def gtsam_values(graph, problem, values):

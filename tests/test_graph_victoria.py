@@ -32,6 +32,8 @@ def test_victoria_park_reaches_gtsam_optimum_or_lower(data):
         ours.insert(gtsam.symbol("l", k), gtsam.Point2(*p))
     error = graph.error(ours)
     assert error <= 1.001 * GTSAM_LM_OPTIMUM
+    # the Cauchy warm start ends in a far lower basin than GTSAM's LM (2339 against 105330)
+    assert error < 0.05 * GTSAM_LM_OPTIMUM
     # our chi-square is twice GTSAM's error at the optimum (Pose2 Logmap odometry, Rot2 bearing residuals)
     assert sol.cost == pytest.approx(2 * error, rel=1e-3)
     # a local optimum of GTSAM's own error: its LM from our solution finds no 0.1% lower

@@ -4,7 +4,11 @@ built from a recording's odometry and landmark readings (``graph_slam_recording`
 The default solver ``gn-lm`` takes Gauss-Newton steps first and polishes with Levenberg-Marquardt from the
 cheapest iterate (``locmap.slam.graph.solver.optimize``): on Victoria Park, LM alone (ours as GTSAM's) settles
 in the basin of the first-sighting landmarks at twice GTSAM's LM error, Gauss-Newton climbs out of it to a
-third of that error; on the pose graphs both give the same optimum.
+third of that error; on the pose graphs both give the same optimum. Graphs with bearing-range landmarks
+are first solved with a Cauchy kernel (``warm_kernel``) and then without: the first-sighting landmarks of a
+drifted odometry contradict half of the later sightings by more than a radian, and the redescending kernel
+keeps them from bending the trajectory into a wrong basin; on Victoria Park that ends at a chi-square of
+4678, against 68385 without it and 210660 for GTSAM's LM.
 
 A graph has no time axis: the Result's ``t`` is the vertex index (as float), ``mean`` the optimized poses
 (``[x, y, theta]`` in 2-D, ``[x, y, z, qw, qx, qy, qz]`` in 3-D) in the order of increasing vertex id, and
@@ -162,6 +166,8 @@ def solve_graph(graph: PoseGraph, settings: dict) -> tuple[GraphProblem, Solutio
     """Build and optimize ``graph`` with the pipeline's ``settings``: (problem, solution, solve_s), solve_s
     the time of initialization and optimization [s]."""
     kernel = _kernel(settings)
+    bearing_range = graph.landmark_kind == "bearing_range" and len(graph.landmark_edge_ids) > 0
+    warm = _warm_kernel(settings, "cauchy" if bearing_range else "none")
     start = time.perf_counter()
     problem = problem_from_graph(graph, settings["init"])
     solution = optimize(
@@ -170,6 +176,7 @@ def solve_graph(graph: PoseGraph, settings: dict) -> tuple[GraphProblem, Solutio
         fixed=problem.fixed,
         method=settings["method"],
         kernel=kernel,
+        warm_kernel=warm,
         max_iterations=int(settings["max_iterations"]),
         rel_tol=float(settings["rel_tol"]),
     )
@@ -242,6 +249,17 @@ def _kernel(settings: dict, default: str = "none", default_scale: float = 1.0) -
     return Kernel(name, float(scale))
 
 
+def _warm_kernel(settings: dict, default: str) -> Kernel | None:
+    """The warm-start kernel the settings name (``default`` where null), at ``warm_scale``."""
+    name = default if settings["warm_kernel"] is None else settings["warm_kernel"]
+    if name == "none":
+        return None
+    scale = settings["warm_scale"]
+    if isinstance(scale, bool) or not isinstance(scale, int | float):
+        raise SettingsError(f"setting warm_scale must be a number, got {scale!r}")
+    return Kernel(name, float(scale))
+
+
 def _anchor(poses, graph: PoseGraph, pose_ids, root: int):
     """Move an initialization (root at the identity) so that the root sits at its pose in the file."""
     where = np.flatnonzero(graph.ids == pose_ids[root])
@@ -275,6 +293,13 @@ PIPELINE = Pipeline(
         ),
         Setting("kernel", None, "", "robust kernel: none, huber, cauchy (null: none for files, huber else)"),
         Setting("kernel_scale", None, "", "kernel threshold on sqrt(e^T Omega e) (null: 1 files, 3 else)"),
+        Setting(
+            "warm_kernel",
+            None,
+            "",
+            "solve first with this kernel, then without (null: cauchy for bearing-range graphs, else none)",
+        ),
+        Setting("warm_scale", 3.0, "", "the warm-start kernel's threshold on sqrt(e^T Omega e)"),
         Setting("max_iterations", 100, "", "most linearizations"),
         Setting("mode", "batch", "", "recordings: batch (one solve at the end) or online (sliding windows)"),
         Setting("window", 30, "", "recordings, online: keyframes relinearized per update"),
