@@ -177,3 +177,21 @@ def test_kidnapped_robot_recovers_only_with_injection():
         errs[alpha_fast] = err[t > 65.0]
     assert np.median(errs[0.0]) > 1.0  # without injection the filter stays lost
     assert np.sqrt(np.mean(errs[0.2] ** 2)) < 0.3
+
+
+def test_point_log_likelihood_fast_path_with_offset_and_wrapping_bearings():
+    rng = np.random.default_rng(7)
+    states = rng.uniform([-5, -5, -np.pi], [5, 5, np.pi], size=(64, 3))
+    lm = rng.uniform(-8, 8, size=(4, 2))
+    z = np.column_stack([rng.uniform(1, 9, 4), [3.1, -3.1, 0.2, -1.0]])
+    sensor = RangeBearing(offset=np.array([0.1, -0.05, 0.2]))
+    R = np.diag([0.2, 0.03]) ** 2
+    got = point_log_likelihood(states, sensor, lm, z, R)
+    want = [
+        sum(
+            multivariate_normal(np.zeros(2), R).logpdf(sensor.residual(z[j], sensor.h(x, lm[j])))
+            for j in range(4)
+        )
+        for x in states
+    ]
+    np.testing.assert_allclose(got, want, rtol=1e-10)

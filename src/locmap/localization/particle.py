@@ -37,6 +37,7 @@ from ..errors import InputError
 from ..estimation.particles import RESAMPLERS, ParticleSet
 from ..geometry.angles import wrap
 from ..models.motion import Unicycle
+from ..models.sensors import RangeBearing
 
 _LOG_2PI = math.log(2.0 * math.pi)
 
@@ -305,15 +306,43 @@ def point_log_likelihood(
     if not 0.0 <= p_outlier < 1.0:
         raise InputError(f"p_outlier must lie in [0, 1), got {p_outlier}")
     L = np.linalg.cholesky(R)
-    nu = sensor.residual(z, sensor.h(states[:, None, :3], lm))  # (P, M, k)
-    if np.count_nonzero(L - np.diag(np.diag(L))):
-        white = np.linalg.solve(L, nu[..., None])[..., 0]
+    const = np.sum(np.log(np.diag(L))) + 0.5 * k * _LOG_2PI
+    diagonal = not np.count_nonzero(L - np.diag(np.diag(L)))
+    if diagonal and isinstance(sensor, RangeBearing):
+        ll = _range_bearing_ll(sensor.sensor_pose(states[:, :3]), lm, z, np.diag(L)) - const
     else:
-        white = nu / np.diag(L)
-    ll = -0.5 * np.einsum("pmk,pmk->pm", white, white) - (np.sum(np.log(np.diag(L))) + 0.5 * k * _LOG_2PI)
+        nu = sensor.residual(z, sensor.h(states[:, None, :3], lm))  # (P, M, k)
+        white = nu / np.diag(L) if diagonal else np.linalg.solve(L, nu[..., None])[..., 0]
+        ll = -0.5 * np.einsum("pmk,pmk->pm", white, white) - const
     if p_outlier > 0.0:
         ll = np.logaddexp(ll + math.log1p(-p_outlier), math.log(p_outlier * outlier_density))
     return ll.sum(axis=1)
+
+
+def _range_bearing_ll(pose, lm, z, sigma) -> np.ndarray:
+    """-0.5 |whitened residual|^2 ``(P, M)`` of range-bearing readings ``z (M, 2)`` of ``lm (M, 2)`` from
+    sensor poses ``(P, 3)`` with independent noises ``sigma`` = (sigma_r, sigma_b): the same as the
+    sensor's h and residual, written out on (P, M) arrays without the (P, M, 2) intermediates."""
+    dx = lm[:, 0] - pose[:, 0, None]
+    dy = lm[:, 1] - pose[:, 1, None]
+    b = np.arctan2(dy, dx)
+    dx *= dx
+    dy *= dy
+    dx += dy
+    r = np.sqrt(dx, out=dx)
+    r -= z[:, 0]
+    r *= 1.0 / sigma[0]
+    b -= pose[:, 2, None]
+    b -= z[:, 1]
+    np.abs(b, out=b)
+    np.remainder(b, 2.0 * math.pi, out=b)
+    np.minimum(b, 2.0 * math.pi - b, out=b)  # |wrapped bearing residual|: only its square counts
+    b *= 1.0 / sigma[1]
+    r *= r
+    b *= b
+    r += b
+    r *= -0.5
+    return r
 
 
 def kld_size(states, weights, bin_size, epsilon: float, delta: float, n_min: int, n_max: int) -> int:
