@@ -10,6 +10,7 @@ from .base import Pipeline
 _MODULES: tuple[str, ...] = (
     "pf_localization",
     "range_only",
+    "grid_localization",
     "dead_reckoning",
     "graph_slam",
     "gnss_wls",
