@@ -1,0 +1,125 @@
+"""Evidence: particle, grid and range-only localization on real data, default settings throughout.
+
+Tables: pf-localization on every robot of MR.CLAM Dataset7 (position RMSE, heading RMSE, mean NEES, the
+time until the estimate stays within 0.5 m of the truth, the final speed and turn-rate scales) for each
+particle count asked for; grid-localization on the same robots; range-only on Plaza1 with the EKF and the
+particle filter, and the uncalibrated EKF started at the true pose for comparison.
+
+Run: ``python evidence/particle_localization.py [--particles 1000 100000] [--jobs 2] [--only pf|grid|range]``
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import time
+from concurrent.futures import ProcessPoolExecutor
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+import numpy as np  # noqa: E402
+
+from locmap.data.datasets import load_recording  # noqa: E402
+from locmap.pipelines.registry import get  # noqa: E402
+from locmap.pipelines.scoring import score  # noqa: E402
+
+
+def run_one(job: tuple[str, str, int | None, dict]) -> dict:
+    """Run pipeline ``name`` on ``dataset`` (robot or None) with ``overrides``; its metrics and extras."""
+    name, dataset, robot, overrides = job
+    rec = load_recording(dataset, robot=robot) if robot else load_recording(dataset)
+    pipeline = get(name)
+    t = time.perf_counter()
+    res = pipeline.run(rec, pipeline.resolve(overrides), np.random.default_rng(0), lambda it, **k: it)
+    m, _ = score(res, rec.groundtruth)
+    return {**m, **res.extra_metrics, "runtime_s": time.perf_counter() - t, "robot": robot}
+
+
+def table(title: str, header: str, rows: list[str]) -> None:
+    print(f"\n{title}\n{header}")
+    for r in rows:
+        print(r)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--particles", type=int, nargs="+", default=[1000])
+    parser.add_argument("--jobs", type=int, default=2)
+    parser.add_argument("--only", choices=("pf", "grid", "range"), default=None)
+    args = parser.parse_args()
+    robots = [1, 2, 3, 4, 5]
+    jobs = []
+    if args.only in (None, "pf"):
+        jobs += [("pf-localization", "mrclam7", r, {"particles": n}) for n in args.particles for r in robots]
+    if args.only in (None, "grid"):
+        jobs += [("grid-localization", "mrclam7", r, {}) for r in robots]
+    if args.only in (None, "range"):
+        uncalibrated = {"init": "truth", "scale_std": 0, "offset_std": 0, "scale_walk": 0, "offset_walk": 0}
+        jobs += [
+            ("range-only", "plaza1", None, {"filter": "ekf"}),
+            ("range-only", "plaza1", None, {"filter": "pf"}),
+            ("range-only", "plaza1", None, {**uncalibrated, "gate": 1.0}),
+        ]
+    with ProcessPoolExecutor(args.jobs) as pool:
+        results = list(pool.map(run_one, jobs))
+    by = list(zip(jobs, results, strict=True))
+    for n in args.particles if args.only in (None, "pf") else []:
+        sel = [m for (name, _, _, o), m in by if name == "pf-localization" and o["particles"] == n]
+        rows = [
+            f"{m['robot']:>5}  {m['ate_rmse_m']:.3f}   {m['heading_rmse_rad']:.3f}     {m['nees_mean']:7.1f} "
+            f"{_fmt(m.get('converged_after_s'))}  {m.get('final_k_v', float('nan')):.3f}  "
+            f"{m.get('final_k_w', float('nan')):.3f}  {m['runtime_s']:6.0f}"
+            for m in sel
+        ]
+        rows.append(_means(sel))
+        table(
+            f"pf-localization on mrclam7, {n} particles, default settings (init from the first reading)",
+            "robot  rmse_m  heading_rad  nees_mean  stays<0.5m_after_s  k_v    k_w    runtime_s",
+            rows,
+        )
+    sel = [m for (name, *_), m in by if name == "grid-localization"]
+    if sel:
+        rows = [
+            f"{m['robot']:>5}  {m['ate_rmse_m']:.3f}   {m['heading_rmse_rad']:.3f}     {m['nees_mean']:7.1f} "
+            f"{m['runtime_s']:6.0f}"
+            for m in sel
+        ]
+        rows.append(_means(sel))
+        table(
+            "grid-localization on mrclam7 (0.2 m x 15 deg cells, uniform start), default settings",
+            "robot  rmse_m  heading_rad  nees_mean  runtime_s",
+            rows,
+        )
+    sel = [(o, m) for (name, _, _, o), m in by if name == "range-only"]
+    if sel:
+        rows = [
+            f"{_label(o):<34} {m['ate_rmse_m']:.3f}  {m['nees_mean']:7.1f}  {m.get('final_scale', 1.0):.3f}  "
+            f"{m.get('final_offset', 0.0):+.3f}  {m['runtime_s']:5.0f}"
+            for o, m in sel
+        ]
+        table(
+            "range-only on Plaza1",
+            "run                                rmse_m  nees     scale  offset  runtime_s",
+            rows,
+        )
+
+
+def _label(o: dict) -> str:
+    if o.get("init") == "truth":
+        return "ekf, uncalibrated, true start"
+    return f"{o['filter']}, calibrated, window-fix start"
+
+
+def _fmt(v) -> str:
+    return f"{v:18.1f}" if v is not None else f"{'never':>18}"
+
+
+def _means(sel: list[dict]) -> str:
+    rmse = np.mean([m["ate_rmse_m"] for m in sel])
+    head = np.mean([m["heading_rmse_rad"] for m in sel])
+    nees = np.mean([m["nees_mean"] for m in sel])
+    return f" mean  {rmse:.3f}   {head:.3f}     {nees:7.1f}"
+
+
+if __name__ == "__main__":
+    main()
