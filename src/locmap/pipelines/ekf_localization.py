@@ -1,11 +1,17 @@
 """ekf-localization: EKF against a known landmark map from velocity commands and range-bearing readings.
 
-The recording needs a held ``velocity`` stream (or any odometry stream of ``walk``: increments are used as
-they are) and a ``landmarks`` stream (id, range, bearing, one reading per event or ragged) with the map in
-``rec.landmarks``. With ``calibrate`` the state carries the command calibration of
-``locmap.localization.calibration`` (speed and turn-rate scales, a correlated turn-rate error), estimated
-online; ``lag`` delays the commands by the drive's dead time. The filter starts at the first closed-form
-fix from two or more landmarks (``init=data``) or at the true pose (``init=truth``).
+The recording needs a held ``velocity`` stream (v, omega) and a ``landmarks`` stream (id, range, bearing, one
+reading per event or ragged) with the map in ``rec.landmarks``. The filter (``CalibratedLocalizer``) moves at
+every reading event and at fill-in epochs at most ``epoch`` apart, by the integrals of the held commands
+delayed by ``lag`` over each interval. With ``calibrate`` its state carries, estimated online without ground
+truth, the command calibration (speed and turn-rate scales, the speed lost while turning, the turn scale in
+place, a correlated turn-rate error) and the range-bearing sensor's (range scale, distortion across the field
+of view and offset, bearing bias, a range error common to all landmarks and one per landmark, Gauss-Markov):
+``locmap.localization.calibration``, whose docstrings give the MR.CLAM measurements behind each term. Readings
+pass the NIS gate; after ``relocalize_after`` readings gated out in a row the pose is reset to a closed-form fix
+of the last ``relocalize_window`` seconds if it determines the position to ``relocalize_std``. The filter starts
+at the first closed-form fix from ``init_landmarks`` landmarks (``init=data``) or at the true pose
+(``init=truth``); ``smooth`` runs the RTS smoother over the run.
 """
 
 from __future__ import annotations
