@@ -7,9 +7,10 @@ delayed by ``lag`` over each interval. With ``calibrate`` its state carries, est
 truth, the command calibration (speed and turn-rate scales, the speed lost while turning, the turn scale in
 place, a correlated turn-rate error) and the range-bearing sensor's (range scale, distortion across the field
 of view and offset, bearing bias, a range error common to all landmarks and one per landmark, Gauss-Markov):
-``locmap.localization.calibration``, whose docstrings give the MR.CLAM measurements behind each term. Readings
-pass the NIS gate; after ``relocalize_after`` readings gated out in a row the pose is reset to a closed-form fix
-of the last ``relocalize_window`` seconds if it determines the position to ``relocalize_std``. The filter starts
+``locmap.localization.calibration``, whose docstrings give the MR.CLAM measurements behind each term.
+Readings pass the NIS gate; after ``relocalize_after`` readings gated out in a row the pose is reset to a
+closed-form fix of the last ``relocalize_window`` seconds if it determines the position to
+``relocalize_std``. The filter starts
 at the first closed-form fix from ``init_landmarks`` landmarks (``init=data``) or at the true pose
 (``init=truth``); ``smooth`` runs the RTS smoother over the run.
 """
