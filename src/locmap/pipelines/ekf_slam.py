@@ -335,18 +335,21 @@ def evaluate_series(
         f"path and the map are drawn after the SE(2) alignment of {what}, and the scores that matter are the "
         "aligned ones (ate_aligned_rmse_m, landmark_rmse_m, gnss_rmse_m), not the runner's ate_rmse_m.",
     )
+    gps = what.endswith("GPS fixes")
     fig = figures.trajectory(
         {"estimate (aligned)": mean[:, :2] @ Rz.T + tr},
-        truth,
+        None if gps else truth,
         None,
         lm_true,
         title="Aligned path and map against the reference",
     )
     ax = fig.axes[0]
+    if gps:  # intermittent fixes: points, not a line across the gaps
+        ax.plot(truth[:, 0], truth[:, 1], ".", color="k", ms=1.5, label="GPS fixes scored")
     if len(xy):
         est = xy @ Rz.T + tr
         ax.plot(est[:, 0], est[:, 1], "x", color="C3", ms=5, label="estimated landmarks (aligned)")
-        ax.legend(loc="best", fontsize=8)
+    ax.legend(loc="best", fontsize=8)
     section = Section(
         "SLAM against the reference", paragraphs, figures=[("slam_aligned", fig, "Aligned path and map")]
     )
