@@ -172,7 +172,7 @@ def test_kidnapped_robot_recovers_only_with_injection():
         mcl = MCL(
             extent=rec.metadata["world"]["extent"], alpha_slow=0.01, alpha_fast=alpha_fast, inject_ratio=0.5
         )
-        start = MCLBelief(ParticleSet.uniform(x0 + rng.normal(0, 0.05, (3000, 3))))
+        start = MCLBelief(ParticleSet.uniform(x0 + rng.normal(0, 0.05, (2000, 3))))
         t, err, _ = _run(rec, mcl, start, rng, kidnap_at=15.0, shift=(4.0, -3.0))
         errs[alpha_fast] = err[t > 65.0]
     assert np.median(errs[0.0]) > 1.0  # without injection the filter stays lost

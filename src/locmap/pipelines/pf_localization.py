@@ -50,8 +50,8 @@ SETTINGS = (
     ),
     Setting("bias_std", 0.05, "rad/s", "stationary std of the correlated turn-rate error"),
     Setting("bias_tau", 2.0, "s", "correlation time of the turn-rate error"),
-    Setting("pose_walk", [0.02, 0.01], "m/sqrt(s), rad/sqrt(s)", "pose diffusion (position, heading)"),
-    Setting("range_std", 0.2, "m", "range noise standard deviation"),
+    Setting("pose_walk", [0.03, 0.01], "m/sqrt(s), rad/sqrt(s)", "pose diffusion (position, heading)"),
+    Setting("range_std", 0.3, "m", "range noise standard deviation"),
     Setting("bearing_std", 0.03, "rad", "bearing noise standard deviation"),
     Setting(
         "p_outlier", 0.05, "", "probability that a reading is an outlier (uniform over the sensor's span)"
