@@ -17,8 +17,10 @@ to a time only when one of its readings, a reading of it, a new command or an es
 An update touches the states its Jacobian is nonzero on: P H^T = P[:, idx] H_idx^T, O(n) per reading for
 S, O(n^2) for P -= K S K^T. A robot enters the filter at its own first closed-form fix from landmarks
 (``localization.ekf.first_fix``, as ``ekf-localization`` starts), uncorrelated with the others; readings of a
-robot not yet started are skipped and counted. Estimates: every robot at each multiple of ``epoch`` on the
-shared clock, and a robot after each of its updates.
+robot not yet started are skipped and counted. After ``relocalize_after`` landmark readings of a robot gated
+out in a row its pose is reset to a closed-form fix of the last ``relocalize_window`` seconds (as
+``ekf-localization`` does), if the fix determines the position to ``relocalize_std``. Estimates: every
+robot at each multiple of ``epoch`` on the shared clock, and a robot after each of its updates.
 """
 
 from __future__ import annotations
@@ -78,6 +80,11 @@ SETTINGS = (
     ),
     Setting("bias_std", 0.05, "rad/s", "stationary std of the correlated turn-rate error"),
     Setting("bias_tau", 2.0, "s", "correlation time of the turn-rate error"),
+    Setting(
+        "relocalize_after", 5, "", "after this many landmark readings gated out in a row, reset the pose"
+    ),
+    Setting("relocalize_window", 2.0, "s", "readings of a relocalization fix lie within this window"),
+    Setting("relocalize_std", 0.3, "m", "a relocalization fix must determine x and y to this std"),
     Setting("epoch", 0.1, "s", "longest time between estimate epochs"),
 )
 
@@ -103,6 +110,7 @@ _COUNTERS = (
     "robot_gated_out",
     "robot_not_started",
     "robot_unknown_id",
+    "relocalized",
 )
 
 
@@ -125,6 +133,9 @@ def run(recordings: list[Recording], settings: dict, rng: np.random.Generator, p
     sightings = [_readings(rec["robots"]) for rec in recs]
     gate = None if s["gate"] >= 1 else s["gate"]
     counters = [dict.fromkeys(_COUNTERS, 0) for _ in recs]
+    streak = [0] * len(recs)
+    odometry = [_odometry_at(rec, obs[0]) for rec, obs in zip(logged, readings, strict=True)]
+    R_fix = R + np.diag([0.05, 0.05 / 3.0]) ** 2
     pending = list(np.argsort([start[0] for start in starts], kind="stable"))  # not started, by start time
     tick = int(np.ceil(min(start[0] for start in starts) / s["epoch"]))  # epochs at multiples of the epoch
     due = tick * s["epoch"]
@@ -152,6 +163,13 @@ def run(recordings: list[Recording], settings: dict, rng: np.random.Generator, p
                 xy = recs[i].landmarks.xy[row, :2]
                 used = filt.observe_landmark(i, tk, xy, row, readings[i][2][j], R, gate)
                 counters[i]["used" if used else "gated_out"] += 1
+                streak[i] = 0 if used else streak[i] + 1
+                if s["relocalize_after"] and streak[i] >= s["relocalize_after"]:
+                    fix = _relocalization(recs[i], s, *readings[i], R_fix, odometry[i], j)
+                    if fix is not None and np.sqrt(np.max(np.diag(fix.cov)[:2])) <= s["relocalize_std"]:
+                        filt.reset_pose(i, tk, fix)
+                        counters[i]["relocalized"] += 1
+                        streak[i] = 0
         else:
             _, ids, z = sightings[i]
             target = number.get(int(ids[j]), -1)
@@ -224,6 +242,15 @@ class JointFilter:
         self.P[:, b] = 0.0
         self.P[b, b] = prior.cov
         self.active[i], self.time[i] = True, t
+        self._record(i, t)
+
+    def reset_pose(self, i: int, t: float, pose: Gaussian) -> None:
+        """Relocalize robot ``i`` at ``t``: its pose becomes ``pose``, uncorrelated with every other state."""
+        o = int(self.offsets[i])
+        self.x[o : o + 3] = pose.mean
+        self.P[o : o + 3, :] = 0.0
+        self.P[:, o : o + 3] = 0.0
+        self.P[o : o + 3, o : o + 3] = pose.cov
         self._record(i, t)
 
     def command(self, i: int, t: float, u) -> None:
@@ -358,6 +385,8 @@ def _checked(settings: dict) -> dict:
     s = dict(settings)
     if s["init"] not in ("data", "truth"):
         raise SettingsError(f"init must be 'data' or 'truth', got {s['init']!r}")
+    if not isinstance(s["relocalize_after"], int) or s["relocalize_after"] < 0:
+        raise SettingsError(f"relocalize_after must be a non-negative integer, got {s['relocalize_after']!r}")
     if not isinstance(s["init_landmarks"], int) or s["init_landmarks"] < 2:
         raise SettingsError(f"init_landmarks must be an integer >= 2, got {s['init_landmarks']!r}")
     positive = (
@@ -367,6 +396,8 @@ def _checked(settings: dict) -> dict:
         "robot_bearing_std",
         "range_error_tau",
         "range_common_tau",
+        "relocalize_window",
+        "relocalize_std",
         "bias_tau",
         "epoch",
     )
@@ -477,6 +508,24 @@ def _start(rec: Recording, s: dict, t_obs, ids, z, R) -> tuple[float, Gaussian]:
             "for a first fix (use init=truth or a longer init_window)"
         )
     return fix[1], fix[2]
+
+
+def _relocalization(rec, s, t_obs, ids, z, R_fix, odometry, j) -> Gaussian | None:
+    """A closed-form pose at reading ``j`` from the readings of the ``relocalize_window`` before it
+    (``first_fix``), moved from the fix's reading to reading ``j`` by the dead-reckoned ``odometry``
+    (K, 3)."""
+    lo = int(np.searchsorted(t_obs, t_obs[j] - s["relocalize_window"]))
+    window = slice(lo, j + 1)
+    args = (rec.landmarks.ids, rec.landmarks.xy[:, :2], R_fix, s["relocalize_window"], s["init_landmarks"])
+    fix = first_fix(t_obs[window], ids[window], z[window], *args, odometry=odometry[window])
+    if fix is None:
+        return None
+    k, _, pose = fix
+    a, b = odometry[lo + k], odometry[j]
+    local = np.array([[np.cos(a[2]), np.sin(a[2])], [-np.sin(a[2]), np.cos(a[2])]]) @ (b[:2] - a[:2])
+    th = pose.mean[2]
+    moved = pose.mean[:2] + np.array([[np.cos(th), -np.sin(th)], [np.sin(th), np.cos(th)]]) @ local
+    return Gaussian(np.array([moved[0], moved[1], wrap(th + b[2] - a[2])]), pose.cov)
 
 
 def _prior(pose: Gaussian, s: dict, models: RobotModels, n_landmarks: int) -> Gaussian:
