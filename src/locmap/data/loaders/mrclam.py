@@ -10,6 +10,11 @@ Subjects 1-5 are the robots, 6-20 the landmarks. A measurement's barcode is mapp
 ``id`` = subject). Barcodes that ``Barcodes.dat`` does not list are skipped and counted in
 ``metadata["skipped_barcodes"]`` ({barcode: count}). Every robot's times stay on the dataset's one clock, UNIX
 time [s], so the robots of one dataset share it.
+
+The files are read as published. In Dataset1 the surveyed positions of landmarks 11 and 17 look exchanged:
+EKF-SLAM, FastSLAM and graph SLAM on every robot place landmark 11 where 17 is surveyed and 17 where 11 is
+(6.0-6.5 m off; with the labels exchanged every landmark is within 0.5 m). The loader does not correct this,
+since which file holds the mistake cannot be told from the data; map-error figures on Dataset1 say so.
 """
 
 from __future__ import annotations
