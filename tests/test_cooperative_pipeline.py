@@ -74,7 +74,7 @@ def test_without_robot_readings_the_blocks_track_the_single_robot_ekf(minute, jo
 
 def test_robot_readings_improve_the_mean_position_error_against_vicon(minute, joint):
     """Both start from their own first fixes; the readings of one another lower the mean RMSE by 10% (0.26
-    to 0.17 m here: robot 2 0.41 to 0.16 m, robot 5 0.53 to 0.31 m) and cost no robot more than 5 cm
+    to 0.17 m here: robot 2 0.41 to 0.14 m, robot 5 0.53 to 0.33 m) and cost no robot more than 5 cm
     (robot 4: 0.065 to 0.10 m)."""
     err = {
         key: [score(r, rec.groundtruth)[0]["ate_rmse_m"] for r, rec in zip(joint[key], minute, strict=True)]

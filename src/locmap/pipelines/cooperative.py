@@ -63,8 +63,10 @@ SETTINGS = (
     Setting("range_error_tau", 5.0, "s", "correlation time of the landmarks' range errors"),
     Setting("range_common_std", 0.1, "m", "stationary std of the range error common to all landmarks"),
     Setting("range_common_tau", 3.0, "s", "correlation time of the common range error"),
-    Setting("robot_range_std", 0.15, "m", "range noise of a reading of another robot"),
-    Setting("robot_bearing_std", 0.02, "rad", "bearing noise of a reading of another robot"),
+    Setting(
+        "robot_range_std", 0.3, "m", "range noise of a reading of another robot (white, covers its drift)"
+    ),
+    Setting("robot_bearing_std", 0.05, "rad", "bearing noise of a reading of another robot (likewise)"),
     Setting("use_robots", True, "", "use the robots' readings of each other (false: independent filters)"),
     Setting("gate", 0.99, "", "chi-square probability of the NIS validation gate (1 disables it)"),
     Setting("alpha", [0.01, 0.001, 0.001, 0.0001], "", "input noise (a1 rad, a2 rad^2/m, a3 m, a4 m^2/rad)"),
@@ -350,8 +352,9 @@ class PointReading:
 class RobotReading:
     """Range and bearing of robot j's position from robot i's pose, on the sub-state [block_i (n_i), p_j (2)]
     (world frame; m, rad). The landmark sensor's calibration is not applied: robot readings have their own
-    white noise (on MR.CLAM 7 their errors against Vicon have a median of 0.04 m and a robust std of 0.08 m
-    in range, 0.008 rad in bearing)."""
+    white noise. On MR.CLAM 7 their errors against Vicon have a median of 0.04 m and a robust std of 0.08 m
+    in range, 0.008 rad in bearing, but they persist over many readings of the same pair, so the defaults
+    (0.3 m, 0.05 rad) are wider: with 0.15 m and 0.02 rad the joint filter is overconfident (mean NEES 9)."""
 
     n_i: int
 
