@@ -12,6 +12,7 @@ from locmap.data.datasets import load_recording
 from locmap.errors import SettingsError
 from locmap.estimation.jacobians import check_jacobians
 from locmap.localization.calibration import N_COMMAND
+from locmap.localization.cooperative import PointReading, RobotReading
 from locmap.pipelines import cooperative, ekf_localization, runner
 from locmap.pipelines.scoring import score
 
@@ -43,8 +44,8 @@ def test_robot_reading_jacobian_matches_finite_differences():
     rng = np.random.default_rng(0)
     xs = rng.normal(size=N_COMMAND + 2)
     xs[-2:] += [3.0, -1.0]  # robot j a few metres away
-    assert check_jacobians(cooperative.RobotReading(N_COMMAND), xs).passed
-    assert check_jacobians(cooperative.PointReading(np.array([3.0, -1.0])), xs[:3]).passed
+    assert check_jacobians(RobotReading(N_COMMAND), xs).passed
+    assert check_jacobians(PointReading(np.array([3.0, -1.0])), xs[:3]).passed
 
 
 def test_without_robot_readings_the_blocks_are_independent_filters(minute, joint):

@@ -5,7 +5,19 @@ The step functions live in their modules (``kalman.update``, ``ekf.update``, ``u
 names; the types are exported here.
 """
 
-from . import ekf, fusion, gating, histogram, information, kalman, least_squares, particles, smoother, ukf
+from . import (
+    association,
+    ekf,
+    fusion,
+    gating,
+    histogram,
+    information,
+    kalman,
+    least_squares,
+    particles,
+    smoother,
+    ukf,
+)
 from .ekf import FunctionModel
 from .gaussian import Gaussian, UpdateInfo
 from .histogram import Grid as HistogramGrid
@@ -20,6 +32,7 @@ from .smoother import KalmanRun, rts_smooth, run_kalman
 from .ukf import SigmaParams
 
 __all__ = [
+    "association",
     "FunctionModel",
     "Gaussian",
     "HistogramFilter",

@@ -2,6 +2,7 @@
 calibration."""
 
 from .calibration import AugmentedStep, CalibratedReading, CommandCalibration, SensorCalibration
+from .cooperative import JointFilter, RobotModels
 from .ekf import CalibratedLocalizer, LandmarkLocalizer, first_fix, pose_from_landmarks, smooth
 from .particle import MCL, MCLBelief, kld_size, point_log_likelihood
 
@@ -11,8 +12,10 @@ __all__ = [
     "CalibratedLocalizer",
     "CalibratedReading",
     "CommandCalibration",
+    "JointFilter",
     "LandmarkLocalizer",
     "MCLBelief",
+    "RobotModels",
     "SensorCalibration",
     "first_fix",
     "kld_size",

@@ -25,27 +25,24 @@ robot at each multiple of ``epoch`` on the shared clock, and a robot after each 
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import replace
 
 import numpy as np
 
 from ..data.recording import Recording, Stream
 from ..errors import SettingsError
-from ..estimation.gating import chi2_threshold
 from ..estimation.gaussian import Gaussian
 from ..geometry.angles import wrap
 from ..localization.calibration import (
     N_COMMAND,
     SENSOR_LABELS,
     STATE_LABELS,
-    AugmentedStep,
-    CalibratedReading,
     CommandCalibration,
     SensorCalibration,
 )
+from ..localization.cooperative import JointFilter, RobotModels
 from ..localization.ekf import first_fix
 from ..models.motion import Unicycle, velocity_increment
-from ..models.sensors import RangeBearing
 from ..odometry.dead_reckoning import dead_reckon
 from .base import Pipeline, Result, Setting
 
@@ -91,7 +88,6 @@ SETTINGS = (
 )
 
 _COMMAND, _LANDMARK, _ROBOT = 0, 1, 2
-_SENSOR = RangeBearing()
 _UNICYCLE = Unicycle()
 _SENSOR_FIELDS = {  # SensorCalibration field: setting
     "scale_std": "range_scale_std",
@@ -127,7 +123,7 @@ def run(recordings: list[Recording], settings: dict, rng: np.random.Generator, p
     number = {int(rec.metadata["robot"]): i for i, rec in enumerate(recs)}
     rows = [rec.landmarks.index(obs[1]) for rec, obs in zip(recs, readings, strict=True)]
     R_robot = np.diag([s["robot_range_std"] ** 2, s["robot_bearing_std"] ** 2])
-    kit = RobotModels.from_settings(s)
+    kit = _models(s)
     priors = [_prior(pose, s, kit, len(rec.landmarks)) for (_, pose), rec in zip(starts, recs, strict=True)]
     filt = JointFilter([p.dim for p in priors], kit, s["alpha"])
     t, kind, robot, index = _events(recs, s["use_robots"])
@@ -186,189 +182,12 @@ def run(recordings: list[Recording], settings: dict, rng: np.random.Generator, p
     return [_result(filt, i, counters[i], starts[i][0], s["calibrate"]) for i in range(len(recs))]
 
 
-@dataclass(frozen=True)
-class RobotModels:
-    """The models of one robot's block: with ``command`` and ``sensor`` calibrations the single-robot
-    calibrated filter's (``AugmentedStep``, ``CalibratedReading``), without them the pose's (``Unicycle``,
-    ``RangeBearing``)."""
-
-    command: CommandCalibration | None = None
-    sensor: SensorCalibration | None = None
-
-    @classmethod
-    def from_settings(cls, s: dict) -> RobotModels:
-        if not s["calibrate"]:
-            return cls()
-        command = CommandCalibration(tuple(s["scale_walk"]), s["bias_std"], s["bias_tau"])
-        return cls(command, SensorCalibration(**{f: s[k] for f, k in _SENSOR_FIELDS.items()}))
-
-    @property
-    def calibrated(self) -> bool:
-        return self.command is not None
-
-    def motion(self, dt: float, n: int):
-        """(model, Q) of a step of ``dt`` [s] of an ``n``-state block."""
-        if not self.calibrated:
-            return _UNICYCLE, None
-        step = AugmentedStep(self.command, self.sensor, dt)
-        return step, step.Q(n)
-
-    def landmark(self, xy, row: int):
-        """The reading model of the landmark at ``xy`` (row ``row`` of the map) on a block."""
-        return CalibratedReading(np.asarray(xy, dtype=float), row) if self.calibrated else PointReading(xy)
-
-
-class JointFilter:
-    """The centralized belief x ``(n,)``, P ``(n, n)`` over robot blocks of sizes ``sizes``, each with its
-    own clock, held command and record of estimates; ``models`` a ``RobotModels``, ``alpha`` the input noise
-    of ``Unicycle.input_noise``."""
-
-    def __init__(self, sizes, models: RobotModels, alpha):
-        self.offsets = np.concatenate([[0], np.cumsum(sizes)]).astype(int)
-        n = int(self.offsets[-1])
-        self.models, self.alpha = models, tuple(alpha)
-        self.x, self.P = np.zeros(n), np.eye(n)
-        self.active = np.zeros(len(sizes), dtype=bool)
-        self.time = np.full(len(sizes), -np.inf)
-        self.held: list = [None] * len(sizes)
-        self.records: list[list[tuple[float, np.ndarray, np.ndarray]]] = [[] for _ in sizes]
-
-    def block(self, i: int) -> slice:
-        return slice(int(self.offsets[i]), int(self.offsets[i + 1]))
-
-    def start(self, i: int, t: float, prior: Gaussian) -> None:
-        """Start robot ``i`` at time ``t`` with belief ``prior`` over its block, uncorrelated with others."""
-        b = self.block(i)
-        self.x[b] = prior.mean
-        self.P[b, :] = 0.0
-        self.P[:, b] = 0.0
-        self.P[b, b] = prior.cov
-        self.active[i], self.time[i] = True, t
-        self._record(i, t)
-
-    def reset_pose(self, i: int, t: float, pose: Gaussian) -> None:
-        """Relocalize robot ``i`` at ``t``: its pose becomes ``pose``, uncorrelated with every other state."""
-        o = int(self.offsets[i])
-        self.x[o : o + 3] = pose.mean
-        self.P[o : o + 3, :] = 0.0
-        self.P[:, o : o + 3] = 0.0
-        self.P[o : o + 3, o : o + 3] = pose.cov
-        self._record(i, t)
-
-    def command(self, i: int, t: float, u) -> None:
-        """Robot ``i``'s new held command ``u`` [v, omega] from time ``t`` on."""
-        if self.active[i]:
-            self.advance(i, t)
-        self.held[i] = np.asarray(u, dtype=float)
-
-    def advance(self, i: int, t: float) -> None:
-        """Move robot ``i``'s block to time ``t`` under its held command (no motion before the first), in
-        place on its rows and columns: (12.39) with F = blockdiag(I, F_b, I)."""
-        dt = t - self.time[i]
-        if dt > 0.0 and self.held[i] is not None:
-            b = self.block(i)
-            u = velocity_increment(self.held[i][0], self.held[i][1], dt)
-            U = _UNICYCLE.input_noise(u, self.alpha)
-            model, Q = self.models.motion(dt, b.stop - b.start)
-            F, G = model.jacobians(self.x[b], u)
-            self.x[b] = model.f(self.x[b], u)
-            P = self.P
-            P[b, :] = F @ P[b, :]
-            P[:, b] = P[:, b] @ F.T
-            P[b, b] += G @ U @ G.T + (0.0 if Q is None else Q)
-        self.time[i] = max(self.time[i], t)
-
-    def observe_landmark(self, i: int, t: float, xy, row: int, z, R, gate) -> bool:
-        """Update with robot ``i``'s reading ``z`` [r, b] of the landmark at ``xy`` (map row ``row``) at
-        ``t``; True if the gate accepted it."""
-        self.advance(i, t)
-        b = self.block(i)
-        return self._update(self.models.landmark(xy, row), np.arange(b.start, b.stop), z, R, gate, (i,), t)
-
-    def observe_robot(self, i: int, j: int, t: float, z, R, gate) -> bool:
-        """Update with robot ``i``'s reading ``z`` [r, b] of robot ``j``'s position at ``t``; True: used."""
-        self.advance(i, t)
-        self.advance(j, t)
-        b, o = self.block(i), int(self.offsets[j])
-        idx = np.concatenate([np.arange(b.start, b.stop), [o, o + 1]])
-        model = RobotReading(b.stop - b.start)
-        return self._update(model, idx, z, R, gate, (i, j), t)
-
-    def epoch(self, t: float) -> None:
-        """Advance every started robot to ``t`` and record it."""
-        for i in np.flatnonzero(self.active):
-            self.advance(int(i), t)
-            self._record(int(i), t)
-
-    def _update(self, model, idx, z, R, gate, robots, t) -> bool:
-        """(12.26)-(12.30) with H nonzero on the states ``idx`` only: P H^T = P[:, idx] H_idx^T."""
-        xs = self.x[idx]
-        H = model.jacobian(xs)
-        nu = model.residual(np.asarray(z, dtype=float), model.h(xs))
-        PHt = self.P[:, idx] @ H.T
-        S = H @ PHt[idx] + R
-        S_inv = np.linalg.inv(S)
-        nis = float(nu @ S_inv @ nu)
-        if gate is not None and not nis <= chi2_threshold(gate, 2):
-            return False
-        K = PHt @ S_inv
-        self.x += K @ nu
-        heading = self.offsets[:-1] + 2
-        self.x[heading] = wrap(self.x[heading])
-        P = self.P - K @ PHt.T
-        self.P = 0.5 * (P + P.T)
-        for i in robots:
-            self._record(i, t)
-        return True
-
-    def _record(self, i: int, t: float) -> None:
-        b = self.block(i)
-        entry = (t, self.x[b].copy(), self.P[b.start : b.start + 3, b.start : b.start + 3].copy())
-        if self.records[i] and self.records[i][-1][0] == t:
-            self.records[i][-1] = entry
-        else:
-            self.records[i].append(entry)
-
-
-@dataclass(frozen=True)
-class PointReading:
-    """Range and bearing of the fixed point ``xy`` [x, y] from the pose x[:3] (world frame; m, rad)."""
-
-    xy: np.ndarray
-
-    def h(self, x) -> np.ndarray:
-        return _SENSOR.h(x[:3], self.xy)
-
-    def jacobian(self, x) -> np.ndarray:
-        H = np.zeros((2, len(x)))
-        H[:, :3] = _SENSOR.jacobians(x[:3], self.xy)[0]
-        return H
-
-    def residual(self, z, zhat) -> np.ndarray:
-        return _SENSOR.residual(z, zhat)
-
-
-@dataclass(frozen=True)
-class RobotReading:
-    """Range and bearing of robot j's position from robot i's pose, on the sub-state [block_i (n_i), p_j (2)]
-    (world frame; m, rad). The landmark sensor's calibration is not applied: robot readings have their own
-    white noise. On MR.CLAM 7 their errors against Vicon have a median of 0.04 m and a robust std of 0.08 m
-    in range, 0.008 rad in bearing, but they persist over many readings of the same pair, so the defaults
-    (0.3 m, 0.05 rad) are wider: with 0.15 m and 0.02 rad the joint filter is overconfident (mean NEES 9)."""
-
-    n_i: int
-
-    def h(self, xs) -> np.ndarray:
-        return _SENSOR.h(xs[:3], xs[self.n_i : self.n_i + 2])
-
-    def jacobian(self, xs) -> np.ndarray:
-        H_r, H_l = _SENSOR.jacobians(xs[:3], xs[self.n_i : self.n_i + 2])
-        H = np.zeros((2, self.n_i + 2))
-        H[:, :3], H[:, self.n_i :] = H_r, H_l
-        return H
-
-    def residual(self, z, zhat) -> np.ndarray:
-        return _SENSOR.residual(z, zhat)
+def _models(s: dict) -> RobotModels:
+    """The robot blocks' models from the settings."""
+    if not s["calibrate"]:
+        return RobotModels()
+    command = CommandCalibration(tuple(s["scale_walk"]), s["bias_std"], s["bias_tau"])
+    return RobotModels(command, SensorCalibration(**{f: s[k] for f, k in _SENSOR_FIELDS.items()}))
 
 
 def _result(filt: JointFilter, i: int, counters: dict, t0: float, calibrate: bool) -> Result:
