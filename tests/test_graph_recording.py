@@ -1,5 +1,6 @@
 """graph-slam on recordings: the odometry factor's covariance against Monte Carlo, windowed solves against
-the batch optimum, and MR.CLAM 7 excerpts against Vicon and the surveyed map (batch and online)."""
+the batch optimum, MR.CLAM 7 excerpts against Vicon and the surveyed map (batch and online), and a Victoria
+Park excerpt (EKF-SLAM's association as the front end) against the GPS and EKF-SLAM."""
 
 from __future__ import annotations
 
@@ -10,12 +11,15 @@ import pytest
 
 from locmap.data.datasets import load_recording
 from locmap.data.formats.posegraph import read_graph
+from locmap.errors import SettingsError
 from locmap.evaluation.align import se2_alignment
 from locmap.models.motion import Unicycle
 from locmap.pipelines import runner
 from locmap.pipelines.dead_reckoning import PIPELINE as DEAD_RECKONING
+from locmap.pipelines.ekf_slam import PIPELINE as EKF_SLAM
 from locmap.pipelines.ekf_slam import evaluate
 from locmap.pipelines.graph_slam import PIPELINE
+from locmap.pipelines.graph_slam_recording import rear_axle_reading
 from locmap.slam.graph.incremental import GraphBuilder, solve_all, solve_window
 
 
@@ -139,3 +143,50 @@ def test_graph_slam_map_of_mrclam1_against_the_survey(data, tmp_path):
     assert np.sqrt(np.mean([err[i] ** 2 for i in ids[others].tolist()])) < 0.2
     swapped = [np.hypot(*(placed[11] - truth[17])), np.hypot(*(placed[17] - truth[11]))]
     assert min(err[11], swapped[0]) < 0.4 and min(err[17], swapped[1]) < 0.4
+
+
+def test_rear_axle_reading_places_the_same_point_with_the_mapped_covariance():
+    offset = np.array([3.78, 0.5, 0.2])
+    z, R = np.array([12.0, -0.7]), np.diag([1.0, 0.05**2])
+
+    def point(r, b, pose_offset):
+        a = pose_offset[2] + b
+        return pose_offset[:2] + r * np.array([np.cos(a), np.sin(a)])
+
+    zb, Rb = rear_axle_reading(z, R, offset)
+    np.testing.assert_allclose(point(*zb, np.zeros(3)), point(*z, offset), atol=1e-12)
+    # J by central differences of the map [r, b] -> [range, bearing] from the robot's origin
+    J = np.zeros((2, 2))
+    for k, h in enumerate((1e-6, 1e-8)):
+        dz = np.eye(2)[k] * h
+        J[:, k] = (rear_axle_reading(z + dz, R, offset)[0] - rear_axle_reading(z - dz, R, offset)[0]) / (
+            2 * h
+        )
+    np.testing.assert_allclose(Rb, J @ R @ J.T, rtol=1e-5)
+
+
+@pytest.fixture(scope="module")
+def victoria_excerpt(data):
+    rec = load_recording(data / "victoria_park")
+    return rec.between(rec.span[0], rec.span[0] + 120.0)
+
+
+def test_graph_slam_on_a_victoria_park_excerpt_against_gps_and_ekf_slam(victoria_excerpt, tmp_path):
+    ekf = runner.run(EKF_SLAM, victoria_excerpt, {}, tmp_path / "ekf", dataset="victoria-park", report=False)
+    graph = runner.run(PIPELINE, victoria_excerpt, {}, tmp_path / "g", dataset="victoria-park", report=False)
+    assert graph["converged"] and graph["final_cost"] < 0.1 * graph["initial_cost"]
+    # the same front end: the graph keeps EKF-SLAM's confirmed landmarks, scored on the same fixes
+    assert graph["counters"]["landmarks"] == ekf["counters"]["landmarks_confirmed"] > 40
+    assert graph["gnss_fixes_scored"] == ekf["gnss_fixes_scored"] > 250
+    assert graph["front_end_gnss_rmse_m"] == pytest.approx(ekf["gnss_rmse_m"], abs=0.05)
+    # two minutes of driving: EKF-SLAM is within about 3.6 m of the GPS; the batch solution no worse
+    assert ekf["gnss_rmse_m"] < 5.0
+    assert graph["gnss_rmse_m"] <= ekf["gnss_rmse_m"] + 0.1
+    rows = np.loadtxt(tmp_path / "g" / "landmarks.csv", delimiter=",", skiprows=1, ndmin=2)
+    assert len(rows) == graph["counters"]["landmarks"] and np.all(rows[:, 3] > 0) and np.all(rows[:, 5] > 0)
+    assert len(read_graph(tmp_path / "g" / "optimized.g2o").ids) == graph["counters"]["keyframes"]
+
+
+def test_graph_slam_on_detections_needs_batch_mode(victoria_excerpt, tmp_path):
+    with pytest.raises(SettingsError, match="mode=batch"):
+        runner.run(PIPELINE, victoria_excerpt, {"mode": "online"}, tmp_path, dataset="vp", report=False)

@@ -10,6 +10,14 @@ the start pose. ``mode=batch`` solves the whole graph once at the end; ``mode=on
 ``realtime_factor``, the data's duration over the time spent building and solving. Scores as ``ekf-slam``'s
 (``ate_aligned_rmse_m``, ``landmark_rmse_m`` after alignment); landmarks.csv has each landmark's marginal
 covariance and optimized.g2o the graph (keyframe poses under ids 0..N-1, landmarks after them).
+
+A recording with a ``detections`` stream (Victoria Park's trees: no ids, the laser ahead of the rear axle,
+Ackermann odometry) is solved in batch behind EKF-SLAM's data association (``ekf-slam``'s car model, laser
+offset and ``detections`` profile): the filter runs over the recording as in ``ekf-slam``, each reading takes
+the id of the landmark it was associated with (or started), and the graph keeps the sightings of the
+landmarks still confirmed at the end. Readings are moved to the rear axle (range and bearing from the pose
+to the laser's point, their covariance through that map's Jacobian), the graph starts from the filter's poses
+and map, and the scores include ``gnss_rmse_m`` against the GPS, as ``ekf-slam``'s.
 """
 
 from __future__ import annotations
@@ -22,10 +30,14 @@ from ..data.formats.g2o import format_g2o
 from ..data.formats.posegraph import PoseGraph
 from ..data.recording import Recording
 from ..errors import SettingsError
+from ..geometry.angles import wrap
+from ..models.sensors import RangeBearing
+from ..slam.ekf_slam import EkfSlam
+from ..slam.graph.factors import Values
 from ..slam.graph.incremental import GraphBuilder, solve_all, solve_window
 from ..slam.graph.solver import marginals
 from .base import Result
-from .ekf_slam import PROFILES, Motion, evaluate, landmarks_csv, readings
+from .ekf_slam import PROFILES, Motion, evaluate, landmarks_csv, laser_offset, readings
 from .graph_slam import GraphProblem, _kernel, optimized_graph
 from .odometry import walk
 
@@ -34,9 +46,11 @@ MODES = ("batch", "online")
 
 def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> Result:
     """Build and solve the graph of ``rec``; see the module docstring."""
+    if "detections" in rec:
+        return _run_detections(rec, settings, progress)
     if "landmarks" not in rec:
         raise SettingsError(
-            f"recording {rec.name!r}: graph-slam needs a landmarks stream with ids (known association)"
+            f"recording {rec.name!r}: graph-slam needs a landmarks stream with ids or a detections stream"
         )
     mode = settings["mode"]
     if mode not in MODES:
@@ -139,6 +153,133 @@ def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> R
         },
         extra_metrics=extra,
     )
+
+
+def _run_detections(rec: Recording, settings: dict, progress) -> Result:
+    """Batch graph SLAM of a ``detections`` recording behind EKF-SLAM's association (module docstring)."""
+    if settings["mode"] != "batch":
+        raise SettingsError(f"recording {rec.name!r}: detections (unknown association) need mode=batch")
+    s = dict(PROFILES["detections"])
+    for key in ("range_std", "bearing_std", "alpha"):
+        if settings[key] is not None:
+            s[key] = settings[key]
+    for key in ("range_std", "bearing_std", "keyframe_dt"):
+        value = s.get(key, settings[key])
+        if isinstance(value, bool) or not isinstance(value, int | float) or not value > 0:
+            raise SettingsError(f"setting {key} must be a positive number, got {value!r}")
+    motion = Motion(rec, s)
+    offset = laser_offset(rec)
+    R = np.diag([float(s["range_std"]) ** 2, float(s["bearing_std"]) ** 2])
+    slam = EkfSlam(np.zeros(3), np.diag([1e-9, 1e-9, 1e-9]), RangeBearing(offset=offset), R)
+    kf_dt = float(settings["keyframe_dt"])
+    stream = rec["detections"]
+    counters = dict.fromkeys(("readings", "out_of_range", "associated", "discarded"), 0)
+    events, next_id = [], 0  # ("move", t, u, U, ekf pose) and ("read", t, ids, Z, ekf pose)
+    start = time.perf_counter()
+    for step in progress(walk(rec, motion.stream, ("detections",)), desc="graph-slam (ekf front end)"):
+        if step.u is not None:
+            u, U = motion.step(step)
+            slam.predict(motion.model, u, U)
+            events.append(("move", step.t, u, U, slam.pose))
+            continue
+        _, Z = readings(stream, step.index)
+        inside = (Z[:, 0] >= s["min_range"]) & (Z[:, 0] <= s["max_range"])
+        counters["readings"] += len(Z)
+        counters["out_of_range"] += int(np.count_nonzero(~inside))
+        Z = Z[inside]
+        a = slam.observe_unknown(
+            Z,
+            gate=float(s["gate"]),
+            new_gate=float(s["new_gate"]),
+            confirm=int(s["confirm"]),
+            max_misses=int(s["max_misses"]),
+            patience=int(s["patience"]),
+            max_range=float(s["max_range"]),
+            fov=np.pi,
+        )
+        fresh = np.flatnonzero(a.new)
+        slam.labels[a.slots[fresh]] = next_id + np.arange(len(fresh))
+        next_id += len(fresh)
+        ok = a.slots >= 0
+        counters["associated"] += int(np.count_nonzero(ok))
+        counters["discarded"] += int(np.count_nonzero(~ok))
+        events.append(("read", step.t, slam.labels[a.slots[ok]], Z[ok], slam.pose))
+    front_s = time.perf_counter() - start
+    confirmed = slam.hits >= int(s["confirm"])
+    final = dict(zip(slam.labels[confirmed].tolist(), slam.landmarks[confirmed], strict=True))
+    builder, init, last_kf, moved = GraphBuilder(), [], -np.inf, False
+    for kind, t, a, b, pose in events:
+        if kind == "move":
+            builder.move(motion.model, a, b)
+            moved = True
+            if t - last_kf < kf_dt:
+                continue
+        keep = np.isin(a, list(final)) if kind == "read" else np.zeros(0, dtype=bool)
+        if moved or not builder.times:
+            builder.keyframe(t)
+            init.append(pose)
+            last_kf, moved = t, False
+        init[-1] = pose
+        for lid, z in zip(a[keep].tolist(), b[keep], strict=True):
+            zb, Rb = rear_axle_reading(z, R, offset)
+            builder.observe([lid], zb[None], Rb)
+    if len(builder.poses) < 2 or not builder.points:
+        raise SettingsError(
+            f"recording {rec.name!r} has no odometry and tree detections to build a graph from"
+        )
+    builder.set_values(
+        Values(np.array(init), np.array([final[i] for i in builder.landmark_ids]).reshape(-1, 2))
+    )
+    kernel = _kernel(settings, "huber", 3.0)
+    options = dict(method=settings["method"], kernel=kernel, rel_tol=float(settings["rel_tol"]))
+    solve_start = time.perf_counter()
+    solution = solve_all(builder, max_iterations=int(settings["max_iterations"]), **options)
+    solve_s = time.perf_counter() - solve_start
+    factors, values = builder.factors(), builder.values()
+    ids = np.array(builder.landmark_ids, dtype=np.int64)
+    cov = marginals(factors, values, points=range(len(ids)), fixed=(0,), kernel=kernel).points
+    t_kf = np.array(builder.times)
+    extra, sections = evaluate(rec, t_kf, values.poses, ids, values.points, 10.0)
+    ekf_poses = np.array(init)
+    ekf_extra, _ = evaluate(rec, t_kf, ekf_poses, ids, np.array([final[i] for i in ids]).reshape(-1, 2), 10.0)
+    extra.update(
+        mode="batch",
+        association="ekf-slam (gated nearest neighbour)",
+        front_end_gnss_rmse_m=ekf_extra.get("gnss_rmse_m"),
+        initial_cost=solution.initial_cost,
+        final_cost=solution.cost,
+        iterations=solution.iterations,
+        converged=solution.converged,
+        front_end_s=front_s,
+        solve_s=solve_s,
+        profile=s,
+    )
+    counters.update(keyframes=len(t_kf), landmarks=len(ids), sightings=len(factors[1].keys))
+    return Result(
+        t_kf,
+        values.poses,
+        np.zeros((len(t_kf), 3, 3)),
+        counters=counters,
+        sections=sections,
+        files={
+            "landmarks.csv": landmarks_csv(ids, values.points, cov),
+            "optimized.g2o": format_g2o(_pose_graph(factors, values, ids)).encode("ascii"),
+        },
+        extra_metrics=extra,
+    )
+
+
+def rear_axle_reading(z, R, offset) -> tuple[np.ndarray, np.ndarray]:
+    """A range-bearing reading ``z`` = [r, b] [m, rad] (covariance ``R``) of a sensor mounted at ``offset``
+    [x, y, theta] on the robot, as range and bearing from the robot's origin, with the covariance J R J^T
+    through the Jacobian of that map (first order)."""
+    a = offset[2] + z[1]
+    c, s_ = np.cos(a), np.sin(a)
+    p = offset[:2] + z[0] * np.array([c, s_])
+    q = float(p @ p)
+    dp = np.array([[c, -z[0] * s_], [s_, z[0] * c]])  # d p / d [r, b]
+    J = np.vstack([p / np.sqrt(q), np.array([-p[1], p[0]]) / q]) @ dp
+    return np.array([np.sqrt(q), wrap(np.arctan2(p[1], p[0]))]), J @ R @ J.T
 
 
 def _epochs(rec: Recording, odometry: str):
