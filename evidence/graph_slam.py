@@ -2,6 +2,7 @@
 
     python evidence/graph_slam.py [name ...]        # benchmark graphs (default: all of NAMES)
     python evidence/graph_slam.py --recordings       # MR.CLAM 7 (robots 1-5, batch and online) and 1
+    python evidence/graph_slam.py --victoria-park    # the Victoria Park recording against ekf-slam
 
 For each graph: our initial and final chi-square (the pipeline's defaults), iterations, solve_s
 (initialization and optimization), GTSAM's error of our optimum and of its own Levenberg-Marquardt optimum
@@ -13,6 +14,9 @@ by ``readG2o``, GTSAM text files by ``load2D`` (landmarks keyed l<id>).
 ``--recordings``: the graph-slam pipeline on MR.CLAM Dataset7 (ATE against Vicon after SE(2) alignment and
 the landmark error against the surveyed map after alignment; batch and online) and Dataset1 (landmark error;
 no robot truth), with the solve time, the keyframes and the online realtime factor.
+
+``--victoria-park``: ekf-slam and graph-slam (EKF-SLAM's association as its front end) over the whole
+Victoria Park recording: the GPS RMSE after SE(2) alignment, the fixes scored, the landmarks, and the times.
 """
 
 from __future__ import annotations
@@ -24,6 +28,7 @@ import gtsam
 import numpy as np
 
 from locmap.data.datasets import load_graph, load_recording, resolve
+from locmap.pipelines.ekf_slam import PIPELINE as EKF_SLAM
 from locmap.pipelines.graph_slam import PIPELINE, problem_from_graph, solve_graph
 
 NAMES = ("m3500", "manhattan", "intel-graph", "sphere2500", "garage", "victoria-park-graph")
@@ -112,8 +117,24 @@ def recordings() -> None:
         )
 
 
+def victoria_park() -> None:
+    rec = load_recording("victoria-park")
+    print(f"{'pipeline':<10} {'gnss_rmse_m':>11} {'fixes':>6} {'landmarks':>9} {'wall_s':>7} {'solve_s':>7}")
+    for pipeline in (EKF_SLAM, PIPELINE):
+        start = time.perf_counter()
+        res = pipeline.run(rec, pipeline.resolve({}), np.random.default_rng(0), lambda it, **_: it)
+        wall, m, c = time.perf_counter() - start, res.extra_metrics, res.counters
+        marks, solve_s = c.get("landmarks_confirmed", c["landmarks"]), m.get("solve_s", float("nan"))
+        print(
+            f"{pipeline.name:<10} {m['gnss_rmse_m']:11.3f} {m['gnss_fixes_scored']:6d}"
+            f" {marks:9d} {wall:7.1f} {solve_s:7.3f}"
+        )
+
+
 if __name__ == "__main__":
     if sys.argv[1:] == ["--recordings"]:
         recordings()
+    elif sys.argv[1:] == ["--victoria-park"]:
+        victoria_park()
     else:
         main([(n, {}) for n in sys.argv[1:]] or [(n, {}) for n in NAMES] + list(EXTRA))
