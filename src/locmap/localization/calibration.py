@@ -31,6 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import InputError
+from ..estimation.gaussian import Gaussian
 from ..geometry.angles import wrap
 from ..models.motion import Unicycle, wrap_heading
 
@@ -309,3 +310,26 @@ class CalibratedReading:
 
     def normalize(self, x) -> np.ndarray:
         return wrap_heading(x)
+
+
+def calibration_prior(
+    pose: Gaussian,
+    sensor: SensorCalibration,
+    n_landmarks: int,
+    scale_std,
+    bias_std: float,
+    slowdown,
+    spin_scale,
+) -> Gaussian:
+    """Prior Gaussian over [STATE_LABELS, SENSOR_LABELS, e_1..e_M] (n = 13 + M): the ``pose`` belief, unit
+    speed and turn-rate scales with stds ``scale_std`` (2,), no turn-rate error with std ``bias_std``
+    [rad/s], c_v and k_s of mean and std ``slowdown`` (2,) and ``spin_scale`` (2,), and ``sensor.prior``."""
+    (sv, sw), (cv, cv_std), (ks, ks_std) = scale_std, slowdown, spin_scale
+    sensor_mean, sensor_var = sensor.prior(n_landmarks)
+    mean = np.concatenate([pose.mean, [1.0, 1.0, 0.0, cv, ks], sensor_mean])
+    var = np.zeros(len(mean))
+    var[3:N_COMMAND] = sv * sv, sw * sw, bias_std**2, cv_std**2, ks_std**2
+    var[N_COMMAND:] = sensor_var
+    cov = np.diag(var)
+    cov[:3, :3] = pose.cov
+    return Gaussian(mean, cov)

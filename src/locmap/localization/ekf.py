@@ -281,6 +281,78 @@ def first_fix(
     return None
 
 
+def fix_noise(range_var: float, bearing_var: float) -> np.ndarray:
+    """Reading noise (2, 2) for a closed-form fix: the range and bearing variances [m^2, rad^2] plus the
+    robot's motion over the fix's window (0.05 m, 0.05/3 rad)."""
+    return np.diag([range_var + 0.05**2, bearing_var + (0.05 / 3.0) ** 2])
+
+
+def command_odometry(t_cmd, v, omega, t) -> np.ndarray:
+    """Poses (K, 3) [m, m, rad] at times ``t`` (K,) dead-reckoned from held velocity commands ``v`` [m/s],
+    ``omega`` [rad/s] given at times ``t_cmd`` (midpoint heading), in the frame of the first command; the
+    heading is continuous (not wrapped). Zeros without commands."""
+    t = np.asarray(t, dtype=float)
+    if len(t_cmd) == 0:
+        return np.zeros((len(t), 3))
+    tc = np.append(t_cmd, max(float(t_cmd[-1]), float(np.max(t, initial=t_cmd[-1]))))
+    dt = np.diff(tc)
+    heading = np.concatenate([[0.0], np.cumsum(omega * dt)])
+    mid = heading[:-1] + 0.5 * omega * dt
+    x = np.concatenate([[0.0], np.cumsum(v * dt * np.cos(mid))])
+    y = np.concatenate([[0.0], np.cumsum(v * dt * np.sin(mid))])
+    return np.column_stack([np.interp(t, tc, x), np.interp(t, tc, y), np.interp(t, tc, heading)])
+
+
+def start_pose(
+    t,
+    ids,
+    z,
+    landmark_ids,
+    landmark_xy,
+    R_fix,
+    window: float,
+    min_landmarks: int,
+    odometry,
+    truth=None,
+    t_begin=0.0,
+) -> tuple[float, Gaussian] | None:
+    """(start time [s], pose Gaussian): with a ``truth`` trajectory, its pose at max(``t_begin``, its first
+    time) with variances 1e-4; otherwise the ``first_fix`` of the readings (None without one)."""
+    if truth is not None:
+        t0 = max(float(t_begin), float(truth.t[0]))
+        return t0, Gaussian(truth.interpolate(np.array([t0])).planar[0], np.diag([1e-4, 1e-4, 1e-4]))
+    fix = first_fix(t, ids, z, landmark_ids, landmark_xy, R_fix, window, min_landmarks, odometry=odometry)
+    return None if fix is None else (fix[1], fix[2])
+
+
+def relocalization(
+    t, ids, z, landmark_ids, landmark_xy, R_fix, window: float, min_landmarks: int, odometry, j: int
+) -> Gaussian | None:
+    """A closed-form pose at reading ``j`` from the readings of the ``window`` [s] before it (``first_fix``),
+    moved from the fix's reading to reading ``j`` by the dead-reckoned ``odometry`` (K, 3); None without a
+    consistent fix."""
+    lo = int(np.searchsorted(t, t[j] - window))
+    w = slice(lo, j + 1)
+    fix = first_fix(
+        t[w], ids[w], z[w], landmark_ids, landmark_xy, R_fix, window, min_landmarks, odometry=odometry[w]
+    )
+    if fix is None:
+        return None
+    i, _, pose = fix
+    a, b = odometry[lo + i], odometry[j]
+    c, sn = np.cos(a[2]), np.sin(a[2])
+    d = np.array([c * (b[0] - a[0]) + sn * (b[1] - a[1]), -sn * (b[0] - a[0]) + c * (b[1] - a[1])])
+    x, y, th = pose.mean
+    moved = np.array(
+        [
+            x + np.cos(th) * d[0] - np.sin(th) * d[1],
+            y + np.sin(th) * d[0] + np.cos(th) * d[1],
+            th + b[2] - a[2],
+        ]
+    )
+    return Gaussian(wrap_heading(moved), pose.cov)
+
+
 def _carried(z, poses, to):
     """Range-bearing readings ``z`` (k, 2) taken at ``poses`` (k, 3) as seen from the pose ``to`` (3,)."""
     world = RangeBearing().inverse(poses, z)

@@ -32,18 +32,15 @@ import numpy as np
 from ..data.recording import Recording, Stream
 from ..errors import SettingsError
 from ..estimation.gaussian import Gaussian
-from ..geometry.angles import wrap
 from ..localization.calibration import (
-    N_COMMAND,
     SENSOR_LABELS,
     STATE_LABELS,
     CommandCalibration,
     SensorCalibration,
+    calibration_prior,
 )
 from ..localization.cooperative import JointFilter, RobotModels
-from ..localization.ekf import first_fix
-from ..models.motion import Unicycle, velocity_increment
-from ..odometry.dead_reckoning import dead_reckon
+from ..localization.ekf import command_odometry, fix_noise, relocalization, start_pose
 from .base import Pipeline, Result, Setting
 
 SETTINGS = (
@@ -88,7 +85,6 @@ SETTINGS = (
 )
 
 _COMMAND, _LANDMARK, _ROBOT = 0, 1, 2
-_UNICYCLE = Unicycle()
 _SENSOR_FIELDS = {  # SensorCalibration field: setting
     "scale_std": "range_scale_std",
     "distortion_std": "range_distortion_std",
@@ -118,7 +114,11 @@ def run(recordings: list[Recording], settings: dict, rng: np.random.Generator, p
     logged = _checked_recordings(recordings)
     readings = [_readings(rec["landmarks"]) for rec in logged]
     R = np.diag([s["range_std"] ** 2, s["bearing_std"] ** 2])
-    starts = [_start(rec, s, *obs, R) for rec, obs in zip(logged, readings, strict=True)]
+    R_fix = fix_noise(s["range_std"] ** 2, s["bearing_std"] ** 2)
+    odometry = [_odometry(rec, obs[0]) for rec, obs in zip(logged, readings, strict=True)]
+    starts = [
+        _start(rec, s, *obs, odo, R_fix) for rec, obs, odo in zip(logged, readings, odometry, strict=True)
+    ]
     recs = [_delayed(rec, s["lag"]) for rec in logged]
     number = {int(rec.metadata["robot"]): i for i, rec in enumerate(recs)}
     rows = [rec.landmarks.index(obs[1]) for rec, obs in zip(recs, readings, strict=True)]
@@ -132,8 +132,6 @@ def run(recordings: list[Recording], settings: dict, rng: np.random.Generator, p
     gate = None if s["gate"] >= 1 else s["gate"]
     counters = [dict.fromkeys(_COUNTERS, 0) for _ in recs]
     streak = [0] * len(recs)
-    odometry = [_odometry_at(rec, obs[0]) for rec, obs in zip(logged, readings, strict=True)]
-    R_fix = R + np.diag([0.05, 0.05 / 3.0]) ** 2
     pending = list(np.argsort([start[0] for start in starts], kind="stable"))  # not started, by start time
     tick = int(np.ceil(min(start[0] for start in starts) / s["epoch"]))  # epochs at multiples of the epoch
     due = tick * s["epoch"]
@@ -163,7 +161,9 @@ def run(recordings: list[Recording], settings: dict, rng: np.random.Generator, p
                 counters[i]["used" if used else "gated_out"] += 1
                 streak[i] = 0 if used else streak[i] + 1
                 if s["relocalize_after"] and streak[i] >= s["relocalize_after"]:
-                    fix = _relocalization(recs[i], s, *readings[i], R_fix, odometry[i], j)
+                    lm = (recs[i].landmarks.ids, recs[i].landmarks.xy[:, :2], R_fix)
+                    args = (*lm, s["relocalize_window"], s["init_landmarks"], odometry[i], j)
+                    fix = relocalization(*readings[i], *args)
                     if fix is not None and np.sqrt(np.max(np.diag(fix.cov)[:2])) <= s["relocalize_std"]:
                         filt.reset_pose(i, tk, fix)
                         counters[i]["relocalized"] += 1
@@ -303,88 +303,32 @@ def _events(recs: list[Recording], use_robots: bool):
     return ev[:, 0], ev[:, 1].astype(int), ev[:, 2].astype(int), ev[:, 3].astype(int)
 
 
-def _start(rec: Recording, s: dict, t_obs, ids, z, R) -> tuple[float, Gaussian]:
+def _start(rec: Recording, s: dict, t_obs, ids, z, odometry, R_fix) -> tuple[float, Gaussian]:
     """(start time, pose belief) of one robot: its first fix from landmarks, or the truth."""
-    if s["init"] == "truth":
-        if rec.groundtruth is None:
-            raise SettingsError(f"init=truth needs ground truth, and {rec.name!r} has none")
-        t0 = max(float(rec.span[0]), float(rec.groundtruth.t[0]))
-        return t0, Gaussian(
-            rec.groundtruth.interpolate(np.array([t0])).planar[0], np.diag([1e-4, 1e-4, 1e-4])
-        )
-    R_fix = R + np.diag([0.05, 0.05 / 3.0]) ** 2  # the robot moves a little over the window
-    fix = first_fix(
-        t_obs,
-        ids,
-        z,
-        rec.landmarks.ids,
-        rec.landmarks.xy[:, :2],
-        R_fix,
-        s["init_window"],
-        s["init_landmarks"],
-        odometry=_odometry_at(rec, t_obs),
-    )
-    if fix is None:
+    if s["init"] == "truth" and rec.groundtruth is None:
+        raise SettingsError(f"init=truth needs ground truth, and {rec.name!r} has none")
+    truth = rec.groundtruth if s["init"] == "truth" else None
+    lm = (rec.landmarks.ids, rec.landmarks.xy[:, :2], R_fix, s["init_window"], s["init_landmarks"])
+    start = start_pose(t_obs, ids, z, *lm, odometry, truth=truth, t_begin=float(rec.span[0]))
+    if start is None:
         raise SettingsError(
             f"recording {rec.name!r}: no {s['init_window']} s window with readings of enough landmarks "
             "for a first fix (use init=truth or a longer init_window)"
         )
-    return fix[1], fix[2]
-
-
-def _relocalization(rec, s, t_obs, ids, z, R_fix, odometry, j) -> Gaussian | None:
-    """A closed-form pose at reading ``j`` from the readings of the ``relocalize_window`` before it
-    (``first_fix``), moved from the fix's reading to reading ``j`` by the dead-reckoned ``odometry``
-    (K, 3)."""
-    lo = int(np.searchsorted(t_obs, t_obs[j] - s["relocalize_window"]))
-    window = slice(lo, j + 1)
-    args = (rec.landmarks.ids, rec.landmarks.xy[:, :2], R_fix, s["relocalize_window"], s["init_landmarks"])
-    fix = first_fix(t_obs[window], ids[window], z[window], *args, odometry=odometry[window])
-    if fix is None:
-        return None
-    k, _, pose = fix
-    a, b = odometry[lo + k], odometry[j]
-    local = np.array([[np.cos(a[2]), np.sin(a[2])], [-np.sin(a[2]), np.cos(a[2])]]) @ (b[:2] - a[:2])
-    th = pose.mean[2]
-    moved = pose.mean[:2] + np.array([[np.cos(th), -np.sin(th)], [np.sin(th), np.cos(th)]]) @ local
-    return Gaussian(np.array([moved[0], moved[1], wrap(th + b[2] - a[2])]), pose.cov)
+    return start
 
 
 def _prior(pose: Gaussian, s: dict, models: RobotModels, n_landmarks: int) -> Gaussian:
-    """A block's prior: the pose and, calibrated, the command calibration's (unit scales, no turn-rate error,
-    the slowdown and in-place turn scale of ``slowdown_prior``, ``spin_scale_prior``) and the sensor's."""
+    """A block's prior: the pose and, calibrated, its calibration states (``calibration_prior``)."""
     if not models.calibrated:
         return pose
-    sv, sw = s["scale_prior_std"]
-    known = {
-        "k_v": (1.0, sv),
-        "k_w": (1.0, sw),
-        "b_w": (0.0, s["bias_std"]),
-        "c_v": tuple(s["slowdown_prior"]),
-        "k_s": tuple(s["spin_scale_prior"]),
-    }
-    unknown = [label for label in STATE_LABELS[3:N_COMMAND] if label not in known]
-    if unknown:
-        raise SettingsError(f"cooperative-localization has no prior for the calibration states {unknown}")
-    command = np.array([known[label] for label in STATE_LABELS[3:N_COMMAND]]).reshape(-1, 2)
-    sensor_mean, sensor_var = models.sensor.prior(n_landmarks)
-    cov = np.diag(np.concatenate([np.zeros(3), command[:, 1] ** 2, sensor_var]))
-    cov[:3, :3] = pose.cov
-    return Gaussian(np.concatenate([pose.mean, command[:, 0], sensor_mean]), cov)
+    priors = (s["scale_prior_std"], s["bias_std"], s["slowdown_prior"], s["spin_scale_prior"])
+    return calibration_prior(pose, models.sensor, n_landmarks, *priors)
 
 
-def _odometry_at(rec: Recording, t: np.ndarray) -> np.ndarray:
-    """Poses (K, 3) at times ``t`` dead-reckoned from the held commands in an arbitrary start frame."""
+def _odometry(rec: Recording, t: np.ndarray) -> np.ndarray:
     cmd = rec["velocity"]
-    if len(t) == 0 or len(cmd) == 0:
-        return np.zeros((len(t), 3))
-    tc = np.append(cmd.t, max(float(cmd.t[-1]), float(np.max(t))))
-    u = velocity_increment(cmd["v"], cmd["omega"], np.diff(tc))
-    poses = dead_reckon(_UNICYCLE, np.zeros(3), np.zeros((3, 3)), u).poses
-    heading = np.unwrap(poses[:, 2])
-    return np.column_stack(
-        [np.interp(t, tc, poses[:, 0]), np.interp(t, tc, poses[:, 1]), np.interp(t, tc, heading)]
-    )
+    return command_odometry(cmd.t, cmd["v"], cmd["omega"], t)
 
 
 PIPELINE = Pipeline(

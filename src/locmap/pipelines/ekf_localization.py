@@ -22,9 +22,21 @@ import numpy as np
 from ..data.recording import Recording, Stream
 from ..errors import SettingsError
 from ..estimation.gaussian import Gaussian
-from ..localization.calibration import SENSOR_LABELS, STATE_LABELS, CommandCalibration, SensorCalibration
-from ..localization.ekf import CalibratedLocalizer, first_fix, smooth
-from ..models.motion import wrap_heading
+from ..localization.calibration import (
+    SENSOR_LABELS,
+    STATE_LABELS,
+    CommandCalibration,
+    SensorCalibration,
+    calibration_prior,
+)
+from ..localization.ekf import (
+    CalibratedLocalizer,
+    command_odometry,
+    fix_noise,
+    relocalization,
+    smooth,
+    start_pose,
+)
 from .base import Pipeline, Result, Setting
 
 SETTINGS = (
@@ -120,7 +132,12 @@ def _run(rec, settings, rng, progress, estimator) -> Result:
         )
     else:  # the extra states stay at their nominal values: a plain pose EKF
         command, sensor = CommandCalibration((0.0, 0.0), 0.0), SensorCalibration(0.0, 0.0, 0.0, 0.0, 0.0)
-    t0, belief = _initial_belief(rec, s, t_obs, ids, z, R, sensor)
+    cmd = rec["velocity"]
+    dr = command_odometry(cmd.t, cmd["v"], cmd["omega"], t_obs)
+    R_fix = fix_noise(
+        s["range_std"] ** 2 + s["range_error_std"] ** 2 + s["range_common_std"] ** 2, s["bearing_std"] ** 2
+    )
+    t0, belief = _initial_belief(rec, s, t_obs, ids, z, dr, R_fix, sensor)
     filt = CalibratedLocalizer(
         belief,
         rec.landmarks.ids,
@@ -136,14 +153,13 @@ def _run(rec, settings, rng, progress, estimator) -> Result:
     )
     events = rec["landmarks"].t
     flat_index = _flat_index(rec["landmarks"])
-    cmd = rec["velocity"]
     t_end = max(float(cmd.t[-1]), float(events[-1]) if len(events) else -np.inf)
     times, event = _epochs(t0, t_end, events, s["epoch"])
     ds, dth = _held_increments(cmd.t + s["lag"], cmd["v"], cmd["omega"], times)
     dt = np.diff(times)
     filt.record(t0)
-    streak, dr = 0, _dead_reckoning(rec, t_obs)
-    R_fix = _fix_noise(s)
+    streak = 0
+    reloc = (rec.landmarks.ids, rec.landmarks.xy[:, :2], R_fix, s["relocalize_window"], s["init_landmarks"])
     for k in progress(range(1, len(times)), total=len(times) - 1, desc=rec.name):
         filt.predict(ds[k - 1], dth[k - 1], dt[k - 1])
         if event[k] >= 0:
@@ -151,7 +167,7 @@ def _run(rec, settings, rng, progress, estimator) -> Result:
                 used = filt.observe(ids[j], z[j])
                 streak = streak + 1 if used is False else 0 if used else streak
                 if s["relocalize_after"] and streak >= s["relocalize_after"]:
-                    fix = _relocalization(rec, s, t_obs, ids, z, R_fix, dr, j)
+                    fix = relocalization(t_obs, ids, z, *reloc, dr, j)
                     if fix is not None and np.sqrt(np.max(np.diag(fix.cov)[:2])) <= s["relocalize_std"]:
                         filt.reset_pose(fix)
                         streak = 0
@@ -289,103 +305,25 @@ def _with_outliers(z: np.ndarray, fraction: float, rng) -> np.ndarray:
     return z
 
 
-def _initial_belief(rec, s, t_obs, ids, z, R, sensor) -> tuple[float, Gaussian]:
+def _initial_belief(rec, s, t_obs, ids, z, odometry, R_fix, sensor) -> tuple[float, Gaussian]:
     """(start time, initial belief over the filter's state) from the first fix or the truth."""
-    if s["init"] == "truth":
-        if rec.groundtruth is None:
-            raise SettingsError(f"init=truth needs ground truth, and {rec.name!r} has none")
-        t0 = max(float(rec.span[0]), float(rec.groundtruth.t[0]))
-        pose = Gaussian(rec.groundtruth.interpolate(np.array([t0])).planar[0], np.diag([1e-4, 1e-4, 1e-4]))
-    else:
-        R_fix = _fix_noise(s)
-        fix = first_fix(
-            t_obs,
-            ids,
-            z,
-            rec.landmarks.ids,
-            rec.landmarks.xy[:, :2],
-            R_fix,
-            s["init_window"],
-            s["init_landmarks"],
-            odometry=_dead_reckoning(rec, t_obs),
+    if s["init"] == "truth" and rec.groundtruth is None:
+        raise SettingsError(f"init=truth needs ground truth, and {rec.name!r} has none")
+    truth = rec.groundtruth if s["init"] == "truth" else None
+    lm = (rec.landmarks.ids, rec.landmarks.xy[:, :2], R_fix, s["init_window"], s["init_landmarks"])
+    start = start_pose(t_obs, ids, z, *lm, odometry, truth=truth, t_begin=float(rec.span[0]))
+    if start is None:
+        raise SettingsError(
+            f"recording {rec.name!r}: no {s['init_window']} s window with readings of two landmarks "
+            "for a first fix (use init=truth or a longer init_window)"
         )
-        if fix is None:
-            raise SettingsError(
-                f"recording {rec.name!r}: no {s['init_window']} s window with readings of two landmarks "
-                "for a first fix (use init=truth or a longer init_window)"
-            )
-        _, t0, pose = fix
-    m = len(rec.landmarks.ids)
-    cv, cv_std = s["slowdown_prior"] if s["calibrate"] else (0.0, 0.0)
-    ks, ks_std = s["spin_scale_prior"] if s["calibrate"] else (1.0, 0.0)
-    mean = np.concatenate([pose.mean, [1.0, 1.0, 0.0, cv, ks], sensor.prior(m)[0]])
-    var = np.zeros(len(mean))
-    if s["calibrate"]:
-        sv, sw = s["scale_prior_std"]
-        var[3:8] = sv * sv, sw * sw, s["bias_std"] ** 2, cv_std**2, ks_std**2
-        var[8:] = sensor.prior(m)[1]
-    cov = np.diag(var)
-    cov[:3, :3] = pose.cov
-    return t0, Gaussian(mean, cov)
-
-
-def _fix_noise(s) -> np.ndarray:
-    """Reading noise (2, 2) for a closed-form fix: white and correlated range error, bearing noise, and the
-    robot's motion over the window (0.05 m, 0.05/3 rad)."""
-    return np.diag(
-        [
-            s["range_std"] ** 2 + s["range_error_std"] ** 2 + s["range_common_std"] ** 2 + 0.05**2,
-            s["bearing_std"] ** 2 + (0.05 / 3.0) ** 2,
-        ]
-    )
-
-
-def _relocalization(rec, s, t_obs, ids, z, R_fix, dr, j) -> Gaussian | None:
-    """A closed-form pose at reading ``j`` from the readings of ``relocalize_window`` before it, carried by
-    dead reckoning ``dr`` (K, 3) from the fix's reading to reading ``j``; None without a consistent fix."""
-    lo = int(np.searchsorted(t_obs, t_obs[j] - s["relocalize_window"]))
-    fix = first_fix(
-        t_obs[lo : j + 1],
-        ids[lo : j + 1],
-        z[lo : j + 1],
-        rec.landmarks.ids,
-        rec.landmarks.xy[:, :2],
-        R_fix,
-        s["relocalize_window"],
-        s["init_landmarks"],
-        odometry=None if dr is None else dr[lo : j + 1],
-    )
-    if fix is None:
-        return None
-    i, _, pose = fix
-    if dr is None:
-        return pose
-    a, b = dr[lo + i], dr[j]
-    c, sn = np.cos(a[2]), np.sin(a[2])
-    d = np.array([c * (b[0] - a[0]) + sn * (b[1] - a[1]), -sn * (b[0] - a[0]) + c * (b[1] - a[1])])
-    x, y, th = pose.mean
-    moved = np.array(
-        [
-            x + np.cos(th) * d[0] - np.sin(th) * d[1],
-            y + np.sin(th) * d[0] + np.cos(th) * d[1],
-            th + b[2] - a[2],
-        ]
-    )
-    return Gaussian(wrap_heading(moved), pose.cov)
-
-
-def _dead_reckoning(rec: Recording, t: np.ndarray) -> np.ndarray | None:
-    """Poses (K, 3) at times ``t`` dead-reckoned from the velocity commands (None without)."""
-    if "velocity" not in rec:
-        return None
-    cmd = rec["velocity"]
-    tc = np.append(cmd.t, max(float(cmd.t[-1]), float(np.max(t, initial=cmd.t[-1]))))
-    dt = np.diff(tc)
-    heading = np.concatenate([[0.0], np.cumsum(cmd["omega"] * dt)])
-    mid = heading[:-1] + 0.5 * cmd["omega"] * dt
-    x = np.concatenate([[0.0], np.cumsum(cmd["v"] * dt * np.cos(mid))])
-    y = np.concatenate([[0.0], np.cumsum(cmd["v"] * dt * np.sin(mid))])
-    return np.column_stack([np.interp(t, tc, x), np.interp(t, tc, y), np.interp(t, tc, heading)])
+    t0, pose = start
+    if not s["calibrate"]:
+        return t0, calibration_prior(
+            pose, sensor, len(rec.landmarks.ids), (0.0, 0.0), 0.0, (0.0, 0.0), (1.0, 0.0)
+        )
+    priors = (s["scale_prior_std"], s["bias_std"], s["slowdown_prior"], s["spin_scale_prior"])
+    return t0, calibration_prior(pose, sensor, len(rec.landmarks.ids), *priors)
 
 
 def _skipped(rec: Recording) -> int:
