@@ -30,6 +30,8 @@ def _factor(kind, rng):
     if kind == "prior2":
         z = np.column_stack([rng.normal(0, 1, (n, 2)), rng.uniform(-3, 3, n)])
         return fx.Prior2D(np.arange(n)[:, None], z, np.tile(np.eye(3), (n, 1, 1)))
+    if kind == "gps2":
+        return fx.Position2D(np.arange(n)[:, None], rng.normal(0, 3, (n, 2)), np.tile(np.eye(2), (n, 1, 1)))
     if kind == "br2":
         z = np.column_stack([rng.uniform(-3, 3, n), rng.uniform(1, 5, n)])
         return fx.BearingRange2D(np.array([[0, 1], [1, 2], [3, 0], [2, 2]]), z, np.tile(np.eye(2), (n, 1, 1)))
@@ -43,7 +45,7 @@ def _factor(kind, rng):
     return fx.Between3D(np.array([[0, 1], [1, 2], [3, 0], [2, 3]]), Z, np.tile(np.eye(6), (n, 1, 1)))
 
 
-@pytest.mark.parametrize("kind", ["between2", "prior2", "br2", "xy2", "between3"])
+@pytest.mark.parametrize("kind", ["between2", "prior2", "gps2", "br2", "xy2", "between3"])
 def test_jacobians_match_central_differences(kind):
     rng = np.random.default_rng(7)
     dim = 3 if kind == "between3" else 2
@@ -153,3 +155,23 @@ def test_disconnected_graph_is_an_error():
     z = np.zeros((1, 3))
     with pytest.raises(InputError, match="not connected"):
         spanning_tree(3, np.array([[0, 1]]), z)
+
+
+def test_position_fixes_anchor_a_drifting_odometry_chain():
+    from locmap.slam.graph.solver import optimize
+
+    # straight-line odometry of 1.1 m steps against position fixes 1.0 m apart: y and theta stay 0, and x is
+    # the linear least-squares solution of sum (x_j - x_i - 1.1)^2 + w sum (x_i - i)^2, solved here directly
+    n, w = 6, 100.0
+    z_odo = np.tile([1.1, 0.0, 0.0], (n - 1, 1))
+    pairs = np.column_stack([np.arange(n - 1), np.arange(1, n)])
+    odo = fx.Between2D(pairs, z_odo, np.tile(np.eye(3), (n - 1, 1, 1)))
+    fixes = np.column_stack([np.arange(n, dtype=float), np.zeros(n)])
+    gps = fx.Position2D(np.arange(n)[:, None], fixes, np.tile(w * np.eye(2), (n, 1, 1)))
+    start = fx.Values(np.column_stack([1.1 * np.arange(n), np.zeros(n), np.zeros(n)]))
+    solution = optimize([odo, gps], start, fixed=())
+    D = np.zeros((n - 1, n))
+    D[np.arange(n - 1), pairs[:, 0]], D[np.arange(n - 1), pairs[:, 1]] = -1.0, 1.0
+    x = np.linalg.solve(D.T @ D + w * np.eye(n), D.T @ np.full(n - 1, 1.1) + w * fixes[:, 0])
+    np.testing.assert_allclose(solution.values.poses[:, 0], x, atol=1e-6)
+    np.testing.assert_allclose(solution.values.poses[:, 1:], 0.0, atol=1e-9)

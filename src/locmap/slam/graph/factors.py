@@ -99,6 +99,22 @@ class Prior2D:
         return _se2_log(e, (J,))
 
 
+@dataclass(frozen=True)
+class Position2D:
+    """A GPS-like position fix of a planar pose: e = [x - z_x, y - z_y] in the graph's frame [m]."""
+
+    keys: np.ndarray
+    measurement: np.ndarray
+    information: np.ndarray
+    kinds = (POSE,)
+
+    def linearize(self, values: Values):
+        p = values.poses[self.keys[:, 0]]
+        J = np.zeros((len(p), 2, 3))
+        J[:, 0, 0] = J[:, 1, 1] = 1.0
+        return p[:, :2] - self.measurement, (J,)
+
+
 def _se2_log(d: np.ndarray, J: tuple) -> tuple:
     """Log of SE(2) elements d = [t_x, t_y, theta] (E, 3): [V^-1(theta) t, theta], V^-1 = [[a, b], [-b, a]],
     a = (theta / 2) cot(theta / 2), b = theta / 2 (GTSAM's Pose2::Logmap); with the Jacobians ``J`` of d
