@@ -41,47 +41,50 @@ from ..localization.calibration import (
 )
 from ..localization.cooperative import JointFilter, RobotModels
 from ..localization.ekf import command_odometry, fix_noise, relocalization, start_pose
+from . import ekf_localization
 from .base import Pipeline, Result, Setting
 
+# the single-robot filter's settings, with the same defaults (each robot's block is that filter's state),
+# plus the robots' readings of each other
+_SINGLE = {setting.name: setting for setting in ekf_localization.SETTINGS}
 SETTINGS = (
-    Setting("init", "data", "", "data: each robot's first fix from landmarks; truth: the true poses"),
-    Setting("init_window", 5.0, "s", "readings of a first fix lie within this window"),
-    Setting("init_landmarks", 3, "", "distinct landmarks a first fix needs (at least 2)"),
-    Setting("range_std", 0.07, "m", "white landmark range noise (standard deviation)"),
-    Setting("bearing_std", 0.02, "rad", "white landmark bearing noise (standard deviation)"),
-    Setting("range_scale_std", 0.05, "", "prior standard deviation of each robot's range scale"),
-    Setting("range_distortion_std", 1.0, "1/rad^2", "prior std of each robot's range distortion d_r"),
-    Setting("range_offset_std", 0.05, "m", "prior standard deviation of each robot's range offset"),
-    Setting("bearing_bias_std", 0.01, "rad", "prior standard deviation of each robot's bearing bias"),
-    Setting("range_error_std", 0.15, "m", "stationary std of each landmark's correlated range error"),
-    Setting("range_error_tau", 5.0, "s", "correlation time of the landmarks' range errors"),
-    Setting("range_common_std", 0.1, "m", "stationary std of the range error common to all landmarks"),
-    Setting("range_common_tau", 3.0, "s", "correlation time of the common range error"),
+    *(
+        _SINGLE[name]
+        for name in (
+            "init",
+            "init_window",
+            "init_landmarks",
+            "range_std",
+            "bearing_std",
+            "range_scale_std",
+            "range_distortion_std",
+            "range_offset_std",
+            "bearing_bias_std",
+            "range_error_std",
+            "range_error_tau",
+            "range_common_std",
+            "range_common_tau",
+            "gate",
+            "alpha",
+            "calibrate",
+            "slowdown_prior",
+            "spin_scale_prior",
+            "lag",
+            "scale_prior_std",
+            "scale_walk",
+            "bias_std",
+            "bias_tau",
+            "relocalize_after",
+            "relocalize_window",
+            "relocalize_std",
+            "epoch",
+        )
+    ),
     Setting(
         "robot_range_std", 0.3, "m", "range noise of a reading of another robot (white, covers its drift)"
     ),
     Setting("robot_bearing_std", 0.05, "rad", "bearing noise of a reading of another robot (likewise)"),
     Setting("use_robots", True, "", "use the robots' readings of each other (false: independent filters)"),
-    Setting("gate", 0.99, "", "chi-square probability of the NIS validation gate (1 disables it)"),
-    Setting("alpha", [0.01, 0.001, 0.001, 0.0001], "", "input noise (a1 rad, a2 rad^2/m, a3 m, a4 m^2/rad)"),
-    Setting(
-        "calibrate", True, "", "each robot's command and sensor calibration as states (ekf-localization's)"
-    ),
-    Setting("slowdown_prior", [0.8, 0.3], "s/rad", "prior mean and std of c_v (speed loss while turning)"),
-    Setting("spin_scale_prior", [0.6, 0.3], "", "prior mean and std of the turn-rate scale in place"),
-    Setting("lag", 0.2, "s", "dead time between a logged command and the drive acting on it"),
-    Setting("scale_prior_std", [0.1, 0.3], "", "prior standard deviation of the speed and turn-rate scales"),
-    Setting(
-        "scale_walk", [0.002, 0.01], "1/sqrt(s)", "random-walk density of the speed and turn-rate scales"
-    ),
-    Setting("bias_std", 0.05, "rad/s", "stationary std of the correlated turn-rate error"),
-    Setting("bias_tau", 2.0, "s", "correlation time of the turn-rate error"),
-    Setting(
-        "relocalize_after", 5, "", "after this many landmark readings gated out in a row, reset the pose"
-    ),
-    Setting("relocalize_window", 2.0, "s", "readings of a relocalization fix lie within this window"),
-    Setting("relocalize_std", 0.3, "m", "a relocalization fix must determine x and y to this std"),
-    Setting("epoch", 0.1, "s", "longest time between estimate epochs"),
 )
 
 _COMMAND, _LANDMARK, _ROBOT = 0, 1, 2
