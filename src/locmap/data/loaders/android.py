@@ -25,10 +25,11 @@ from pathlib import Path
 
 import numpy as np
 
-from ...errors import FormatError, SettingsError
+from ...errors import FormatError
 from ...geometry.wgs84 import ecef_to_enu, geodetic_to_ecef
 from ..recording import Recording, Stream
 from ..trajectory import Trajectory
+from ._choice import choose
 
 DERIVED_SUFFIX = "_derived.csv"
 TRUTH_SUFFIX = "_ground_truth.csv"
@@ -51,15 +52,8 @@ def android_names(folder) -> list[str]:
 def load_android(folder, name: str | None = None) -> Recording:
     """The Recording of log ``name`` (the only one when None) in an Android derived-data folder."""
     folder = Path(folder)
-    names = android_names(folder)
-    if not names:
-        raise SettingsError(f"{folder}: no <NAME>{DERIVED_SUFFIX} with its <NAME>{TRUTH_SUFFIX}")
-    if name is None:
-        if len(names) > 1:
-            raise SettingsError(f"{folder} holds several logs: choose one of {', '.join(names)}")
-        name = names[0]
-    if name not in names:
-        raise SettingsError(f"{folder}: no log {name!r}; logs there: {', '.join(names)}")
+    empty = f"no <NAME>{DERIVED_SUFFIX} with its <NAME>{TRUTH_SUFFIX}"
+    name = choose(folder, android_names(folder), name, "log", empty)
     derived_path = folder / f"{name}{DERIVED_SUFFIX}"
     d, _ = _read_csv(derived_path, _DERIVED)
     truth_path = folder / f"{name}{TRUTH_SUFFIX}"

@@ -25,6 +25,7 @@ from ...errors import FormatError, SettingsError
 from ..disk import check_finite, check_integers, check_times, read_table
 from ..recording import LandmarkMap, Recording, Stream
 from ..trajectory import Trajectory
+from ._choice import choose
 
 _RUN_FILE = re.compile(r"(.+)_DR\.txt\Z")
 
@@ -32,15 +33,7 @@ _RUN_FILE = re.compile(r"(.+)_DR\.txt\Z")
 def load_plaza(folder, run: str | None = None) -> Recording:
     """Run ``run`` (e.g. ``"Plaza2"``) of a Plaza folder; a folder holding one run needs no ``run``."""
     folder = Path(folder)
-    runs = plaza_runs(folder)
-    if not runs:
-        raise SettingsError(f"{folder}: not a Plaza folder (no <RUN>_DR.txt file)")
-    if run is None:
-        if len(runs) > 1:
-            raise SettingsError(f"{folder} holds several runs: choose one of {', '.join(runs)} (--run NAME)")
-        run = runs[0]
-    if run not in runs:
-        raise SettingsError(f"{folder}: no run {run!r}; runs there: {', '.join(runs)}")
+    run = choose(folder, plaza_runs(folder), run, "run", "not a Plaza folder (no <RUN>_DR.txt file)")
     for suffix in ("_TD.txt", "_.mat"):
         if not (folder / f"{run}{suffix}").is_file():
             raise SettingsError(f"{folder}: run {run} lacks its file {run}{suffix}")
