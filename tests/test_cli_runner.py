@@ -152,3 +152,22 @@ def test_joint_pipeline_gets_all_recordings_and_writes_one_folder_each(tmp_path)
     assert metrics["mean"]["ate_rmse_m"] == pytest.approx(0.15)
     with pytest.raises(SettingsError, match="--robot all"):
         run(joint, recs[0], {}, tmp_path / "other", dataset="line")
+
+
+def test_convert_writes_every_robot_or_the_one_asked_for(data, tmp_path, capsys):
+    from locmap.data.datasets import load_recording
+
+    assert main(["datasets", "convert", "mrclam7", str(tmp_path / "all"), "--data-dir", str(data)]) == 0
+    robots = load_recording(tmp_path / "all")
+    assert [r.metadata["robot"] for r in robots] == [1, 2, 3, 4, 5]
+    original = load_recording("mrclam7", robot=4, data_dir=data)
+    np.testing.assert_array_equal(robots[3]["landmarks"]["range"], original["landmarks"]["range"])
+    assert (
+        main(
+            ["datasets", "convert", "mrclam7", str(tmp_path / "r2"), "--robot", "2", "--data-dir", str(data)]
+        )
+        == 0
+    )
+    np.testing.assert_array_equal(load_recording(tmp_path / "r2")["velocity"].t, robots[1]["velocity"].t)
+    assert main(["datasets", "convert", "mrclam7", str(tmp_path / "all"), "--data-dir", str(data)]) == 2
+    assert "exists" in capsys.readouterr().err

@@ -100,7 +100,7 @@ def _parser() -> argparse.ArgumentParser:
     dc.add_argument("dataset", help="short name or path")
     dc.add_argument("out", type=Path, help="output folder")
     dc.add_argument("--data-dir", type=Path)
-    dc.add_argument("--robot")
+    dc.add_argument("--robot", help="N, or all (the default): a folder robotN/ per robot")
     dc.add_argument("--run", dest="run_name")
     dc.add_argument("--force", action="store_true")
     dc.set_defaults(func=_datasets_convert)
@@ -235,21 +235,21 @@ def _datasets_info(args) -> int:
 
 def _datasets_convert(args) -> int:
     from .data.datasets import load_recording
-    from .data.disk import write_recording
+    from .data.disk import write_recording, write_recordings
 
     rec = load_recording(args.dataset, robot=_robot(args.robot), run=args.run_name, data_dir=args.data_dir)
-    if isinstance(rec, list):
-        if len(rec) != 1:
-            raise SettingsError(f"{args.dataset} holds {len(rec)} robots: choose one with --robot N")
-        rec = rec[0]
-    write_recording(rec, args.out, overwrite=args.force)
+    if isinstance(rec, list) and len(rec) > 1:  # every robot, one recording folder robotN/ each
+        write_recordings(rec, args.out, overwrite=args.force)
+        print(f"wrote {args.out} ({len(rec)} robots)")
+        return 0
+    write_recording(rec[0] if isinstance(rec, list) else rec, args.out, overwrite=args.force)
     print(f"wrote {args.out}")
     return 0
 
 
 def _robot(value):
-    if value is None:
-        return None
+    if value is None or value == "all":
+        return value
     try:
         return int(value)
     except ValueError:
