@@ -122,10 +122,7 @@ def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> R
             if step.t - last < 0.1:
                 continue
         else:
-            labels, Z = readings(stream, step.index)
-            inside = (Z[:, 0] >= s["min_range"]) & (Z[:, 0] <= s["max_range"])
-            counters["readings"] += len(Z)
-            counters["out_of_range"] += int(np.count_nonzero(~inside))
+            labels, Z, inside = ranged_readings(stream, step.index, s, counters)
             if known:
                 counters["unknown_ids"] += int(np.count_nonzero(inside & (labels < 0)))
                 used, new, rejected = slam.observe_known(labels[inside], Z[inside], gate=float(s["gate"]))
@@ -133,17 +130,7 @@ def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> R
                 counters["new"] += new
                 counters["gated_out"] += rejected
             else:
-                a = slam.observe_unknown(
-                    Z[inside],
-                    gate=float(s["gate"]),
-                    new_gate=float(s["new_gate"]),
-                    confirm=int(s["confirm"]),
-                    max_misses=int(s["max_misses"]),
-                    patience=int(s["patience"]),
-                    max_range=float(s["max_range"]),
-                    fov=fov,
-                    method=settings["method"],
-                )
+                a = slam.observe_unknown(Z[inside], **association(s, fov), method=settings["method"])
                 counters["updates"] += a.matched
                 counters["new"] += int(np.count_nonzero(a.new))
                 counters["discarded"] += a.discarded
@@ -160,19 +147,7 @@ def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> R
         ok = slam.hits >= int(s["confirm"])
         ids, xy, lcov = ids[ok], xy[ok], lcov[ok]
         counters["landmarks_confirmed"] = int(np.count_nonzero(ok))
-    t, mean, cov = np.asarray(ts), np.asarray(means), np.asarray(covs)
-    extra, sections, errors = evaluate_series(rec, t, mean, ids, xy, float(settings["gnss_outlier"]))
-    extra["loop_closures"], extra["loop_closure_corrections"], section = uncertainty_section(t, cov, errors)
-    sections.append(section)
-    return Result(
-        t,
-        mean,
-        cov,
-        counters=counters,
-        sections=sections,
-        files={"landmarks.csv": landmarks_csv(ids, xy, lcov)},
-        extra_metrics={"profile": s, **extra},
-    )
+    return slam_result(rec, (ts, means, covs), (ids, xy, lcov), counters, s, float(settings["gnss_outlier"]))
 
 
 # --- glue shared with the fastslam pipeline ----------------------------------------------------------------
@@ -260,6 +235,49 @@ def readings(stream, i: int) -> tuple[np.ndarray, np.ndarray]:
     z = np.column_stack([np.atleast_1d(row["range"]), np.atleast_1d(row["bearing"])]).astype(float)
     ids = np.atleast_1d(np.asarray(row["id"], dtype=np.int64)) if "id" in row else np.full(len(z), -1)
     return ids, z
+
+
+def ranged_readings(stream, i: int, s: dict, counters: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``readings`` of event ``i`` and the mask of those within [min_range, max_range]; counts them and the
+    out-of-range ones in ``counters``."""
+    labels, Z = readings(stream, i)
+    inside = (Z[:, 0] >= s["min_range"]) & (Z[:, 0] <= s["max_range"])
+    counters["readings"] += len(Z)
+    counters["out_of_range"] += int(np.count_nonzero(~inside))
+    return labels, Z, inside
+
+
+def association(s: dict, fov: float) -> dict:
+    """The association settings of ``observe_unknown`` (EKF-SLAM's and FastSLAM's) from the profile ``s``."""
+    return {
+        "gate": float(s["gate"]),
+        "new_gate": float(s["new_gate"]),
+        "confirm": int(s["confirm"]),
+        "max_misses": int(s["max_misses"]),
+        "patience": int(s["patience"]),
+        "max_range": float(s["max_range"]),
+        "fov": fov,
+    }
+
+
+def slam_result(rec: Recording, path, landmarks, counters: dict, s: dict, gnss_outlier: float) -> Result:
+    """The Result of a filter SLAM run: ``path`` (times, pose means, pose covariances) at its epochs, the
+    map ``landmarks`` (ids, xy, 2x2 covariances) as landmarks.csv, scored by ``evaluate_series`` with the
+    uncertainty section."""
+    t, mean, cov = (np.asarray(a) for a in path)
+    ids, xy, lcov = landmarks
+    extra, sections, errors = evaluate_series(rec, t, mean, ids, xy, gnss_outlier)
+    extra["loop_closures"], extra["loop_closure_corrections"], section = uncertainty_section(t, cov, errors)
+    sections.append(section)
+    return Result(
+        t,
+        mean,
+        cov,
+        counters=counters,
+        sections=sections,
+        files={"landmarks.csv": landmarks_csv(ids, xy, lcov)},
+        extra_metrics={"profile": s, **extra},
+    )
 
 
 def landmarks_csv(ids, xy, covs) -> bytes:

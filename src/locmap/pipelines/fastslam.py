@@ -23,16 +23,7 @@ from ..models.sensors import RangeBearing
 from ..slam.fastslam import FastSlam
 from .base import Pipeline, Result, Setting
 from .ekf_slam import SETTINGS as EKF_SETTINGS
-from .ekf_slam import (
-    Motion,
-    evaluate_series,
-    initial_pose,
-    landmarks_csv,
-    laser_offset,
-    profile,
-    readings,
-    uncertainty_section,
-)
+from .ekf_slam import Motion, association, initial_pose, laser_offset, profile, ranged_readings, slam_result
 from .odometry import walk
 
 SETTINGS = (
@@ -105,10 +96,7 @@ def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> R
             pending["t"] = step.t
             continue
         flush()
-        labels, Z = readings(stream, step.index)
-        inside = (Z[:, 0] >= s["min_range"]) & (Z[:, 0] <= s["max_range"])
-        counters["readings"] += len(Z)
-        counters["out_of_range"] += int(np.count_nonzero(~inside))
+        labels, Z, inside = ranged_readings(stream, step.index, s, counters)
         if known:
             new = fs.observe_known(labels[inside], Z[inside], rng)
             unknown = int(np.count_nonzero(inside & (labels < 0)))
@@ -116,17 +104,7 @@ def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> R
             counters["new"] += new
             counters["associated"] += int(np.count_nonzero(inside)) - unknown - new
         else:
-            matched, started, removed = fs.observe_unknown(
-                Z[inside],
-                rng,
-                gate=float(s["gate"]),
-                new_gate=float(s["new_gate"]),
-                confirm=int(s["confirm"]),
-                max_misses=int(s["max_misses"]),
-                patience=int(s["patience"]),
-                max_range=float(s["max_range"]),
-                fov=fov,
-            )
+            matched, started, removed = fs.observe_unknown(Z[inside], rng, **association(s, fov))
             counters["associated"] += matched / n
             counters["new"] += started / n
             counters["removed"] += removed / n
@@ -143,22 +121,10 @@ def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> R
         ids = np.full(len(slots), -1, dtype=np.int64)
     counters["landmarks"] = len(slots)
     counters["pool_entries"] = fs.pool.size
-    t, mean, cov = np.asarray(ts), np.asarray(means), np.asarray(covs)
-    extra, sections, errors = evaluate_series(rec, t, mean, ids, xy, float(settings["gnss_outlier"]))
-    extra["loop_closures"], extra["loop_closure_corrections"], section = uncertainty_section(t, cov, errors)
-    sections.append(section)
     counters = {
         k: (round(v, 2) if isinstance(v, float) and not math.isnan(v) else v) for k, v in counters.items()
     }
-    return Result(
-        t,
-        mean,
-        cov,
-        counters=counters,
-        sections=sections,
-        files={"landmarks.csv": landmarks_csv(ids, xy, lcov)},
-        extra_metrics={"profile": s, **extra},
-    )
+    return slam_result(rec, (ts, means, covs), (ids, xy, lcov), counters, s, float(settings["gnss_outlier"]))
 
 
 PIPELINE = Pipeline(

@@ -37,7 +37,16 @@ from ..slam.graph.factors import Values
 from ..slam.graph.incremental import GraphBuilder, solve_all, solve_window
 from ..slam.graph.solver import marginals
 from .base import Result
-from .ekf_slam import PROFILES, Motion, evaluate, landmarks_csv, laser_offset, readings
+from .ekf_slam import (
+    PROFILES,
+    Motion,
+    association,
+    evaluate,
+    landmarks_csv,
+    laser_offset,
+    ranged_readings,
+    readings,
+)
 from .graph_slam import GraphProblem, _kernel, optimized_graph
 from .odometry import walk
 
@@ -140,19 +149,7 @@ def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> R
         extra["online_realtime_factor"] = duration / online_s
         batch_eval, _ = evaluate(rec, t_kf, values.poses, ids, values.points, 10.0)
         extra["batch_ate_aligned_rmse_m"] = batch_eval.get("ate_aligned_rmse_m")
-    counters.update(keyframes=len(t_kf), landmarks=len(ids), sightings=len(factors[1].keys))
-    return Result(
-        t_est,
-        pose,
-        np.zeros((len(t_est), 3, 3)),
-        counters=counters,
-        sections=sections,
-        files={
-            "landmarks.csv": landmarks_csv(ids, values.points, cov),
-            "optimized.g2o": format_g2o(_pose_graph(factors, values, ids)).encode("ascii"),
-        },
-        extra_metrics=extra,
-    )
+    return _result(t_est, pose, (factors, values, ids, cov), counters, sections, extra)
 
 
 def _run_detections(rec: Recording, settings: dict, progress) -> Result:
@@ -182,21 +179,9 @@ def _run_detections(rec: Recording, settings: dict, progress) -> Result:
             slam.predict(motion.model, u, U)
             events.append(("move", step.t, u, U, slam.pose))
             continue
-        _, Z = readings(stream, step.index)
-        inside = (Z[:, 0] >= s["min_range"]) & (Z[:, 0] <= s["max_range"])
-        counters["readings"] += len(Z)
-        counters["out_of_range"] += int(np.count_nonzero(~inside))
+        _, Z, inside = ranged_readings(stream, step.index, s, counters)
         Z = Z[inside]
-        a = slam.observe_unknown(
-            Z,
-            gate=float(s["gate"]),
-            new_gate=float(s["new_gate"]),
-            confirm=int(s["confirm"]),
-            max_misses=int(s["max_misses"]),
-            patience=int(s["patience"]),
-            max_range=float(s["max_range"]),
-            fov=np.pi,
-        )
+        a = slam.observe_unknown(Z, **association(s, np.pi))
         fresh = np.flatnonzero(a.new)
         slam.labels[a.slots[fresh]] = next_id + np.arange(len(fresh))
         next_id += len(fresh)
@@ -254,11 +239,18 @@ def _run_detections(rec: Recording, settings: dict, progress) -> Result:
         solve_s=solve_s,
         profile=s,
     )
-    counters.update(keyframes=len(t_kf), landmarks=len(ids), sightings=len(factors[1].keys))
+    return _result(t_kf, values.poses, (factors, values, ids, cov), counters, sections, extra)
+
+
+def _result(t, poses, graph, counters: dict, sections, extra: dict) -> Result:
+    """The Result of a graph run: poses at times ``t`` (no covariance), the solved ``graph`` (factors,
+    values, landmark ids, landmark covariances) as landmarks.csv and optimized.g2o."""
+    factors, values, ids, cov = graph
+    counters.update(keyframes=len(values.poses), landmarks=len(ids), sightings=len(factors[1].keys))
     return Result(
-        t_kf,
-        values.poses,
-        np.zeros((len(t_kf), 3, 3)),
+        t,
+        poses,
+        np.zeros((len(t), 3, 3)),
         counters=counters,
         sections=sections,
         files={
