@@ -77,13 +77,20 @@ class CommandCalibration:
 
 @dataclass(frozen=True)
 class CalibratedStep:
-    """x' = f(x, u) of one step of ``dt`` for the state of ``STATE_LABELS``; u = commanded [ds, dtheta]."""
+    """x' = f(x, u) of one step of ``dt`` for the state of ``STATE_LABELS``; u = commanded [ds, dtheta].
+
+    The regime (moving, turning in place, still) is that of ``nominal`` (2,), the commanded increments, when
+    given, else that of ``u``: a UKF that perturbs the command by its input noise must not switch a sigma
+    point of an in-place turn to the moving turn scale (the noise on ds of a spin exceeds ``SPIN_SPEED`` dt).
+    """
 
     calibration: CommandCalibration
     dt: float
+    nominal: tuple[float, float] | None = None
 
     def f(self, x, u) -> np.ndarray:
-        """Next state(s) ``(..., 8)`` from states ``(..., 8)`` and commanded increments ``u`` (2,)."""
+        """Next state(s) ``(..., 8)`` from states ``(..., 8)`` and commanded increments ``u`` (2,) or
+        ``(..., 2)`` (e.g. perturbed by input noise, one per sigma point)."""
         x = _state(x)
         u = np.asarray(u, dtype=float)
         out = np.array(x, dtype=float)
@@ -123,17 +130,22 @@ class CalibratedStep:
     def _decay(self) -> float:
         return math.exp(-self.dt / self.calibration.bias_tau)
 
-    def _moving(self, u) -> float:
-        return 1.0 if abs(u[0]) > SPIN_SPEED * self.dt else 0.0
+    def _moving(self, u) -> np.ndarray:
+        """1.0 where the command (``nominal`` if given, else ``u`` (..., 2)) moves the robot, else 0.0."""
+        u = np.asarray(u if self.nominal is None else self.nominal, dtype=float)
+        return (np.abs(u[..., 0]) > SPIN_SPEED * self.dt).astype(float)
 
-    def _active(self, u) -> float:
-        return 1.0 if self._moving(u) or abs(u[1]) > STILL_RATE * self.dt else 0.0
+    def _active(self, u) -> np.ndarray:
+        """1.0 where the command moves or turns the robot (m of the turn-rate error), else 0.0."""
+        u = np.asarray(u if self.nominal is None else self.nominal, dtype=float)
+        return np.maximum(self._moving(u), (np.abs(u[..., 1]) > STILL_RATE * self.dt).astype(float))
 
     def _actual(self, x, u) -> tuple[np.ndarray, np.ndarray]:
-        """Actual increments (ds_a, dtheta_a), each ``(...)``."""
-        rate = abs(u[1]) / self.dt if self.dt > 0 else 0.0
-        k = x[..., 4] if self._moving(u) else x[..., 7]
-        return (x[..., 3] - x[..., 6] * rate) * u[0], k * u[1] + x[..., 5] * self.dt * self._active(u)
+        """Actual increments (ds_a, dtheta_a), each ``(...)``, for commands ``u`` (2,) or (..., 2)."""
+        rate = np.abs(u[..., 1]) / self.dt if self.dt > 0 else np.zeros(u.shape[:-1])
+        k = np.where(self._moving(u) > 0, x[..., 4], x[..., 7])
+        ds_a = (x[..., 3] - x[..., 6] * rate) * u[..., 0]
+        return ds_a, k * u[..., 1] + x[..., 5] * self.dt * self._active(u)
 
 
 _UNICYCLE = Unicycle()
@@ -142,7 +154,7 @@ _UNICYCLE = Unicycle()
 def _state(x) -> np.ndarray:
     x = np.asarray(x, dtype=float)
     if x.ndim == 0 or x.shape[-1] != 8:
-        raise InputError(f"x must have shape (..., 6) ({', '.join(STATE_LABELS)}), got {x.shape}")
+        raise InputError(f"x must have shape (..., 8) ({', '.join(STATE_LABELS)}), got {x.shape}")
     return x
 
 
@@ -228,25 +240,26 @@ class SensorCalibration:
 class AugmentedStep:
     """One step of ``dt`` [s] of the full state [STATE_LABELS, SENSOR_LABELS, e_1..e_M] (n = 13 + M).
 
-    The first eight states move by ``CalibratedStep``, the sensor calibration is constant and the landmark
-    range errors decay by exp(-dt / tau). u = commanded [ds, dtheta].
+    The first eight states move by ``CalibratedStep`` (its regime that of ``nominal`` when given), the sensor
+    calibration is constant and the landmark range errors decay by exp(-dt / tau). u = commanded [ds, dtheta].
     """
 
     command: CommandCalibration
     sensor: SensorCalibration
     dt: float
+    nominal: tuple[float, float] | None = None
 
     def f(self, x, u) -> np.ndarray:
         x = np.asarray(x, dtype=float)
         out = np.array(x)
-        out[..., :N_COMMAND] = CalibratedStep(self.command, self.dt).f(x[..., :N_COMMAND], u)
+        out[..., :N_COMMAND] = CalibratedStep(self.command, self.dt, self.nominal).f(x[..., :N_COMMAND], u)
         out[..., N_MARKOV:] *= self.sensor.decay(self.dt, x.shape[-1] - N_FIXED)
         return out
 
     def jacobians(self, x, u) -> tuple[np.ndarray, np.ndarray]:
         x = np.asarray(x, dtype=float)
         n = x.shape[-1]
-        F6, G6 = CalibratedStep(self.command, self.dt).jacobians(x[:N_COMMAND], u)
+        F6, G6 = CalibratedStep(self.command, self.dt, self.nominal).jacobians(x[:N_COMMAND], u)
         F = np.eye(n)
         F[:N_COMMAND, :N_COMMAND] = F6
         F[range(N_MARKOV, n), range(N_MARKOV, n)] = self.sensor.decay(self.dt, n - N_FIXED)

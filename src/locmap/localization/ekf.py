@@ -33,6 +33,7 @@ from .calibration import (
     STILL_RATE,
     AugmentedStep,
     CalibratedReading,
+    CalibratedStep,
 )
 
 ESTIMATORS = {"ekf": _ekf, "ukf": _ukf}
@@ -418,6 +419,8 @@ class CalibratedLocalizer:
         self._F = np.eye(n) if track_jacobians else None
         # the UKF's sigma points span the states that are uncertain (a frozen calibration has zero variance)
         self._active = np.flatnonzero(np.diag(self.P) > 0)
+        self._moving = self._active[self._active < N_COMMAND]  # moved by the nonlinear command step
+        self._still = self._active[self._active >= N_COMMAND]  # sensor constants and decaying range errors
         self._decay = np.ones(n)
         self._q = np.zeros(n - 3)
         self._markov_var = np.full(n - N_MARKOV, sensor.range_error_std**2)
@@ -450,13 +453,7 @@ class CalibratedLocalizer:
         ads, adth = abs(ds), abs(dtheta)
         U = (max(a3 * ads + a4 * adth, 1e-12), max(a1 * adth + a2 * ads, 1e-12))
         if self._ukf:
-            step = AugmentedStep(self.command, self.sensor, dt)
-            a = self._active
-            Q = step.Q(self.x.shape[0])[np.ix_(a, a)]
-            belief = _ukf.predict(
-                self._sub_belief(), _Sub(step, self.x, a), np.array([ds, dtheta]), np.diag(U), Q
-            )
-            self._set_sub(belief)
+            self._ukf_predict(ds, dtheta, dt, U)
             return
         # F = D F' with F' the identity but for the pose rows F3 (3, 8) and D = diag(d) the decays of b_w
         # and of the range errors: P <- D (F' P F'^T) D + G U G^T + Q, touching only what moves
@@ -492,11 +489,7 @@ class CalibratedLocalizer:
             self._prior = (self.x.copy(), self.P.copy())
         model = CalibratedReading(self._xy[row], row)
         if self._ukf:
-            sub = _Sub(model, self.x, self._active)
-            belief, info = _ukf.update(self._sub_belief(), np.asarray(z, float), sub, self.R, self.gate)
-            nis, accepted = info.nis, info.accepted
-            if accepted:
-                self._set_sub(belief)
+            nis, accepted = self._ukf_update(model, np.asarray(z, dtype=float))
         else:
             nis, accepted = self._ekf_update(model, z)
         self._nis.append(nis)
@@ -506,14 +499,71 @@ class CalibratedLocalizer:
         self.counters["used"] += 1
         return True
 
-    def _sub_belief(self) -> Gaussian:
-        a = self._active
-        return Gaussian(self.x[a], self.P[np.ix_(a, a)])
+    def _ukf_predict(self, ds: float, dtheta: float, dt: float, U) -> None:
+        """The unscented prediction over the states that move nonlinearly, the rest by regression.
 
-    def _set_sub(self, belief: Gaussian) -> None:
-        a = self._active
-        self.x[a] = belief.mean
-        self.P[np.ix_(a, a)] = belief.cov
+        Sigma points span the uncertain pose and command states a (at most 8) and the input noise
+        w ~ N(0, diag(U)), L = |a| + 2 <= 10, each moved by ``CalibratedStep`` with the commanded regime
+        (``nominal``). The other states o (sensor constants, range errors) move linearly, x_o' = d_o x_o;
+        their cross-covariance with the moved states is T P_ao d_o, T = C^T P_aa^-1 the statistical
+        linearization (C the sigma points' covariance of x_a with f). Spread: ``_spread``.
+        """
+        x, P = self.x, self.P
+        a, o = self._moving, self._still
+        m = a.shape[0]
+        Pa = np.zeros((m + 2, m + 2))
+        Pa[:m, :m] = P[np.ix_(a, a)]
+        Pa[m:, m:] = np.diag(U)
+        D, Wm, Wc = _ukf.sigma_points(np.zeros(m + 2), Pa, _spread(m + 2))
+        X = np.broadcast_to(x[:N_COMMAND], (D.shape[0], N_COMMAND)).copy()
+        X[:, a] += D[:, :m]
+        u = np.array([ds, dtheta]) + D[:, m:]
+        Y = CalibratedStep(self.command, dt, (ds, dtheta)).f(X, u)[:, a]
+        mean = Y[0] + Wm @ _wrapped(Y - Y[0])
+        dY = _wrapped(Y - mean)
+        C = (D[:, :m].T * Wc) @ dY
+        T = np.linalg.solve(Pa[:m, :m], C).T
+        d = self.sensor.decay(dt, x.shape[0] - N_FIXED)
+        decay = np.ones(x.shape[0])
+        decay[N_MARKOV:] = d
+        q = np.diag(AugmentedStep(self.command, self.sensor, dt).Q(x.shape[0]))
+        x[a] = mean
+        x[2] = _wrap(x[2])
+        x[o] *= decay[o]
+        P_ao = T @ P[np.ix_(a, o)] * decay[o]
+        P[np.ix_(o, o)] *= np.outer(decay[o], decay[o])
+        P[np.ix_(a, a)] = (dY.T * Wc) @ dY
+        P[np.ix_(a, o)] = P_ao
+        P[np.ix_(o, a)] = P_ao.T
+        P.flat[np.arange(x.shape[0]) * (x.shape[0] + 1)] += q
+        P[:] = 0.5 * (P + P.T)
+
+    def _ukf_update(self, model, z) -> tuple[float, bool]:
+        """The unscented update with sigma points over the uncertain states the reading depends on (pose,
+        sensor calibration, the landmark's range error: L <= 9); the others are corrected through their
+        regression on those, P_xz = P_xc P_cc^-1 P_cz (exact: h does not depend on them). Spread: ``_spread``;
+        the gate tests the NIS before the update."""
+        x, P = self.x, self.P
+        c = np.intersect1d(self._columns[model.row], self._active)
+        D, Wm, Wc = _ukf.sigma_points(np.zeros(c.shape[0]), P[np.ix_(c, c)], _spread(c.shape[0]))
+        X = np.broadcast_to(x, (D.shape[0], x.shape[0])).copy()
+        X[:, c] += D
+        Z = model.h(X)
+        zhat = Z[0] + Wm @ model.residual(Z, Z[0])
+        dZ = model.residual(Z, zhat)
+        S = (dZ.T * Wc) @ dZ + self.R
+        Pxz = P[:, c] @ np.linalg.solve(P[np.ix_(c, c)], (D.T * Wc) @ dZ)
+        nu = model.residual(z, zhat)
+        Si = np.linalg.inv(S)
+        nis = float(nu @ Si @ nu)
+        if nis > self._limit:
+            return nis, False
+        K = Pxz @ Si
+        x += K @ nu
+        x[2] = _wrap(x[2])
+        P -= K @ S @ K.T
+        P[:] = 0.5 * (P + P.T)
+        return nis, True
 
     def _ekf_update(self, model, z) -> tuple[float, bool]:
         """The EKF update (12.27)-(12.30), iterated (Gauss-Newton on the prior and the reading) up to
@@ -572,33 +622,6 @@ class CalibratedLocalizer:
         return LocalizationRun(t, means, covs, means_p, covs_p, F, dict(self.counters), np.array(self._nis))
 
 
-@dataclass(frozen=True)
-class _Sub:
-    """A motion or measurement model of the full state seen on the states ``index``, the others at ``x``."""
-
-    model: object
-    x: np.ndarray
-    index: np.ndarray
-
-    def _full(self, xs) -> np.ndarray:
-        xs = np.asarray(xs, dtype=float)
-        full = np.broadcast_to(self.x, xs.shape[:-1] + self.x.shape).copy()
-        full[..., self.index] = xs
-        return full
-
-    def f(self, xs, u) -> np.ndarray:
-        return self.model.f(self._full(xs), u)[..., self.index]
-
-    def h(self, xs) -> np.ndarray:
-        return self.model.h(self._full(xs))
-
-    def residual(self, z, zhat) -> np.ndarray:
-        return self.model.residual(z, zhat)
-
-    def normalize(self, xs) -> np.ndarray:
-        return wrap_heading(xs)
-
-
 def _command_step(x, ds, dtheta, dt, tau):
     """``CalibratedStep`` in scalar math at ``x`` for the commanded increments: (F3 (3, 8) the pose rows of
     its F, G3 (3, 2) those of its G, the decay of b_w, the next pose)."""
@@ -651,6 +674,21 @@ def _reading(x, xy, e_index):
         ]
     )
     return k * r + o_r + c_r + x[e_index], _wrap(b + b_b), H
+
+
+def _spread(L: int) -> _ukf.SigmaParams:
+    """Sigma points at sqrt(3) standard deviations for a state of dimension ``L``: alpha^2 L = 3 (Julier's
+    L + kappa = 3, which matches a Gaussian's fourth moment along each axis, by the scaling alpha so that the
+    covariance weights stay non-negative for L <= 10); with the default alpha = 1 the points of the 28
+    uncertain MR.CLAM states lay 5.3 sigma out, a heading 0.4 rad uncertain after a spin put bearings 2 rad
+    off, far outside the camera's field of view where the range distortion d_r b^2 holds."""
+    return _ukf.SigmaParams(alpha=math.sqrt(3.0 / L))
+
+
+def _wrapped(d: np.ndarray) -> np.ndarray:
+    """Differences ``(..., k)`` of pose-first states with the heading (column 2) wrapped."""
+    d[..., 2] = wrap(d[..., 2])
+    return d
 
 
 def _wrap(a: float) -> float:
