@@ -1,7 +1,8 @@
 """Evidence: ekf-localization and ukf-localization on every robot of MR.CLAM Dataset7, one set of settings.
 
 Tables (default settings for every robot): position RMSE, heading RMSE, mean NEES of the pose, the fraction of
-epochs inside the 95% NEES band, readings used / gated out, relocalizations and the realtime factor (data
+epochs inside the 95% NEES band, the mean NIS of the accepted readings and the median NIS of all, readings
+used / gated out, relocalizations, the start (first fix) after the log's start and the realtime factor (data
 duration over the wall time and over the process CPU time); the RTS-smoothed EKF against the filter; the
 gated EKF with 10% of the readings replaced by outliers against the clean run. Run:
 ``python evidence/localization.py [ekf|ukf|smooth|outliers|all]`` (default all). The measured sensor and
@@ -31,19 +32,27 @@ def _run(pipeline, rec, **settings):
 def table(which: str, recs) -> list[list[float]]:
     pipeline = {"ekf": ekf_localization, "ukf": ukf_localization}[which].PIPELINE
     print(f"\n{pipeline.name} on mrclam7, default settings")
-    print("robot  rmse_m  heading_rad  nees_mean  within95  used  gated_out  relocalized  rt_wall  rt_cpu")
+    print(
+        "robot  rmse_m  heading_rad  nees_mean  within95  nis_mean  nis_median  used  gated_out  relocalized"
+        "  start_s  rt_wall  rt_cpu"
+    )
     rows = []
     for rec in recs:
         res, m, rt_wall, rt_cpu = _run(pipeline, rec)
-        c = res.counters
+        c, x = res.counters, res.extra_metrics
         rows.append([m["ate_rmse_m"], m["heading_rmse_rad"], m["nees_mean"], m["nees_within_95"]])
+        rows[-1] += [x["nis_mean"], x["nis_median"]]
         print(
             f"{rec.metadata['robot']:>5}  {m['ate_rmse_m']:.3f}   {m['heading_rmse_rad']:.3f}        "
-            f"{m['nees_mean']:7.2f}    {m['nees_within_95']:.2f}   {c['used']:>5}  {c['gated_out']:>5}      "
-            f"{c['relocalized']:>5}    {rt_wall:>5.0f}   {rt_cpu:>5.0f}"
+            f"{m['nees_mean']:7.2f}    {m['nees_within_95']:.2f}   {x['nis_mean']:7.2f}   "
+            f"{x['nis_median']:8.2f}  {c['used']:>5}  {c['gated_out']:>9}  {c['relocalized']:>11}  "
+            f"{x['start_time'] - rec.span[0]:7.1f}  {rt_wall:>7.0f}  {rt_cpu:>6.0f}"
         )
     mean = np.mean(rows, axis=0)
-    print(f" mean  {mean[0]:.3f}   {mean[1]:.3f}        {mean[2]:7.2f}    {mean[3]:.2f}")
+    print(
+        f" mean  {mean[0]:.3f}   {mean[1]:.3f}        {mean[2]:7.2f}    {mean[3]:.2f}   {mean[4]:7.2f}   "
+        f"{mean[5]:8.2f}"
+    )
     return rows
 
 

@@ -40,34 +40,61 @@ ESTIMATORS = {"ekf": _ekf, "ukf": _ukf}
 
 
 def pose_from_landmarks(landmarks, z, R) -> Gaussian:
-    """Closed-form pose ``N([x, y, theta], P)`` from range-bearing readings ``z`` (k, 2) of ``landmarks``.
+    """Pose ``N([x, y, theta], P)`` from range-bearing readings ``z`` (k, 2) of ``landmarks`` (k, 2).
 
-    Each reading puts its landmark at p_i = r_i [cos b_i, sin b_i] in the robot frame; the pose is the rigid
-    motion that best maps the p_i onto the landmarks (2-D Procrustes: the heading from the centred points,
-    theta = atan2(sum p_i x l_i, sum p_i . l_i), then the translation of the centroids). Needs k >= 2 distinct
-    landmarks. The covariance is the Gauss-Newton one, (sum H_i^T R^-1 H_i)^-1 with H_i the range-bearing
-    Jacobian at the fix (R (2, 2) the reading's noise).
+    Each reading puts its landmark at p_i = r_i [cos b_i, sin b_i] in the robot frame; the closed-form start
+    is the rigid motion that best maps the p_i onto the landmarks (2-D Procrustes: the heading from the
+    centred points, theta = atan2(sum p_i x l_i, sum p_i . l_i), then the translation of the centroids),
+    refined by Gauss-Newton on the range-bearing residuals weighted by ``R`` ((2, 2) for every reading, or
+    (k, 2, 2) one each). Needs k >= 2 distinct landmarks. The covariance is the Gauss-Newton one,
+    (sum H_i^T R_i^-1 H_i)^-1 with H_i the range-bearing Jacobian at the fix.
     """
     lm = as_points(landmarks, "landmarks", 2)
     z = as_points(z, "z", 2)
-    R = as_covariance(R, "R", 2)
+    R = np.asarray(R, dtype=float)
+    if R.shape != (lm.shape[0], 2, 2):
+        R = as_covariance(R, "R", 2)
     if lm.shape[0] != z.shape[0]:
         raise InputError(f"landmarks ({lm.shape[0]}) and z ({z.shape[0]}) must have one row each")
     if lm.shape[0] < 2 or np.max(np.ptp(lm, axis=0)) < 1e-9:
         raise GeometryError("a pose from landmarks needs at least two distinct landmarks")
-    p = z[:, :1] * np.column_stack([np.cos(z[:, 1]), np.sin(z[:, 1])])
-    pc, lc = p - p.mean(axis=0), lm - lm.mean(axis=0)
-    theta = math.atan2(float(np.sum(pc[:, 0] * lc[:, 1] - pc[:, 1] * lc[:, 0])), float(np.sum(pc * lc)))
-    c, s = math.cos(theta), math.sin(theta)
-    t = lm.mean(axis=0) - p.mean(axis=0) @ np.array([[c, s], [-s, c]])
-    pose = np.array([t[0], t[1], wrap(theta)])
-    H, _ = RangeBearing().jacobians(pose, lm)
-    info = np.einsum("kji,jl,klm->im", H, np.linalg.inv(R), H)
+    pose = _procrustes(lm[None], z[None])[0]
+    sensor = RangeBearing()
+    W = np.linalg.inv(np.broadcast_to(R, (lm.shape[0], 2, 2)))
+    for _ in range(_GN_ITERATIONS):
+        H, _ = sensor.jacobians(pose, lm)
+        info = np.einsum("kji,kjl,klm->im", H, W, H)
+        e = sensor.residual(z, sensor.h(pose, lm))
+        try:
+            step = np.linalg.solve(info, np.einsum("kji,kjl,kl->i", H, W, e))
+        except np.linalg.LinAlgError:
+            raise GeometryError("the landmark geometry does not determine the pose") from None
+        pose = wrap_heading(pose + step)
+        if np.max(np.abs(step)) < 1e-9:
+            break
+    H, _ = sensor.jacobians(pose, lm)
+    info = np.einsum("kji,kjl,klm->im", H, W, H)
     try:
         P = np.linalg.inv(info)
     except np.linalg.LinAlgError:
         raise GeometryError("the landmark geometry does not determine the pose") from None
     return Gaussian(pose, 0.5 * (P + P.T))
+
+
+_GN_ITERATIONS = 10
+
+
+def _procrustes(lm, z) -> np.ndarray:
+    """Closed-form poses ``(B, 3)`` mapping readings ``z`` (B, k, 2) onto the landmarks ``lm`` (B, k, 2)."""
+    p = z[..., :1] * np.stack([np.cos(z[..., 1]), np.sin(z[..., 1])], axis=-1)
+    pc, lc = p - p.mean(axis=-2, keepdims=True), lm - lm.mean(axis=-2, keepdims=True)
+    cross = np.sum(pc[..., 0] * lc[..., 1] - pc[..., 1] * lc[..., 0], axis=-1)
+    theta = np.arctan2(cross, np.sum(pc * lc, axis=(-2, -1)))
+    c, s = np.cos(theta), np.sin(theta)
+    pm = p.mean(axis=-2)
+    tx = lm[..., 0].mean(axis=-1) - (c * pm[:, 0] - s * pm[:, 1])
+    ty = lm[..., 1].mean(axis=-1) - (s * pm[:, 0] + c * pm[:, 1])
+    return np.column_stack([tx, ty, wrap(theta)])
 
 
 @dataclass(frozen=True)
@@ -243,15 +270,25 @@ def first_fix(
     min_landmarks: int = 3,
     gate: float = 0.99,
     odometry=None,
+    *,
+    range_scale_std=(0.0, 0.0),
+    motion_scale_std=(0.0, 0.0),
+    max_std: float = math.inf,
 ):
     """The first consistent closed-form fix: (index of the last reading used, its time, Gaussian), or None.
 
     Scans readings ``z`` (K, 2) of landmark ``ids`` (K,) at times ``t`` (K,) [s] in order. At each reading,
-    those of the last ``window`` seconds of map landmarks give a fix by ``pose_from_landmarks``; ``odometry``
-    (K, 3), the dead-reckoned pose at each reading in any fixed frame, carries the earlier readings into the
-    robot frame of the latest one (without it the robot is assumed still over the window). The reading
-    with the largest NIS against the fix is dropped while it exceeds the ``gate`` (chi-square, 2 dof), and the
-    fix is accepted once every remaining reading passes and they cover ``min_landmarks`` distinct landmarks.
+    those of the last ``window`` seconds of map landmarks are the candidates; ``odometry`` (K, 3), the
+    dead-reckoned pose at each reading in any fixed frame, carries the earlier readings into the robot frame
+    of the latest one (without it the robot is assumed still over the window). A reading's noise is ``R``
+    (2, 2) with the range variance raised by r^2 (s^2 + d^2 b^4) for ``range_scale_std`` = (s, d), the
+    prior stds of the range scale and of its distortion across the field of view [1/rad^2]
+    (``SensorCalibration``), and for a reading carried by the odometry over a distance ds and a turn dtheta,
+    by (v ds)^2 in range and (w dtheta)^2 + (v ds / r)^2 in bearing for ``motion_scale_std`` = (v, w), the
+    uncertainty of the commanded speed and turn-rate scales. The fix is found by consensus (``_consensus``):
+    every pair of readings of two landmarks proposes a pose, the one whose readings within the ``gate``
+    (chi-square, 2 dof) cover the most landmarks wins, and its fix is refined on those readings; it is
+    accepted once they cover ``min_landmarks`` distinct landmarks and determine x and y to ``max_std`` [m].
     """
     t = as_vector(t, "t")
     z = as_points(z, "z", 2)
@@ -261,25 +298,71 @@ def first_fix(
     xy = as_points(landmark_xy, "landmark_xy", 2)
     known = np.array([int(i) in rows for i in ids.tolist()], dtype=bool)
     limit = chi2_threshold(gate, 2)
-    sensor = RangeBearing()
-    R_inv = np.linalg.inv(R)
+    scale_var = np.asarray(range_scale_std, dtype=float) ** 2
+    motion_var = np.asarray(motion_scale_std, dtype=float) ** 2
     odo = None if odometry is None else as_points(odometry, "odometry", 3)
     for j in np.flatnonzero(known):
         idx = np.flatnonzero(known[: j + 1] & (t[: j + 1] >= t[j] - window))
-        while len({int(i) for i in ids[idx]}) >= min_landmarks:
-            lm = xy[[rows[int(i)] for i in ids[idx]]]
-            zj = z[idx] if odo is None else _carried(z[idx], odo[idx], odo[j])
-            try:
-                fix = pose_from_landmarks(lm, zj, R)
-            except GeometryError:
-                break
-            e = sensor.residual(zj, sensor.h(fix.mean, lm))
-            nis = np.einsum("ki,ij,kj->k", e, R_inv, e)
-            worst = int(np.argmax(nis))
-            if nis[worst] <= limit:
-                return int(j), float(t[j]), fix
-            idx = np.delete(idx, worst)
+        if len({int(i) for i in ids[idx]}) < min_landmarks:
+            continue
+        zj = z[idx] if odo is None else _carried(z[idx], odo[idx], odo[j])
+        Rj = np.broadcast_to(R, (len(idx), 2, 2)).copy()
+        Rj[:, 0, 0] += zj[:, 0] ** 2 * (scale_var[0] + scale_var[1] * zj[:, 1] ** 4)
+        if odo is not None:
+            moved = motion_var[0] * np.sum((odo[idx, :2] - odo[j, :2]) ** 2, axis=1)
+            Rj[:, 0, 0] += moved
+            Rj[:, 1, 1] += motion_var[1] * (odo[idx, 2] - odo[j, 2]) ** 2 + moved / zj[:, 0] ** 2
+        fix = _consensus(xy[[rows[int(i)] for i in ids[idx]]], zj, Rj, ids[idx], limit, min_landmarks)
+        if fix is not None and math.sqrt(max(fix.cov[0, 0], fix.cov[1, 1])) <= max_std:
+            return int(j), float(t[j]), fix
     return None
+
+
+def _consensus(lm, z, R, ids, limit: float, min_landmarks: int) -> Gaussian | None:
+    """A fix of the readings ``z`` (k, 2) of ``lm`` (k, 2), noise ``R`` (k, 2, 2), robust to outliers.
+
+    Each pair of readings of distinct landmarks gives a closed-form pose; the pose whose inliers (NIS <=
+    ``limit``) cover the most distinct ``ids`` (then: the most readings) is refined on its inliers by
+    ``pose_from_landmarks``, and the inliers of the refined fix are taken again until they settle. None
+    unless they cover ``min_landmarks`` landmarks and every one passes against the final fix.
+    """
+    a, b = np.triu_indices(len(z), 1)
+    keep = ids[a] != ids[b]
+    a, b = a[keep], b[keep]
+    if len(a) == 0:
+        return None
+    pair = np.stack([a, b], axis=1)
+    poses = _procrustes(lm[pair], z[pair])
+    inlier = _nis(poses, lm, z, R) <= limit  # (pairs, k)
+    labels = np.unique(ids, return_inverse=True)[1]
+    covered = np.zeros((len(poses), labels.max() + 1), dtype=bool)
+    rows = np.repeat(np.arange(len(poses)), len(z))
+    covered[rows[inlier.ravel()], np.tile(labels, len(poses))[inlier.ravel()]] = True
+    best = int(np.lexsort((-inlier.sum(axis=1), -covered.sum(axis=1)))[0])
+    use = inlier[best]
+    for _ in range(3):
+        if len(np.unique(ids[use])) < 2:
+            return None
+        try:
+            fix = pose_from_landmarks(lm[use], z[use], R[use])
+        except GeometryError:
+            return None
+        again = _nis(fix.mean[None], lm, z, R)[0] <= limit
+        if np.array_equal(again, use):
+            break
+        use = again
+    if len(np.unique(ids[use])) < min_landmarks:
+        return None
+    return fix
+
+
+def _nis(poses, lm, z, R) -> np.ndarray:
+    """NIS ``(B, k)`` of readings ``z`` (k, 2) of ``lm`` (k, 2) with noise ``R`` (k, 2, 2) at ``poses``
+    (B, 3)."""
+    d = lm[None] - poses[:, None, :2]
+    zhat_b = np.arctan2(d[..., 1], d[..., 0]) - poses[:, None, 2]
+    e = np.stack([z[:, 0] - np.hypot(d[..., 0], d[..., 1]), wrap(z[:, 1] - zhat_b)], axis=-1)
+    return np.einsum("bki,kij,bkj->bk", e, np.linalg.inv(R), e)
 
 
 def fix_noise(range_var: float, bearing_var: float) -> np.ndarray:
@@ -316,18 +399,48 @@ def start_pose(
     odometry,
     truth=None,
     t_begin=0.0,
+    *,
+    range_scale_std=(0.0, 0.0),
+    motion_scale_std=(0.0, 0.0),
+    max_std: float = math.inf,
 ) -> tuple[float, Gaussian] | None:
     """(start time [s], pose Gaussian): with a ``truth`` trajectory, its pose at max(``t_begin``, its first
     time) with variances 1e-4; otherwise the ``first_fix`` of the readings (None without one)."""
     if truth is not None:
         t0 = max(float(t_begin), float(truth.t[0]))
         return t0, Gaussian(truth.interpolate(np.array([t0])).planar[0], np.diag([1e-4, 1e-4, 1e-4]))
-    fix = first_fix(t, ids, z, landmark_ids, landmark_xy, R_fix, window, min_landmarks, odometry=odometry)
+    fix = first_fix(
+        t,
+        ids,
+        z,
+        landmark_ids,
+        landmark_xy,
+        R_fix,
+        window,
+        min_landmarks,
+        odometry=odometry,
+        range_scale_std=range_scale_std,
+        motion_scale_std=motion_scale_std,
+        max_std=max_std,
+    )
     return None if fix is None else (fix[1], fix[2])
 
 
 def relocalization(
-    t, ids, z, landmark_ids, landmark_xy, R_fix, window: float, min_landmarks: int, odometry, j: int
+    t,
+    ids,
+    z,
+    landmark_ids,
+    landmark_xy,
+    R_fix,
+    window: float,
+    min_landmarks: int,
+    odometry,
+    j: int,
+    *,
+    range_scale_std=(0.0, 0.0),
+    motion_scale_std=(0.0, 0.0),
+    max_std: float = math.inf,
 ) -> Gaussian | None:
     """A closed-form pose at reading ``j`` from the readings of the ``window`` [s] before it (``first_fix``),
     moved from the fix's reading to reading ``j`` by the dead-reckoned ``odometry`` (K, 3); None without a
@@ -335,7 +448,18 @@ def relocalization(
     lo = int(np.searchsorted(t, t[j] - window))
     w = slice(lo, j + 1)
     fix = first_fix(
-        t[w], ids[w], z[w], landmark_ids, landmark_xy, R_fix, window, min_landmarks, odometry=odometry[w]
+        t[w],
+        ids[w],
+        z[w],
+        landmark_ids,
+        landmark_xy,
+        R_fix,
+        window,
+        min_landmarks,
+        odometry=odometry[w],
+        range_scale_std=range_scale_std,
+        motion_scale_std=motion_scale_std,
+        max_std=max_std,
     )
     if fix is None:
         return None

@@ -21,6 +21,7 @@ import numpy as np
 
 from ..data.recording import Recording, Stream
 from ..errors import SettingsError
+from ..estimation.gating import chi2_threshold
 from ..estimation.gaussian import Gaussian
 from ..localization.calibration import (
     SENSOR_LABELS,
@@ -160,6 +161,7 @@ def _run(rec, settings, rng, progress, estimator) -> Result:
     filt.record(t0)
     streak = 0
     reloc = (rec.landmarks.ids, rec.landmarks.xy[:, :2], R_fix, s["relocalize_window"], s["init_landmarks"])
+    fix_scales = _fix_scales(s)
     for k in progress(range(1, len(times)), total=len(times) - 1, desc=rec.name):
         filt.predict(ds[k - 1], dth[k - 1], dt[k - 1])
         if event[k] >= 0:
@@ -167,7 +169,7 @@ def _run(rec, settings, rng, progress, estimator) -> Result:
                 used = filt.observe(ids[j], z[j])
                 streak = streak + 1 if used is False else 0 if used else streak
                 if s["relocalize_after"] and streak >= s["relocalize_after"]:
-                    fix = relocalization(t_obs, ids, z, *reloc, dr, j)
+                    fix = relocalization(t_obs, ids, z, *reloc, dr, j, **fix_scales)
                     if fix is not None and np.sqrt(np.max(np.diag(fix.cov)[:2])) <= s["relocalize_std"]:
                         filt.reset_pose(fix)
                         streak = 0
@@ -176,7 +178,7 @@ def _run(rec, settings, rng, progress, estimator) -> Result:
     out = filt.run()
     means, covs = smooth(out) if s["smooth"] else (out.means, out.covs)
     counters = {**out.counters, "before_fix": int(np.sum(t_obs <= t0)), "skipped_barcodes": _skipped(rec)}
-    extra = {"start_time": t0, "nis_mean": float(np.mean(out.nis)) if len(out.nis) else None}
+    extra = {"start_time": t0, **_nis_summary(out.nis, s["gate"])}
     if s["calibrate"]:
         labels = STATE_LABELS + SENSOR_LABELS
         extra.update({f"final_{k}": float(out.means[-1, i]) for i, k in enumerate(labels) if i >= 3})
@@ -311,7 +313,16 @@ def _initial_belief(rec, s, t_obs, ids, z, odometry, R_fix, sensor) -> tuple[flo
         raise SettingsError(f"init=truth needs ground truth, and {rec.name!r} has none")
     truth = rec.groundtruth if s["init"] == "truth" else None
     lm = (rec.landmarks.ids, rec.landmarks.xy[:, :2], R_fix, s["init_window"], s["init_landmarks"])
-    start = start_pose(t_obs, ids, z, *lm, odometry, truth=truth, t_begin=float(rec.span[0]))
+    start = start_pose(
+        t_obs,
+        ids,
+        z,
+        *lm,
+        odometry,
+        truth=truth,
+        t_begin=float(rec.span[0]),
+        **_fix_scales(s),
+    )
     if start is None:
         raise SettingsError(
             f"recording {rec.name!r}: no {s['init_window']} s window with readings of two landmarks "
@@ -324,6 +335,31 @@ def _initial_belief(rec, s, t_obs, ids, z, odometry, R_fix, sensor) -> tuple[flo
         )
     priors = (s["scale_prior_std"], s["bias_std"], s["slowdown_prior"], s["spin_scale_prior"])
     return t0, calibration_prior(pose, sensor, len(rec.landmarks.ids), *priors)
+
+
+def _nis_summary(nis: np.ndarray, gate: float) -> dict:
+    """NIS of the readings: ``nis_mean`` over those the gate accepted (1.91 for a consistent 2-dof innovation
+    gated at 0.99, 2 without a gate), ``nis_median`` over all (1.39 when consistent) and ``nis_mean_all`` over
+    all (gated outliers included: a few dominate it)."""
+    if len(nis) == 0:
+        return {"nis_mean": None, "nis_median": None, "nis_mean_all": None}
+    used = nis[nis <= (np.inf if gate >= 1 else chi2_threshold(gate, 2))]
+    return {
+        "nis_mean": float(np.mean(used)) if len(used) else None,
+        "nis_median": float(np.median(nis)),
+        "nis_mean_all": float(np.mean(nis)),
+    }
+
+
+def _fix_scales(s: dict) -> dict:
+    """What a closed-form fix allows for (``first_fix``): the prior stds of the range scale and distortion
+    and of the speed and turn-rate scales (none uncalibrated)."""
+    if not s["calibrate"]:
+        return {}
+    return {
+        "range_scale_std": (s["range_scale_std"], s["range_distortion_std"]),
+        "motion_scale_std": tuple(s["scale_prior_std"]),
+    }
 
 
 def _skipped(rec: Recording) -> int:
