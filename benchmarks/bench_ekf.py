@@ -3,11 +3,13 @@
 One step is one predict (unicycle, noise in input space: P = F P F^T + G U G^T) and one range-bearing update
 to a known landmark. The model arithmetic is written once, on floats (``_unicycle``, ``_range_bearing``, ...);
 each filter gets it through adapters in its own array shapes (1-D for locmap, columns for filterpy), so both
-pay the same for the model. filterpy takes its process noise in state space, so its loop forms
-G U G^T itself (as a user of filterpy must). The runs are interleaved, many short repeats, best of each,
-so a busy machine slows both alike. Printed: the whole-step ratio, and the ratio of the filter arithmetic
-alone (each step minus its own model calls, timed separately). Run: ``python benchmarks/bench_ekf.py``.
-Goal: ratio at most 0.5.
+pay the same for the model, and both do the same model work: locmap's update wraps the corrected heading
+by the model's ``normalize``, so filterpy's loop wraps its corrected heading with the same adapter (without
+it the two give different means whenever an update carries the heading across +-pi). filterpy takes its
+process noise in state space, so its loop forms G U G^T itself (as a user of filterpy must). The runs are
+interleaved, many short repeats, best of each, so a busy machine slows both alike. Printed: the whole-step
+ratio, and the ratio of the filter arithmetic alone (each step minus its own model calls, timed
+separately). Run: ``python benchmarks/bench_ekf.py``. Goal: ratio at most 0.5.
 """
 
 from __future__ import annotations
@@ -112,6 +114,11 @@ def _fp_residual(z, zhat):
     return np.array((z0 - h0, wrap(z1 - h1))).reshape(2, 1)
 
 
+def _fp_normalize(x):
+    x0, x1, th = _column(x)
+    return np.array((x0, x1, wrap(th))).reshape(3, 1)
+
+
 def run_locmap(us, zs):
     motion, sensor = Unicycle(), RangeBearing()
     belief = Gaussian(np.array(X0), P0)
@@ -133,6 +140,7 @@ def run_filterpy(us, zs):
         f.Q = G.dot(U_COV).dot(G.T)
         f.predict(u)
         f.update(z, _fp_jacobian, _fp_h, residual=_fp_residual)
+        f.x = _fp_normalize(f.x)
     return time.perf_counter() - t0, f.x[:, 0]
 
 
@@ -151,7 +159,7 @@ def models_locmap(us, zs):
 
 
 def models_filterpy(us, zs):
-    """The model calls one filterpy step makes (F and G, f, H, h, residual), alone."""
+    """The model calls one filterpy step makes (F and G, f, H, h, residual, the heading wrap), alone."""
     f = UnicycleEKF(dim_x=3, dim_z=2)
     x = np.array(X0).reshape(3, 1)
     f.x = x
@@ -163,6 +171,7 @@ def models_filterpy(us, zs):
         f.x = x
         _fp_jacobian(x)
         _fp_residual(z, _fp_h(x))
+        _fp_normalize(x)
     return time.perf_counter() - t0
 
 

@@ -156,3 +156,53 @@ def test_gate_and_user_mistakes_on_the_fast_paths():
         ekf.update(prior, far, model, R, form="Joseph")
     with pytest.raises(InputError, match="measurement Jacobian H"):
         ekf.update(prior, far, ekf.FunctionModel(h=lambda x: H @ x, H=np.ones((3, 5))), R)
+
+
+class _Lists:
+    """Unicycle and range-bearing returning plain lists (f, F, G, h, H): the fast path's conversions."""
+
+    def __init__(self):
+        self.motion, self.sensor = Unicycle(), RangeBearing([4.0, 3.0])
+
+    def f(self, x, u):
+        return self.motion.f(x, u).tolist()
+
+    def jacobians(self, x, u):
+        return tuple(J.tolist() for J in self.motion.jacobians(x, u))
+
+    def h(self, x):
+        return self.sensor.h(x).tolist()
+
+    def jacobian(self, x):
+        return self.sensor.jacobian(x).tolist()
+
+    def residual(self, z, zhat):
+        return self.sensor.residual(z, zhat)
+
+
+def test_lists_from_the_user_and_the_model_give_the_array_results():
+    """Arrays pass without conversion, lists (and int arrays) are converted: the same belief either way,
+    and against filterpy's ExtendedKalmanFilter on the same step."""
+    kalman = reference("filterpy.kalman")
+    motion, sensor, lists = Unicycle(), RangeBearing([4.0, 3.0]), _Lists()
+    prior = Gaussian(np.array([0.5, -0.2, 0.3]), np.diag([0.02, 0.03, 0.01]))
+    u, U = np.array([1.0, 0.2]), np.diag([0.05, 0.02]) ** 2
+    z, R = np.array([5.0, 0.5]), np.diag([0.1, 0.03]) ** 2
+    a = ekf.predict(prior, motion, u, u_cov=U)
+    b = ekf.predict(prior, lists, u.tolist(), u_cov=U.tolist())
+    np.testing.assert_array_equal(a.mean, b.mean)
+    np.testing.assert_array_equal(a.cov, b.cov)
+    post_a, info_a = ekf.update(a, z, sensor, R)
+    post_b, info_b = ekf.update(b, z.tolist(), lists, R.tolist())
+    post_c, _ = ekf.update(a, np.array([5, 0]), sensor, R)  # an int array z
+    post_d, _ = ekf.update(a, np.array([5.0, 0.0]), sensor, R)
+    for got, want in ((post_b, post_a), (post_c, post_d)):
+        np.testing.assert_array_equal(got.mean, want.mean)
+        np.testing.assert_array_equal(got.cov, want.cov)
+    np.testing.assert_array_equal(info_a.S, info_b.S)
+    F, G = motion.jacobians(prior.mean, u)
+    kf = kalman.ExtendedKalmanFilter(dim_x=3, dim_z=2)
+    kf.x, kf.P, kf.F, kf.Q, kf.R = a.mean.copy(), a.cov.copy(), F, G @ U @ G.T, R
+    kf.update(z, sensor.jacobian, sensor.h, residual=sensor.residual)
+    np.testing.assert_allclose(post_a.mean, kf.x, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(post_a.cov, kf.P, rtol=0, atol=1e-12)

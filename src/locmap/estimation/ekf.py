@@ -11,7 +11,8 @@ to errors in K, so it is preferable when a measurement is far more precise than 
 where the short form subtracts nearly equal numbers and can lose positive definiteness) or when P is badly
 conditioned. Neither form forces symmetry: both stay symmetric to rounding, as filterpy's.
 Models follow ``locmap.estimation.interfaces``; a model without analytic Jacobians is linearized by central
-differences. Per-step work does only cheap shape checks.
+differences. Per-step work does only cheap shape checks; arguments and model outputs that are already
+arrays are used as they are (no ``np.asarray`` call), others are converted to float arrays.
 """
 
 from __future__ import annotations
@@ -28,6 +29,7 @@ from .interfaces import normalize, residual
 from .jacobians import numerical_jacobian
 
 _LOG_2PI = math.log(2.0 * math.pi)
+_ndarray = np.ndarray
 
 
 def predict(belief: Gaussian, model, u=None, u_cov=None, Q=None) -> Gaussian:
@@ -38,39 +40,42 @@ def predict(belief: Gaussian, model, u=None, u_cov=None, Q=None) -> Gaussian:
     differences when the model has no ``jacobians``. The mean is f's own (f returns wrapped angles).
     """
     x, P = belief.mean, belief.cov
-    n = x.shape[0]
     if u is not None:
         u = np.asarray(u, float)
     elif u_cov is not None:
         raise InputError("u_cov needs the input u")
     x_new = np.asarray(model.f(x, u), float)
     own = getattr(model, "jacobians", None)
-    if own is not None:
-        F, G = own(x, u)
-        F, G = np.asarray(F, float), np.asarray(G, float)
-    else:
+    if own is None:
         F, G = _numerical_motion_jacobians(model, x, u, u_cov is not None)
-    if x_new.shape != (n,) or F.shape != (n, n):
+    else:
+        F, G = own(x, u)
+        if F.__class__ is not _ndarray:
+            F = np.asarray(F, float)
+    if x_new.shape != x.shape or F.shape != P.shape:
+        n = x.shape[0]
         raise InputError(
             f"model.f returned shape {x_new.shape} and the motion Jacobian F {F.shape}, expected ({n},) and "
             f"({n}, {n})"
         )
     P_new = F.dot(P).dot(F.T)
     if u_cov is not None:
-        U = np.asarray(u_cov, float)
+        U = u_cov if u_cov.__class__ is _ndarray else np.asarray(u_cov, float)
+        if G.__class__ is not _ndarray:
+            G = np.asarray(G, float)
         m = u.shape[0]
-        if U.shape != (m, m) or G.shape != (n, m):
+        if U.shape != (m, m) or G.shape != (x.shape[0], m):
             raise InputError(
-                f"u_cov must have shape ({m}, {m}) and the input Jacobian G ({n}, {m}), got {U.shape} "
-                f"and {G.shape}"
+                f"u_cov must have shape ({m}, {m}) and the input Jacobian G ({x.shape[0]}, {m}), got "
+                f"{U.shape} and {G.shape}"
             )
         P_new += G.dot(U).dot(G.T)
     if Q is not None:
         Q = np.asarray(Q, float)
-        if Q.shape != (n, n):
-            raise InputError(f"Q must have shape ({n}, {n}), got {Q.shape}")
+        if Q.shape != P.shape:
+            raise InputError(f"Q must have shape {P.shape}, got {Q.shape}")
         P_new += Q
-    return Gaussian._trusted(x_new, P_new)
+    return _gaussian(x_new, P_new)
 
 
 def update(
@@ -85,21 +90,27 @@ def update(
     ``info.accepted`` is False.
     """
     x, P = belief.mean, belief.cov
-    z = np.asarray(z, float)
-    zhat = np.asarray(model.h(x), float)
-    if z.ndim != 1 or z.shape != zhat.shape:
+    if z.__class__ is not _ndarray:
+        z = np.asarray(z, float)
+    zhat = model.h(x)
+    if zhat.__class__ is not _ndarray:
+        zhat = np.asarray(zhat, float)
+    if z.shape != zhat.shape or z.ndim != 1:
         raise InputError(f"z must have shape {zhat.shape} (the shape of h(x)), got {z.shape}")
     own = getattr(model, "jacobian", None)
-    H = np.asarray(own(x), float) if own is not None else _numerical_measurement_jacobian(model, x)
+    H = own(x) if own is not None else _numerical_measurement_jacobian(model, x)
+    if H.__class__ is not _ndarray:
+        H = np.asarray(H, float)
     own = getattr(model, "residual", None)
     nu = own(z, zhat) if own is not None else z - zhat
-    # one function, few numpy calls (each about half a microsecond), 2x2 arithmetic on floats; ndarray.dot
-    # rather than @: for these small matrices it has a third of the matmul overhead
-    n, k = x.shape[0], nu.shape[0]
-    R = np.asarray(R, float)
-    if H.shape != (k, n) or R.shape != (k, k):
+    # few numpy calls (each about half a microsecond), 2x2 arithmetic on floats; ndarray.dot rather than @:
+    # for these small matrices it has a third of the matmul overhead
+    k = nu.shape[0]
+    if R.__class__ is not _ndarray:
+        R = np.asarray(R, float)
+    if H.shape != (k, x.shape[0]) or R.shape != (k, k):
         raise InputError(
-            f"R must have shape ({k}, {k}) and the measurement Jacobian H ({k}, {n}), got {R.shape} "
+            f"R must have shape ({k}, {k}) and the measurement Jacobian H ({k}, {x.shape[0]}), got {R.shape} "
             f"and {H.shape}"
         )
     if form != "short" and form != "joseph":
@@ -126,16 +137,14 @@ def update(
     if gate is not None and nis > chi2_threshold(gate, k):
         return belief, _info(nu, S, K, nis, log_likelihood, False)
     if form == "joseph":
-        A = _eye(n) - K.dot(H)
+        A = _eye(x.shape[0]) - K.dot(H)
         P_new = A.dot(P).dot(A.T) + K.dot(R).dot(K.T)
     else:
         P_new = P - K.dot(PHt.T)
     x_new = K.dot(nu)
     x_new += x
     own = getattr(model, "normalize", None)
-    return Gaussian._trusted(x_new if own is None else own(x_new), P_new), _info(
-        nu, S, K, nis, log_likelihood, True
-    )
+    return _gaussian(x_new if own is None else own(x_new), P_new), _info(nu, S, K, nis, log_likelihood, True)
 
 
 def update_batch(
@@ -305,8 +314,21 @@ def _inverse_nis_logdet(S, nu):
     return Linv.T.dot(Linv), float(w.dot(w)), 2.0 * float(np.sum(np.log(np.diag(L))))
 
 
+_NEW = object.__new__
+
+
+def _gaussian(mean: np.ndarray, cov: np.ndarray) -> Gaussian:
+    """``Gaussian._trusted``, inlined: the hot path's belief, fields set without validation."""
+    g = _NEW(Gaussian)
+    g.__dict__.update(mean=mean, cov=cov)
+    return g
+
+
 def _info(nu, S, K, nis, log_likelihood, accepted) -> UpdateInfo:
-    return UpdateInfo._trusted(nu, S, K, nis, log_likelihood, accepted)
+    """``UpdateInfo._trusted``, inlined."""
+    info = _NEW(UpdateInfo)
+    info.__dict__.update(innovation=nu, S=S, K=K, nis=nis, log_likelihood=log_likelihood, accepted=accepted)
+    return info
 
 
 @lru_cache(maxsize=32)
