@@ -93,7 +93,7 @@ class CalibratedStep:
         ``(..., 2)`` (e.g. perturbed by input noise, one per sigma point)."""
         x = _state(x)
         u = np.asarray(u, dtype=float)
-        out = np.array(x, dtype=float)
+        out = np.broadcast_to(x, np.broadcast_shapes(x.shape[:-1], u.shape[:-1]) + (8,)).copy()
         ds, dth = self._actual(x, u)
         out[..., :3] = _UNICYCLE.f(x[..., :3], np.stack([ds, dth], axis=-1))
         out[..., 5] = x[..., 5] * self._decay

@@ -11,7 +11,9 @@ of view and offset, bearing bias, a range error common to all landmarks and one 
 Readings pass the NIS gate; after ``relocalize_after`` readings gated out in a row the pose is reset to a
 closed-form fix of the last ``relocalize_window`` seconds if it determines the position to
 ``relocalize_std``. The filter starts
-at the first closed-form fix from ``init_landmarks`` landmarks (``init=data``) or at the true pose
+at the first closed-form fix from ``init_landmarks`` landmarks that determines the position to
+``relocalize_std`` as well (``init=data``; ``locmap.localization.ekf.first_fix``: a consensus of the readings
+of the last ``init_window`` seconds, robust to outliers) or at the true pose
 (``init=truth``); ``smooth`` runs the RTS smoother over the run.
 """
 
@@ -91,7 +93,12 @@ SETTINGS = (
         "after this many readings gated out in a row, reset the pose to a closed-form fix (0: never)",
     ),
     Setting("relocalize_window", 2.0, "s", "readings of a relocalization fix lie within this window"),
-    Setting("relocalize_std", 0.3, "m", "a relocalization fix must determine x and y to this std"),
+    Setting(
+        "relocalize_std",
+        0.3,
+        "m",
+        "a closed-form fix (first or relocalization) must determine x, y to this std",
+    ),
     Setting("iterations", 1, "", "EKF update iterations (more than 1: iterated EKF)"),
     Setting("epoch", 0.1, "s", "longest time between estimate epochs"),
     Setting("smooth", False, "", "Rauch-Tung-Striebel smoothing of the filtered run"),
@@ -321,12 +328,14 @@ def _initial_belief(rec, s, t_obs, ids, z, odometry, R_fix, sensor) -> tuple[flo
         odometry,
         truth=truth,
         t_begin=float(rec.span[0]),
+        max_std=s["relocalize_std"],
         **_fix_scales(s),
     )
     if start is None:
         raise SettingsError(
-            f"recording {rec.name!r}: no {s['init_window']} s window with readings of two landmarks "
-            "for a first fix (use init=truth or a longer init_window)"
+            f"recording {rec.name!r}: no {s['init_window']} s window with consistent readings of "
+            f"{s['init_landmarks']} landmarks fixing the position to relocalize_std={s['relocalize_std']} m "
+            "(use init=truth, a longer init_window or a larger relocalize_std)"
         )
     t0, pose = start
     if not s["calibrate"]:
