@@ -156,7 +156,9 @@ def test_pipeline_on_a_minute_of_mrclam(data, tmp_path):
 
 def test_pipeline_runs_on_the_demo_recording():
     rec = demo_scenario(seed=0, duration=40.0)
-    res = PIPELINE.run(rec, PIPELINE.resolve({"init": "truth"}), np.random.default_rng(0), lambda it, **k: it)
+    # the simulated robot acts on its commands at once, and its sensor's white noise is the recording's R
+    sim = {"init": "truth", "lag": 0.0, "range_std": 0.1, "bearing_std": math.radians(2.0)}
+    res = PIPELINE.run(rec, PIPELINE.resolve(sim), np.random.default_rng(0), lambda it, **k: it)
     m, _ = score(res, rec.groundtruth)
     assert res.mean.shape[1] == 3 and res.cov.shape[1:] == (3, 3)
     assert m["ate_rmse_m"] < 0.1

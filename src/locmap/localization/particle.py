@@ -38,6 +38,7 @@ from ..estimation.particles import RESAMPLERS, ParticleSet
 from ..geometry.angles import wrap
 from ..models.motion import Unicycle
 from ..models.sensors import RangeBearing
+from .calibration import SPIN_SPEED, STILL_RATE, SensorCalibration
 
 _LOG_2PI = math.log(2.0 * math.pi)
 
@@ -59,6 +60,19 @@ class MCLBelief:
     def cov(self) -> np.ndarray:
         """Weighted covariance ``(n, n)`` with the heading deviations wrapped."""
         return self.particles.cov(angle_dims=(2,))
+
+    def pose(self) -> tuple[np.ndarray, np.ndarray]:
+        """Weighted mean ``(3,)`` and covariance ``(3, 3)`` of the pose alone (cheaper than ``mean``, ``cov``
+        of a long state)."""
+        lw = self.particles.log_weights
+        w = np.exp(lw - logsumexp(lw))
+        x, y, th = (np.ascontiguousarray(c) for c in self.particles.states[:, :3].T)
+        heading = math.atan2(w @ np.sin(th), w @ np.cos(th))
+        d = [x - w @ x, y - w @ y, wrap(th - heading)]
+        d[2] -= w @ d[2]
+        wd = [w * c for c in d]
+        cov = np.array([[a @ b for b in d] for a in wd])
+        return np.array([w @ x, w @ y, heading]), 0.5 * (cov + cov.T)
 
 
 @dataclass(frozen=True)
@@ -167,8 +181,9 @@ class MCL:
         if not force and not p.ess < self.resample_threshold * p.size:
             return belief, False
         w = p.weights
-        n = kld_size(p.states, w, self.kld_bin, self.kld_epsilon, self.kld_delta, self.n_min, self.n_max)
-        n = n if self.kld else p.size
+        n = p.size
+        if self.kld:
+            n = kld_size(p.states, w, self.kld_bin, self.kld_epsilon, self.kld_delta, self.n_min, self.n_max)
         inject = 0
         if self.alpha_fast and belief.updates >= self.warmup and belief.w_slow > 0.0:
             inject = int(rng.binomial(n, max(0.0, 1.0 - belief.w_fast / (self.inject_ratio * belief.w_slow))))
@@ -184,14 +199,19 @@ class MCL:
 class CalibratedUnicycle:
     """The unicycle driven by commands, with the command calibration as per-particle states.
 
-    x = [x, y, theta, k_v, k_w, b_w] [m, m, rad, -, -, rad/s] as ``locmap.localization.calibration``: speed
-    and turn-rate scales (random walks) and a first-order Gauss-Markov turn-rate error of correlation time
-    ``bias_tau`` [s]. Input ``u = [ds, dtheta, dt, n_v, n_w, n_b, n_x, n_y, n_theta]``: commanded travel [m]
-    and turn [rad] over ``dt`` [s], the process-noise draws of the three calibration states and a pose
-    diffusion [m, m, rad] (world frame). One step: k_v' = k_v + n_v, k_w' = k_w + n_w, the pose moves by
-    ``locmap.models.motion.Unicycle`` with [k_v' ds, k_w' dtheta + b_w dt] and then by [n_x, n_y, n_theta],
-    and b_w' = exp(-dt / tau) b_w + n_b. Sampled per particle, the states follow errors that persist in
-    time (the robots' turn-rate shortfall), which white input noise cannot describe.
+    x = [x, y, theta, k_v, k_w, b_w, c_v, k_s, ...] [m, m, rad, -, -, rad/s, s/rad, -] as
+    ``locmap.localization.calibration.STATE_LABELS``: speed scale k_v, speed lost per unit turn rate c_v,
+    turn-rate scales k_w (moving) and k_s (in place), random walks, and a first-order Gauss-Markov turn-rate
+    error b_w of correlation time ``bias_tau`` [s]; components after the eighth are carried unchanged. A step
+    of the commanded increments [ds, dtheta] over dt moves the pose by ``locmap.models.motion.Unicycle`` with
+    ds_a = (k_v - c_v |dtheta| / dt) ds and dtheta_a = k dtheta + b_w dt (k = k_w moving, k_s in place;
+    b_w only while the robot is commanded to move or turn), the same model as the EKF's ``CalibratedStep``.
+    Sampled per particle, the states follow errors that persist in time (the robots' turn-rate shortfall),
+    which white input noise cannot describe.
+
+    The slow noises (the scales' random walks and the pose diffusion) do not act at every step but through
+    ``diffuse`` over longer intervals: their increments over a second are a few thousandths, far below the
+    scales' spread, and drawing them at every 0.1 s step would cost more than the step itself.
     """
 
     bias_tau: float = 2.0
@@ -201,34 +221,158 @@ class CalibratedUnicycle:
         if not (math.isfinite(self.bias_tau) and self.bias_tau > 0):
             raise InputError(f"bias_tau must be positive, got {self.bias_tau!r}")
 
-    def f(self, x, u) -> np.ndarray:
-        """Next states ``(..., 6)`` from states ``(..., 6)`` and inputs ``(..., 9)``."""
-        x = np.asarray(x, dtype=float)
-        u = np.asarray(u, dtype=float)
-        if x.shape[-1] != 6 or u.shape[-1] != 9:
-            raise InputError(f"x must be (..., 6) and u (..., 9), got {x.shape} and {u.shape}")
-        k_v = x[..., 3] + u[..., 3]
-        k_w = x[..., 4] + u[..., 4]
-        dt = u[..., 2]
-        actual = np.stack([k_v * u[..., 0], k_w * u[..., 1] + x[..., 5] * dt], axis=-1)
-        pose = self.base.f(x[..., :3], actual) + u[..., 6:9]
-        pose[..., 2] = wrap(pose[..., 2])
-        b_w = x[..., 5] * np.exp(-dt / self.bias_tau) + u[..., 5]
-        return np.concatenate([pose, np.stack([k_v, k_w, b_w], axis=-1)], axis=-1)
+    def step(self, u, dt: float) -> CommandStep:
+        """The motion model of one step: commanded increments ``u`` = [ds, dtheta] [m, rad] over ``dt`` [s].
 
-    def noise(self, u, u_cov, dt: float, scale_walk, bias_std: float, pose_walk) -> np.ndarray:
-        """The input covariance ``(9, 9)`` of one step of ``dt`` [s]: ``u_cov (2, 2)`` of the commanded
-        increments, the random walks of the scales with densities ``scale_walk`` (q_v, q_w) [1/sqrt(s)], the
-        Gauss-Markov innovation sigma_b^2 (1 - exp(-2 dt / tau)) and the pose diffusion ``pose_walk``
-        (q_xy [m/sqrt(s)], q_theta [rad/sqrt(s)])."""
+        Whether the robot moves (|ds| > ``SPIN_SPEED`` dt) or turns (|dtheta| > ``STILL_RATE`` dt) is decided
+        on the command, not on a particle's noisy sample of it."""
+        u = np.asarray(u, dtype=float)
+        if u.shape != (2,) or not dt >= 0.0:
+            raise InputError(f"u must be (2,) and dt >= 0, got {u.shape} and {dt!r}")
+        moving = bool(abs(u[0]) > SPIN_SPEED * dt)
+        active = moving or bool(abs(u[1]) > STILL_RATE * dt)
+        return CommandStep(float(dt), math.exp(-dt / self.bias_tau), moving, active, self.base)
+
+    def diffuse(self, states, dt: float, active_dt: float, scale_walk, pose_walk, rng) -> np.ndarray:
+        """``states (P, >= 8)`` after ``dt`` [s] of the scales' random walks (densities ``scale_walk`` = (q_v
+        for k_v and c_v, q_w for k_w and k_s) [1/sqrt(s)]) and ``active_dt`` [s] (the time the robot was
+        commanded to move or turn: a robot at rest does not drift) of the world-frame pose diffusion
+        ``pose_walk`` = (q_xy [m/sqrt(s)], q_theta [rad/sqrt(s)]). Returns a new array."""
         q_v, q_w = scale_walk
         q_p, q_t = pose_walk
-        U = np.zeros((9, 9))
+        std = np.array(
+            [q_p * q_p * active_dt, q_p * q_p * active_dt, q_t * q_t * active_dt]
+            + [q_v * q_v * dt, q_w * q_w * dt, 0.0, q_v * q_v * dt, q_w * q_w * dt]
+        )
+        out = np.array(states, dtype=float)
+        out[:, :8] += rng.standard_normal((out.shape[0], 8)) * np.sqrt(std)
+        out[:, 2] = wrap(out[:, 2])
+        return out
+
+
+@dataclass(frozen=True)
+class CommandStep:
+    """x' = f(x, u) of one step of ``CalibratedUnicycle`` for states ``(..., >= 8)``.
+
+    u = [ds, dtheta, n_b]: the commanded increments (with a particle's input noise) and the innovation of
+    the turn-rate error. ``moving`` and ``active`` come from the command (``CalibratedUnicycle.step``)."""
+
+    dt: float
+    decay: float
+    moving: bool
+    active: bool
+    base: Unicycle
+
+    def noise(self, u_cov, bias_std: float) -> np.ndarray:
+        """The input covariance ``(3, 3)``: ``u_cov (2, 2)`` of the commanded increments and the
+        Gauss-Markov innovation sigma_b^2 (1 - exp(-2 dt / tau)) of the turn-rate error."""
+        U = np.zeros((3, 3))
         U[:2, :2] = u_cov
-        decay = 1.0 - math.exp(-2.0 * dt / self.bias_tau)
-        U[3:, 3:] = np.diag([q_v * q_v, q_w * q_w, 0.0, q_p * q_p, q_p * q_p, q_t * q_t]) * dt
-        U[5, 5] = bias_std**2 * decay
+        U[2, 2] = bias_std**2 * (1.0 - self.decay * self.decay)
         return U
+
+    def f(self, x, u) -> np.ndarray:
+        """Next states ``(..., n)`` from states ``(..., n >= 8)`` and inputs ``(..., 3)``."""
+        x = np.asarray(x, dtype=float)
+        u = np.asarray(u, dtype=float)
+        if x.shape[-1] < 8 or u.shape[-1] != 3:
+            raise InputError(f"x must be (..., >= 8) and u (..., 3), got {x.shape} and {u.shape}")
+        ds, dth = u[..., 0], u[..., 1]
+        turn = x[..., 4 if self.moving else 7] * dth
+        if self.active:
+            turn = turn + x[..., 5] * self.dt
+        rate = np.abs(dth) / self.dt if self.dt > 0 else 0.0
+        travel = (x[..., 3] - x[..., 6] * rate) * ds
+        shape = np.broadcast_shapes(x.shape[:-1], u.shape[:-1])
+        out = np.array(np.broadcast_to(x, shape + x.shape[-1:]))
+        out[..., :3] = self.base.f(x[..., :3], np.stack([travel, turn], axis=-1))
+        out[..., 5] = x[..., 5] * self.decay + u[..., 2]
+        return out
+
+
+@dataclass(frozen=True)
+class ReadingUpdate:
+    """A Rao-Blackwellized range-bearing update (``calibrated_update``): the log marginal likelihood
+    ``log_likelihood (P,)``, the particles' ``states`` with their updated calibration means, the shared
+    calibration covariance ``cov (k, k)`` and each particle's probability that the reading is no outlier,
+    ``inlier (P,)``."""
+
+    log_likelihood: np.ndarray
+    states: np.ndarray
+    cov: np.ndarray
+    inlier: np.ndarray
+
+
+def calibrated_update(
+    states, first: int, cov, landmark, row: int, z, R, log_weights, p_outlier: float = 0.0, density=1.0
+) -> ReadingUpdate:
+    """One range-bearing reading ``z`` = [r, b] [m, rad] of ``landmark`` (2,), its sensor calibration
+    marginalized per particle (Rao-Blackwellized MCL).
+
+    Given a particle's pose, the reading is linear in the calibration of
+    ``locmap.localization.calibration.SensorCalibration``, theta = [s_r, d_r, o_r, b_b, c_r, e_1..e_M]:
+    z = H theta + [0, b] + v, H = [[r, b^2 r, 1, 0, 1, 0.. 1 (e_row) ..], [0, 0, 0, 1, 0, ..]], v ~ N(0, R),
+    with r, b the particle's true range and bearing. Each particle holds the mean of theta in
+    ``states[:, first:first + k]``; they share the covariance ``cov (k, k)``. The weight is the marginal
+    likelihood N(nu; 0, S_i), S_i = H_i C H_i^T + R, mixed with an outlier of probability ``p_outlier`` and
+    ``density`` [1/(m rad)]; each mean takes the Kalman step m_i += gamma_i K_i nu_i (K_i = C H_i^T S_i^-1,
+    gamma_i the inlier probability). The covariance becomes the particles' average posterior covariance,
+    C - sum_i w_i gamma_i K_i S_i K_i^T with the posterior weights w_i: exact for particles of one pose,
+    and it costs O(P k) rather than the O(P k^2) of a covariance per particle. ``log_weights (P,)`` are the
+    prior log weights.
+    """
+    C = np.asarray(cov, dtype=float)
+    k = C.shape[0]
+    th = states[:, first : first + k]
+    dx, dy = landmark[0] - states[:, 0], landmark[1] - states[:, 1]
+    r = np.hypot(dx, dy)
+    b = wrap(np.arctan2(dy, dx) - states[:, 2])
+    J = np.array([0, 1, 2, 3, 4, 5 + row])
+    H = np.zeros((states.shape[0], 2, 6))
+    H[:, 0, 0], H[:, 0, 1], H[:, 0, 2], H[:, 0, 4], H[:, 0, 5] = r, b * b * r, 1.0, 1.0, 1.0
+    H[:, 1, 3] = 1.0
+    zhat_r = (th[:, 0] + th[:, 1] * b * b) * r + th[:, 2] + th[:, 4] + th[:, 5 + row]
+    nu = np.column_stack([z[0] - zhat_r, wrap(z[1] - b - th[:, 3])])
+    CJ = C[J][:, J]
+    P = states.shape[0]
+    HC = (H.reshape(2 * P, 6) @ CJ).reshape(P, 2, 6)
+    S = np.einsum("pai,pbi->pab", HC, H) + R  # (P, 2, 2)
+    det = S[:, 0, 0] * S[:, 1, 1] - S[:, 0, 1] * S[:, 1, 0]
+    Sinv = np.stack([S[:, 1, 1], -S[:, 0, 1], -S[:, 1, 0], S[:, 0, 0]], axis=-1).reshape(P, 2, 2)
+    Sinv /= det[:, None, None]
+    step = np.einsum("pab,pb->pa", Sinv, nu)  # S^-1 nu
+    white = np.einsum("pa,pa->p", nu, step)
+    ll_in = -0.5 * (white + np.log(det)) - _LOG_2PI
+    if p_outlier > 0.0:
+        ll = np.logaddexp(ll_in + math.log1p(-p_outlier), math.log(p_outlier * density))
+        gamma = np.exp(ll_in + math.log1p(-p_outlier) - ll)
+    else:
+        ll, gamma = ll_in, np.ones_like(ll_in)
+    step *= gamma[:, None]
+    out = np.array(states)
+    out[:, first : first + k] += np.einsum("pai,pa->pi", H, step) @ C[J]
+    post = log_weights + ll
+    w = np.exp(post - logsumexp(post)) * gamma
+    G = np.einsum("pab,pbj->paj", Sinv, H) * w[:, None, None]  # w gamma S^-1 H
+    A = H.reshape(2 * P, 6).T @ G.reshape(2 * P, 6)  # sum_i w_i gamma_i H_i^T S_i^-1 H_i
+    CJk = C[J]
+    C_new = C - CJk.T @ A @ CJk
+    return ReadingUpdate(ll, out, 0.5 * (C_new + C_new.T), gamma)
+
+
+def propagate_calibration(states, first: int, cov, sensor: SensorCalibration, dt: float):
+    """The calibration of ``calibrated_update`` ``dt`` [s] later: the Gauss-Markov range errors [c_r,
+    e_1..e_M] (components 4 on) decay by a = exp(-dt / tau) in every particle's mean and in the shared
+    covariance, which gains their innovation variances sigma^2 (1 - a^2). Returns (states, cov)."""
+    C = np.array(cov, dtype=float)
+    k = C.shape[0]
+    a = sensor.decay(dt, k - 5)
+    out = np.array(states)
+    out[:, first + 4 : first + k] *= a
+    C[4:, :] *= a[:, None]
+    C[:, 4:] *= a[None, :]
+    C[range(4, k), range(4, k)] += sensor.q(dt, k - 5)
+    return out, C
 
 
 def uniform_states(extent, n: int, rng: np.random.Generator, extra=None) -> np.ndarray:

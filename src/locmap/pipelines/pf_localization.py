@@ -20,39 +20,74 @@ import math
 from dataclasses import replace
 
 import numpy as np
+from scipy.special import logsumexp
 
 from ..data.recording import Recording, Stream
 from ..errors import SettingsError
+from ..estimation.gaussian import Gaussian
 from ..estimation.particles import ParticleSet
-from ..localization.particle import MCL, CalibratedUnicycle, MCLBelief, point_log_likelihood, reading_states
+from ..geometry.angles import wrap
+from ..localization.calibration import SENSOR_LABELS, STATE_LABELS, SensorCalibration
+from ..localization.ekf import command_odometry, fix_noise, start_pose
+from ..localization.particle import (
+    MCL,
+    CalibratedUnicycle,
+    MCLBelief,
+    calibrated_update,
+    point_log_likelihood,
+    propagate_calibration,
+    reading_states,
+)
 from ..models.motion import Unicycle
 from ..models.sensors import RangeBearing
+from . import ekf_localization
 from .base import Pipeline, Result, Setting
 from .odometry import HELD, odometry_stream, walk
 
+_EKF = {setting.name: setting for setting in ekf_localization.SETTINGS}
 SETTINGS = (
     Setting("particles", 1000, "", "initial particle count (and the KLD maximum)"),
     Setting(
         "init",
-        "reading",
+        "fix",
         "",
-        "reading (uniform prior conditioned on the first reading), uniform (over the map's extent) or truth",
+        "fix (the first closed-form fix, as ekf-localization), reading (uniform prior conditioned on the "
+        "first reading), uniform (over the map's extent) or truth",
     ),
+    _EKF["init_window"],
+    _EKF["init_landmarks"],
+    _EKF["alpha"],
     Setting(
-        "alpha", [0.02, 0.002, 0.002, 0.0005], "", "white input noise (a1 rad, a2 rad^2/m, a3 m, a4 m^2/rad)"
+        "calibrate",
+        True,
+        "",
+        "speed/turn-rate scales, speed lost while turning, turn scale in place, a correlated turn-rate error",
     ),
-    Setting("calibrate", True, "", "speed/turn-rate scales and a correlated turn-rate error per particle"),
-    Setting("lag", 0.2, "s", "dead time between a logged (held) command and the drive acting on it"),
+    _EKF["lag"],
     Setting("speed_scale", [0.9, 1.1], "", "speed scale k_v: uniform prior bounds"),
-    Setting("turn_scale", [0.4, 1.2], "", "turn-rate scale k_w: uniform prior bounds"),
-    Setting(
-        "scale_walk", [0.002, 0.01], "1/sqrt(s)", "random-walk density of the speed and turn-rate scales"
-    ),
-    Setting("bias_std", 0.05, "rad/s", "stationary std of the correlated turn-rate error"),
-    Setting("bias_tau", 2.0, "s", "correlation time of the turn-rate error"),
+    Setting("turn_scale", [0.4, 1.2], "", "turn-rate scale k_w while moving: uniform prior bounds"),
+    Setting("slowdown", [0.0, 1.2], "s/rad", "c_v, the speed is (k_v - c_v |omega|) v: uniform prior bounds"),
+    Setting("spin_scale", [0.3, 1.1], "", "turn-rate scale k_s in place: uniform prior bounds"),
+    _EKF["scale_walk"],
+    _EKF["bias_std"],
+    _EKF["bias_tau"],
     Setting("pose_walk", [0.03, 0.01], "m/sqrt(s), rad/sqrt(s)", "pose diffusion (position, heading)"),
-    Setting("range_std", 0.3, "m", "range noise standard deviation"),
-    Setting("bearing_std", 0.03, "rad", "bearing noise standard deviation"),
+    Setting(
+        "calibrate_range",
+        True,
+        "",
+        "range scale, distortion, offset, bearing bias, correlated range errors: marginalized per particle",
+    ),
+    _EKF["range_std"],
+    _EKF["bearing_std"],
+    _EKF["range_scale_std"],
+    _EKF["range_distortion_std"],
+    _EKF["range_offset_std"],
+    _EKF["bearing_bias_std"],
+    _EKF["range_error_std"],
+    _EKF["range_error_tau"],
+    _EKF["range_common_std"],
+    _EKF["range_common_tau"],
     Setting(
         "p_outlier", 0.05, "", "probability that a reading is an outlier (uniform over the sensor's span)"
     ),
@@ -78,9 +113,10 @@ def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> R
     if odo not in ("velocity", "increments"):
         raise SettingsError(f"pf-localization reads velocity or increments odometry, not {odo!r}")
     n = _positive_int(settings["particles"], "particles")
-    calibrate = settings["calibrate"]
-    if not isinstance(calibrate, bool):
-        raise SettingsError(f"calibrate must be true or false, got {calibrate!r}")
+    calibrate, calibrate_range = settings["calibrate"], settings["calibrate_range"]
+    for name, value in (("calibrate", calibrate), ("calibrate_range", calibrate_range)):
+        if not isinstance(value, bool):
+            raise SettingsError(f"{name} must be true or false, got {value!r}")
     lag = _number(settings["lag"], "lag")
     if lag and odo in HELD:
         moved = rec[odo]
@@ -96,47 +132,82 @@ def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> R
         alpha_fast=float(settings["alpha_fast"]),
         inject_ratio=float(settings["inject_ratio"]),
     )
-    scales = [settings["speed_scale"], settings["turn_scale"]] if calibrate else [[1.0, 1.0], [1.0, 1.0]]
-    extra = np.array([*scales, [0.0, 0.0]], dtype=float)
-    if extra.shape != (3, 2) or not np.all(extra[:, 0] <= extra[:, 1]):
-        raise SettingsError("speed_scale and turn_scale must be [low, high] bounds with low <= high")
+    names = ("speed_scale", "turn_scale", "bias", "slowdown", "spin_scale")
+    bounds = [settings[k] for k in names if k != "bias"] if calibrate else [[1, 1], [1, 1], [0, 0], [1, 1]]
+    bounds.insert(2, [0.0, 0.0])
+    extra = np.array(bounds, dtype=float)
+    if extra.shape != (5, 2) or not np.all(extra[:, 0] <= extra[:, 1]):
+        raise SettingsError(
+            "speed_scale, turn_scale, slowdown, spin_scale must be [low, high] with low <= high"
+        )
+    sensor = _sensor(settings) if calibrate_range else None
+    sensor_cov = None
+    if sensor is not None:
+        mean0, var0 = sensor.prior(len(lm))
+        extra = np.vstack([extra, np.column_stack([mean0, mean0])])
+        sensor_cov = np.diag(var0)
     bias_std = _number(settings["bias_std"], "bias_std") if calibrate else 0.0
     walk_std = tuple(float(v) for v in settings["scale_walk"]) if calibrate else (0.0, 0.0)
     pose_walk = tuple(float(v) for v in settings["pose_walk"])
-    belief = _initial(rec, mcl, n, settings["init"], extra, rng)
     model = CalibratedUnicycle(bias_tau=float(settings["bias_tau"]))
     base = Unicycle()
-    sensor = RangeBearing()
     alpha = settings["alpha"]
-    R = np.diag([float(settings["range_std"]) ** 2, float(settings["bearing_std"]) ** 2])
+    R = np.diag(
+        [_number(settings["range_std"], "range_std"), _number(settings["bearing_std"], "bearing_std")]
+    )
+    R = R * R
+    R_first = R if sensor is None else R + np.diag([var0[4] + (sensor.range_error_std) ** 2, var0[3]])
+    R_fix = fix_noise(R_first[0, 0], R_first[1, 1])
+    t0, belief = _initial(rec, mcl, n, settings, extra, R_fix, rng)
     p_out = float(settings["p_outlier"])
     density = 1.0 / (float(settings["max_range"]) * 2.0 * math.pi)
     merge_dt = float(settings["merge_dt"])
     stream = rec["landmarks"]
     ts, means, covs, sizes = [], [], [], []
-    counters = {"measurements": 0, "unknown_ids": 0, "updates": 0, "resamplings": 0, "motion_steps": 0}
+    counters = {
+        "measurements": 0,
+        "used": 0,
+        "outliers": 0,
+        "unknown_ids": 0,
+        "updates": 0,
+        "resamplings": 0,
+        "motion_steps": 0,
+    }
     u_sum, U_sum, t_start, t_last = np.zeros(2), np.zeros((2, 2)), None, None
+    walked = np.zeros(2)  # time [s] and time active since the slow noises last acted
+    t_sensor = None
 
     def record(t: float, b: MCLBelief) -> None:
+        mean, cov = b.pose()
         ts.append(t)
-        means.append(b.mean()[:3])
-        covs.append(b.cov()[:3, :3])
+        means.append(mean)
+        covs.append(cov)
         sizes.append(b.particles.size)
 
-    def flush(b: MCLBelief | None) -> MCLBelief | None:
-        nonlocal u_sum, U_sum, t_start
-        if t_start is None or b is None:
-            u_sum, U_sum, t_start = np.zeros(2), np.zeros((2, 2)), None
-            return b
-        dt = t_last - t_start
-        U = model.noise(u_sum, U_sum, dt, walk_std, bias_std, pose_walk)
-        b = mcl.predict(b, model, np.array([*u_sum, dt, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]), U, rng)
-        counters["motion_steps"] += 1
-        record(t_last, b)
+    def flush(b: MCLBelief | None, measuring: bool = False) -> MCLBelief | None:
+        """Move by the merged steps; the slow noises act before a measurement and at least every
+        ``DIFFUSE_DT``."""
+        nonlocal u_sum, U_sum, t_start, walked
+        if b is not None and t_start is not None:
+            dt = t_last - t_start
+            motion = model.step(u_sum, dt)
+            b = mcl.predict(b, motion, np.array([*u_sum, 0.0]), motion.noise(U_sum, bias_std), rng)
+            walked += np.array([dt, dt * motion.active])
+            counters["motion_steps"] += 1
+        if b is not None and walked[0] > 0 and (measuring or walked[0] >= DIFFUSE_DT):
+            states = model.diffuse(b.particles.states, *walked, walk_std, pose_walk, rng)
+            b = replace(b, particles=ParticleSet(states, b.particles.log_weights))
+            walked = np.zeros(2)
+        if b is not None and t_start is not None:
+            record(t_last, b)
         u_sum, U_sum, t_start = np.zeros(2), np.zeros((2, 2)), None
         return b
 
+    if belief is not None:
+        record(t0, belief)
     for step in progress(walk(rec, odo, ("landmarks",)), desc="pf-localization"):
+        if step.t <= t0:  # before the start: the readings of a first fix are in it
+            continue
         if step.u is not None:
             u = step.u * step.dt if odo in HELD else step.u
             if t_start is not None and step.t - t_start > merge_dt:
@@ -154,16 +225,34 @@ def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> R
         known = rows >= 0
         if not np.any(known):
             continue
-        belief = flush(belief)
+        belief = flush(belief, measuring=True)
         if belief is None:  # init=reading: the particles come from the first known reading
             first = np.flatnonzero(known)[0]
-            states = reading_states(lm.xy[rows[first], :2], z[first], R, n, rng, extra)
+            states = reading_states(lm.xy[rows[first], :2], z[first], R_first, n, rng, extra)
             belief = MCLBelief(ParticleSet.uniform(states))
             record(step.t, belief)
+            t_sensor = step.t
             continue
-        ll = point_log_likelihood(
-            belief.particles.states, sensor, lm.xy[rows[known], :2], z[known], R, p_out, density
-        )
+        if sensor is None:
+            ll = point_log_likelihood(
+                belief.particles.states, RangeBearing(), lm.xy[rows[known], :2], z[known], R, p_out, density
+            )
+            counters["used"] += int(np.sum(known))
+        else:
+            p = belief.particles
+            states, sensor_cov = propagate_calibration(
+                p.states, _FIRST, sensor_cov, sensor, step.t - (step.t if t_sensor is None else t_sensor)
+            )
+            t_sensor = step.t
+            lw, ll = p.log_weights, np.zeros(p.size)
+            for j in np.flatnonzero(known):
+                out = calibrated_update(
+                    states, _FIRST, sensor_cov, lm.xy[rows[j], :2], rows[j], z[j], R, lw + ll, p_out, density
+                )
+                states, sensor_cov, ll = out.states, out.cov, ll + out.log_likelihood
+                inlier = float(np.exp(lw + ll - logsumexp(lw + ll)) @ out.inlier) >= 0.5
+                counters["used" if inlier else "outliers"] += 1
+            belief = replace(belief, particles=ParticleSet(states, p.log_weights))
         belief, _ = mcl.update(belief, ll, int(np.sum(known)))
         counters["updates"] += 1
         record(step.t, belief)  # the weighted posterior: resampling adds only sampling noise
@@ -175,10 +264,15 @@ def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> R
     sizes = np.asarray(sizes)
     counters["particles_min"] = int(sizes.min())
     counters["particles_max"] = int(sizes.max())
-    final = belief.mean()
     extra_metrics = {"particles_mean": float(sizes.mean()), **_convergence(rec, ts, means)}
+    final = belief.particles.weights @ belief.particles.states
     if calibrate:
-        extra_metrics.update({"final_k_v": float(final[3]), "final_k_w": float(final[4])})
+        labels = STATE_LABELS[3:] + (SENSOR_LABELS[:4] if sensor is not None else ())
+        extra_metrics.update({f"final_{k}": float(final[3 + i]) for i, k in enumerate(labels)})
+    elif sensor is not None:
+        extra_metrics.update(
+            {f"final_{k}": float(final[_FIRST + i]) for i, k in enumerate(SENSOR_LABELS[:4])}
+        )
     return Result(
         np.asarray(ts),
         np.asarray(means),
@@ -188,20 +282,72 @@ def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> R
     )
 
 
-def _initial(rec: Recording, mcl: MCL, n: int, init, extra, rng) -> MCLBelief | None:
-    """The initial belief; None for ``reading`` (drawn at the first known reading)."""
+DIFFUSE_DT = 1.0  # s: the scales' walks and the pose diffusion act at least this often
+_FIRST = len(STATE_LABELS)  # the sensor calibration's means follow the pose and command calibration
+
+
+def _sensor(settings: dict) -> SensorCalibration:
+    """The range-bearing calibration of the settings (``locmap.localization.calibration``)."""
+    keys = (
+        "range_scale_std",
+        "range_distortion_std",
+        "range_offset_std",
+        "bearing_bias_std",
+        "range_error_std",
+        "range_error_tau",
+        "range_common_std",
+        "range_common_tau",
+    )
+    values = [_number(settings[k], k) for k in keys]
+    if not values[5] > 0 or not values[7] > 0:
+        raise SettingsError("range_error_tau and range_common_tau must be positive")
+    return SensorCalibration(*values)
+
+
+def _initial(rec: Recording, mcl: MCL, n: int, settings, extra, R_fix, rng) -> tuple[float, MCLBelief | None]:
+    """(start time, initial belief); the belief is None for ``reading`` (drawn at the first known reading)."""
+    init, t_begin = settings["init"], float(rec.span[0]) - 1.0
     if init == "reading":
-        return None
+        return t_begin, None
     if init == "uniform":
-        return mcl.uniform(n, rng, extra)
-    if init == "truth":
-        if rec.groundtruth is None:
-            raise SettingsError("init=truth needs ground truth in the recording")
-        x0 = rec.groundtruth.planar[0]
-        pose = x0 + rng.standard_normal((n, 3)) * np.array([0.05, 0.05, 0.02])
-        states = np.column_stack([pose, rng.uniform(extra[:, 0], extra[:, 1], (n, len(extra)))])
-        return MCLBelief(ParticleSet.uniform(states))
-    raise SettingsError(f"init must be 'reading', 'uniform' or 'truth', got {init!r}")
+        return t_begin, mcl.uniform(n, rng, extra)
+    if init not in ("fix", "truth"):
+        raise SettingsError(f"init must be 'fix', 'reading', 'uniform' or 'truth', got {init!r}")
+    if init == "truth" and rec.groundtruth is None:
+        raise SettingsError("init=truth needs ground truth in the recording")
+    if init == "fix" and "velocity" not in rec:
+        raise SettingsError(f"init=fix needs velocity commands, and {rec.name!r} has none: use init=reading")
+    t0, pose = _start(rec, settings, R_fix)
+    L = np.linalg.cholesky(pose.cov + 1e-12 * np.eye(3))
+    states = pose.mean + rng.standard_normal((n, 3)) @ L.T
+    states[:, 2] = wrap(states[:, 2])
+    states = np.column_stack([states, rng.uniform(extra[:, 0], extra[:, 1], (n, len(extra)))])
+    return t0, MCLBelief(ParticleSet.uniform(states))
+
+
+def _start(rec: Recording, settings, R_fix) -> tuple[float, Gaussian]:
+    """The first closed-form fix of ``ekf-localization`` (its start), or the truth's first pose."""
+    if settings["init"] == "truth":
+        t0 = float(max(rec.span[0], rec.groundtruth.t[0]))
+        pose = rec.groundtruth.interpolate(np.array([t0])).planar[0]
+        return t0, Gaussian(pose, np.diag([0.05, 0.05, 0.02]) ** 2)
+    window, count = _number(settings["init_window"], "init_window"), settings["init_landmarks"]
+    if not isinstance(count, int) or count < 2:
+        raise SettingsError(f"init_landmarks must be an integer >= 2, got {count!r}")
+    stream = rec["landmarks"]
+    t = stream.t if stream.offsets is None else np.repeat(stream.t, np.diff(stream.offsets))
+    ids = np.asarray(stream["id"], dtype=np.int64)
+    z = np.column_stack([np.asarray(stream["range"], float), np.asarray(stream["bearing"], float)])
+    cmd = rec["velocity"]
+    dr = command_odometry(cmd.t, cmd["v"], cmd["omega"], t)
+    lm = rec.landmarks
+    start = start_pose(t, ids, z, lm.ids, lm.xy[:, :2], R_fix, window, count, dr)
+    if start is None:
+        raise SettingsError(
+            f"recording {rec.name!r}: no {window} s window with readings of {count} landmarks for a first "
+            "fix (use init=reading or init=uniform)"
+        )
+    return start
 
 
 def _extent(rec: Recording, margin: float) -> tuple[float, float, float, float]:
