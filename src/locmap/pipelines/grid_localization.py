@@ -18,6 +18,7 @@ import numpy as np
 from ..data.recording import Recording, Stream
 from ..errors import SettingsError
 from ..estimation.histogram import HistogramFilter
+from ..localization.calibration import SPIN_SPEED
 from ..localization.grid import cell_poses, pose_grid, predict_motion
 from ..localization.particle import point_log_likelihood
 from ..models.sensors import RangeBearing
@@ -28,7 +29,17 @@ SETTINGS = (
     Setting("resolution", 0.2, "m", "cell size in x and y"),
     Setting("headings", 24, "", "heading cells over the circle"),
     Setting("margin", 1.0, "m", "margin around the landmarks' bounding box"),
-    Setting("range_std", 0.2, "m", "range noise standard deviation"),
+    Setting(
+        "range_model",
+        [1.035, -0.47],
+        "-, 1/rad^2",
+        "the camera's range is (s + d bearing^2) times the true one: [s, d]",
+    ),
+    Setting("range_std", 0.025, "m", "white range noise standard deviation (after the range model)"),
+    Setting("range_error_std", 0.03, "m", "stationary std of each landmark's correlated range error"),
+    Setting("range_error_tau", 10.0, "s", "correlation time of a landmark's range error"),
+    Setting("range_common_std", 0.03, "m", "stationary std of the range error common to all landmarks"),
+    Setting("range_common_tau", 3.0, "s", "correlation time of the common range error"),
     Setting("bearing_std", 0.05, "rad", "bearing noise standard deviation"),
     Setting("p_outlier", 0.05, "", "probability that a reading is an outlier"),
     Setting("max_range", 10.0, "m", "the sensor's range span for the outlier density"),
@@ -37,6 +48,15 @@ SETTINGS = (
     ),
     Setting("drift", [0.05, 0.05], "m/sqrt(s), rad/sqrt(s)", "position and heading diffusion with time"),
     Setting("lag", 0.2, "s", "dead time between a logged (held) command and the drive acting on it"),
+    Setting(
+        "turn_scale",
+        [0.85, 0.6],
+        "",
+        "true/commanded turn rate of a held command while driving and when turning in place",
+    ),
+    Setting(
+        "slowdown", 0.8, "s/rad", "a held command's speed is (1 - slowdown |omega|) times the commanded one"
+    ),
     Setting("merge_dt", 0.5, "s", "apply motion at least this often (and before every update)"),
 )
 
@@ -63,9 +83,12 @@ def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> R
     in_cell = np.diag(grid.resolution**2 / 12.0)
     sensor = RangeBearing()
     res_theta = grid.resolution[2]
-    R = np.diag(
-        [s["range_std"] ** 2 + s["resolution"] ** 2 / 6.0, s["bearing_std"] ** 2 + res_theta**2 / 12.0]
-    )
+    white_r = s["range_std"] ** 2 + s["resolution"] ** 2 / 6.0
+    var_b = s["bearing_std"] ** 2 + res_theta**2 / 12.0
+    scale, distortion = s["range_model"]
+    k_move, k_spin = s["turn_scale"]
+    last_seen: dict[int, float] = {}
+    last_reading = None
     density = 1.0 / (s["max_range"] * 2.0 * math.pi)
     k_xy, k_th = s["motion_noise"]
     q_xy, q_th = s["drift"]
@@ -94,7 +117,7 @@ def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> R
     t_last = None
     for step in progress(walk(rec, odo, ("landmarks",)), desc="grid-localization"):
         if step.u is not None:
-            u = step.u * step.dt if odo in HELD else step.u
+            u = _actual(step.u, step.dt, k_move, k_spin, s["slowdown"]) if odo in HELD else step.u
             if t_start is None:
                 t_start = step.t - step.dt
             ds, dth = ds + u[0], dth + u[1]
@@ -114,7 +137,15 @@ def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> R
         if not np.any(known):
             continue
         flush()
-        ll = point_log_likelihood(poses, sensor, xy[rows[known]], z[known], R, s["p_outlier"], density)
+        common = _correlated(s["range_common_std"], step.t, last_reading, s["range_common_tau"])
+        ll = 0.0
+        for j, (r, b) in zip(rows[known].tolist(), z[known].tolist(), strict=True):
+            own = _correlated(s["range_error_std"], step.t, last_seen.get(j), s["range_error_tau"])
+            R = np.diag([white_r + common + own, var_b])
+            zj = np.array([[r / (scale + distortion * b * b), b]])
+            ll = ll + point_log_likelihood(poses, sensor, xy[j : j + 1], zj, R, s["p_outlier"], density)
+            last_seen[j] = step.t
+        last_reading = step.t
         hf = hf.update(np.exp(ll - ll.max()).reshape(grid.shape))
         counters["updates"] += 1
         record(step.t)
@@ -127,22 +158,54 @@ def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> R
     return Result(np.asarray(ts), np.asarray(means), np.asarray(covs), counters=counters)
 
 
+def _actual(command, dt: float, k_move: float, k_spin: float, slowdown: float) -> np.ndarray:
+    """The increments [ds, dtheta] [m, rad] a held command [v, omega] drives in ``dt``: the speed times
+    (1 - slowdown |omega|) (not below 0), the turn rate times ``k_move``, or ``k_spin`` in place."""
+    v, w = float(command[0]), float(command[1])
+    k = k_move if abs(v) > SPIN_SPEED else k_spin
+    return np.array([max(0.0, 1.0 - slowdown * abs(w)) * v * dt, k * w * dt])
+
+
+def _correlated(std: float, t: float, previous: float | None, tau: float) -> float:
+    """The variance a reading at ``t`` adds for an error of stationary ``std`` correlated by
+    rho = exp(-dt / tau) with the reading at ``previous``: std^2 (1 + rho) / (1 - rho), the variance per
+    reading that gives a stationary state the information of the correlated sequence (a first-order
+    Gauss-Markov error; the first reading: std^2). dt is at least 1 ms, the log's time resolution."""
+    if previous is None or std == 0.0:
+        return std * std
+    rho = math.exp(-max(t - previous, 1e-3) / tau)
+    return std * std * (1.0 + rho) / (1.0 - rho)
+
+
 def _checked(settings: dict) -> dict:
     s = dict(settings)
-    for key in ("resolution", "range_std", "bearing_std", "max_range", "merge_dt"):
+    for key in (
+        "resolution",
+        "range_std",
+        "bearing_std",
+        "max_range",
+        "merge_dt",
+        "range_error_tau",
+        "range_common_tau",
+    ):
         if not _number(s[key]) or not s[key] > 0:
             raise SettingsError(f"{key} must be a positive number, got {s[key]!r}")
-    for key in ("margin", "lag"):
+    for key in ("margin", "lag", "range_error_std", "range_common_std", "slowdown"):
         if not _number(s[key]) or s[key] < 0:
             raise SettingsError(f"{key} must be a non-negative number, got {s[key]!r}")
     if not isinstance(s["headings"], int) or isinstance(s["headings"], bool) or s["headings"] < 4:
         raise SettingsError(f"headings must be an integer >= 4, got {s['headings']!r}")
     if not _number(s["p_outlier"]) or not 0 <= s["p_outlier"] < 1:
         raise SettingsError(f"p_outlier must lie in [0, 1), got {s['p_outlier']!r}")
-    for key in ("motion_noise", "drift"):
+    for key in ("motion_noise", "drift", "turn_scale"):
         v = s[key]
         if not (isinstance(v, list) and len(v) == 2 and all(_number(a) and a >= 0 for a in v)):
             raise SettingsError(f"{key} must be a list of 2 non-negative numbers, got {v!r}")
+    v = s["range_model"]
+    if not (
+        isinstance(v, list) and len(v) == 2 and all(_number(a) for a in v) and v[0] > 0 and v[0] + v[1] > 0
+    ):
+        raise SettingsError(f"range_model must be [s, d] with s > 0 and s + d > 0, got {v!r}")
     return s
 
 
