@@ -2,7 +2,9 @@
 
 Analysis only (ground truth is used here, never in a filter). Per robot: range error ``z_r - r_true``
 regressed on the true range (offset, scale), its spread after the fit, the spread of the per-landmark medians;
-the bearing bias and spread; the correlation of two errors of one landmark against the time between them;
+the bearing bias and spread; the correlation of two errors of one landmark against the time between them; the
+residual after fitting the range offset, scale and distortion, and how it grows with the time between two
+readings of a landmark (half structure function: its white part at short lags);
 the lag of the true speed and turn rate behind the commanded ones (the shift maximizing their correlation),
 the true/commanded scale at that lag, and how the integrated command errors grow with the window length.
 Run: ``python evidence/localization_errors.py``.
@@ -105,6 +107,14 @@ def main() -> None:
             cells.append(f"{lo}-{hi} s: {np.corrcoef(ra, rb)[0, 1]:.2f} ({np.corrcoef(ba, bb)[0, 1]:.2f})")
         print(f"{rec.metadata['robot']:>5}  " + " | ".join(cells))
     print()
+    print("range residual after fitting offset, scale and distortion (e = o + (s-1) r + d r b^2, Vicon b):")
+    print("its std, the spread of the landmarks' mean residuals, and the half structure function")
+    print("sqrt(E[(e(t+T) - e(t))^2] / 2) of one landmark's residual (its white part at small T) [m];")
+    print("bearing: the same of the raw bearing error [rad]")
+    for rec in recs:
+        cells = structure(rec)
+        print(f"{rec.metadata['robot']:>5}  " + cells)
+    print()
     print(
         "commands vs truth (0.02 s grid): the lag maximizing the correlation of the true and commanded rate,"
     )
@@ -134,6 +144,47 @@ def main() -> None:
             sd = [np.std(x - (x @ c / (c @ c)) * c) for x, c in zip(d_true, d_cmd, strict=True)]
             cells.append(f"T={T:g}: {sd[0]:.3f} {sd[1]:.3f}")
         print(f"{rec.metadata['robot']:>5}  " + " | ".join(cells))
+
+
+LAGS = (0.15, 0.3, 1.2, 5.0, 20.0, 80.0)  # s: upper edges of the lag bins (from the previous edge)
+
+
+def structure(rec) -> str:
+    """The fitted range residual's std, landmark-mean spread, and half structure functions (see main)."""
+    t, ids, r, rt, eb = readings(rec)
+    gt = rec.groundtruth
+    rows = {int(i): k for k, i in enumerate(rec.landmarks.ids.tolist())}
+    pose = gt.interpolate(t).planar
+    d = rec.landmarks.xy[[rows[int(i)] for i in ids], :2] - pose[:, :2]
+    b = wrap(np.arctan2(d[:, 1], d[:, 0]) - pose[:, 2])
+    e = r - rt
+    ok = np.abs(e - np.median(e)) < 5 * _mad(e)
+    A = np.column_stack([np.ones(len(rt)), rt, rt * b**2])
+    coef, *_ = np.linalg.lstsq(A[ok], e[ok], rcond=None)
+    res = e - A @ coef
+    ok &= np.abs(res) < 5 * _mad(res[ok])
+    okb = ok & (np.abs(eb) < 0.3)
+    spread = np.std([np.mean(res[ok & (ids == i)]) for i in np.unique(ids) if np.sum(ok & (ids == i)) > 20])
+    half_r, half_b = _half_structure(t, ids, res, ok), _half_structure(t, ids, eb, okb)
+    cells = f"fit d={coef[2]:+.3f} std {np.std(res[ok]):.3f} landmark spread {spread:.3f} | T<=" + " ".join(
+        f"{T:g}:{v:.3f}" for T, v in zip(LAGS, half_r, strict=True)
+    )
+    return cells + " | bearing " + " ".join(f"{v:.4f}" for v in half_b)
+
+
+def _half_structure(t, ids, e, ok) -> list[float]:
+    """sqrt(mean (e_a - e_b)^2 / 2) over pairs of one landmark's errors in each lag bin of ``LAGS``."""
+    edges = (0.0, *LAGS)
+    sums, counts = np.zeros(len(LAGS)), np.zeros(len(LAGS))
+    for i in np.unique(ids):
+        m = np.flatnonzero((ids == i) & ok)
+        gap = t[m][:, None] - t[m][None, :]
+        diff = e[m][:, None] - e[m][None, :]
+        for k in range(len(LAGS)):
+            sel = (gap > edges[k]) & (gap <= edges[k + 1])
+            sums[k] += float(np.sum(diff[sel] ** 2))
+            counts[k] += int(np.sum(sel))
+    return [float(np.sqrt(s / c / 2)) if c else float("nan") for s, c in zip(sums, counts, strict=True)]
 
 
 def _window(rate, start, n):
