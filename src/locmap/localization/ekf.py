@@ -59,26 +59,32 @@ def pose_from_landmarks(landmarks, z, R) -> Gaussian:
     if lm.shape[0] < 2 or np.max(np.ptp(lm, axis=0)) < 1e-9:
         raise GeometryError("a pose from landmarks needs at least two distinct landmarks")
     pose = _procrustes(lm[None], z[None])[0]
-    sensor = RangeBearing()
     W = np.linalg.inv(np.broadcast_to(R, (lm.shape[0], 2, 2)))
-    for _ in range(_GN_ITERATIONS):
-        H, _ = sensor.jacobians(pose, lm)
-        info = np.einsum("kji,kjl,klm->im", H, W, H)
-        e = sensor.residual(z, sensor.h(pose, lm))
-        try:
-            step = np.linalg.solve(info, np.einsum("kji,kjl,kl->i", H, W, e))
-        except np.linalg.LinAlgError:
-            raise GeometryError("the landmark geometry does not determine the pose") from None
-        pose = wrap_heading(pose + step)
-        if np.max(np.abs(step)) < 1e-9:
-            break
-    H, _ = sensor.jacobians(pose, lm)
-    info = np.einsum("kji,kjl,klm->im", H, W, H)
     try:
-        P = np.linalg.inv(info)
+        for _ in range(_GN_ITERATIONS):
+            info, grad = _normal_equations(pose, lm, z, W)
+            step = np.linalg.solve(info, grad)
+            pose = wrap_heading(pose + step)
+            if np.max(np.abs(step)) < 1e-9:
+                break
+        P = np.linalg.inv(_normal_equations(pose, lm, z, W)[0])
     except np.linalg.LinAlgError:
         raise GeometryError("the landmark geometry does not determine the pose") from None
     return Gaussian(pose, 0.5 * (P + P.T))
+
+
+def _normal_equations(pose, lm, z, W) -> tuple[np.ndarray, np.ndarray]:
+    """(sum H_i^T W_i H_i (3, 3), sum H_i^T W_i e_i (3,)) of range-bearing readings ``z`` (k, 2) of ``lm``
+    (k, 2) at ``pose``, e_i the wrapped residual and H_i the Jacobian of [r, atan2(dy, dx) - theta]."""
+    dx, dy = lm[:, 0] - pose[0], lm[:, 1] - pose[1]
+    q = dx * dx + dy * dy
+    r = np.sqrt(q)
+    H = np.zeros((lm.shape[0], 2, 3))
+    H[:, 0, 0], H[:, 0, 1] = -dx / r, -dy / r
+    H[:, 1, 0], H[:, 1, 1], H[:, 1, 2] = dy / q, -dx / q, -1.0
+    e = np.column_stack([z[:, 0] - r, wrap(z[:, 1] - np.arctan2(dy, dx) + pose[2])])
+    WH = W @ H
+    return np.einsum("kji,kjl->il", H, WH), np.einsum("kji,kj->i", WH, e)
 
 
 _GN_ITERATIONS = 10
