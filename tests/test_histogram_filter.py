@@ -194,3 +194,22 @@ def test_separable_kernel_equals_its_full_outer_product():
 def test_bad_inputs_raise(make, match):
     with pytest.raises(InputError, match=match):
         make()
+
+
+def test_gaussian_kernel_keeps_the_variance_of_a_blur_narrower_than_a_cell():
+    """Sampled at the cell offsets, N(0, (0.2 cell)^2) would be one tap (variance 1e-6 of the asked one);
+    the kernel keeps std^2 exactly, so 50 such blurs spread a point mass as one blur of sqrt(50) std."""
+    grid = Grid([0.0], [0.2], (201,))
+    for std in (0.01, 0.04, 0.1, 0.19, 0.3, 0.6):
+        (k,) = gaussian_kernel(grid, [std])
+        offsets = (np.arange(len(k)) - len(k) // 2) * 0.2
+        assert k.sum() == pytest.approx(1.0, abs=1e-15) and np.all(k >= 0.0)
+        assert k @ offsets == pytest.approx(0.0, abs=1e-15)
+        assert k @ offsets**2 == pytest.approx(std**2, rel=1e-12)
+    belief = np.zeros(201)
+    belief[100] = 1.0
+    f = HistogramFilter(grid, belief)
+    (k,) = gaussian_kernel(grid, [0.04])
+    for _ in range(50):
+        f = f.predict([0.0], [k])
+    assert f.cov()[0, 0] == pytest.approx(50 * 0.04**2, rel=1e-9)

@@ -87,10 +87,15 @@ class Grid:
 
 
 def gaussian_kernel(grid: Grid, std) -> tuple[np.ndarray, ...]:
-    """A separable noise kernel: per axis, N(0, std^2) sampled at the cell offsets out to 4 sigma, normalized.
+    """A separable noise kernel: per axis, N(0, std^2) sampled at the cell offsets out to 4 sigma, normalized,
+    with the variance std^2 kept exactly.
 
-    ``std (d,)`` in state units; an axis with std 0 gets no spread. Returns d odd-sized 1-D kernels, the form
-    ``HistogramFilter.predict`` convolves axis by axis (``np.multiply.outer`` of them is the full kernel).
+    ``std (d,)`` in state units; an axis with std 0 gets no spread. Sampling loses variance where std is
+    below about a cell (the samples at +-1 cell are then tiny: 1e-6 of the centre at std = 0.2 cells): the
+    mass missing from the variance moves from the centre tap to the two neighbours, so that a series of
+    small blurs (a motion applied often) spreads the belief as their summed variance says. Returns d
+    odd-sized 1-D kernels, the form ``HistogramFilter.predict`` convolves axis by axis (``np.multiply.outer``
+    of them is the full kernel).
     """
     std = as_vector(np.atleast_1d(std), "std", grid.ndim)
     if np.any(std < 0.0):
@@ -98,10 +103,20 @@ def gaussian_kernel(grid: Grid, std) -> tuple[np.ndarray, ...]:
     axes = []
     for a in range(grid.ndim):
         s = std[a] / grid.resolution[a]
+        if not s > 0:
+            axes.append(np.ones(1))
+            continue
         half = int(np.ceil(4.0 * s))
         k = np.arange(-half, half + 1)
-        g = np.exp(-0.5 * (k / s) ** 2) if s > 0 else np.ones(1)
-        axes.append(g / g.sum())
+        g = np.exp(-0.5 * (k / s) ** 2)
+        g /= g.sum()
+        missing = s * s - g @ (k * k)
+        if missing > 0.0:
+            move = min(missing, g[half])
+            g[half] -= move
+            g[half - 1] += 0.5 * move
+            g[half + 1] += 0.5 * move
+        axes.append(g)
     return tuple(axes)
 
 
