@@ -5,7 +5,8 @@ chi-square validation test (a reading whose NIS exceeds the gate is discarded), 
 (12.24)-(12.30). The state starts with the planar pose ``[x, y, theta]`` (world frame, m and rad); further
 states (e.g. the command calibration of ``locmap.localization.calibration``) follow it. ``LandmarkLocalizer``
 holds the belief and records it at estimate epochs, with what an RTS smoother needs; ``smooth`` runs the
-smoother over a finished run. ``pose_from_landmarks`` gives the first fix from range-bearing readings.
+smoother over a finished run. ``pose_from_landmarks`` gives a fix from range-bearing readings and
+``first_fix`` the first consistent one of a stream, by consensus (robust to outliers).
 """
 
 from __future__ import annotations
@@ -497,10 +498,12 @@ class CalibratedLocalizer:
     the pose, the command calibration (``CommandCalibration``), the range-bearing sensor's scale, distortion,
     offset and bearing bias, and the range errors common to all landmarks and of each landmark
     (``SensorCalibration``). ``estimator="ekf"`` runs the EKF (12.24)-(12.30) in place with the Jacobians'
-    sparsity (only the first eight states move with the robot, a reading touches nine states); ``"ukf"`` the
-    unscented filter of ``locmap.estimation.ukf`` on the same
-    models (``AugmentedStep``, ``CalibratedReading``). ``alpha`` is the unicycle input noise of the commanded
-    increments (``Unicycle.input_noise``), ``R`` (2, 2) the white part of the reading noise, ``gate`` the
+    sparsity (only the first eight states move with the robot, a reading touches nine states); ``"ukf"`` an
+    unscented filter on the same models (``AugmentedStep``, ``CalibratedReading``) whose sigma points
+    (``locmap.estimation.ukf.sigma_points``) span only the states a step or a reading depends on nonlinearly,
+    at sqrt(3) standard deviations, the others following by regression (``_ukf_predict``, ``_ukf_update``).
+    ``alpha`` is the unicycle input noise of the commanded increments (``Unicycle.input_noise``), ``R``
+    (2, 2) the white part of the reading noise, ``gate`` the
     chi-square probability of the NIS test (None: none). ``track_jacobians`` keeps the motion Jacobians for
     ``smooth`` (and records the full covariances; without it only the pose block (3, 3)); ``iterations`` > 1
     iterates the EKF update (IEKF); ``run()`` returns the record as ``LandmarkLocalizer.run`` does.
