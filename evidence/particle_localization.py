@@ -5,7 +5,8 @@ time until the estimate stays within 0.5 m of the truth, the final speed and tur
 particle count asked for; grid-localization on the same robots; range-only on Plaza1 with the EKF and the
 particle filter, and the uncalibrated EKF started at the true pose for comparison.
 
-Run: ``python evidence/particle_localization.py [--particles 1000 100000] [--jobs 2] [--only pf|grid|range]``
+Run: ``python evidence/particle_localization.py [--particles 1000 100000] [--jobs 2] [--only pf|grid|range]
+[--robots 1 2 3 4 5] [--init fix|reading|uniform]``; pf rows are printed as they finish, tables at the end.
 """
 
 from __future__ import annotations
@@ -32,7 +33,13 @@ def run_one(job: tuple[str, str, int | None, dict]) -> dict:
     t = time.perf_counter()
     res = pipeline.run(rec, pipeline.resolve(overrides), np.random.default_rng(0), lambda it, **k: it)
     m, _ = score(res, rec.groundtruth)
-    return {**m, **res.extra_metrics, "runtime_s": time.perf_counter() - t, "robot": robot}
+    return {
+        **m,
+        **res.extra_metrics,
+        "counters": dict(res.counters),
+        "runtime_s": time.perf_counter() - t,
+        "robot": robot,
+    }
 
 
 def table(title: str, header: str, rows: list[str]) -> None:
@@ -46,11 +53,16 @@ def main() -> None:
     parser.add_argument("--particles", type=int, nargs="+", default=[1000])
     parser.add_argument("--jobs", type=int, default=2)
     parser.add_argument("--only", choices=("pf", "grid", "range"), default=None)
+    parser.add_argument("--robots", type=int, nargs="+", default=[1, 2, 3, 4, 5])
+    parser.add_argument("--init", choices=("fix", "reading", "uniform"), default="fix")
     args = parser.parse_args()
-    robots = [1, 2, 3, 4, 5]
+    robots = args.robots
     jobs = []
     if args.only in (None, "pf"):
-        jobs += [("pf-localization", "mrclam7", r, {"particles": n}) for n in args.particles for r in robots]
+        pf = {"init": args.init}
+        jobs += [
+            ("pf-localization", "mrclam7", r, {**pf, "particles": n}) for n in args.particles for r in robots
+        ]
     if args.only in (None, "grid"):
         jobs += [("grid-localization", "mrclam7", r, {}) for r in robots]
     if args.only in (None, "range"):
@@ -60,21 +72,21 @@ def main() -> None:
             ("range-only", "plaza1", None, {"filter": "pf"}),
             ("range-only", "plaza1", None, {**uncalibrated, "gate": 1.0}),
         ]
+    results = []
     with ProcessPoolExecutor(args.jobs) as pool:
-        results = list(pool.map(run_one, jobs))
+        for job, m in zip(jobs, pool.map(run_one, jobs), strict=True):
+            if job[0] == "pf-localization":
+                print(f"done: particles={job[3]['particles']} {_pf_row(m)}", flush=True)
+            results.append(m)
     by = list(zip(jobs, results, strict=True))
     for n in args.particles if args.only in (None, "pf") else []:
         sel = [m for (name, _, _, o), m in by if name == "pf-localization" and o["particles"] == n]
-        rows = [
-            f"{m['robot']:>5}  {m['ate_rmse_m']:.3f}   {m['heading_rmse_rad']:.3f}     {m['nees_mean']:7.1f} "
-            f"{_fmt(m.get('converged_after_s'))}  {m.get('final_k_v', float('nan')):.3f}  "
-            f"{m.get('final_k_w', float('nan')):.3f}  {m['runtime_s']:6.0f}"
-            for m in sel
-        ]
+        rows = [_pf_row(m) for m in sel]
         rows.append(_means(sel))
         table(
-            f"pf-localization on mrclam7, {n} particles, default settings (init from the first reading)",
-            "robot  rmse_m  heading_rad  nees_mean  stays<0.5m_after_s  k_v    k_w    runtime_s",
+            f"pf-localization on mrclam7, {n} particles, init={args.init}, default settings",
+            "robot  rmse_m  heading_rad  nees_mean  used  outliers  stays<0.5m_after_s  k_v     k_w     "
+            "c_v     k_s     d_r     runtime_s",
             rows,
         )
     sel = [m for (name, *_), m in by if name == "grid-localization"]
@@ -104,6 +116,16 @@ def main() -> None:
         )
 
 
+def _pf_row(m: dict) -> str:
+    c = m.get("counters", {})
+    cal = "  ".join(f"{m.get('final_' + k, float('nan')):+.3f}" for k in ("k_v", "k_w", "c_v", "k_s", "d_r"))
+    return (
+        f"{m['robot']:>5}  {m['ate_rmse_m']:.3f}   {m['heading_rmse_rad']:.3f}     {m['nees_mean']:7.2f}  "
+        f"{c.get('used', 0):5d}  {c.get('outliers', 0):6d}  {_fmt(m.get('converged_after_s'))}  {cal}  "
+        f"{m['runtime_s']:6.0f}"
+    )
+
+
 def _label(o: dict) -> str:
     if o.get("init") == "truth":
         return "ekf, uncalibrated, true start"
@@ -118,7 +140,7 @@ def _means(sel: list[dict]) -> str:
     rmse = np.mean([m["ate_rmse_m"] for m in sel])
     head = np.mean([m["heading_rmse_rad"] for m in sel])
     nees = np.mean([m["nees_mean"] for m in sel])
-    return f" mean  {rmse:.3f}   {head:.3f}     {nees:7.1f}"
+    return f" mean  {rmse:.3f}   {head:.3f}     {nees:7.2f}"
 
 
 if __name__ == "__main__":

@@ -94,6 +94,8 @@ class MCL:
     ``kld_bin`` (x, y, theta bin sizes [m, m, rad]) within [``n_min``, ``n_max``]. ``alpha_slow`` <
     ``alpha_fast`` are the averaging rates of kidnapping recovery (``alpha_fast`` 0 disables injection);
     particles are injected only after ``warmup`` updates and when w_fast < ``inject_ratio`` w_slow.
+    ``regularize``: after resampling, each pose moves by a draw of the Gaussian kernel of
+    ``kernel_jitter`` (the regularized particle filter), so duplicates do not collapse the cloud.
     """
 
     extent: tuple[float, float, float, float]
@@ -109,6 +111,7 @@ class MCL:
     alpha_fast: float = 0.0
     inject_ratio: float = 1.0
     warmup: int = 10
+    regularize: bool = False
 
     def __post_init__(self):
         ext = np.asarray(self.extent, dtype=float)
@@ -189,6 +192,9 @@ class MCL:
             inject = int(rng.binomial(n, max(0.0, 1.0 - belief.w_fast / (self.inject_ratio * belief.w_slow))))
         idx = RESAMPLERS[self.method](w, rng, size=n - inject) if inject < n else np.empty(0, dtype=int)
         states = p.states[idx]
+        if self.regularize and len(idx) > 1:
+            states[:, :3] += kernel_jitter(belief.pose()[1], len(idx), rng)
+            states[:, 2] = wrap(states[:, 2])
         if inject:
             states = np.concatenate([states, uniform_states(self.extent, inject, rng, extra)])
         out = ParticleSet(states, np.full(n, -math.log(n)))
@@ -373,6 +379,18 @@ def propagate_calibration(states, first: int, cov, sensor: SensorCalibration, dt
     C[:, 4:] *= a[None, :]
     C[range(4, k), range(4, k)] += sensor.q(dt, k - 5)
     return out, C
+
+
+def kernel_jitter(cov, n: int, rng: np.random.Generator) -> np.ndarray:
+    """``n`` pose offsets ``(n, 3)`` from N(0, h^2 cov): the Gaussian kernel of the regularized particle
+    filter
+    (Musso, Oudjane and Le Gland 2001) for the weighted pose covariance ``cov (3, 3)``, with the bandwidth
+    that minimizes the mean integrated squared error for a Gaussian posterior,
+    h = (4 / (d + 2))^(1 / (d + 4)) n^(-1 / (d + 4)), d = 3: 0.36 at n = 1000, 0.19 at n = 100000."""
+    h = (4.0 / 5.0) ** (1.0 / 7.0) * n ** (-1.0 / 7.0)
+    vals, vecs = np.linalg.eigh(0.5 * (cov + cov.T))
+    L = vecs * np.sqrt(np.clip(vals, 0.0, None))
+    return h * rng.standard_normal((n, 3)) @ L.T
 
 
 def uniform_states(extent, n: int, rng: np.random.Generator, extra=None) -> np.ndarray:

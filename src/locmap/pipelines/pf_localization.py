@@ -71,7 +71,12 @@ SETTINGS = (
     _EKF["scale_walk"],
     _EKF["bias_std"],
     _EKF["bias_tau"],
-    Setting("pose_walk", [0.03, 0.01], "m/sqrt(s), rad/sqrt(s)", "pose diffusion (position, heading)"),
+    Setting(
+        "pose_walk",
+        [0.0, 0.0],
+        "m/sqrt(s), rad/sqrt(s)",
+        "extra pose diffusion while moving (position, heading)",
+    ),
     Setting(
         "calibrate_range",
         True,
@@ -94,6 +99,7 @@ SETTINGS = (
     Setting("max_range", 10.0, "m", "the sensor's range span for the outlier density"),
     Setting("margin", 1.0, "m", "margin around the landmarks' bounding box for the uniform prior"),
     Setting("resample_threshold", 0.5, "", "resample when ESS < threshold * particles"),
+    Setting("regularize", True, "", "kernel jitter of the regularized particle filter at each resampling"),
     Setting("kld", False, "", "KLD-adaptive particle count at resampling"),
     Setting("n_min", 300, "", "KLD minimum particle count"),
     Setting("alpha_fast", 0.1, "", "kidnapping recovery: fast likelihood average rate (0: no injection)"),
@@ -131,6 +137,7 @@ def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> R
         alpha_slow=float(settings["alpha_slow"]),
         alpha_fast=float(settings["alpha_fast"]),
         inject_ratio=float(settings["inject_ratio"]),
+        regularize=_flag(settings["regularize"], "regularize"),
     )
     names = ("speed_scale", "turn_scale", "bias", "slowdown", "spin_scale")
     bounds = [settings[k] for k in names if k != "bias"] if calibrate else [[1, 1], [1, 1], [0, 0], [1, 1]]
@@ -171,6 +178,7 @@ def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> R
         "unknown_ids": 0,
         "updates": 0,
         "resamplings": 0,
+        "degenerate": 0,
         "motion_steps": 0,
     }
     u_sum, U_sum, t_start, t_last = np.zeros(2), np.zeros((2, 2)), None, None
@@ -253,7 +261,8 @@ def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> R
                 inlier = float(np.exp(lw + ll - logsumexp(lw + ll)) @ out.inlier) >= 0.5
                 counters["used" if inlier else "outliers"] += 1
             belief = replace(belief, particles=ParticleSet(states, p.log_weights))
-        belief, _ = mcl.update(belief, ll, int(np.sum(known)))
+        belief, stats = mcl.update(belief, ll, int(np.sum(known)))
+        counters["degenerate"] += int(stats.ess < 0.01 * belief.particles.size)
         counters["updates"] += 1
         record(step.t, belief)  # the weighted posterior: resampling adds only sampling noise
         belief, did = mcl.resample(belief, rng, extra)
@@ -384,6 +393,12 @@ def _convergence(rec: Recording, ts, means) -> dict:
     if bad[-1] == err.size - 1:
         return {"converged_after_s": None}
     return {"converged_after_s": float(t[inside][bad[-1] + 1] - t[0])}
+
+
+def _flag(value, name: str) -> bool:
+    if not isinstance(value, bool):
+        raise SettingsError(f"setting {name} must be true or false, got {value!r}")
+    return value
 
 
 def _number(value, name: str) -> float:
