@@ -333,36 +333,39 @@ def calibrated_update(
     dx, dy = landmark[0] - states[:, 0], landmark[1] - states[:, 1]
     r = np.hypot(dx, dy)
     b = wrap(np.arctan2(dy, dx) - states[:, 2])
+    # H restricted to the columns J it touches: the range row h (P, 6), the bearing row the unit vector e_3
     J = np.array([0, 1, 2, 3, 4, 5 + row])
-    H = np.zeros((states.shape[0], 2, 6))
-    H[:, 0, 0], H[:, 0, 1], H[:, 0, 2], H[:, 0, 4], H[:, 0, 5] = r, b * b * r, 1.0, 1.0, 1.0
-    H[:, 1, 3] = 1.0
-    zhat_r = (th[:, 0] + th[:, 1] * b * b) * r + th[:, 2] + th[:, 4] + th[:, 5 + row]
-    nu = np.column_stack([z[0] - zhat_r, wrap(z[1] - b - th[:, 3])])
-    CJ = C[J][:, J]
-    P = states.shape[0]
-    HC = (H.reshape(2 * P, 6) @ CJ).reshape(P, 2, 6)
-    S = np.einsum("pai,pbi->pab", HC, H) + R  # (P, 2, 2)
-    det = S[:, 0, 0] * S[:, 1, 1] - S[:, 0, 1] * S[:, 1, 0]
-    Sinv = np.stack([S[:, 1, 1], -S[:, 0, 1], -S[:, 1, 0], S[:, 0, 0]], axis=-1).reshape(P, 2, 2)
-    Sinv /= det[:, None, None]
-    step = np.einsum("pab,pb->pa", Sinv, nu)  # S^-1 nu
-    white = np.einsum("pa,pa->p", nu, step)
-    ll_in = -0.5 * (white + np.log(det)) - _LOG_2PI
+    h = np.zeros((states.shape[0], 6))
+    h[:, 0], h[:, 1], h[:, 2], h[:, 4], h[:, 5] = r, b * b * r, 1.0, 1.0, 1.0
+    nu_r = z[0] - (th[:, 0] + th[:, 1] * b * b) * r - th[:, 2] - th[:, 4] - th[:, 5 + row]
+    nu_b = wrap(z[1] - b - th[:, 3])
+    CJ = C[J]  # (6, k)
+    hC = h @ CJ[:, J]  # (P, 6)
+    hC *= h
+    s00 = hC.sum(axis=1) + R[0, 0]
+    s01 = h @ CJ[3, J] + R[0, 1]
+    s11 = C[3, 3] + R[1, 1]
+    det = s00 * s11 - s01 * s01
+    i00, i01, i11 = s11 / det, -s01 / det, s00 / det  # S^-1
+    g_r, g_b = i00 * nu_r + i01 * nu_b, i01 * nu_r + i11 * nu_b  # S^-1 nu
+    ll_in = -0.5 * (nu_r * g_r + nu_b * g_b + np.log(det)) - _LOG_2PI
     if p_outlier > 0.0:
         ll = np.logaddexp(ll_in + math.log1p(-p_outlier), math.log(p_outlier * density))
         gamma = np.exp(ll_in + math.log1p(-p_outlier) - ll)
     else:
         ll, gamma = ll_in, np.ones_like(ll_in)
-    step *= gamma[:, None]
+    Ht_g = h * (gamma * g_r)[:, None]  # gamma H^T S^-1 nu on J
+    Ht_g[:, 3] += gamma * g_b
     out = np.array(states)
-    out[:, first : first + k] += np.einsum("pai,pa->pi", H, step) @ C[J]
+    out[:, first : first + k] += Ht_g @ CJ
     post = log_weights + ll
     w = np.exp(post - logsumexp(post)) * gamma
-    G = np.einsum("pab,pbj->paj", Sinv, H) * w[:, None, None]  # w gamma S^-1 H
-    A = H.reshape(2 * P, 6).T @ G.reshape(2 * P, 6)  # sum_i w_i gamma_i H_i^T S_i^-1 H_i
-    CJk = C[J]
-    C_new = C - CJk.T @ A @ CJk
+    A = (h * (w * i00)[:, None]).T @ h  # sum_i w_i gamma_i H_i^T S_i^-1 H_i
+    v = (w * i01) @ h
+    A[3] += v
+    A[:, 3] += v
+    A[3, 3] += w @ i11
+    C_new = C - CJ.T @ A @ CJ
     return ReadingUpdate(ll, out, 0.5 * (C_new + C_new.T), gamma)
 
 
