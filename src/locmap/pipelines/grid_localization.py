@@ -1,11 +1,27 @@
 """Pipeline ``grid-localization``: the histogram filter over (x, y, theta) cells against a landmark map.
 
 Global localization from a uniform belief over the map's bounding box grown by ``margin`` (every heading).
-Held velocity commands (delayed by the drive's dead time ``lag``) or increments are summed over at most
-``merge_dt`` seconds and applied by ``locmap.localization.grid.predict_motion``; range-bearing readings of
-known landmarks multiply the belief by their likelihood at the cell centres (the noise includes the cells'
-own spread, so a coarse grid is not overconfident). Estimates: the belief's mean and covariance (plus the
-in-cell variance res^2 / 12) after every update and every applied motion.
+Held velocity commands (delayed by the drive's dead time ``lag``) drive as the robots drive them (MR.CLAM,
+``evidence/localization_errors.py``: the turn at ``turn_scale`` of the command, the speed down by
+``slowdown`` |omega|); held commands or increments are summed over at most ``merge_dt`` seconds and applied
+by ``locmap.localization.grid.predict_motion`` with a blur from the distance, the turn and the time
+(``drift``: the heading diffusion of a turn-rate error of 0.05 rad/s correlated over 2 s, sigma sqrt(2 tau)).
+Range-bearing readings of known landmarks multiply the belief by their likelihood at the cell centres. The
+range is first corrected by the camera's range model r = (s + d b^2) r_true; its error is white noise plus
+two errors correlated in time (each landmark's, and one common to all landmarks), first-order Gauss-Markov,
+entered as the variance per reading that gives the information of the correlated sequence,
+std^2 (1 + rho) / (1 - rho) with rho = exp(-dt / tau) since the previous reading (of that landmark, of any
+landmark): readings 0.24 s apart of an error correlated over 10 s are worth one in 80, not each a new one.
+The noise also includes the cells' own spread, so a coarse grid is not overconfident. Estimates: the
+belief's mean and covariance (plus the in-cell variance res^2 / 12) after every update and every applied
+motion.
+
+Defaults, from MR.CLAM Dataset7 against the Vicon truth (analysis only, the same on every robot): range
+model s = 1.025-1.05 and d = -0.44..-0.53 on the five robots (taken 1.035, -0.47); after it the range error
+has a std of 0.04-0.09 m (0.03-0.05 m robust), correlated at 0.6-0.7 (one landmark, 0.25-2 s), 0.45-0.65
+(5 s), 0.2-0.65 (10 s), and 0.1-0.45 between consecutive readings of different landmarks: white 0.025 m,
+per-landmark 0.03 m over 10 s, common 0.03 m over 3 s. Command lag, turn scales and slowdown as
+``locmap.localization.calibration`` documents them (0.2 s; 0.8-0.9 driving, 0.5-0.7 in place; 0.8 s/rad).
 """
 
 from __future__ import annotations
@@ -46,7 +62,12 @@ SETTINGS = (
     Setting(
         "motion_noise", [0.1, 0.2], "", "position std per sqrt(m) travelled, heading std per sqrt(rad) turned"
     ),
-    Setting("drift", [0.05, 0.05], "m/sqrt(s), rad/sqrt(s)", "position and heading diffusion with time"),
+    Setting(
+        "drift",
+        [0.05, 0.1],
+        "m/sqrt(s), rad/sqrt(s)",
+        "position and heading diffusion with time (heading: turn-rate error 0.05 rad/s correlated over 2 s)",
+    ),
     Setting("lag", 0.2, "s", "dead time between a logged (held) command and the drive acting on it"),
     Setting(
         "turn_scale",
