@@ -7,10 +7,12 @@ import numpy as np
 import pytest
 from scipy import integrate, stats
 
+from locmap.data.sim import demo_scenario
 from locmap.estimation.gaussian import Gaussian
 from locmap.localization.calibration import CalibratedStep, CommandCalibration, SensorCalibration
 from locmap.localization.ekf import CalibratedLocalizer, first_fix, pose_from_landmarks
 from locmap.models.sensors import RangeBearing
+from locmap.pipelines import ekf_localization
 from locmap.pipelines.ekf_localization import _nis_summary
 
 LANDMARKS = np.array([[3.0, 1.0], [0.0, 5.0], [4.0, 4.0], [-3.0, -2.0], [5.0, -3.0], [-1.0, 6.0]])
@@ -122,3 +124,22 @@ def test_nis_summary_of_consistent_innovations():
     assert s["nis_median"] == pytest.approx(stats.chi2.median(2), abs=0.05)
     assert s["nis_mean_all"] == pytest.approx(2.0, abs=0.06)
     assert _nis_summary(np.zeros(0), gate)["nis_mean"] is None
+
+
+def test_nis_of_a_matched_model_is_consistent_on_the_simulator():
+    # the simulator's noise is the filter's (white range 0.1 m, bearing 2 deg, wheel slip as input noise):
+    # the accepted readings' NIS has the gated chi-square(2) mean 1.91 and median 1.39 (seeded, 60 s, ~1000
+    # readings, so a band of a few Monte Carlo standard deviations)
+    sim = {
+        "calibrate": False,
+        "lag": 0.0,
+        "alpha": [0.0, 2 * 1e-4 / 0.235**2, 0.5e-4, 0.0],
+        "range_std": 0.1,
+        "bearing_std": np.radians(2.0),
+    }
+    rec = demo_scenario(seed=2, duration=60.0)
+    pipeline = ekf_localization.PIPELINE
+    res = pipeline.run(rec, pipeline.resolve(sim), np.random.default_rng(0), lambda it, **k: it)
+    assert res.counters["used"] > 500
+    assert 1.6 < res.extra_metrics["nis_mean"] < 2.2
+    assert 1.1 < res.extra_metrics["nis_median"] < 1.7
