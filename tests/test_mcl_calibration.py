@@ -10,9 +10,17 @@ import pytest
 from scipy.stats import multivariate_normal
 
 from conftest import reference
+from locmap.estimation.particles import ParticleSet
 from locmap.geometry.angles import wrap
 from locmap.localization.calibration import CommandCalibration, SensorCalibration
-from locmap.localization.particle import CalibratedUnicycle, calibrated_update, propagate_calibration
+from locmap.localization.particle import (
+    MCL,
+    CalibratedUnicycle,
+    MCLBelief,
+    calibrated_update,
+    kernel_jitter,
+    propagate_calibration,
+)
 
 M = 3  # landmarks
 SENSOR = SensorCalibration(common_std=0.1)
@@ -144,17 +152,42 @@ def test_noise_free_command_step_is_the_ekfs_calibrated_step(u):
 
 
 def test_command_noise_and_diffusion_moments():
-    """The turn-rate error's innovation is sigma_b^2 (1 - exp(-2 dt / tau)); the slow noises walk the scales
-    with the variance of their densities and diffuse the pose only while the robot is commanded to move."""
+    """The turn-rate error's innovation is sigma_b^2 (1 - exp(-2 dt / tau)); the slow noises walk each scale
+    with the variance of its density over the time it acts and diffuse the pose only while the robot moves."""
     model = CalibratedUnicycle(bias_tau=2.0)
     U = model.step(np.array([0.05, 0.02]), 0.5).noise(np.diag([1e-4, 4e-4]), 0.05)
     np.testing.assert_allclose(U, np.diag([1e-4, 4e-4, 0.05**2 * (1 - math.exp(-0.5))]), rtol=1e-12)
     rng = np.random.default_rng(17)
     x = np.tile([1.0, 2.0, 3.1, 1.0, 0.8, 0.01, 0.8, 0.6, 5.0], (200000, 1))
-    out = model.diffuse(x, 4.0, 1.0, (0.002, 0.01), (0.03, 0.01), rng)
+    out = model.diffuse(x, 4.0, 1.0, (0.002, 0.01), (0.03, 0.01), rng)  # 4 s moving, 1 s turning in place
     d = out - x
     d[:, 2] = wrap(d[:, 2])
-    want = [0.03**2, 0.03**2, 0.01**2, 0.002**2 * 4, 0.01**2 * 4, 0.0, 0.002**2 * 4, 0.01**2 * 4, 0.0]
+    want = [0.03**2 * 5, 0.03**2 * 5, 0.01**2 * 5, 0.002**2 * 4, 0.01**2 * 4, 0.0, 0.002**2 * 4, 0.01**2, 0.0]
     np.testing.assert_allclose(d.var(axis=0), want, rtol=0.02, atol=1e-15)
-    still = model.diffuse(x[:10], 4.0, 0.0, (0.002, 0.01), (0.03, 0.01), rng)
+    still = model.diffuse(x[:10], 0.0, 0.0, (0.002, 0.01), (0.03, 0.01), rng)
     np.testing.assert_allclose(still[:, :3], x[:10, :3], rtol=0, atol=1e-15)
+
+
+def test_kernel_jitter_has_the_bandwidth_scaled_covariance():
+    rng = np.random.default_rng(18)
+    cov = np.array([[0.04, 0.01, 0.002], [0.01, 0.09, -0.003], [0.002, -0.003, 0.01]])
+    n = 200000
+    d = kernel_jitter(cov, n, rng)
+    h = (4 / 5) ** (1 / 7) * n ** (-1 / 7)  # Silverman's rule for d = 3
+    np.testing.assert_allclose(np.cov(d.T), h * h * cov, rtol=0.02, atol=2e-6)
+    assert kernel_jitter(np.zeros((3, 3)), 10, rng) == pytest.approx(np.zeros((10, 3)))
+
+
+def test_regularized_resampling_keeps_the_cloud_from_collapsing():
+    """One particle holds nearly all weight: plain resampling copies it, the regularized one spreads the
+    copies by the kernel around it."""
+    rng = np.random.default_rng(19)
+    states = np.column_stack([rng.normal(0, 0.1, (1000, 2)), rng.normal(0, 0.05, 1000)])
+    lw = np.full(1000, -30.0)
+    lw[:5] = 0.0
+    belief = MCLBelief(ParticleSet(states, lw))
+    plain, _ = MCL(extent=(-1, 1, -1, 1)).resample(belief, rng)
+    reg, _ = MCL(extent=(-1, 1, -1, 1), regularize=True).resample(belief, rng)
+    assert len(np.unique(plain.particles.states[:, 0])) <= 5
+    assert len(np.unique(reg.particles.states[:, 0])) == 1000
+    np.testing.assert_allclose(reg.particles.mean(), belief.pose()[0], atol=0.02)

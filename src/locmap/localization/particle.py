@@ -239,19 +239,28 @@ class CalibratedUnicycle:
         active = moving or bool(abs(u[1]) > STILL_RATE * dt)
         return CommandStep(float(dt), math.exp(-dt / self.bias_tau), moving, active, self.base)
 
-    def diffuse(self, states, dt: float, active_dt: float, scale_walk, pose_walk, rng) -> np.ndarray:
-        """``states (P, >= 8)`` after ``dt`` [s] of the scales' random walks (densities ``scale_walk`` = (q_v
-        for k_v and c_v, q_w for k_w and k_s) [1/sqrt(s)]) and ``active_dt`` [s] (the time the robot was
-        commanded to move or turn: a robot at rest does not drift) of the world-frame pose diffusion
-        ``pose_walk`` = (q_xy [m/sqrt(s)], q_theta [rad/sqrt(s)]). Returns a new array."""
+    def diffuse(self, states, moving_dt: float, spinning_dt: float, scale_walk, pose_walk, rng) -> np.ndarray:
+        """``states (P, >= 8)`` after the scales' random walks (densities ``scale_walk`` = (q_v for k_v and
+        c_v, q_w for k_w and k_s) [1/sqrt(s)]) and the world-frame pose diffusion ``pose_walk`` = (q_xy
+        [m/sqrt(s)], q_theta [rad/sqrt(s)]) over the time the robot was commanded to move, ``moving_dt``
+        [s], and to turn in place, ``spinning_dt`` [s]. A scale walks only while it acts (k_v, k_w, c_v
+        while moving, k_s while turning in place): a scale no reading can observe would otherwise spread
+        without bound over the particles. A robot at rest does not drift. Returns a new array."""
         q_v, q_w = scale_walk
         q_p, q_t = pose_walk
-        std = np.array(
-            [q_p * q_p * active_dt, q_p * q_p * active_dt, q_t * q_t * active_dt]
-            + [q_v * q_v * dt, q_w * q_w * dt, 0.0, q_v * q_v * dt, q_w * q_w * dt]
+        active = moving_dt + spinning_dt
+        var = np.array(
+            [q_p * q_p * active, q_p * q_p * active, q_t * q_t * active]
+            + [
+                q_v * q_v * moving_dt,
+                q_w * q_w * moving_dt,
+                0.0,
+                q_v * q_v * moving_dt,
+                q_w * q_w * spinning_dt,
+            ]
         )
         out = np.array(states, dtype=float)
-        out[:, :8] += rng.standard_normal((out.shape[0], 8)) * np.sqrt(std)
+        out[:, :8] += rng.standard_normal((out.shape[0], 8)) * np.sqrt(var)
         out[:, 2] = wrap(out[:, 2])
         return out
 

@@ -182,7 +182,7 @@ def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> R
         "motion_steps": 0,
     }
     u_sum, U_sum, t_start, t_last = np.zeros(2), np.zeros((2, 2)), None, None
-    walked = np.zeros(2)  # time [s] and time active since the slow noises last acted
+    walked = np.zeros(2)  # time [s] moving and turning in place since the slow noises last acted
     t_sensor = None
 
     def record(t: float, b: MCLBelief) -> None:
@@ -200,9 +200,9 @@ def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> R
             dt = t_last - t_start
             motion = model.step(u_sum, dt)
             b = mcl.predict(b, motion, np.array([*u_sum, 0.0]), motion.noise(U_sum, bias_std), rng)
-            walked += np.array([dt, dt * motion.active])
+            walked += np.array([dt * motion.moving, dt * (motion.active and not motion.moving)])
             counters["motion_steps"] += 1
-        if b is not None and walked[0] > 0 and (measuring or walked[0] >= DIFFUSE_DT):
+        if b is not None and walked.sum() > 0 and (measuring or walked.sum() >= DIFFUSE_DT):
             states = model.diffuse(b.particles.states, *walked, walk_std, pose_walk, rng)
             b = replace(b, particles=ParticleSet(states, b.particles.log_weights))
             walked = np.zeros(2)

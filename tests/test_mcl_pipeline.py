@@ -1,0 +1,28 @@
+"""pf-localization with its default settings on MR.CLAM excerpts: started from the first fix, the command
+and sensor calibration estimated online, against the Vicon truth and the calibration measured offline."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from locmap.data.datasets import load_recording
+from locmap.pipelines.pf_localization import PIPELINE
+from locmap.pipelines.scoring import score
+
+
+@pytest.mark.parametrize("robot", [1, 3])
+def test_default_settings_on_two_minutes_of_mrclam(data, robot):
+    rec = load_recording(data / "mrclam" / "MRCLAM_Dataset7", robot=robot)
+    t0 = rec.span[0]
+    excerpt = rec.between(t0 + 200.0, t0 + 320.0)
+    settings = PIPELINE.resolve({"particles": 500})
+    res = PIPELINE.run(excerpt, settings, np.random.default_rng(robot), lambda it, **k: it)
+    m, _ = score(res, excerpt.groundtruth)
+    assert m["ate_rmse_m"] < 0.2
+    assert 1.0 < m["nees_mean"] < 8.0
+    c = res.counters
+    assert c["used"] + c["outliers"] + c["unknown_ids"] == c["measurements"] > 100
+    assert c["outliers"] < 0.02 * c["measurements"]
+    # evidence/localization_errors.py measures d_r = -0.44 .. -0.51 against the truth on every robot
+    assert -0.8 < res.extra_metrics["final_d_r"] < -0.2
