@@ -5,7 +5,7 @@ sample of the input noise (the proposal of (12.68b)), reweighted by the measurem
 the weights normalized (12.69), and the set resampled when the effective sample size (12.70) falls below
 ``resample_threshold * P``. Global localization starts from a uniform prior over the map's extent.
 
-Two additions, both optional:
+Additions, all optional:
 
 - KLD sampling (Fox 2003): at each resampling the new particle count is the number that bounds, with
   probability 1 - delta, the Kullback-Leibler divergence between the particle approximation and the posterior
@@ -18,6 +18,15 @@ Two additions, both optional:
   replaced by draws from the uniform prior (with ``inject_ratio`` r < 1: max(0, 1 - w_fast / (r w_slow)), so
   the ordinary scatter of real likelihoods does not inject). The averages start as plain means of the first
   updates, so neither rests on the first, possibly tiny, likelihood of a uniform prior.
+
+- Regularized resampling (Musso, Oudjane and Le Gland 2001): the resampled poses are jittered by a Gaussian
+  kernel of the weighted pose covariance (``kernel_jitter``), so duplicated particles do not collapse the
+  cloud when the likelihood is sharp against a few hundred particles.
+- Rao-Blackwellized sensor calibration (``calibrated_update``, ``propagate_calibration``): a range-bearing
+  reading is linear in the calibration given the pose, so each particle carries the mean of a Gaussian over
+  it and is weighted by the marginal likelihood, with the calibration and correlated errors integrated out.
+- ``CalibratedUnicycle``: the EKF's calibrated command model (``locmap.localization.calibration``) sampled
+  per particle.
 
 States are ``(P, n)`` with the pose ``[x, y, theta]`` first [m, m, rad]; extra components (a calibration) may
 follow and are carried along by the motion model. Everything is vectorized over particles and measurements.

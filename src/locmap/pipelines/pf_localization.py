@@ -1,17 +1,24 @@
 """Pipeline ``pf-localization``: Monte Carlo localization against the known landmark map.
 
-Odometry (held velocity commands or increments) drives the unicycle motion model with per-particle input
-noise and, with ``calibrate``, the command calibration as per-particle states (``CalibratedUnicycle``: speed
-and turn-rate scales drawn from uniform priors ``speed_scale``, ``turn_scale`` and walking, and a correlated
-turn-rate error), estimated online; held commands are delayed by the drive's dead time ``lag``. Range-bearing
-readings of known landmarks reweight the particles (unknown ids are skipped and counted). Motion steps are
-merged over at most ``merge_dt`` seconds of data (their increments and input covariances add), so the cost
-does not grow with the odometry rate.
+Odometry (held velocity commands or increments) drives the unicycle with per-particle input noise (``alpha``)
+and, with ``calibrate``, the EKF's command calibration as per-particle states (``CalibratedUnicycle``: speed
+and turn-rate scales, the speed lost while turning, the turn scale in place, from uniform priors, walking
+while they act, and a correlated turn-rate error); held commands are delayed by the dead time ``lag``. With
+``calibrate_range`` the range-bearing calibration of ``locmap.localization.calibration.SensorCalibration``
+(range scale, distortion across the field of view and offset, bearing bias, a Gauss-Markov range error common
+to all landmarks and one per landmark) is Rao-Blackwellized: every particle holds its mean, the particles
+share its covariance, and a reading weighs a particle by its marginal likelihood (``calibrated_update``), so
+readings whose errors persist are not counted as independent. Readings that are likely outliers (mixture
+probability ``p_outlier``) are counted as such. Motion steps are merged over at most ``merge_dt`` seconds.
+At each resampling the poses are jittered by the regularized particle filter's kernel (``regularize``).
+Noise settings shared with ``ekf-localization`` take its declarations (the same defaults, one place).
 
-Global localization: from the uniform prior conditioned on the first known reading (``init=reading``: the
-poses consistent with it), from the uniform prior over the map's extent (``init=uniform``), or at the truth
-(``init=truth``, evaluation only). Estimates (weighted mean and covariance, the heading on the circle) after
-every measurement update and every merged motion step.
+Start: at the first closed-form fix of ``init_landmarks`` landmarks within ``init_window`` s, as
+``ekf-localization`` starts (``init=fix``; the readings before it are in the fix), from the uniform prior
+conditioned on the first known reading (``init=reading``), from the uniform prior over the map's extent
+(``init=uniform``: global localization, ``converged_after_s`` the time until the estimate stays within 0.5 m),
+or at the truth (``init=truth``, evaluation only). Estimates (weighted mean and covariance, the heading on
+the circle) after every measurement update and every merged motion step.
 """
 
 from __future__ import annotations
