@@ -16,6 +16,12 @@ The noise also includes the cells' own spread, so a coarse grid is not overconfi
 belief's mean and covariance (plus the in-cell variance res^2 / 12) after every update and every applied
 motion.
 
+The heading cell is 10 deg (36 cells), so that its own spread res / sqrt(12) = 0.05 rad, which enters every
+bearing's noise, is no larger than the bearing noise itself (``bearing_std``); with 15 deg cells it was 0.076
+rad, and a heading off its cell's centre by up to 7.5 deg moved the belief sideways by 0.13 m per metre
+driven (each heading slice moves along its centre heading), which the readings then traded against the
+position.
+
 Defaults, from MR.CLAM Dataset7 against the Vicon truth (analysis only, the same on every robot): range
 model s = 1.025-1.05 and d = -0.44..-0.53 on the five robots (taken 1.035, -0.47); after it the range error
 has a std of 0.04-0.09 m (0.03-0.05 m robust), correlated at 0.6-0.7 (one landmark, 0.25-2 s), 0.45-0.65
@@ -43,7 +49,12 @@ from .odometry import HELD, odometry_stream, walk
 
 SETTINGS = (
     Setting("resolution", 0.2, "m", "cell size in x and y"),
-    Setting("headings", 24, "", "heading cells over the circle"),
+    Setting(
+        "headings",
+        36,
+        "",
+        "heading cells over the circle (10 deg: a cell's own spread res / sqrt(12) about the bearing noise)",
+    ),
     Setting("margin", 1.0, "m", "margin around the landmarks' bounding box"),
     Setting(
         "range_model",
