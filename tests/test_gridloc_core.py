@@ -11,6 +11,7 @@ import pytest
 from locmap.data.datasets import load_recording
 from locmap.errors import InputError
 from locmap.estimation.histogram import HistogramFilter
+from locmap.geometry.angles import wrap
 from locmap.localization.grid import cell_poses, pose_grid, predict_motion
 from locmap.pipelines import runner
 from locmap.pipelines.grid_localization import PIPELINE
@@ -43,5 +44,10 @@ def test_global_grid_localization_on_a_mrclam_excerpt(data, tmp_path):
     late = (npz["t"] > t0 + 130.0) & (npz["t"] <= excerpt.groundtruth.t[-1])
     truth = excerpt.groundtruth.interpolate(npz["t"][late]).planar
     err = np.hypot(*(npz["mean"][late, :2] - truth[:, :2]).T)
-    assert np.sqrt(np.mean(err**2)) < 0.3  # from a uniform belief over the arena
+    assert np.sqrt(np.mean(err**2)) < 0.2  # from a uniform belief over the arena (0.12 m; 15 deg cells: 0.32)
     assert m["counters"]["updates"] > 100
+    # not overconfident: the pose NEES stays below its chi-square(3) mean (0.4 here; 15 deg cells, white
+    # independent readings and the raw ranges: 3.8)
+    e = np.column_stack([npz["mean"][late, :2] - truth[:, :2], wrap(npz["mean"][late, 2] - truth[:, 2])])
+    nees = np.einsum("ni,ni->n", e, np.linalg.solve(npz["cov"][late], e[..., None])[..., 0])
+    assert np.mean(nees) < 3.0
