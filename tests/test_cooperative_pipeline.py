@@ -90,7 +90,7 @@ def test_robot_readings_improve_the_mean_position_error_against_vicon(minute, jo
 
 
 def test_runner_writes_one_folder_per_robot_and_the_joint_metrics(minute, tmp_path):
-    short = [rec.between(rec.span[0], rec.span[0] + 20.0) for rec in minute]
+    short = [rec.between(rec.span[0], rec.span[0] + 30.0) for rec in minute]
     metrics = runner.run(cooperative.PIPELINE, short, {}, tmp_path / "out", dataset="mrclam7", report=False)
     top = json.loads((tmp_path / "out" / "metrics.json").read_text())
     assert top["robot"] == "all" and sorted(top["robots"]) == [f"robot{n}" for n in range(1, 6)]

@@ -166,7 +166,7 @@ def run(recordings: list[Recording], settings: dict, rng: np.random.Generator, p
                 if s["relocalize_after"] and streak[i] >= s["relocalize_after"]:
                     lm = (recs[i].landmarks.ids, recs[i].landmarks.xy[:, :2], R_fix)
                     args = (*lm, s["relocalize_window"], s["init_landmarks"], odometry[i], j)
-                    fix = relocalization(*readings[i], *args)
+                    fix = relocalization(*readings[i], *args, **ekf_localization.fix_scales(s))
                     if fix is not None and np.sqrt(np.max(np.diag(fix.cov)[:2])) <= s["relocalize_std"]:
                         filt.reset_pose(i, tk, fix)
                         counters[i]["relocalized"] += 1
@@ -312,11 +312,22 @@ def _start(rec: Recording, s: dict, t_obs, ids, z, odometry, R_fix) -> tuple[flo
         raise SettingsError(f"init=truth needs ground truth, and {rec.name!r} has none")
     truth = rec.groundtruth if s["init"] == "truth" else None
     lm = (rec.landmarks.ids, rec.landmarks.xy[:, :2], R_fix, s["init_window"], s["init_landmarks"])
-    start = start_pose(t_obs, ids, z, *lm, odometry, truth=truth, t_begin=float(rec.span[0]))
+    start = start_pose(
+        t_obs,
+        ids,
+        z,
+        *lm,
+        odometry,
+        truth=truth,
+        t_begin=float(rec.span[0]),
+        max_std=s["relocalize_std"],
+        **ekf_localization.fix_scales(s),
+    )
     if start is None:
         raise SettingsError(
-            f"recording {rec.name!r}: no {s['init_window']} s window with readings of enough landmarks "
-            "for a first fix (use init=truth or a longer init_window)"
+            f"recording {rec.name!r}: no {s['init_window']} s window with consistent readings of "
+            f"{s['init_landmarks']} landmarks fixing the position to relocalize_std={s['relocalize_std']} m "
+            "(use init=truth, a longer init_window or a larger relocalize_std)"
         )
     return start
 

@@ -168,7 +168,7 @@ def _run(rec, settings, rng, progress, estimator) -> Result:
     filt.record(t0)
     streak = 0
     reloc = (rec.landmarks.ids, rec.landmarks.xy[:, :2], R_fix, s["relocalize_window"], s["init_landmarks"])
-    fix_scales = _fix_scales(s)
+    scales = fix_scales(s)
     for k in progress(range(1, len(times)), total=len(times) - 1, desc=rec.name):
         filt.predict(ds[k - 1], dth[k - 1], dt[k - 1])
         if event[k] >= 0:
@@ -176,7 +176,7 @@ def _run(rec, settings, rng, progress, estimator) -> Result:
                 used = filt.observe(ids[j], z[j])
                 streak = streak + 1 if used is False else 0 if used else streak
                 if s["relocalize_after"] and streak >= s["relocalize_after"]:
-                    fix = relocalization(t_obs, ids, z, *reloc, dr, j, **fix_scales)
+                    fix = relocalization(t_obs, ids, z, *reloc, dr, j, **scales)
                     if fix is not None and np.sqrt(np.max(np.diag(fix.cov)[:2])) <= s["relocalize_std"]:
                         filt.reset_pose(fix)
                         streak = 0
@@ -329,7 +329,7 @@ def _initial_belief(rec, s, t_obs, ids, z, odometry, R_fix, sensor) -> tuple[flo
         truth=truth,
         t_begin=float(rec.span[0]),
         max_std=s["relocalize_std"],
-        **_fix_scales(s),
+        **fix_scales(s),
     )
     if start is None:
         raise SettingsError(
@@ -360,7 +360,7 @@ def _nis_summary(nis: np.ndarray, gate: float) -> dict:
     }
 
 
-def _fix_scales(s: dict) -> dict:
+def fix_scales(s: dict) -> dict:
     """What a closed-form fix allows for (``first_fix``): the prior stds of the range scale and distortion
     and of the speed and turn-rate scales (none uncalibrated)."""
     if not s["calibrate"]:
