@@ -85,8 +85,8 @@ def main() -> None:
         rows.append(_means(sel))
         table(
             f"pf-localization on mrclam7, {n} particles, init={args.init}, default settings",
-            "robot  rmse_m  heading_rad  nees_mean  used  outliers  stays<0.5m_after_s  k_v     k_w     "
-            "c_v     k_s     d_r     runtime_s",
+            "robot  rmse_m  heading_rad  nees_mean  used  outliers  localized_s  stays<0.5m_after_s  k_v     "
+            "k_w     c_v     k_s     d_r     runtime_s",
             rows,
         )
     sel = [m for (name, *_), m in by if name == "grid-localization"]
@@ -121,7 +121,8 @@ def _pf_row(m: dict) -> str:
     cal = "  ".join(f"{m.get('final_' + k, float('nan')):+.3f}" for k in ("k_v", "k_w", "c_v", "k_s", "d_r"))
     return (
         f"{m['robot']:>5}  {m['ate_rmse_m']:.3f}   {m['heading_rmse_rad']:.3f}     {m['nees_mean']:7.2f}  "
-        f"{c.get('used', 0):5d}  {c.get('outliers', 0):6d}  {_fmt(m.get('converged_after_s'))}  {cal}  "
+        f"{c.get('used', 0):5d}  {c.get('outliers', 0):6d}  {_fmt(m.get('localized_after_s'), 12)}  "
+        f"{_fmt(m.get('converged_after_s'))}  {cal}  "
         f"{m['runtime_s']:6.0f}"
     )
 
@@ -132,8 +133,8 @@ def _label(o: dict) -> str:
     return f"{o['filter']}, calibrated, window-fix start"
 
 
-def _fmt(v) -> str:
-    return f"{v:18.1f}" if v is not None else f"{'never':>18}"
+def _fmt(v, width: int = 18) -> str:
+    return f"{v:{width}.1f}" if v is not None else f"{'never':>{width}}"
 
 
 def _means(sel: list[dict]) -> str:

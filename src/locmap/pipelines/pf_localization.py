@@ -385,7 +385,9 @@ def _readings(stream, i: int) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _convergence(rec: Recording, ts, means) -> dict:
-    """Seconds from the start until the position error stays within 0.5 m (None when it never does)."""
+    """Seconds from the start until the position error stays within 0.5 m (``converged_after_s``, None when
+    it never does) and until it first stays within 0.5 m for ``HOLD_S`` of data (``localized_after_s``: a
+    later excursion, e.g. over a stretch without readings, does not count against global localization)."""
     if rec.groundtruth is None:
         return {}
     t = np.asarray(ts)
@@ -394,12 +396,20 @@ def _convergence(rec: Recording, ts, means) -> dict:
         return {}
     truth = rec.groundtruth.interpolate(t[inside]).planar
     err = np.hypot(*(np.asarray(means)[inside, :2] - truth[:, :2]).T)
+    ti = t[inside]
     bad = np.flatnonzero(err > 0.5)
+    t_bad = np.append(ti[bad], np.inf)
+    next_bad = t_bad[np.searchsorted(ti[bad], ti, side="left")]  # the first bad epoch at or after each
+    held = np.flatnonzero((err <= 0.5) & ((next_bad - ti >= HOLD_S) | (next_bad == np.inf)))
+    localized = float(ti[held[0]] - t[0]) if held.size else None
     if bad.size == 0:
-        return {"converged_after_s": 0.0}
+        return {"converged_after_s": 0.0, "localized_after_s": localized}
     if bad[-1] == err.size - 1:
-        return {"converged_after_s": None}
-    return {"converged_after_s": float(t[inside][bad[-1] + 1] - t[0])}
+        return {"converged_after_s": None, "localized_after_s": localized}
+    return {"converged_after_s": float(ti[bad[-1] + 1] - t[0]), "localized_after_s": localized}
+
+
+HOLD_S = 10.0  # s
 
 
 def _flag(value, name: str) -> bool:
