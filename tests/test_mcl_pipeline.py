@@ -26,3 +26,19 @@ def test_default_settings_on_two_minutes_of_mrclam(data, robot):
     assert c["outliers"] < 0.02 * c["measurements"]
     # evidence/localization_errors.py measures d_r = -0.44 .. -0.51 against the truth on every robot
     assert -0.8 < res.extra_metrics["final_d_r"] < -0.2
+
+
+def test_convergence_times_against_a_constructed_error_history():
+    """Error 1 m before 5 s, a 1 m excursion over 30-31 s, 0 elsewhere: the estimate first stays within
+    0.5 m (for 10 s) at 5 s and stays there for good after 31 s."""
+    from locmap.data.sim import demo_scenario
+    from locmap.pipelines.pf_localization import _convergence
+
+    rec = demo_scenario(seed=0, duration=60.0)
+    t = np.arange(0.0, 59.0, 0.1)
+    means = rec.groundtruth.interpolate(t).planar.copy()
+    off = (t < 5.0 - 1e-9) | ((t > 30.0 + 1e-9) & (t < 31.0 - 1e-9))
+    means[off, 0] += 1.0
+    got = _convergence(rec, t, means)
+    assert got["localized_after_s"] == pytest.approx(5.0)
+    assert got["converged_after_s"] == pytest.approx(31.0)
