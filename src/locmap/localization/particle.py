@@ -183,6 +183,12 @@ class MCL:
         out = ParticleSet(p.states, joint - total)
         return MCLBelief(out, w_slow, w_fast, n), UpdateStats(per, out.ess, count)
 
+    def injection(self, belief: MCLBelief) -> float:
+        """The fraction of uniform particles a resampling of ``belief`` injects (module docstring)."""
+        if not self.alpha_fast or belief.updates < self.warmup or not belief.w_slow > 0.0:
+            return 0.0
+        return max(0.0, 1.0 - belief.w_fast / (self.inject_ratio * belief.w_slow))
+
     def resample(
         self, belief: MCLBelief, rng: np.random.Generator, extra=None, force: bool = False
     ) -> tuple[MCLBelief, bool]:
@@ -196,9 +202,8 @@ class MCL:
         n = p.size
         if self.kld:
             n = kld_size(p.states, w, self.kld_bin, self.kld_epsilon, self.kld_delta, self.n_min, self.n_max)
-        inject = 0
-        if self.alpha_fast and belief.updates >= self.warmup and belief.w_slow > 0.0:
-            inject = int(rng.binomial(n, max(0.0, 1.0 - belief.w_fast / (self.inject_ratio * belief.w_slow))))
+        rate = self.injection(belief)
+        inject = int(rng.binomial(n, rate)) if rate > 0.0 else 0
         idx = RESAMPLERS[self.method](w, rng, size=n - inject) if inject < n else np.empty(0, dtype=int)
         states = p.states[idx]
         if self.regularize and len(idx) > 1:

@@ -109,7 +109,13 @@ SETTINGS = (
     Setting("regularize", True, "", "kernel jitter of the regularized particle filter at each resampling"),
     Setting("kld", False, "", "KLD-adaptive particle count at resampling"),
     Setting("n_min", 300, "", "KLD minimum particle count"),
-    Setting("alpha_fast", 0.1, "", "kidnapping recovery: fast likelihood average rate (0: no injection)"),
+    Setting(
+        "alpha_fast",
+        0.02,
+        "",
+        "kidnapping recovery: fast likelihood average rate (0: no injection); its memory of 50 readings "
+        "outlasts a streak of readings of one misplaced landmark (MR.CLAM Dataset1), which must not inject",
+    ),
     Setting("alpha_slow", 0.002, "", "kidnapping recovery: slow likelihood average rate"),
     Setting("inject_ratio", 0.2, "", "inject only while w_fast < inject_ratio * w_slow"),
     Setting("merge_dt", 0.1, "s", "merge motion steps over at most this much data time"),
@@ -186,6 +192,7 @@ def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> R
         "updates": 0,
         "resamplings": 0,
         "degenerate": 0,
+        "injecting": 0,
         "motion_steps": 0,
     }
     u_sum, U_sum, t_start, t_last = np.zeros(2), np.zeros((2, 2)), None, None
@@ -274,6 +281,7 @@ def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> R
         record(step.t, belief)  # the weighted posterior: resampling adds only sampling noise
         belief, did = mcl.resample(belief, rng, extra)
         counters["resamplings"] += int(did)
+        counters["injecting"] += int(did and mcl.injection(belief) > 0.0)
     belief = flush(belief)
     if not ts:
         raise SettingsError(f"recording {rec.name!r} has no odometry or measurements to run on")
