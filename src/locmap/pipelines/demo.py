@@ -20,12 +20,16 @@ from .demo_umbmark import umbmark_section
 from .runner import staging, write_json
 from .scoring import score
 
-# The simulator's sensor noise is known and its drive acts on commands without delay, so the demo tells the
-# filters so (MR.CLAM's defaults model a 0.2 s command lag and calibrate the command scales online).
-_SENSOR = {"range_std": 0.1, "bearing_std": 0.035}
+# The simulator's sensor noise is known, its sensor has no distortion and its drive acts on commands without
+# delay, so the demo tells the filters so (MR.CLAM's defaults model a 0.2 s command lag and calibrate the
+# commands and the camera online). The particle filter shows global localization: a uniform start.
+_KNOWN = {"range_std": 0.1, "bearing_std": 0.035, "lag": 0.0, "calibrate": False}
 FILTERS = {
-    "EKF": ("ekf-localization", {**_SENSOR, "lag": 0.0, "calibrate": False}),
-    "Particle filter": ("pf-localization", {**_SENSOR, "particles": 5000}),
+    "EKF": ("ekf-localization", _KNOWN),
+    "Particle filter": (
+        "pf-localization",
+        {**_KNOWN, "calibrate_range": False, "particles": 5000, "init": "uniform"},
+    ),
 }
 
 
