@@ -9,7 +9,10 @@ it the two give different means whenever an update carries the heading across +-
 process noise in state space, so its loop forms G U G^T itself (as a user of filterpy must). The runs are
 interleaved, many short repeats, best of each, so a busy machine slows both alike. Printed: the whole-step
 ratio, and the ratio of the filter arithmetic alone (each step minus its own model calls, timed
-separately). Run: ``python benchmarks/bench_ekf.py``. Goal: ratio at most 0.5.
+separately), for locmap twice: with the model's value and Jacobians as separate calls (as filterpy's API
+takes them) and with models that offer both in one call (``f_and_jacobians``, ``h_and_jacobian``), which
+locmap's EKF prefers; the arithmetic inside is the same function. Run: ``python benchmarks/bench_ekf.py``.
+Goal: ratio at most 0.5.
 """
 
 from __future__ import annotations
@@ -64,6 +67,15 @@ class Unicycle:
         return np.array(F), np.array(G)
 
 
+class FusedUnicycle(Unicycle):
+    """The same adapter, also offering the value and the Jacobians from one evaluation."""
+
+    def f_and_jacobians(self, x, u):
+        x0, x1, th = x.tolist()
+        new, F, G = _unicycle(x0, x1, th, *u.tolist())
+        return np.array(new), np.array(F), np.array(G)
+
+
 class RangeBearing:
     """locmap's adapter: 1-D states and measurements; the state's heading is wrapped after an update."""
 
@@ -80,6 +92,14 @@ class RangeBearing:
     def normalize(self, x):
         x0, x1, th = x.tolist()
         return np.array((x0, x1, wrap(th)))
+
+
+class FusedRangeBearing(RangeBearing):
+    """The same adapter, also offering the prediction and its Jacobian from one evaluation."""
+
+    def h_and_jacobian(self, x):
+        zhat, H = _range_bearing(*x.tolist())
+        return np.array(zhat), np.array(H)
 
 
 def _column(x):
@@ -119,14 +139,18 @@ def _fp_normalize(x):
     return np.array((x0, x1, wrap(th))).reshape(3, 1)
 
 
-def run_locmap(us, zs):
-    motion, sensor = Unicycle(), RangeBearing()
+def run_locmap(us, zs, fused=False):
+    motion, sensor = (FusedUnicycle(), FusedRangeBearing()) if fused else (Unicycle(), RangeBearing())
     belief = Gaussian(np.array(X0), P0)
     t0 = time.perf_counter()
     for u, z in zip(us, zs, strict=True):
         belief = ekf.predict(belief, motion, u, u_cov=U_COV)
         belief, _ = ekf.update(belief, z, sensor, R)
     return time.perf_counter() - t0, belief.mean
+
+
+def run_fused(us, zs):
+    return run_locmap(us, zs, fused=True)
 
 
 def run_filterpy(us, zs):
@@ -158,6 +182,20 @@ def models_locmap(us, zs):
     return time.perf_counter() - t0
 
 
+def models_fused(us, zs):
+    """The model calls one locmap step makes with fused models (f with F and G, h with H, residual,
+    normalize), alone."""
+    motion, sensor = FusedUnicycle(), FusedRangeBearing()
+    x = np.array(X0)
+    t0 = time.perf_counter()
+    for u, z in zip(us, zs, strict=True):
+        motion.f_and_jacobians(x, u)
+        zhat, _ = sensor.h_and_jacobian(x)
+        sensor.residual(z, zhat)
+        sensor.normalize(x)
+    return time.perf_counter() - t0
+
+
 def models_filterpy(us, zs):
     """The model calls one filterpy step makes (F and G, f, H, h, residual, the heading wrap), alone."""
     f = UnicycleEKF(dim_x=3, dim_z=2)
@@ -179,27 +217,29 @@ def main(steps: int = 100, repeats: int = 600) -> None:
     rng = np.random.default_rng(0)
     us = np.column_stack([1.0 + 0.1 * rng.standard_normal(steps), 0.2 * rng.standard_normal(steps)])
     zs = np.column_stack([5.0 + 0.1 * rng.standard_normal(steps), 0.6 + 0.05 * rng.standard_normal(steps)])
-    runs = {"locmap": run_locmap, "filterpy": run_filterpy}
-    models = {"locmap": models_locmap, "filterpy": models_filterpy}
-    best = dict.fromkeys([*runs, "models locmap", "models filterpy"], math.inf)
+    runs = {"locmap": run_locmap, "locmap fused": run_fused, "filterpy": run_filterpy}
+    models = {"locmap": models_locmap, "locmap fused": models_fused, "filterpy": models_filterpy}
+    best = {name: [math.inf, math.inf] for name in runs}  # (step, model calls) [s per step]
+    means = {}
     for _ in range(repeats):
         for name, run in runs.items():
-            t, mean = run(us, zs)
-            best[name] = min(best[name], t / steps)
-            best["models " + name] = min(best["models " + name], models[name](us, zs) / steps)
-            if name == "locmap":
-                ours = mean
-        agree = np.max(np.abs(ours - mean))
-    us_ = {k: v * 1e6 for k, v in best.items()}
-    own = us_["locmap"] - us_["models locmap"]
-    ref = us_["filterpy"] - us_["models filterpy"]
+            t, means[name] = run(us, zs)
+            best[name][0] = min(best[name][0], t / steps)
+            best[name][1] = min(best[name][1], models[name](us, zs) / steps)
+    agree = max(np.max(np.abs(means[name] - means["filterpy"])) for name in runs)
+    step = {k: v[0] * 1e6 for k, v in best.items()}
+    alone = {k: (v[0] - v[1]) * 1e6 for k, v in best.items()}
     print(f"EKF predict+update (3-state unicycle, range-bearing), best of {repeats} x {steps} steps")
-    print(f"  locmap   {us_['locmap']:7.2f} us/step, of which model calls {us_['models locmap']:.2f}")
-    print(f"  filterpy {us_['filterpy']:7.2f} us/step, of which model calls {us_['models filterpy']:.2f}")
-    print(f"  filter arithmetic alone: locmap {own:.2f}, filterpy {ref:.2f} us/step, ratio {own / ref:.3f}")
+    for name in runs:
+        print(f"  {name:<13} {step[name]:7.2f} us/step, of which model calls {step[name] - alone[name]:.2f}")
+    for name in ("locmap", "locmap fused"):
+        print(
+            f"  {name}/filterpy: step {step[name] / step['filterpy']:.3f}, filter arithmetic alone "
+            f"{alone[name] / alone['filterpy']:.3f}"
+        )
     print(
-        f"  ratio locmap/filterpy = {us_['locmap'] / us_['filterpy']:.3f}  (goal <= 0.5); "
-        f"final means differ by {agree:.1e}"
+        f"  ratio (fused models, locmap's preferred call) = {step['locmap fused'] / step['filterpy']:.3f}"
+        f"  (goal <= 0.5); final means differ by {agree:.1e}"
     )
 
 

@@ -206,3 +206,37 @@ def test_lists_from_the_user_and_the_model_give_the_array_results():
     kf.update(z, sensor.jacobian, sensor.h, residual=sensor.residual)
     np.testing.assert_allclose(post_a.mean, kf.x, rtol=0, atol=1e-12)
     np.testing.assert_allclose(post_a.cov, kf.P, rtol=0, atol=1e-12)
+
+
+class _Fused:
+    """A motion and a measurement model offering value and Jacobians in one call, counting its calls."""
+
+    def __init__(self):
+        self.motion, self.sensor, self.calls = Unicycle(), RangeBearing([4.0, 3.0]), []
+
+    def f_and_jacobians(self, x, u):
+        self.calls.append("f")
+        return (self.motion.f(x, u), *self.motion.jacobians(x, u))
+
+    def h_and_jacobian(self, x):
+        self.calls.append("h")
+        return self.sensor.h(x), self.sensor.jacobian(x)
+
+    def residual(self, z, zhat):
+        return self.sensor.residual(z, zhat)
+
+
+def test_fused_model_calls_give_the_separate_calls_results():
+    fused = _Fused()
+    prior = Gaussian(np.array([0.5, -0.2, 3.1]), np.diag([0.02, 0.03, 0.01]))
+    u, U = np.array([1.0, 0.2]), np.diag([0.05, 0.02]) ** 2
+    z, R = np.array([5.0, -2.9]), np.diag([0.1, 0.03]) ** 2
+    a = ekf.predict(prior, fused.motion, u, u_cov=U)
+    b = ekf.predict(prior, fused, u, u_cov=U)
+    post_a, info_a = ekf.update(a, z, fused.sensor, R)
+    post_b, info_b = ekf.update(b, z, fused, R)
+    assert fused.calls == ["f", "h"]
+    for got, want in ((b, a), (post_b, post_a)):
+        np.testing.assert_array_equal(got.mean, want.mean)
+        np.testing.assert_array_equal(got.cov, want.cov)
+    assert info_b.nis == info_a.nis

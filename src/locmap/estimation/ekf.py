@@ -11,8 +11,10 @@ to errors in K, so it is preferable when a measurement is far more precise than 
 where the short form subtracts nearly equal numbers and can lose positive definiteness) or when P is badly
 conditioned. Neither form forces symmetry: both stay symmetric to rounding, as filterpy's.
 Models follow ``locmap.estimation.interfaces``; a model without analytic Jacobians is linearized by central
-differences. Per-step work does only cheap shape checks; arguments and model outputs that are already
-arrays are used as they are (no ``np.asarray`` call), others are converted to float arrays.
+differences, and one that computes a value and its Jacobians together may offer both in one call
+(``f_and_jacobians``, ``h_and_jacobian``). Per-step work does only cheap shape checks; arguments and model
+outputs that are already arrays are used as they are (no ``np.asarray`` call), others are converted to float
+arrays.
 """
 
 from __future__ import annotations
@@ -44,14 +46,16 @@ def predict(belief: Gaussian, model, u=None, u_cov=None, Q=None) -> Gaussian:
         u = np.asarray(u, float)
     elif u_cov is not None:
         raise InputError("u_cov needs the input u")
-    x_new = np.asarray(model.f(x, u), float)
-    own = getattr(model, "jacobians", None)
-    if own is None:
-        F, G = _numerical_motion_jacobians(model, x, u, u_cov is not None)
+    fused = getattr(model, "f_and_jacobians", None)
+    if fused is not None:
+        x_new, F, G = fused(x, u)
     else:
-        F, G = own(x, u)
-        if F.__class__ is not _ndarray:
-            F = np.asarray(F, float)
+        x_new = model.f(x, u)
+        own = getattr(model, "jacobians", None)
+        F, G = _numerical_motion_jacobians(model, x, u, u_cov is not None) if own is None else own(x, u)
+    x_new = np.asarray(x_new, float)
+    if F.__class__ is not _ndarray:
+        F = np.asarray(F, float)
     if x_new.shape != x.shape or F.shape != P.shape:
         n = x.shape[0]
         raise InputError(
@@ -92,13 +96,17 @@ def update(
     x, P = belief.mean, belief.cov
     if z.__class__ is not _ndarray:
         z = np.asarray(z, float)
-    zhat = model.h(x)
+    fused = getattr(model, "h_and_jacobian", None)
+    if fused is not None:
+        zhat, H = fused(x)
+    else:
+        zhat = model.h(x)
+        own = getattr(model, "jacobian", None)
+        H = own(x) if own is not None else _numerical_measurement_jacobian(model, x)
     if zhat.__class__ is not _ndarray:
         zhat = np.asarray(zhat, float)
     if z.shape != zhat.shape or z.ndim != 1:
         raise InputError(f"z must have shape {zhat.shape} (the shape of h(x)), got {z.shape}")
-    own = getattr(model, "jacobian", None)
-    H = own(x) if own is not None else _numerical_measurement_jacobian(model, x)
     if H.__class__ is not _ndarray:
         H = np.asarray(H, float)
     own = getattr(model, "residual", None)

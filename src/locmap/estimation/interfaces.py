@@ -33,6 +33,11 @@ class MeasurementModel(Protocol):
         """dh/dx at ``x``, ``(k, n)``."""
 
 
+# Optional, for models whose value and Jacobians share most of their arithmetic (the EKF prefers them):
+#   f_and_jacobians(x, u) -> (f(x, u), F, G)   on a MotionModel
+#   h_and_jacobian(x) -> (h(x), H)             on a MeasurementModel
+
+
 def residual(model, z: np.ndarray, zhat: np.ndarray) -> np.ndarray:
     """z - zhat, using the model's own ``residual`` (which wraps angles) when it has one."""
     own = getattr(model, "residual", None)
