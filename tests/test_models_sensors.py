@@ -46,6 +46,9 @@ def test_point_sensor_jacobians(cls, offset, x, lm):
     assert isinstance(model, MeasurementModel)
     np.testing.assert_allclose(model.h(x), sensor.h(x, lm))
     np.testing.assert_allclose(model.jacobian(x), H_x)
+    z, H = model.h_and_jacobian(x)
+    np.testing.assert_array_equal(z, sensor.h(x, lm))
+    np.testing.assert_array_equal(H, H_x)
 
 
 def test_closed_forms_and_offsets():

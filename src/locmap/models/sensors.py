@@ -56,13 +56,17 @@ class _PointSensor:
 
     def jacobians(self, x, landmark) -> tuple[np.ndarray, np.ndarray]:
         """(H_x ``(..., k, 3)``, H_l ``(..., k, 2)``): derivatives of h with respect to pose and landmark."""
+        return self.h_and_jacobians(x, landmark)[1:]
+
+    def h_and_jacobians(self, x, landmark) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(h, H_x, H_l) of ``h`` and ``jacobians`` from one evaluation of the geometry."""
         d, dw, phi = self._relative(x, landmark)
         H_d = self._reading_jacobian(d)  # dh/dd, (..., k, 2)
         H_x = np.empty(H_d.shape[:-1] + (3,))
         H_x[..., :2] = -H_d
         # d = l - p - w(theta): dd/dtheta = -dw/dtheta; the bearing also loses the sensor's heading 1:1.
         H_x[..., 2] = -np.einsum("...kj,...j->...k", H_d, dw) - self._heading_row()
-        return H_x, H_d
+        return self._reading(d, phi), H_x, H_d
 
     def predict(self, states, landmarks=None) -> np.ndarray:
         """Readings ``(..., M, k)`` of every landmark ``(M, 2)`` (default: the map) from each state."""
@@ -210,6 +214,11 @@ class Toward:
     def jacobian(self, x) -> np.ndarray:
         """dh/dx ``(k, 3)`` at pose ``x``."""
         return self.sensor.jacobians(x, self.landmark)[0]
+
+    def h_and_jacobian(self, x) -> tuple[np.ndarray, np.ndarray]:
+        """(h(x), dh/dx) from one evaluation (the EKF's preferred call)."""
+        z, H, _ = self.sensor.h_and_jacobians(x, self.landmark)
+        return z, H
 
     def residual(self, z, zhat) -> np.ndarray:
         """z - zhat, bearings wrapped."""
