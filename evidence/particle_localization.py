@@ -98,7 +98,7 @@ def main() -> None:
         ]
         rows.append(_means(sel))
         table(
-            "grid-localization on mrclam7 (0.2 m x 15 deg cells, uniform start), default settings",
+            "grid-localization on mrclam7 (0.2 m x 10 deg cells, uniform start), default settings",
             "robot  rmse_m  heading_rad  nees_mean  runtime_s",
             rows,
         )
