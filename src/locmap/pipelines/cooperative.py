@@ -36,11 +36,10 @@ from ..localization.calibration import (
     SENSOR_LABELS,
     STATE_LABELS,
     CommandCalibration,
-    SensorCalibration,
     calibration_prior,
 )
 from ..localization.cooperative import JointFilter, RobotModels
-from ..localization.ekf import command_odometry, fix_noise, relocalization, start_pose
+from ..localization.ekf import command_odometry, fix_noise, relocalization
 from . import ekf_localization
 from .base import Pipeline, Result, Setting
 
@@ -88,16 +87,6 @@ SETTINGS = (
 )
 
 _COMMAND, _LANDMARK, _ROBOT = 0, 1, 2
-_SENSOR_FIELDS = {  # SensorCalibration field: setting
-    "scale_std": "range_scale_std",
-    "distortion_std": "range_distortion_std",
-    "offset_std": "range_offset_std",
-    "bearing_bias_std": "bearing_bias_std",
-    "range_error_std": "range_error_std",
-    "range_error_tau": "range_error_tau",
-    "common_std": "range_common_std",
-    "common_tau": "range_common_tau",
-}
 _COUNTERS = (
     "used",
     "gated_out",
@@ -120,7 +109,8 @@ def run(recordings: list[Recording], settings: dict, rng: np.random.Generator, p
     R_fix = fix_noise(s["range_std"] ** 2, s["bearing_std"] ** 2)
     odometry = [_odometry(rec, obs[0]) for rec, obs in zip(logged, readings, strict=True)]
     starts = [
-        _start(rec, s, *obs, odo, R_fix) for rec, obs, odo in zip(logged, readings, odometry, strict=True)
+        ekf_localization.first_pose(rec, s, *obs, odo, R_fix)
+        for rec, obs, odo in zip(logged, readings, odometry, strict=True)
     ]
     recs = [_delayed(rec, s["lag"]) for rec in logged]
     number = {int(rec.metadata["robot"]): i for i, rec in enumerate(recs)}
@@ -190,7 +180,7 @@ def _models(s: dict) -> RobotModels:
     if not s["calibrate"]:
         return RobotModels()
     command = CommandCalibration(tuple(s["scale_walk"]), s["bias_std"], s["bias_tau"])
-    return RobotModels(command, SensorCalibration(**{f: s[k] for f, k in _SENSOR_FIELDS.items()}))
+    return RobotModels(command, ekf_localization.sensor_calibration(s))
 
 
 def _result(filt: JointFilter, i: int, counters: dict, t0: float, calibrate: bool) -> Result:
@@ -229,7 +219,14 @@ def _checked(settings: dict) -> dict:
     for key in positive:
         if not isinstance(s[key], int | float) or not s[key] > 0:
             raise SettingsError(f"{key} must be a positive number, got {s[key]!r}")
-    sensor_stds = [k for k in _SENSOR_FIELDS.values() if not k.endswith("_tau")]
+    sensor_stds = [
+        "range_scale_std",
+        "range_distortion_std",
+        "range_offset_std",
+        "bearing_bias_std",
+        "range_error_std",
+        "range_common_std",
+    ]
     for key in ("init_window", "lag", "bias_std", *sensor_stds):
         if not isinstance(s[key], int | float) or s[key] < 0:
             raise SettingsError(f"{key} must be a non-negative number, got {s[key]!r}")
@@ -304,32 +301,6 @@ def _events(recs: list[Recording], use_robots: bool):
     ev = np.concatenate(parts)
     ev = ev[np.lexsort((ev[:, 1], ev[:, 0]))]
     return ev[:, 0], ev[:, 1].astype(int), ev[:, 2].astype(int), ev[:, 3].astype(int)
-
-
-def _start(rec: Recording, s: dict, t_obs, ids, z, odometry, R_fix) -> tuple[float, Gaussian]:
-    """(start time, pose belief) of one robot: its first fix from landmarks, or the truth."""
-    if s["init"] == "truth" and rec.groundtruth is None:
-        raise SettingsError(f"init=truth needs ground truth, and {rec.name!r} has none")
-    truth = rec.groundtruth if s["init"] == "truth" else None
-    lm = (rec.landmarks.ids, rec.landmarks.xy[:, :2], R_fix, s["init_window"], s["init_landmarks"])
-    start = start_pose(
-        t_obs,
-        ids,
-        z,
-        *lm,
-        odometry,
-        truth=truth,
-        t_begin=float(rec.span[0]),
-        max_std=s["relocalize_std"],
-        **ekf_localization.fix_scales(s),
-    )
-    if start is None:
-        raise SettingsError(
-            f"recording {rec.name!r}: no {s['init_window']} s window with consistent readings of "
-            f"{s['init_landmarks']} landmarks fixing the position to relocalize_std={s['relocalize_std']} m "
-            "(use init=truth, a longer init_window or a larger relocalize_std)"
-        )
-    return start
 
 
 def _prior(pose: Gaussian, s: dict, models: RobotModels, n_landmarks: int) -> Gaussian:

@@ -128,16 +128,7 @@ def _run(rec, settings, rng, progress, estimator) -> Result:
     R = np.diag([s["range_std"] ** 2, s["bearing_std"] ** 2])
     if s["calibrate"]:
         command = CommandCalibration(tuple(s["scale_walk"]), s["bias_std"], s["bias_tau"])
-        sensor = SensorCalibration(
-            s["range_scale_std"],
-            s["range_distortion_std"],
-            s["range_offset_std"],
-            s["bearing_bias_std"],
-            s["range_error_std"],
-            s["range_error_tau"],
-            s["range_common_std"],
-            s["range_common_tau"],
-        )
+        sensor = sensor_calibration(s)
     else:  # the extra states stay at their nominal values: a plain pose EKF
         command, sensor = CommandCalibration((0.0, 0.0), 0.0), SensorCalibration(0.0, 0.0, 0.0, 0.0, 0.0)
     cmd = rec["velocity"]
@@ -314,8 +305,34 @@ def _with_outliers(z: np.ndarray, fraction: float, rng) -> np.ndarray:
     return z
 
 
+def sensor_calibration(s: dict) -> SensorCalibration:
+    """The range-bearing sensor's calibration model from the (checked) settings."""
+    return SensorCalibration(
+        s["range_scale_std"],
+        s["range_distortion_std"],
+        s["range_offset_std"],
+        s["bearing_bias_std"],
+        s["range_error_std"],
+        s["range_error_tau"],
+        s["range_common_std"],
+        s["range_common_tau"],
+    )
+
+
 def _initial_belief(rec, s, t_obs, ids, z, odometry, R_fix, sensor) -> tuple[float, Gaussian]:
     """(start time, initial belief over the filter's state) from the first fix or the truth."""
+    t0, pose = first_pose(rec, s, t_obs, ids, z, odometry, R_fix)
+    if not s["calibrate"]:
+        return t0, calibration_prior(
+            pose, sensor, len(rec.landmarks.ids), (0.0, 0.0), 0.0, (0.0, 0.0), (1.0, 0.0)
+        )
+    priors = (s["scale_prior_std"], s["bias_std"], s["slowdown_prior"], s["spin_scale_prior"])
+    return t0, calibration_prior(pose, sensor, len(rec.landmarks.ids), *priors)
+
+
+def first_pose(rec: Recording, s: dict, t_obs, ids, z, odometry, R_fix) -> tuple[float, Gaussian]:
+    """(start time, pose belief): the first consensus fix of the readings (``t_obs``, ``ids``, ``z``) carried
+    by the command ``odometry`` that determines x and y to ``relocalize_std``, or the truth (``init``)."""
     if s["init"] == "truth" and rec.groundtruth is None:
         raise SettingsError(f"init=truth needs ground truth, and {rec.name!r} has none")
     truth = rec.groundtruth if s["init"] == "truth" else None
@@ -337,13 +354,7 @@ def _initial_belief(rec, s, t_obs, ids, z, odometry, R_fix, sensor) -> tuple[flo
             f"{s['init_landmarks']} landmarks fixing the position to relocalize_std={s['relocalize_std']} m "
             "(use init=truth, a longer init_window or a larger relocalize_std)"
         )
-    t0, pose = start
-    if not s["calibrate"]:
-        return t0, calibration_prior(
-            pose, sensor, len(rec.landmarks.ids), (0.0, 0.0), 0.0, (0.0, 0.0), (1.0, 0.0)
-        )
-    priors = (s["scale_prior_std"], s["bias_std"], s["slowdown_prior"], s["spin_scale_prior"])
-    return t0, calibration_prior(pose, sensor, len(rec.landmarks.ids), *priors)
+    return start
 
 
 def _nis_summary(nis: np.ndarray, gate: float) -> dict:
