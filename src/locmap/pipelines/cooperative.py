@@ -197,57 +197,12 @@ def _result(filt: JointFilter, i: int, counters: dict, t0: float, calibrate: boo
 
 
 def _checked(settings: dict) -> dict:
-    s = dict(settings)
-    if s["init"] not in ("data", "truth"):
-        raise SettingsError(f"init must be 'data' or 'truth', got {s['init']!r}")
-    if not isinstance(s["relocalize_after"], int) or s["relocalize_after"] < 0:
-        raise SettingsError(f"relocalize_after must be a non-negative integer, got {s['relocalize_after']!r}")
-    if not isinstance(s["init_landmarks"], int) or s["init_landmarks"] < 2:
-        raise SettingsError(f"init_landmarks must be an integer >= 2, got {s['init_landmarks']!r}")
-    positive = (
-        "range_std",
-        "bearing_std",
-        "robot_range_std",
-        "robot_bearing_std",
-        "range_error_tau",
-        "range_common_tau",
-        "relocalize_window",
-        "relocalize_std",
-        "bias_tau",
-        "epoch",
-    )
-    for key in positive:
+    s = ekf_localization.check_filter_settings(settings)
+    for key in ("robot_range_std", "robot_bearing_std"):
         if not isinstance(s[key], int | float) or not s[key] > 0:
             raise SettingsError(f"{key} must be a positive number, got {s[key]!r}")
-    sensor_stds = [
-        "range_scale_std",
-        "range_distortion_std",
-        "range_offset_std",
-        "bearing_bias_std",
-        "range_error_std",
-        "range_common_std",
-    ]
-    for key in ("init_window", "lag", "bias_std", *sensor_stds):
-        if not isinstance(s[key], int | float) or s[key] < 0:
-            raise SettingsError(f"{key} must be a non-negative number, got {s[key]!r}")
-    if not isinstance(s["gate"], int | float) or not 0 < s["gate"] <= 1:
-        raise SettingsError(f"gate must be a probability in (0, 1], got {s['gate']!r}")
-    lists = (
-        ("alpha", 4),
-        ("scale_prior_std", 2),
-        ("scale_walk", 2),
-        ("slowdown_prior", 2),
-        ("spin_scale_prior", 2),
-    )
-    for key, n in lists:
-        v = s[key]
-        if not (
-            isinstance(v, list) and len(v) == n and all(isinstance(a, int | float) and a >= 0 for a in v)
-        ):
-            raise SettingsError(f"{key} must be a list of {n} non-negative numbers, got {v!r}")
-    for key in ("calibrate", "use_robots"):
-        if not isinstance(s[key], bool):
-            raise SettingsError(f"{key} must be true or false, got {s[key]!r}")
+    if not isinstance(s["use_robots"], bool):
+        raise SettingsError(f"use_robots must be true or false, got {s['use_robots']!r}")
     return s
 
 

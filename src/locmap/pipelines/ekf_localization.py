@@ -217,13 +217,26 @@ def _held_increments(tc, v, omega, times) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _checked(settings: dict, estimator: str) -> dict:
+    s = check_filter_settings(settings)
+    if not isinstance(s["iterations"], int) or s["iterations"] < 1:
+        raise SettingsError(f"iterations must be a positive integer, got {s['iterations']!r}")
+    if not isinstance(s["outliers"], int | float) or not 0 <= s["outliers"] < 1:
+        raise SettingsError(f"outliers must be a fraction in [0, 1), got {s['outliers']!r}")
+    if not isinstance(s["smooth"], bool):
+        raise SettingsError(f"smooth must be true or false, got {s['smooth']!r}")
+    if s["smooth"] and estimator != "ekf":
+        raise SettingsError("smooth=true needs the EKF's Jacobians: use ekf-localization")
+    return s
+
+
+def check_filter_settings(settings: dict) -> dict:
+    """A copy of ``settings`` after checking the filter's settings (those cooperative-localization shares),
+    raising SettingsError naming the first bad one."""
     s = dict(settings)
     if s["init"] not in ("data", "truth"):
         raise SettingsError(f"init must be 'data' or 'truth', got {s['init']!r}")
     if not isinstance(s["relocalize_after"], int) or s["relocalize_after"] < 0:
         raise SettingsError(f"relocalize_after must be a non-negative integer, got {s['relocalize_after']!r}")
-    if not isinstance(s["iterations"], int) or s["iterations"] < 1:
-        raise SettingsError(f"iterations must be a positive integer, got {s['iterations']!r}")
     if not isinstance(s["init_landmarks"], int) or s["init_landmarks"] < 2:
         raise SettingsError(f"init_landmarks must be an integer >= 2, got {s['init_landmarks']!r}")
     for key in (
@@ -253,8 +266,6 @@ def _checked(settings: dict, estimator: str) -> dict:
             raise SettingsError(f"{key} must be a non-negative number, got {s[key]!r}")
     if not isinstance(s["gate"], int | float) or not 0 < s["gate"] <= 1:
         raise SettingsError(f"gate must be a probability in (0, 1], got {s['gate']!r}")
-    if not isinstance(s["outliers"], int | float) or not 0 <= s["outliers"] < 1:
-        raise SettingsError(f"outliers must be a fraction in [0, 1), got {s['outliers']!r}")
     for key, n in (
         ("alpha", 4),
         ("scale_prior_std", 2),
@@ -267,11 +278,8 @@ def _checked(settings: dict, estimator: str) -> dict:
             isinstance(v, list) and len(v) == n and all(isinstance(a, int | float) and a >= 0 for a in v)
         ):
             raise SettingsError(f"{key} must be a list of {n} non-negative numbers, got {v!r}")
-    for key in ("calibrate", "smooth"):
-        if not isinstance(s[key], bool):
-            raise SettingsError(f"{key} must be true or false, got {s[key]!r}")
-    if s["smooth"] and estimator != "ekf":
-        raise SettingsError("smooth=true needs the EKF's Jacobians: use ekf-localization")
+    if not isinstance(s["calibrate"], bool):
+        raise SettingsError(f"calibrate must be true or false, got {s['calibrate']!r}")
     return s
 
 
