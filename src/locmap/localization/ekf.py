@@ -198,17 +198,24 @@ class LandmarkLocalizer:
             self._F = F @ self._F
         self.belief = self._est.predict(self.belief, model, u, u_cov, Q)
 
-    def observe(self, landmark_id: int, z) -> bool | None:
-        """Update with reading ``z`` of landmark ``landmark_id``: True used, False gated, None unknown id."""
+    def observe(self, landmark_id: int, z, sensor=None, R=None) -> bool | None:
+        """Update with reading ``z`` of landmark ``landmark_id``: True used, False gated, None unknown id.
+
+        ``sensor`` and its noise ``R`` default to the localizer's; pass them for a reading of another sensor
+        (a range-only beacon, a bearing-only camera, ...): any number of sensors feed one filter this way.
+        """
         row = self._rows.get(int(landmark_id))
         if row is None:
             self.counters["unknown_id"] += 1
             return None
-        model = PoseMeasurement(self.sensor.toward(self._xy[row]), self.belief.dim)
+        if (sensor is None) != (R is None):
+            raise InputError("observe needs both sensor and R, or neither (the localizer's own)")
+        sensor, R = (self.sensor, self.R) if sensor is None else (sensor, as_covariance(R, "R"))
+        model = PoseMeasurement(sensor.toward(self._xy[row]), self.belief.dim)
         z = np.atleast_1d(np.asarray(z, dtype=float))
         if self._prior is None:
             self._prior = self.belief
-        belief, info = self._est.update(self.belief, z, model, self.R, gate=self.gate)
+        belief, info = self._est.update(self.belief, z, model, R, gate=self.gate)
         self._nis.append(info.nis)
         if not info.accepted:
             self.counters["gated_out"] += 1
