@@ -44,7 +44,6 @@ def _run(drive, body, noise, estimator, rng):
         gate=None,
         estimator=estimator,
     )
-    nis = {type(s).__name__: [] for s, _ in SENSORS}
     for k in range(1, STEPS + 1):
         x = drive.normalize(drive.f(x, rng.multivariate_normal(u, U)))  # the drive moves by the true input
         filt.predict(drive, u, U)  # the filter knows the encoders' reading and its noise
@@ -52,12 +51,14 @@ def _run(drive, body, noise, estimator, rng):
             for j, (sensor, R) in enumerate(SENSORS):
                 lm = (k // EVERY + 2 * j) % len(LANDMARKS)
                 z = sensor.h(x, LANDMARKS[lm]) + rng.multivariate_normal(np.zeros(len(R)), R)
-                before = len(filt._nis)
                 assert filt.observe(lm, z, sensor=sensor, R=R) is True
-                nis[type(sensor).__name__].append(filt._nis[before])
+    filt.record(float(STEPS))
+    nis = filt.run().nis.reshape(-1, len(SENSORS))  # one row per reading event, sensors in order
     e = filt.belief.mean - x
     e[2] = wrap(e[2])
-    return float(e @ np.linalg.solve(filt.belief.cov, e)), nis
+    return float(e @ np.linalg.solve(filt.belief.cov, e)), {
+        type(s).__name__: nis[:, j] for j, (s, _) in enumerate(SENSORS)
+    }
 
 
 @pytest.mark.parametrize(
