@@ -119,12 +119,7 @@ def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> R
             f"recording {rec.name!r} has no odometry and landmark readings to build a graph from"
         )
     online_s = time.perf_counter() - start
-    solve_start = time.perf_counter()
-    solution = solve_all(builder, max_iterations=int(settings["max_iterations"]), **options)
-    solve_s = time.perf_counter() - solve_start
-    factors, values = builder.factors(), builder.values()
-    ids = np.array(builder.landmark_ids, dtype=np.int64)
-    cov = marginals(factors, values, points=range(len(ids)), fixed=(0,), kernel=kernel).points
+    solution, solve_s, (factors, values, ids, cov) = _solve(builder, settings, options)
     t_kf = np.array(builder.times)
     if online:
         # an online estimate per epoch; several epochs share a keyframe time: keep the last of each
@@ -217,12 +212,7 @@ def _run_detections(rec: Recording, settings: dict, progress) -> Result:
     )
     kernel = _kernel(settings, "huber", 3.0)
     options = dict(method=settings["method"], kernel=kernel, rel_tol=float(settings["rel_tol"]))
-    solve_start = time.perf_counter()
-    solution = solve_all(builder, max_iterations=int(settings["max_iterations"]), **options)
-    solve_s = time.perf_counter() - solve_start
-    factors, values = builder.factors(), builder.values()
-    ids = np.array(builder.landmark_ids, dtype=np.int64)
-    cov = marginals(factors, values, points=range(len(ids)), fixed=(0,), kernel=kernel).points
+    solution, solve_s, (factors, values, ids, cov) = _solve(builder, settings, options)
     t_kf = np.array(builder.times)
     extra, sections = evaluate(rec, t_kf, values.poses, ids, values.points, 10.0)
     ekf_poses = np.array(init)
@@ -240,6 +230,18 @@ def _run_detections(rec: Recording, settings: dict, progress) -> Result:
         profile=s,
     )
     return _result(t_kf, values.poses, (factors, values, ids, cov), counters, sections, extra)
+
+
+def _solve(builder: GraphBuilder, settings: dict, options: dict):
+    """Solve the whole graph: (solution, seconds spent, (factors, values, landmark ids, landmark marginal
+    covariances with pose 0 fixed))."""
+    start = time.perf_counter()
+    solution = solve_all(builder, max_iterations=int(settings["max_iterations"]), **options)
+    solve_s = time.perf_counter() - start
+    factors, values = builder.factors(), builder.values()
+    ids = np.array(builder.landmark_ids, dtype=np.int64)
+    cov = marginals(factors, values, points=range(len(ids)), fixed=(0,), kernel=options["kernel"]).points
+    return solution, solve_s, (factors, values, ids, cov)
 
 
 def _result(t, poses, graph, counters: dict, sections, extra: dict) -> Result:
