@@ -16,9 +16,11 @@ import gtsam
 import numpy as np
 
 from locmap.data.datasets import load_graph, load_recording, resolve
-from locmap.pipelines.ekf_slam import PROFILES, Motion, evaluate
+from locmap.pipelines.base import Result
+from locmap.pipelines.ekf_slam import PROFILES, Motion
 from locmap.pipelines.graph_slam import PIPELINE, solve_graph
 from locmap.pipelines.graph_slam_recording import _epochs
+from locmap.pipelines.runner import score_result
 from locmap.slam.graph.incremental import GraphBuilder, solve_window
 from locmap.slam.graph.kernels import Kernel
 
@@ -124,15 +126,20 @@ def online_against_isam2(dataset: str = "mrclam7", robot: int = 1) -> None:
         [[est.atPose2(p).x(), est.atPose2(p).y(), est.atPose2(p).theta()] for p in range(done_p)]
     )
     t_kf = np.array(builder.times)
-    none = (np.zeros(0, np.int64), np.zeros((0, 2)))
-    ate_ours = evaluate(rec, t_kf, np.array(builder.poses), *none, 10.0)[0]["ate_aligned_rmse_m"]
-    ate_isam = evaluate(rec, t_kf[:done_p], isam_poses, *none, 10.0)[0]["ate_aligned_rmse_m"]
+    ate_ours = _aligned_ate(rec, t_kf, np.array(builder.poses))
+    ate_isam = _aligned_ate(rec, t_kf[:done_p], isam_poses)
     span = float(t_kf[-1] - t_kf[0])
     print(
         f"\n{dataset} robot {robot}: {len(updates)} updates over {span:.0f} s; window solves {ours:.2f} s"
         f" (realtime x{span / ours:.0f}), ISAM2 updates {theirs:.2f} s (x{span / theirs:.0f}); ratio"
         f" {ours / theirs:.2f}; last estimate's aligned ATE {ate_ours:.3f} m vs ISAM2 {ate_isam:.3f} m"
     )
+
+
+def _aligned_ate(rec, t, poses) -> float:
+    """The position RMSE [m] of planar ``poses`` at ``t`` after their SE(2) fit to the ground truth."""
+    result = Result(t, poses, np.full((len(t), 3, 3), np.nan), frame="slam", alignment="se2")
+    return score_result(result, rec.groundtruth).metrics["ate_rmse_m"]
 
 
 if __name__ == "__main__":

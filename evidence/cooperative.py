@@ -19,7 +19,7 @@ import numpy as np
 from locmap.data.datasets import load_recording
 from locmap.pipelines import cooperative, ekf_localization
 from locmap.pipelines.base import parse_assignment
-from locmap.pipelines.scoring import score
+from locmap.pipelines.runner import score_result
 
 
 def _quiet(iterable, total=None, desc=""):
@@ -40,7 +40,9 @@ def main(*assignments: str) -> None:
     tic = time.perf_counter()
     single = ekf_localization.PIPELINE
     rows["ekf"] = [
-        score(single.run(rec, single.resolve({}), np.random.default_rng(0), _quiet), rec.groundtruth)[0]
+        score_result(
+            single.run(rec, single.resolve({}), np.random.default_rng(0), _quiet), rec.groundtruth
+        ).metrics
         for rec in recs
     ]
     times = {"ekf": time.perf_counter() - tic}
@@ -49,7 +51,7 @@ def main(*assignments: str) -> None:
         tic = time.perf_counter()
         results = cooperative.run(recs, cooperative.PIPELINE.resolve({**given, **extra}), None, _quiet)
         times[key] = time.perf_counter() - tic
-        rows[key] = [score(r, rec.groundtruth)[0] for r, rec in zip(results, recs, strict=True)]
+        rows[key] = [score_result(r, rec.groundtruth).metrics for r, rec in zip(results, recs, strict=True)]
         counters[key] = [r.counters for r in results]
     print(f"MR.CLAM Dataset7, {recs[0].duration:.0f} s; cooperative settings {given or 'default'}")
     print(

@@ -28,8 +28,10 @@ import gtsam
 import numpy as np
 
 from locmap.data.datasets import load_graph, load_recording, resolve
+from locmap.evaluation.scoring import score_landmarks
 from locmap.pipelines.ekf_slam import PIPELINE as EKF_SLAM
 from locmap.pipelines.graph_slam import PIPELINE, problem_from_graph, solve_graph
+from locmap.pipelines.runner import score_result
 
 NAMES = ("m3500", "manhattan", "intel-graph", "sphere2500", "garage", "victoria-park-graph")
 # non-default settings shown too: plain Levenberg-Marquardt on Victoria Park stays in the basin of the
@@ -109,10 +111,12 @@ def recordings() -> None:
             rec, PIPELINE.resolve({"mode": mode}), np.random.default_rng(0), lambda it, **_: it
         )
         m = res.extra_metrics
-        ate = m.get("ate_aligned_rmse_m", float("nan"))
+        scores = score_result(res, rec.groundtruth)
+        ate = scores.metrics["ate_rmse_m"] if scores is not None else float("nan")
+        lm = score_landmarks(res.landmarks, rec.landmarks).get("landmark_rmse_m", float("nan"))
         print(
             f"{dataset:<8} {robot:>5} {mode:<6} {res.counters['keyframes']:>9} {ate:8.3f}"
-            f" {m['landmark_rmse_m']:9.3f} {m['solve_s']:7.3f} {m.get('online_s', float('nan')):8.2f}"
+            f" {lm:9.3f} {m['solve_s']:7.3f} {m.get('online_s', float('nan')):8.2f}"
             f" {m.get('online_realtime_factor', float('nan')):9.1f}"
         )
 

@@ -18,14 +18,14 @@ import numpy as np
 
 from locmap.data.datasets import load_recording
 from locmap.pipelines import ekf_localization, ukf_localization
-from locmap.pipelines.scoring import score
+from locmap.pipelines.runner import score_result
 
 
 def _run(pipeline, rec, **settings):
     wall, cpu = time.perf_counter(), time.process_time()
     res = pipeline.run(rec, pipeline.resolve(settings), np.random.default_rng(0), lambda it, **k: it)
     wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
-    m, _ = score(res, rec.groundtruth)
+    m = score_result(res, rec.groundtruth).metrics
     return res, m, rec.duration / wall, rec.duration / cpu
 
 

@@ -22,7 +22,7 @@ import numpy as np  # noqa: E402
 
 from locmap.data.datasets import load_recording  # noqa: E402
 from locmap.pipelines.registry import get  # noqa: E402
-from locmap.pipelines.scoring import score  # noqa: E402
+from locmap.pipelines.runner import score_result  # noqa: E402
 
 
 def run_one(job: tuple[str, str, int | None, dict]) -> dict:
@@ -32,7 +32,7 @@ def run_one(job: tuple[str, str, int | None, dict]) -> dict:
     pipeline = get(name)
     t = time.perf_counter()
     res = pipeline.run(rec, pipeline.resolve(overrides), np.random.default_rng(0), lambda it, **k: it)
-    m, _ = score(res, rec.groundtruth)
+    m = score_result(res, rec.groundtruth).metrics
     return {
         **m,
         **res.extra_metrics,

@@ -43,7 +43,7 @@ from locmap.pipelines.odometry import walk
 from locmap.slam.ekf_slam import EkfSlam
 
 KEYS = (
-    "ate_aligned_rmse_m",
+    "ate_rmse_m",
     "landmark_rmse_m",
     "landmarks_scored",
     "gnss_rmse_m",
@@ -120,7 +120,7 @@ def exchanged_rmse(rec, landmarks_csv: Path, pair: tuple[int, int]) -> float:
 
 def mrclam_table(summary: dict, ds: str) -> None:
     """Print the per-robot table of one MR.CLAM dataset."""
-    cols = ["ate_aligned_rmse_m", "landmark_rmse_m", "landmarks_scored", "runtime_s"]
+    cols = ["ate_rmse_m", "landmark_rmse_m", "landmarks_scored", "runtime_s"]
     if ds == "mrclam1":
         cols.insert(2, "lm_11_17_exchanged_m")
     print(f"\nMR.CLAM {ds}: " + " | ".join(["pipeline", "robot"] + cols))
@@ -153,9 +153,9 @@ def vp_table(summary: dict, out: Path) -> None:
     for label in ("ekf-slam", "fastslam2"):
         name = f"{label}_victoria-park"
         print(f"\n{label} loop closures ({out / name / 'slam_sigma.png'}):")
-        print("peak t [s] | fall t [s] | sigma peak [m] | sigma after [m] | GPS error before [m] | after [m]")
+        print("peak t [s] | fall t [s] | sigma peak [m] | sigma after [m]")
         for c in summary[name]["loop_closure_corrections"]:
-            keys = ("t_s", "fall_t_s", "sigma_peak_m", "sigma_after_m", "error_before_m", "error_after_m")
+            keys = ("t_s", "fall_t_s", "sigma_peak_m", "sigma_after_m")
             print(" | ".join(_fmt(c.get(k)) for k in keys))
 
 

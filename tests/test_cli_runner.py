@@ -127,13 +127,14 @@ def test_version(capsys):
 
 
 def test_nees_skips_epochs_without_a_positive_definite_covariance():
-    from locmap.pipelines.scoring import score
+    from locmap.pipelines.runner import score_result
 
     rec = _recording()
     t = rec.groundtruth.t[:3]
     mean = rec.groundtruth.planar[:3] + np.array([0.1, 0.0, 0.0])
     cov = np.stack([np.zeros((3, 3)), np.eye(3) * 0.01, np.eye(3) * 0.04])
-    metrics, series = score(Result(t, mean, cov), rec.groundtruth)
+    scores = score_result(Result(t, mean, cov), rec.groundtruth)
+    metrics, series = scores.metrics, scores.series
     assert np.isnan(series["nees"][0])
     assert metrics["nees_mean"] == pytest.approx((1.0 + 0.25) / 2)  # 0.1^2/0.01 and 0.1^2/0.04
 

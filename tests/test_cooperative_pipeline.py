@@ -14,7 +14,7 @@ from locmap.estimation.jacobians import check_jacobians
 from locmap.localization.calibration import N_COMMAND
 from locmap.localization.cooperative import PointReading, RobotReading
 from locmap.pipelines import cooperative, ekf_localization, runner
-from locmap.pipelines.scoring import score
+from locmap.pipelines.runner import score_result
 
 
 def _quiet(iterable, total=None, desc=""):
@@ -67,7 +67,7 @@ def test_without_robot_readings_the_blocks_track_the_single_robot_ekf(minute, jo
     settings = ekf_localization.PIPELINE.resolve({"init": "truth"})
     for rec, res in zip(minute, joint["truth"], strict=True):
         single = ekf_localization.PIPELINE.run(rec, settings, np.random.default_rng(0), _quiet)
-        ours, theirs = (score(r, rec.groundtruth)[0]["ate_rmse_m"] for r in (res, single))
+        ours, theirs = (score_result(r, rec.groundtruth).metrics["ate_rmse_m"] for r in (res, single))
         assert ours == pytest.approx(theirs, abs=0.05)
         assert res.counters["used"] == pytest.approx(single.counters["used"], rel=0.05)
         assert res.counters["robot_used"] == 0
@@ -78,7 +78,10 @@ def test_robot_readings_improve_the_mean_position_error_against_vicon(minute, jo
     to 0.17 m here: robot 2 0.41 to 0.14 m, robot 5 0.53 to 0.33 m) and cost no robot more than 5 cm
     (robot 4: 0.065 to 0.10 m)."""
     err = {
-        key: [score(r, rec.groundtruth)[0]["ate_rmse_m"] for r, rec in zip(joint[key], minute, strict=True)]
+        key: [
+            score_result(r, rec.groundtruth).metrics["ate_rmse_m"]
+            for r, rec in zip(joint[key], minute, strict=True)
+        ]
         for key in ("alone", "joint")
     }
     used = sum(r.counters["robot_used"] for r in joint["joint"])

@@ -93,7 +93,7 @@ def test_cli_run_writes_the_drift_metrics(data, tmp_path):
     assert code in (0, None)
     metrics = json.loads((out / "metrics.json").read_text())
     assert metrics["error_per_100m"] > 0
-    assert (out / "drift.png").is_file()
+    assert (out / "errors.png").is_file()
 
 
 @pytest.mark.parametrize(

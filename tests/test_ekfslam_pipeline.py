@@ -23,7 +23,7 @@ def test_mrclam7_excerpt_maps_landmarks_by_barcode(data, tmp_path):
     assert m["settings"]["init"] == "origin" and m["profile"]["association"] == "known"
     assert m["counters"]["updates"] > 200
     # against Vicon after an SE(2) alignment, and the surveyed map after alignment
-    assert m["ate_aligned_rmse_m"] < 0.35
+    assert m["ate_rmse_m"] < 0.35 and m["ate_alignment"] == "se2"
     assert m["landmark_rmse_m"] < 0.3
     with open(out / "landmarks.csv") as f:
         rows = list(csv.DictReader(f))
@@ -77,15 +77,12 @@ def test_loop_closures_are_peaks_of_the_position_sigma_that_collapse():
     sigma = np.interp(t, [0, 100, 110, 200, 300, 330, 399], [0.1, 2.0, 0.3, 0.3, 1.0, 0.8, 0.9])
     cov = np.zeros((len(t), 3, 3))
     cov[:, 0, 0] = cov[:, 1, 1] = sigma**2 / 2
-    te = np.arange(0.0, 400.0, 2.0)
-    err = np.where(te < 106.0, 1.5, 0.25)  # the reference error drops when the sigma has halved
-    n, closures, section = uncertainty_section(t, cov, (te, err))
+    n, closures, section = uncertainty_section(t, cov)
     assert n == 1  # the collapse at 100 s; the slow 20% dip after 300 s is no closure
     assert "1 peaks" in section.paragraphs[0]
     (c,) = closures
     assert c["t_s"] == 100.0 and c["fall_t_s"] == 106.0  # sigma 2.0 -> 0.3 over 10 s is below 1.0 at 105.9 s
     assert c["sigma_peak_m"] == pytest.approx(2.0) and c["sigma_after_m"] == pytest.approx(0.3)
-    assert c["error_before_m"] == 1.5 and c["error_after_m"] == 0.25
     assert section.tables[0][1][:2] == ["100", "106"]
 
 
@@ -96,11 +93,11 @@ def test_mrclam1_excerpt_scores_the_map_without_robot_truth(data, tmp_path):
     rec = rec.between(rec.span[0], rec.span[0] + 150.0)
     out = tmp_path / "d1"
     m = runner.run(PIPELINE, rec, {}, out, dataset="mrclam1")
-    assert "ate_aligned_rmse_m" not in m and m["landmarks_scored"] >= 8
+    assert "ate_rmse_m" not in m and m["landmarks_scored"] >= 8
     errors = m["landmark_errors_m"]
     assert len(errors) == m["landmarks_scored"]
     assert m["landmark_rmse_m"] == pytest.approx(np.sqrt(np.mean(np.square(list(errors.values())))), abs=1e-4)
     # 11 and 17 are exchanged in Dataset1's survey (evidence/slam.py); the rest is mapped to centimetres
     assert all(e < 0.3 for k, e in errors.items() if k not in ("11", "17"))
-    assert (out / "slam_aligned.png").stat().st_size > 0
+    assert (out / "trajectory.png").stat().st_size > 0
     assert "surveyed landmarks" in (out / "report.html").read_text()

@@ -20,7 +20,7 @@ def test_mrclam7_excerpt(data, tmp_path, version):
     out = tmp_path / f"fs{version}"
     settings = {"version": version, "particles": 30}
     m = runner.run(PIPELINE, rec, settings, out, dataset="mrclam7", report=False)
-    assert m["ate_aligned_rmse_m"] < 0.5
+    assert m["ate_rmse_m"] < 0.5 and m["ate_alignment"] == "se2"
     assert m["landmark_rmse_m"] < 0.4
     assert m["counters"]["resamplings"] > 0
     rows = list(csv.DictReader(open(out / "landmarks.csv")))

@@ -19,15 +19,15 @@ def test_graph_slam_writes_optimized_g2o_that_gtsam_reads(data, tmp_path):
     out = tmp_path / "run"
     metrics = runner.run(PIPELINE, graph_recording(path), {}, out, dataset="intel-graph", report=False)
     written = json.loads((out / "metrics.json").read_text())
-    assert written["final_cost"] == pytest.approx(metrics["final_cost"])
-    assert metrics["final_cost"] < metrics["initial_cost"]
-    assert metrics["iterations"] >= 1 and metrics["solve_s"] > 0
+    assert written["solver"]["final_cost"] == pytest.approx(metrics["solver"]["final_cost"])
+    assert metrics["solver"]["final_cost"] < metrics["solver"]["initial_cost"]
+    assert metrics["solver"]["iterations"] >= 1 and metrics["solve_s"] > 0
     original, optimized = read_graph(path), read_graph(out / "optimized.g2o")
     np.testing.assert_array_equal(optimized.ids, np.sort(original.ids))
     np.testing.assert_array_equal(optimized.edge_ids, original.edge_ids)
     np.testing.assert_array_equal(optimized.measurements, original.measurements)
     graph, values = gtsam.readG2o(str(out / "optimized.g2o"), False)
-    assert 2 * graph.error(values) == pytest.approx(metrics["final_cost"], rel=1e-3)
+    assert 2 * graph.error(values) == pytest.approx(metrics["solver"]["final_cost"], rel=1e-3)
     est = np.load(out / "estimate.npz")
     np.testing.assert_array_equal(est["t"], np.arange(len(original.ids), dtype=float))
 

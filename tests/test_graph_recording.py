@@ -13,11 +13,11 @@ from locmap.data.datasets import load_recording
 from locmap.data.formats.posegraph import read_graph
 from locmap.errors import SettingsError
 from locmap.evaluation.align import se2_alignment
+from locmap.evaluation.metrics import evaluate
 from locmap.models.motion import Unicycle
 from locmap.pipelines import runner
 from locmap.pipelines.dead_reckoning import PIPELINE as DEAD_RECKONING
 from locmap.pipelines.ekf_slam import PIPELINE as EKF_SLAM
-from locmap.pipelines.ekf_slam import evaluate
 from locmap.pipelines.graph_slam import PIPELINE
 from locmap.pipelines.graph_slam_recording import rear_axle_reading
 from locmap.slam.graph.incremental import GraphBuilder, solve_all, solve_window
@@ -65,10 +65,7 @@ def dead_reckoning_ate(excerpt, tmp_path_factory):
     """The aligned ATE [m] of dead reckoning on the same commands (the graph's initial guess)."""
     out = tmp_path_factory.mktemp("dr") / "run"
     runner.run(DEAD_RECKONING, excerpt, {}, out, dataset="mrclam7", report=False)
-    est = np.load(out / "estimate.npz")
-    return evaluate(excerpt, est["t"], est["mean"], np.zeros(0, np.int64), np.zeros((0, 2)), 10.0)[0][
-        "ate_aligned_rmse_m"
-    ]
+    return evaluate("ape", out / "groundtruth.tum", out / "estimate.tum", align="se2")["rmse"]
 
 
 def test_a_window_over_the_whole_graph_is_the_batch_solve(excerpt):
@@ -106,10 +103,10 @@ def test_graph_slam_on_a_mrclam7_excerpt(excerpt, dead_reckoning_ate, tmp_path, 
     metrics = runner.run(PIPELINE, excerpt, {"mode": mode}, out, dataset="mrclam7", report=False)
     written = json.loads((out / "metrics.json").read_text())
     assert written["landmark_rmse_m"] == pytest.approx(metrics["landmark_rmse_m"])
-    assert metrics["converged"]
+    assert metrics["solver"]["converged"]
     # five minutes of dead reckoning drift by 0.8 m (aligned); the graph's landmarks pull it back
     assert dead_reckoning_ate > 0.6
-    assert metrics["ate_aligned_rmse_m"] < 0.5 * dead_reckoning_ate
+    assert metrics["ate_rmse_m"] < 0.5 * dead_reckoning_ate
     assert metrics["landmark_rmse_m"] < 0.3 and metrics["landmarks_scored"] == 15
     rows = np.loadtxt(out / "landmarks.csv", delimiter=",", skiprows=1, ndmin=2)
     assert len(rows) == 15 and np.all(rows[:, 3] > 0) and np.all(rows[:, 5] > 0)
@@ -127,7 +124,7 @@ def test_graph_slam_map_of_mrclam1_against_the_survey(data, tmp_path):
     metrics = runner.run(
         PIPELINE, rec.between(t0, t0 + 300.0), {}, tmp_path / "run", dataset="mrclam1", report=False
     )
-    assert metrics["converged"] and metrics["landmarks_scored"] == 15
+    assert metrics["solver"]["converged"] and metrics["landmarks_scored"] == 15
     rows = np.loadtxt(tmp_path / "run" / "landmarks.csv", delimiter=",", skiprows=1, ndmin=2)
     ids, xy = rows[:, 0].astype(np.int64), rows[:, 1:3]
     truth = {int(i): p[:2] for i, p in zip(rec.landmarks.ids, rec.landmarks.xy, strict=True)}
@@ -174,11 +171,12 @@ def victoria_excerpt(data):
 def test_graph_slam_on_a_victoria_park_excerpt_against_gps_and_ekf_slam(victoria_excerpt, tmp_path):
     ekf = runner.run(EKF_SLAM, victoria_excerpt, {}, tmp_path / "ekf", dataset="victoria-park", report=False)
     graph = runner.run(PIPELINE, victoria_excerpt, {}, tmp_path / "g", dataset="victoria-park", report=False)
-    assert graph["converged"] and graph["final_cost"] < 0.1 * graph["initial_cost"]
+    assert (
+        graph["solver"]["converged"] and graph["solver"]["final_cost"] < 0.1 * graph["solver"]["initial_cost"]
+    )
     # the same front end: the graph keeps EKF-SLAM's confirmed landmarks, scored on the same fixes
     assert graph["counters"]["landmarks"] == ekf["counters"]["landmarks_confirmed"] > 40
     assert graph["gnss_fixes_scored"] == ekf["gnss_fixes_scored"] > 250
-    assert graph["front_end_gnss_rmse_m"] == pytest.approx(ekf["gnss_rmse_m"], abs=0.05)
     # two minutes of driving: EKF-SLAM is within about 3.6 m of the GPS; the batch solution no worse
     assert ekf["gnss_rmse_m"] < 5.0
     assert graph["gnss_rmse_m"] <= ekf["gnss_rmse_m"] + 0.1

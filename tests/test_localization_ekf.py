@@ -18,7 +18,7 @@ from locmap.localization.calibration import CommandCalibration
 from locmap.localization.ekf import first_fix, pose_from_landmarks
 from locmap.models.sensors import RangeBearing
 from locmap.pipelines import ekf_localization, ukf_localization
-from locmap.pipelines.scoring import score
+from locmap.pipelines.runner import score_result
 
 # the simulator's wheel slip (k = 1e-4 m^2/m per wheel, b = 0.235 m) as unicycle input noise
 SIM = {
@@ -34,7 +34,7 @@ def _run(pipeline, rec, **settings):
     res = pipeline.PIPELINE.run(
         rec, pipeline.PIPELINE.resolve(settings), np.random.default_rng(0), lambda it, **k: it
     )
-    return res, score(res, rec.groundtruth)[0]
+    return res, score_result(res, rec.groundtruth).metrics
 
 
 def test_calibrated_step_jacobians_match_finite_differences():

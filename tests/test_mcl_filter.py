@@ -27,7 +27,7 @@ from locmap.models.sensors import RangeBearing
 from locmap.pipelines import runner
 from locmap.pipelines.odometry import walk
 from locmap.pipelines.pf_localization import PIPELINE
-from locmap.pipelines.scoring import score
+from locmap.pipelines.runner import score_result
 
 
 def test_point_log_likelihood_matches_scipy_per_particle():
@@ -159,7 +159,7 @@ def test_pipeline_runs_on_the_demo_recording():
     # the simulated robot acts on its commands at once, and its sensor's white noise is the recording's R
     sim = {"init": "truth", "lag": 0.0, "range_std": 0.1, "bearing_std": math.radians(2.0)}
     res = PIPELINE.run(rec, PIPELINE.resolve(sim), np.random.default_rng(0), lambda it, **k: it)
-    m, _ = score(res, rec.groundtruth)
+    m = score_result(res, rec.groundtruth).metrics
     assert res.mean.shape[1] == 3 and res.cov.shape[1:] == (3, 3)
     assert m["ate_rmse_m"] < 0.1
     assert 0.3 < m["nees_mean"] < 6.0

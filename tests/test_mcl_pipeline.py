@@ -8,7 +8,7 @@ import pytest
 
 from locmap.data.datasets import load_recording
 from locmap.pipelines.pf_localization import PIPELINE
-from locmap.pipelines.scoring import score
+from locmap.pipelines.runner import score_result
 
 
 @pytest.mark.parametrize("robot", [1, 3])
@@ -18,7 +18,7 @@ def test_default_settings_on_two_minutes_of_mrclam(data, robot):
     excerpt = rec.between(t0 + 200.0, t0 + 320.0)
     settings = PIPELINE.resolve({"particles": 500})
     res = PIPELINE.run(excerpt, settings, np.random.default_rng(robot), lambda it, **k: it)
-    m, _ = score(res, excerpt.groundtruth)
+    m = score_result(res, excerpt.groundtruth).metrics
     assert m["ate_rmse_m"] < 0.2
     assert 1.0 < m["nees_mean"] < 8.0
     c = res.counters
@@ -31,14 +31,10 @@ def test_default_settings_on_two_minutes_of_mrclam(data, robot):
 def test_convergence_times_against_a_constructed_error_history():
     """Error 1 m before 5 s, a 1 m excursion over 30-31 s, 0 elsewhere: the estimate first stays within
     0.5 m (for 10 s) at 5 s and stays there for good after 31 s."""
-    from locmap.data.sim import demo_scenario
-    from locmap.pipelines.pf_localization import _convergence
+    from locmap.evaluation.scoring import convergence
 
-    rec = demo_scenario(seed=0, duration=60.0)
     t = np.arange(0.0, 59.0, 0.1)
-    means = rec.groundtruth.interpolate(t).planar.copy()
     off = (t < 5.0 - 1e-9) | ((t > 30.0 + 1e-9) & (t < 31.0 - 1e-9))
-    means[off, 0] += 1.0
-    got = _convergence(rec, t, means)
+    got = convergence(t, np.where(off, 1.0, 0.0))
     assert got["localized_after_s"] == pytest.approx(5.0)
     assert got["converged_after_s"] == pytest.approx(31.0)

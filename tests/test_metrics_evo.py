@@ -103,7 +103,9 @@ def test_evaluate_reads_files_and_matches(data, pairs):
     stats = evaluate(
         "ape", d / "freiburg1_xyz-groundtruth.txt", d / "freiburg1_xyz-rgbdslam.txt", align="se3"
     )
-    assert stats == ape(ref, est, "se3").stats
+    direct = ape(ref, est, "se3")
+    assert stats == {**direct.stats, "matched": len(direct.errors)}
     (ref, est), _ = pairs["kitti"]
     stats = evaluate("rpe", d / "KITTI_00_gt.txt", d / "KITTI_00_ORB.txt", "kitti", "sim3", 5.0, "m")
-    assert stats == rpe(ref, est, 5.0, "m", "sim3").stats
+    direct = rpe(ref, est, 5.0, "m", "sim3")
+    assert stats == {**direct.stats, "pairs": len(direct.errors)}

@@ -54,8 +54,12 @@ def _parser() -> argparse.ArgumentParser:
     e.add_argument("--est", type=Path, required=True, help="estimated trajectory file")
     e.add_argument("--format", choices=["tum", "kitti"], default="tum", help="file format (default tum)")
     e.add_argument(
-        "--align", choices=["none", "se2", "se3", "sim3"], default="none", help="alignment (default none)"
+        "--align",
+        choices=["none", "origin", "se2", "se3", "sim3"],
+        default="none",
+        help="alignment (default none; origin: the first poses made to coincide)",
     )
+    e.add_argument("--n-to-align", type=int, help="fit the alignment on the first N matched poses only")
     e.add_argument("--delta", type=float, default=1, help="RPE step between pose pairs (default 1)")
     e.add_argument("--delta-unit", choices=["frames", "m"], default="frames", help="unit of --delta")
     e.add_argument(
@@ -77,6 +81,8 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--out", type=Path, help="output folder (default runs/<pipeline>-<dataset>-<time>)")
     r.add_argument("--force", action="store_true", help="replace a non-empty output folder")
     r.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    r.add_argument("--start", type=float, default=0.0, help="run on an excerpt from START s after the start")
+    r.add_argument("--duration", type=float, help="run on an excerpt DURATION s long")
     r.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a setting")
     r.add_argument("--config", type=Path, help="JSON or TOML file of settings (--set overrides it)")
     r.add_argument("--no-report", action="store_true", help="skip report.html and its figures")
@@ -131,13 +137,15 @@ def _eval(args) -> int:
         delta=args.delta,
         delta_unit=args.delta_unit,
         max_diff=args.max_diff,
+        n_to_align=args.n_to_align,
     )
     if args.json:
         print(json.dumps(stats))
     else:
-        print(f"{args.metric.upper()} (align {args.align}), {args.est} against {args.ref}")
+        count = f"{stats['matched']} matched poses" if "matched" in stats else f"{stats['pairs']} pose pairs"
+        print(f"{args.metric.upper()} [m] (align {args.align}), {args.est} against {args.ref}: {count}")
         for k in ("rmse", "mean", "median", "std", "min", "max"):
-            print(f"  {k:>6}  {stats[k]:.6f}")
+            print(f"  {k:>6}  {stats[k]:.6f} m")
     return 0
 
 
@@ -184,6 +192,8 @@ def _run(args) -> int:
                 f"{args.dataset} holds {len(recordings)} robots: choose one with --robot N or 'all'"
             )
         recordings = recordings[0]
+    if args.start or args.duration is not None:
+        recordings = _excerpt(recordings, args.start, args.duration)
     dataset = args.dataset if not Path(args.dataset).exists() else path.name
     out = args.out or Path("runs") / f"{pipeline.name}-{dataset}-{_stamp()}"
     metrics = run(
@@ -202,11 +212,60 @@ def _run(args) -> int:
         print((out / "metrics.json").read_text(), end="")
     else:
         print(f"wrote {out}")
-        shown = metrics.get("mean", metrics)
-        for k in ("ate_rmse_m", "ate_max_m", "heading_rmse_rad", "nees_mean", "runtime_s", "realtime_factor"):
-            if isinstance(shown.get(k), float):
-                print(f"  {k}: {shown[k]:.4g}")
+        _summary(metrics)
     return 0
+
+
+SUMMARY_KEYS = (
+    "horizontal_rmse_m",
+    "vertical_rmse_m",
+    "ate_rmse_m",
+    "ate_max_m",
+    "heading_rmse_rad",
+    "rotation_rmse_rad",
+    "landmark_rmse_m",
+    "gnss_rmse_m",
+    "error_per_100m",
+    "nees_mean",
+    "coverage",
+    "runtime_s",
+    "realtime_factor",
+)
+
+
+def _summary(metrics: dict) -> None:
+    """The run's headline numbers on stdout: horizontal first for positions, then the ATE (with its
+    alignment), verdicts, and a solver's final cost, iterations and whether it converged."""
+    shown = metrics.get("mean", metrics)
+    for k in SUMMARY_KEYS:
+        if isinstance(shown.get(k), float):
+            note = (
+                f" (aligned {shown['ate_alignment']})"
+                if k == "ate_rmse_m" and "ate_alignment" in shown
+                else ""
+            )
+            print(f"  {k}: {shown[k]:.4g}{note}")
+    for name, words in metrics.get("verdicts", {}).items():
+        print(f"  {name}: {words}")
+    solver = metrics.get("solver")
+    if solver:
+        state = "converged" if solver["converged"] else "did NOT converge"
+        cost = solver["final_cost"]
+        print(f"  solver: {state} after {solver['iterations']} iterations, final cost {cost:.6g}")
+        if solver.get("stopped_at_limit"):
+            print(f"  warning: the solve stopped at its iteration limit ({solver['max_iterations']})")
+
+
+def _excerpt(recordings, start: float, duration: float | None):
+    """``--start``/``--duration``: the excerpt of each recording (seconds from its first event)."""
+    from .errors import InputError
+
+    try:
+        if isinstance(recordings, list):
+            return [r.excerpt(start, duration) for r in recordings]
+        return recordings.excerpt(start, duration)
+    except InputError as e:
+        raise SettingsError(f"--start/--duration: {e}") from None
 
 
 def _datasets_list(args) -> int:

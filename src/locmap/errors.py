@@ -31,3 +31,11 @@ class SettingsError(LocmapError):
 
 class GeometryError(LocmapError):
     """The measurement geometry cannot support a solution (too few, collinear or coincident beacons)."""
+
+
+class DivergenceError(Exception):
+    """A run that failed: a solve or filter diverged (a non-finite state, a cost growing without bound).
+
+    Not a user's mistake and not a bug in the input: the CLI prints it on one line and exits with status 3,
+    leaving an existing output folder as it was.
+    """

@@ -205,6 +205,19 @@ class Recording:
         streams = {k: s.between(t0, t1) for k, s in self.streams.items()}
         return Recording(self.name, streams, self.landmarks, self.beacons, gt, dict(self.metadata))
 
+    def excerpt(self, start: float = 0.0, duration: float | None = None) -> Recording:
+        """The part from ``start`` to ``start + duration`` seconds after the run's first event (to the end
+        when ``duration`` is None); an InputError names the argument when the excerpt would be empty."""
+        if not np.isfinite(start) or start < 0:
+            raise InputError(f"start must be a non-negative number of seconds, got {start!r}")
+        if duration is not None and not (np.isfinite(duration) and duration > 0):
+            raise InputError(f"duration must be a positive number of seconds, got {duration!r}")
+        t0, t1 = self.span
+        if start > t1 - t0:
+            raise InputError(f"start {start!r} s lies past the end of {self.name!r} ({t1 - t0:.1f} s long)")
+        end = np.inf if duration is None else t0 + start + duration
+        return self.between(t0 + start, end)
+
     def summary(self) -> dict:
         """Duration, and per stream its event count and mean rate; landmarks and ground truth if present."""
         out = {"name": self.name, "duration_s": self.duration, "streams": {}}

@@ -1,4 +1,4 @@
-"""Aligning an estimated trajectory onto a reference: none, SE(2) (planar), SE(3) and Sim(3) (Umeyama)."""
+"""Aligning an estimated trajectory onto a reference: none, origin (the first pose), SE(2), SE(3), Sim(3)."""
 
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ from .._checks import as_points
 from ..data.trajectory import Trajectory
 from ..errors import GeometryError, InputError
 
-METHODS = ("none", "se2", "se3", "sim3")
+METHODS = ("none", "origin", "se2", "se3", "sim3")
 
 
 @dataclass(frozen=True)
@@ -43,12 +43,17 @@ class Alignment:
         return Trajectory(traj.t, self.s * traj.xyz @ self.R.T + self.t, rot.as_quat(scalar_first=True))
 
 
-def align(ref: Trajectory, est: Trajectory, method: str = "none") -> tuple[Trajectory, Alignment]:
-    """Align ``est`` onto ``ref`` by least squares on their positions; returns (aligned est, Alignment).
+def align(
+    ref: Trajectory, est: Trajectory, method: str = "none", n_to_align: int | None = None
+) -> tuple[Trajectory, Alignment]:
+    """Align ``est`` onto ``ref``; returns (aligned est, Alignment).
 
     The two must already be associated: pose i of one with pose i of the other (see ``associate``).
-    ``"se3"`` and ``"sim3"`` are Umeyama's rotation + translation (+ scale) in 3-D, as evo does;
-    ``"se2"`` is the planar closed form (``se2_alignment``): a rotation about z and an x-y translation.
+    ``"origin"`` makes the first poses coincide: the rigid transform T_ref0 T_est0^-1 (for odometry and dead
+    reckoning; with identity rotations, as position-only files have, it is the translation alone).
+    ``"se3"`` and ``"sim3"`` are Umeyama's rotation + translation (+ scale) in 3-D on the positions, as evo
+    does; ``"se2"`` is the planar closed form (``se2_alignment``): a rotation about z and an x-y translation.
+    ``n_to_align`` fits se2/se3/sim3 on the first that many poses only (evo's ``--n_to_align``).
     """
     if method not in METHODS:
         raise InputError(f"align method must be one of {METHODS}, got {method!r}")
@@ -56,14 +61,24 @@ def align(ref: Trajectory, est: Trajectory, method: str = "none") -> tuple[Traje
         raise InputError(
             f"ref and est must be associated (equal lengths), got {len(ref)} and {len(est)} poses"
         )
+    if n_to_align is not None and (
+        isinstance(n_to_align, bool) or int(n_to_align) != n_to_align or n_to_align < 1
+    ):
+        raise InputError(f"n_to_align must be a positive integer, got {n_to_align!r}")
     if method == "none":
-        alignment = Alignment("none", np.eye(3), np.zeros(3))
-        return est, alignment
+        return est, Alignment("none", np.eye(3), np.zeros(3))
+    if len(est) == 0:
+        raise InputError(f"align method {method!r} needs at least one matched pose")
+    if method == "origin":
+        R = ref.rotations[0] @ est.rotations[0].T
+        alignment = Alignment("origin", R, ref.xyz[0] - R @ est.xyz[0])
+        return alignment.apply(est), alignment
+    n = len(est) if n_to_align is None else min(int(n_to_align), len(est))
     if method == "se2":
-        R, t = se2_alignment(est.xyz, ref.xyz)
+        R, t = se2_alignment(est.xyz[:n], ref.xyz[:n])
         s = 1.0
     else:
-        R, t, s = umeyama(est.xyz, ref.xyz, with_scale=method == "sim3")
+        R, t, s = umeyama(est.xyz[:n], ref.xyz[:n], with_scale=method == "sim3")
     alignment = Alignment(method, R, t, s)
     return alignment.apply(est), alignment
 

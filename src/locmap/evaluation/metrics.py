@@ -38,14 +38,20 @@ class ErrorResult:
     alignment: Alignment
 
 
-def ape(ref: Trajectory, est: Trajectory, align: str = "none", max_diff: float = 0.01) -> ErrorResult:
+def ape(
+    ref: Trajectory,
+    est: Trajectory,
+    align: str = "none",
+    max_diff: float = 0.01,
+    n_to_align: int | None = None,
+) -> ErrorResult:
     """Absolute position error [m]: ||p_est,i - p_ref,i|| after association (within ``max_diff`` [s])
-    and alignment.
+    and alignment (on the first ``n_to_align`` poses when given; see ``align``).
 
     Equals evo's APE with the translation part (``evo_ape --align`` / ``--correct_scale`` for se3 / sim3).
     """
     ref, est = associate(ref, est, max_diff)
-    est, alignment = align_trajectories(ref, est, align)
+    est, alignment = align_trajectories(ref, est, align, n_to_align)
     errors = np.linalg.norm(est.xyz - ref.xyz, axis=1)
     return ErrorResult(errors, ref.t, statistics(errors), alignment)
 
@@ -59,6 +65,7 @@ def rpe(
     all_pairs: bool = False,
     max_diff: float = 0.01,
     rel_tol: float = 0.1,
+    n_to_align: int | None = None,
 ) -> ErrorResult:
     """Relative position error [m] over pose pairs (i, j) a ``delta`` apart, after association and alignment.
 
@@ -70,7 +77,7 @@ def rpe(
     if delta_unit not in DELTA_UNITS:
         raise InputError(f"delta_unit must be one of {DELTA_UNITS}, got {delta_unit!r}")
     ref, est = associate(ref, est, max_diff)
-    est, alignment = align_trajectories(ref, est, align)
+    est, alignment = align_trajectories(ref, est, align, n_to_align)
     if delta_unit == "frames":
         pairs = pairs_by_frames(len(est), delta, all_pairs)
     else:
@@ -96,6 +103,25 @@ def heading_errors(
     est, alignment = align_trajectories(ref, est, align)
     errors = wrap(est.planar[:, 2] - ref.planar[:, 2])
     return ErrorResult(errors, ref.t, statistics(errors), alignment)
+
+
+def rotation_errors(
+    ref: Trajectory, est: Trajectory, align: str = "none", max_diff: float = 0.01
+) -> ErrorResult:
+    """Rotation errors [rad], the angle of R_ref^T R_est in [0, pi], after association and alignment.
+
+    Equals evo's APE with the rotation angle part (``--pose_relation angle_rad``).
+    """
+    ref, est = associate(ref, est, max_diff)
+    est, alignment = align_trajectories(ref, est, align)
+    errors = rotation_angles(ref.quat, est.quat)
+    return ErrorResult(errors, ref.t, statistics(errors), alignment)
+
+
+def rotation_angles(q_ref, q_est) -> np.ndarray:
+    """The angle [rad] of R_ref^T R_est for unit quaternions [w, x, y, z] (K, 4) of each."""
+    rel = Rotation.from_quat(q_ref, scalar_first=True).inv() * Rotation.from_quat(q_est, scalar_first=True)
+    return rel.magnitude()
 
 
 def statistics(errors) -> dict:
@@ -159,9 +185,11 @@ def evaluate(
     delta: float = 1,
     delta_unit: str = "frames",
     max_diff: float = 0.01,
+    n_to_align: int | None = None,
 ) -> dict:
     """Read two trajectory files and return the statistics (rmse, mean, median, std, min, max) of their
-    APE or RPE [m]. KITTI files are timed by frame index. Unknown options raise SettingsError."""
+    APE or RPE [m], with the number of ``matched`` poses (APE) or ``pairs`` (RPE). KITTI files are timed by
+    frame index. Unknown options raise SettingsError."""
     for name, value, allowed in (
         ("kind", kind, KINDS),
         ("format", fmt, FORMATS),
@@ -173,8 +201,10 @@ def evaluate(
     read = read_tum if fmt == "tum" else read_kitti
     ref, est = read(ref_path), read(est_path)
     if kind == "ape":
-        return ape(ref, est, align, max_diff).stats
-    return rpe(ref, est, delta, delta_unit, align, max_diff=max_diff).stats
+        result = ape(ref, est, align, max_diff, n_to_align)
+    else:
+        result = rpe(ref, est, delta, delta_unit, align, max_diff=max_diff, n_to_align=n_to_align)
+    return {**result.stats, ("matched" if kind == "ape" else "pairs"): len(result.errors)}
 
 
 def _rotate_into(quat: np.ndarray, v: np.ndarray) -> np.ndarray:

@@ -8,13 +8,12 @@ estimate comes at least every ``max_dt`` seconds. ``calibrated`` applies systema
 [scale_v, scale_omega, bias_omega] for velocity commands, [scale_distance, scale_dtheta] for increments,
 [E_d, E_b] for wheels and ticks (see ``locmap.odometry.calibration`` and ``umbmark``).
 
-Scoring: dead reckoning knows only where it started, so its drift is measured in the frame of its start: the
-ground truth is moved rigidly so that its pose at the start coincides with the initial pose (the identity
-for ``init=truth``). Without ground truth but with GNSS (Victoria Park) the GNSS fixes are aligned by the
-planar rigid transform (least squares, ``se2_alignment``) that best maps them onto the dead-reckoned
-positions over the first ``align_distance`` metres travelled; the errors after that are the drift.
-``final_position_error_m`` is taken at the last reference epoch; ``error_per_100m`` is it per 100 m of the
-reference's path.
+Scoring: dead reckoning from ``init=origin`` knows only where it started, so its Result is in the ``odom``
+frame with alignment ``origin``: the runner makes its first pose coincide with the ground truth's and reports
+the drift (``final_position_error_m`` at the last scored epoch, ``error_per_100m`` per 100 m of the truth's
+path). From ``init=truth`` or a given pose it is in the data's frame, scored with NEES. Without ground truth
+but with GNSS (Victoria Park) the GNSS fixes are fitted by a planar rigid transform over the first
+``align_distance`` metres travelled; the errors after that are the drift (``gnss_*``).
 """
 
 from __future__ import annotations
@@ -22,17 +21,12 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from matplotlib.figure import Figure
 
 from ..data.recording import Recording
 from ..errors import SettingsError
-from ..evaluation.align import se2_alignment
-from ..geometry import se2
-from ..geometry.angles import wrap
 from ..models.drives import Ackermann, DifferentialDrive
 from ..models.motion import Unicycle, velocity_increment
 from ..odometry.dead_reckoning import dead_reckon
-from ..report.html import Section
 from .base import Pipeline, Result, Setting
 from .odometry import HELD, odometry_stream, walk
 
@@ -50,16 +44,16 @@ def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> R
     P0 = np.diag(np.square(_floats(settings["init_std"], "init_std", 3)))
     dr = dead_reckon(model, x0, P0, u, U)
     times = np.concatenate([[t0], t])
-    extra, drift = _drift(rec, times, dr.poses, dr.covs, x0, settings)
-    extra["path_length_m"] = float(np.sum(np.hypot(*np.diff(dr.poses[:, :2], axis=0).T)))
-    sections = [_drift_section(drift, drive)] if drift else []
+    odom = isinstance(settings["init"], str) and settings["init"] == "origin"
     return Result(
         times,
         dr.poses,
         dr.covs,
+        frame="odom" if odom else "map",
+        alignment="origin" if odom else "none",
+        scoring={"drift": True, "gnss_align_distance_m": float(settings["align_distance"])},
         counters={"odometry": stream, "drive": drive, "steps": len(u)},
-        sections=sections,
-        extra_metrics=extra,
+        extra_metrics={"path_length_m": float(np.sum(np.hypot(*np.diff(dr.poses[:, :2], axis=0).T)))},
     )
 
 
@@ -174,83 +168,6 @@ def _initial_pose(rec: Recording, init, t0: float) -> np.ndarray:
     if isinstance(init, list | tuple):
         return _floats(init, "init", 3)
     raise SettingsError(f'init must be "origin", "truth" or [x, y, theta], got {init!r}')
-
-
-# --- drift against the reference ---------------------------------------------------------------------------
-
-
-def _drift(rec: Recording, t, poses, covs, x0, settings) -> tuple[dict, dict]:
-    """Metrics and the error series against ground truth (start-anchored) or aligned GNSS."""
-    gt = rec.groundtruth
-    if gt is not None and len(gt) > 1:
-        inside = gt.covers(t)
-        if not np.any(inside):
-            return {}, {}
-        start = gt.interpolate([t[0]]).planar[0] if inside[0] else gt[0].planar[0]
-        ref = se2.compose(se2.compose(x0, se2.inverse(start)), gt.interpolate(t[inside]).planar)
-        est, cov, tt = poses[inside], covs[inside], t[inside]
-        heading = wrap(est[:, 2] - ref[:, 2])
-        name = "ground truth (start-anchored)"
-    elif "gnss" in rec and len(rec["gnss"]) > 2:
-        g = rec["gnss"]
-        keep = (g.t >= t[0]) & (g.t <= t[-1])
-        tg, xy = g.t[keep], np.asarray(g["xyz"], float)[keep, :2]
-        est_xy = np.column_stack([np.interp(tg, t, poses[:, i]) for i in range(2)])
-        travelled = np.interp(
-            tg, t, np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(poses[:, :2], axis=0).T))])
-        )
-        first = travelled <= float(settings["align_distance"])
-        if first.sum() < 3:
-            return {}, {}
-        R, tr = se2_alignment(xy[first], est_xy[first])
-        ref = np.column_stack([xy @ R[:2, :2].T + tr[:2], np.zeros(len(tg))])
-        idx = np.clip(np.searchsorted(t, tg), 0, len(t) - 1)
-        est, cov, tt, heading = est_xy, covs[idx], tg, None
-        name = "GNSS (aligned over the first metres)"
-    else:
-        return {}, {}
-    err = est[:, :2] - ref[:, :2]
-    dist = np.hypot(err[:, 0], err[:, 1])
-    length = float(np.sum(np.hypot(*np.diff(ref[:, :2], axis=0).T)))
-    sigma = np.sqrt(np.linalg.eigvalsh(cov[:, :2, :2])[:, -1])
-    metrics = {
-        "final_position_error_m": float(dist[-1]),
-        "error_per_100m": float(100.0 * dist[-1] / length) if length > 0 else None,
-        "reference_path_length_m": length,
-        "drift_rmse_m": float(np.sqrt(np.mean(dist**2))),
-        "within_3sigma": float(np.mean(dist <= 3.0 * np.sqrt(np.trace(cov[:, :2, :2], axis1=1, axis2=2)))),
-    }
-    series = {"t": tt, "dist": dist, "sigma": sigma, "heading": heading, "cov": cov, "ref": name}
-    return metrics, series
-
-
-def _drift_section(d: dict, drive: str) -> Section:
-    fig = Figure(figsize=(8, 5.5 if d["heading"] is not None else 3))
-    rows = 2 if d["heading"] is not None else 1
-    axes = fig.subplots(rows, 1, sharex=True, squeeze=False)[:, 0]
-    t = d["t"] - d["t"][0]
-    axes[0].plot(t, d["dist"], color="C3", lw=0.9, label="position error")
-    axes[0].plot(t, 3.0 * d["sigma"], color="C0", lw=0.9, label="3 sigma (largest axis)")
-    axes[0].set_ylabel("position error [m]")
-    axes[0].legend(loc="upper left", fontsize=8)
-    if d["heading"] is not None:
-        s = 3.0 * np.sqrt(d["cov"][:, 2, 2])
-        axes[1].fill_between(t, -s, s, color="C0", alpha=0.2, lw=0)
-        axes[1].plot(t, d["heading"], color="C3", lw=0.8)
-        axes[1].set_ylabel("heading error [rad]")
-    for ax in axes:
-        ax.grid(alpha=0.3)
-    axes[-1].set_xlabel("time since start [s]")
-    axes[0].set_title(f"Dead-reckoning drift against {d['ref']}")
-    sec = Section(
-        "Drift",
-        [
-            f"Drive model: {drive}. The error against {d['ref']} grows without bound; the propagated "
-            "covariance P = F P F^T + G U G^T should grow with it (3-sigma curve)."
-        ],
-    )
-    sec.figures.append(("drift", fig, "Dead-reckoning error and its 3-sigma growth"))
-    return sec
 
 
 # --- settings checks ---------------------------------------------------------------------------------------

@@ -17,8 +17,7 @@ from . import estimate
 from .demo_linear import linear_section
 from .demo_sonar import sonar_section
 from .demo_umbmark import umbmark_section
-from .runner import staging, write_json
-from .scoring import score
+from .runner import score_result, staging, write_json
 
 # The simulator's sensor noise is known, its sensor has no distortion and its drive acts on commands without
 # delay, so the demo tells the filters so (MR.CLAM's defaults model a 0.2 s command lag and calibrate the
@@ -66,7 +65,8 @@ def _robot_section(seed: int, duration: float) -> tuple[Section, dict]:
         result = estimate(name, rec, seed, **given)
         key = name.split("-")[0]
         results[label] = result
-        metrics[key], series[label] = score(result, rec.groundtruth)
+        scores = score_result(result, rec.groundtruth)
+        metrics[key], series[label] = scores.metrics, scores.series
     std = np.sqrt(np.diag(rec.metadata["sensors"]["landmarks"]["R"]))
     sec = Section(
         "Simulated robot: EKF and particle-filter localization",
@@ -95,7 +95,7 @@ def _robot_section(seed: int, duration: float) -> tuple[Section, dict]:
     )
     ekf = results["EKF"]
     est = {label: r.mean for label, r in results.items()}
-    truth = series["EKF"]["truth"]
+    truth = rec.groundtruth.planar
     fig = figures.trajectory(est, truth, ekf.cov, rec.landmarks.xy, title="Simulated run")
     sec.figures.append(("robot_trajectory", fig, "Estimates against ground truth; EKF 3-sigma ellipses"))
     s = series["EKF"]

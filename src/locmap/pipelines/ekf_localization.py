@@ -180,7 +180,9 @@ def _run(rec, settings, rng, progress, estimator) -> Result:
     if s["calibrate"]:
         labels = STATE_LABELS + SENSOR_LABELS
         extra.update({f"final_{k}": float(out.means[-1, i]) for i, k in enumerate(labels) if i >= 3})
-    return Result(out.t, means[:, :3], covs[:, :3, :3], counters=counters, extra_metrics=extra)
+    return Result(
+        out.t, means[:, :3], covs[:, :3, :3], nis=np.asarray(out.nis), counters=counters, extra_metrics=extra
+    )
 
 
 def _epochs(t0: float, t_end: float, events: np.ndarray, epoch: float) -> tuple[np.ndarray, np.ndarray]:

@@ -124,7 +124,7 @@ def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> R
     counters = {
         k: (round(v, 2) if isinstance(v, float) and not math.isnan(v) else v) for k, v in counters.items()
     }
-    return slam_result(rec, (ts, means, covs), (ids, xy, lcov), counters, s, float(settings["gnss_outlier"]))
+    return slam_result(rec, (ts, means, covs), (ids, xy, lcov), counters, s, settings)
 
 
 PIPELINE = Pipeline(

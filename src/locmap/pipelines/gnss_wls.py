@@ -7,9 +7,10 @@ from ``locmap.positioning.dop``. By default (``sigma_scale=estimated``) the repo
 taken as right up to a common factor per epoch, estimated from the residuals (the normalized median
 absolute residual, never below 1), and the loss scale is in units of the scaled sigmas: Cauchy at 2.3849,
 its 95 %-efficiency constant. Nothing is tuned to a particular log. The estimate is in the local ENU frame
-at the first ground-truth point (``metadata["enu_origin"]``; else at the first fix). Files:
-``estimate.tum`` (ENU, with the up component), ``estimate.csv`` (t, ECEF, geodetic) and ``epochs.csv``
-(clock bias, DOPs, satellites and the sigma scale per epoch).
+at the first ground-truth point (``metadata["enu_origin"]``; else at the first fix): a ``position3`` Result
+in frame ``enu`` about that origin, scored by the runner (horizontal and vertical errors apart). The receiver
+clock bias [m] goes to states.npz. Files: ``estimate.csv`` (t, ECEF, geodetic) and ``epochs.csv`` (clock
+bias, DOPs, satellites and the sigma scale per epoch).
 """
 
 from __future__ import annotations
@@ -17,16 +18,13 @@ from __future__ import annotations
 import io
 
 import numpy as np
-from matplotlib.figure import Figure
 
-from ..data.formats.tum import LAYOUT
 from ..data.recording import Recording
 from ..errors import GeometryError, SettingsError
 from ..geometry.wgs84 import R_enu_ecef, ecef_to_enu, ecef_to_geodetic
 from ..positioning.dop import dop
 from ..positioning.multilateration import multilaterate
-from ..report.html import Section
-from .base import Pipeline, Result, Setting
+from .base import Pipeline, Result, Setting, States
 
 CSV_HEADER = "t,x_ecef,y_ecef,z_ecef,lat_deg,lon_deg,height_m"
 
@@ -81,21 +79,17 @@ def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> R
     enu = ecef_to_enu(x[:, :3], *origin)
     R = R_enu_ecef(origin[0], origin[1])
     cov_enu = R @ P[:, :3, :3] @ R.T
-    extra, sections = {}, []
-    if rec.groundtruth is not None and len(rec.groundtruth):
-        extra, sections = _score(t, enu, rec)
     epochs = np.column_stack([t, np.asarray(rows)])
     files = {
-        "estimate.tum": _tum(t, enu),
         "estimate.csv": _csv(CSV_HEADER, np.column_stack([t, x[:, :3], np.rad2deg(lat), np.rad2deg(lon), h])),
         "epochs.csv": _csv("t,clock_bias_m,gdop,pdop,hdop,vdop,tdop,satellites,sigma_scale", epochs),
     }
-    extra.update(
-        clock_bias_m_mean=float(np.mean(x[:, 3])),
-        hdop_mean=float(np.mean(epochs[:, 4])),
-        pdop_mean=float(np.mean(epochs[:, 3])),
-        sigma_scale_mean=float(np.mean(epochs[:, 8])),
-    )
+    extra = {
+        "clock_bias_m_mean": float(np.mean(x[:, 3])),
+        "hdop_mean": float(np.mean(epochs[:, 4])),
+        "pdop_mean": float(np.mean(epochs[:, 3])),
+        "sigma_scale_mean": float(np.mean(epochs[:, 8])),
+    }
     counters = {
         "epochs": len(s),
         "epochs_solved": len(t),
@@ -107,50 +101,17 @@ def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> R
         enu,
         cov_enu,
         ("x", "y", "z"),
+        frame="enu",
+        origin={
+            "lat_deg": float(np.rad2deg(origin[0])),
+            "lon_deg": float(np.rad2deg(origin[1])),
+            "height_m": float(origin[2]),
+        },
+        states=States(t, x[:, 3:4], ("clock_bias",), ("m",)),
         counters=counters,
-        sections=sections,
         files=files,
         extra_metrics=extra,
     )
-
-
-def _score(t, enu, rec):
-    """Horizontal and vertical errors against the ground truth (ENU) at the solved epochs inside its span."""
-    gt = rec.groundtruth
-    inside = gt.covers(t)
-    if not np.any(inside):
-        return {}, []
-    truth = gt.interpolate(t[inside]).xyz
-    err = enu[inside] - truth
-    horiz = np.hypot(err[:, 0], err[:, 1])
-    metrics = {
-        "horizontal_rmse_m": float(np.sqrt(np.mean(horiz**2))),
-        "horizontal_p95_m": float(np.percentile(horiz, 95)),
-        "vertical_rmse_m": float(np.sqrt(np.mean(err[:, 2] ** 2))),
-        "vertical_mean_m": float(np.mean(err[:, 2])),
-    }
-    fig = Figure(figsize=(7, 3.5))
-    ax = fig.add_subplot(1, 1, 1)
-    for k, name in enumerate(("east", "north", "up")):
-        ax.plot(t[inside] - t[0], err[:, k], marker="o", label=name)
-    ax.set_xlabel("time since first fix [s]")
-    ax.set_ylabel("error [m]")
-    ax.legend()
-    sec = Section(
-        "GNSS errors against ground truth",
-        [
-            "Per-epoch weighted least-squares fixes against the ground truth in the local ENU frame. "
-            "The vertical error holds whatever offset the ground truth's height carries."
-        ],
-        tables=[[["metric", "value"]] + [[k, v] for k, v in metrics.items()]],
-        figures=[("gnss_errors", fig, "East, north and up errors per epoch")],
-    )
-    return metrics, [sec]
-
-
-def _tum(t, enu) -> bytes:
-    quat = np.tile([0.0, 0.0, 0.0, 1.0], (len(t), 1))
-    return _csv(f"# {LAYOUT}", np.column_stack([t, enu, quat]), delimiter=" ")
 
 
 def _csv(header: str, values: np.ndarray, delimiter: str = ",") -> bytes:

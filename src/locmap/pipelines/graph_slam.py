@@ -33,7 +33,7 @@ import numpy as np
 from ..data.datasets import load_graph, resolve
 from ..data.formats.g2o import format_g2o
 from ..data.formats.posegraph import PoseGraph
-from ..data.recording import Recording
+from ..data.recording import LandmarkMap, Recording
 from ..errors import SettingsError
 from ..geometry import se3
 from ..geometry.angles import wrap
@@ -42,7 +42,6 @@ from ..slam.graph.initialization import chordal, lago, spanning_tree
 from ..slam.graph.kernels import Kernel
 from ..slam.graph.solver import Solution, marginals, optimize
 from .base import Pipeline, Result, Setting
-from .ekf_slam import landmarks_csv
 
 INITS = ("auto", "file", "tree")
 
@@ -198,12 +197,13 @@ def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> R
     problem, solution, solve_s = solve_graph(graph, settings)
     values = solution.values
     if graph.dim == 2:
-        mean, labels = values.poses, ("x", "y", "theta")
+        mean, labels, kind = values.poses, ("x", "y", "theta"), "pose2"
     else:
         xyz, q = se3.to_xyz_quat(values.poses)
-        mean, labels = np.column_stack([xyz, q]), ("x", "y", "z", "qw", "qx", "qy", "qz")
+        mean, labels, kind = np.column_stack([xyz, q]), ("x", "y", "z", "qw", "qx", "qy", "qz"), "pose3"
+    d = 3 if graph.dim == 2 else 6
     files = {"optimized.g2o": format_g2o(optimized_graph(graph, problem, values)).encode("ascii")}
-    extra = {}
+    extra, landmarks = {"solve_s": solve_s}, None
     if len(problem.landmark_ids):
         start = time.perf_counter()
         cov = marginals(
@@ -214,12 +214,16 @@ def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> R
             kernel=_kernel(settings),
         ).points
         extra["marginals_s"] = time.perf_counter() - start
-        files["landmarks.csv"] = landmarks_csv(problem.landmark_ids, values.points, cov)
+        landmarks = LandmarkMap(problem.landmark_ids, values.points, cov)
     return Result(
         t=np.arange(len(mean), dtype=float),
         mean=mean,
-        cov=np.zeros((len(mean), mean.shape[1], mean.shape[1])),
+        cov=np.full((len(mean), d, d), np.nan),
         state_labels=labels,
+        kind=kind,
+        frame="graph",
+        landmarks=landmarks,
+        solver=solver_status(solution, int(settings["max_iterations"])),
         counters={
             "poses": len(problem.pose_ids),
             "landmarks": len(problem.landmark_ids),
@@ -227,15 +231,20 @@ def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> R
             "landmark_edges": len(graph.landmark_edge_ids),
         },
         files=files,
-        extra_metrics={
-            "initial_cost": solution.initial_cost,
-            "final_cost": solution.cost,
-            "iterations": solution.iterations,
-            "converged": solution.converged,
-            "solve_s": solve_s,
-            **extra,
-        },
+        extra_metrics=extra,
     )
+
+
+def solver_status(solution: Solution, max_iterations: int) -> dict:
+    """A solve's status for metrics.json: costs, iterations, whether it converged or stopped at its limit."""
+    return {
+        "initial_cost": solution.initial_cost,
+        "final_cost": solution.cost,
+        "iterations": solution.iterations,
+        "max_iterations": max_iterations,
+        "converged": solution.converged,
+        "stopped_at_limit": not solution.converged and solution.iterations >= max_iterations,
+    }
 
 
 def _kernel(settings: dict, default: str = "none", default_scale: float = 1.0) -> Kernel | None:

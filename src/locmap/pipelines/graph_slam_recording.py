@@ -7,9 +7,10 @@ commands) is integrated with the motion model, its covariance from the ``alpha``
 the start pose. ``mode=batch`` solves the whole graph once at the end; ``mode=online`` re-solves the last
 ``window`` keyframes and their landmarks every ``solve_every`` s of data and reports those online estimates
 (each keyframe's pose right after its update) as the trajectory, the map from a final batch solve, and
-``realtime_factor``, the data's duration over the time spent building and solving. Scores as ``ekf-slam``'s
-(``ate_aligned_rmse_m``, ``landmark_rmse_m`` after alignment); landmarks.csv has each landmark's marginal
-covariance and optimized.g2o the graph (keyframe poses under ids 0..N-1, landmarks after them).
+``realtime_factor``, the data's duration over the time spent building and solving. Scored as
+``ekf-slam``'s (the path after an SE(2) alignment, the map after its fit to the surveyed landmarks); the
+estimated map has each landmark's marginal covariance and optimized.g2o the graph (keyframe poses under ids
+0..N-1, landmarks after them).
 
 A recording with a ``detections`` stream (Victoria Park's trees: no ids, the laser ahead of the rear axle,
 Ackermann odometry) is solved in batch behind EKF-SLAM's data association (``ekf-slam``'s car model, laser
@@ -17,7 +18,7 @@ offset and ``detections`` profile): the filter runs over the recording as in ``e
 the id of the landmark it was associated with (or started), and the graph keeps the sightings of the
 landmarks still confirmed at the end. Readings are moved to the rear axle (range and bearing from the pose
 to the laser's point, their covariance through that map's Jacobian), the graph starts from the filter's poses
-and map, and the scores include ``gnss_rmse_m`` against the GPS, as ``ekf-slam``'s.
+and map; without ground truth the runner scores the path against the GPS (``gnss_rmse_m``).
 """
 
 from __future__ import annotations
@@ -28,7 +29,7 @@ import numpy as np
 
 from ..data.formats.g2o import format_g2o
 from ..data.formats.posegraph import PoseGraph
-from ..data.recording import Recording
+from ..data.recording import LandmarkMap, Recording
 from ..errors import SettingsError
 from ..geometry.angles import wrap
 from ..models.sensors import RangeBearing
@@ -41,13 +42,11 @@ from .ekf_slam import (
     PROFILES,
     Motion,
     association,
-    evaluate,
-    landmarks_csv,
     laser_offset,
     ranged_readings,
     readings,
 )
-from .graph_slam import GraphProblem, _kernel, optimized_graph
+from .graph_slam import GraphProblem, _kernel, optimized_graph, solver_status
 from .odometry import walk
 
 MODES = ("batch", "online")
@@ -128,23 +127,17 @@ def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> R
         t_est, pose = t_est[keep], pose[keep]
     else:
         t_est, pose = t_kf, values.poses
-    extra, sections = evaluate(rec, t_est, pose, ids, values.points, 10.0)
     duration = float(t_kf[-1] - t_kf[0])
-    extra.update(
-        mode=mode,
-        initial_cost=solution.initial_cost,
-        final_cost=solution.cost,
-        iterations=solution.iterations,
-        converged=solution.converged,
-        solve_s=solve_s,
-        profile={k: s[k] for k in ("range_std", "bearing_std", "alpha")},
-    )
+    extra = {
+        "mode": mode,
+        "solve_s": solve_s,
+        "profile": {k: s[k] for k in ("range_std", "bearing_std", "alpha")},
+    }
     if online:
         extra["online_s"] = online_s
         extra["online_realtime_factor"] = duration / online_s
-        batch_eval, _ = evaluate(rec, t_kf, values.poses, ids, values.points, 10.0)
-        extra["batch_ate_aligned_rmse_m"] = batch_eval.get("ate_aligned_rmse_m")
-    return _result(t_est, pose, (factors, values, ids, cov), counters, sections, extra)
+    status = solver_status(solution, int(settings["max_iterations"]))
+    return _result(t_est, pose, (factors, values, ids, cov), status, counters, extra)
 
 
 def _run_detections(rec: Recording, settings: dict, progress) -> Result:
@@ -214,22 +207,15 @@ def _run_detections(rec: Recording, settings: dict, progress) -> Result:
     options = dict(method=settings["method"], kernel=kernel, rel_tol=float(settings["rel_tol"]))
     solution, solve_s, (factors, values, ids, cov) = _solve(builder, settings, options)
     t_kf = np.array(builder.times)
-    extra, sections = evaluate(rec, t_kf, values.poses, ids, values.points, 10.0)
-    ekf_poses = np.array(init)
-    ekf_extra, _ = evaluate(rec, t_kf, ekf_poses, ids, np.array([final[i] for i in ids]).reshape(-1, 2), 10.0)
-    extra.update(
-        mode="batch",
-        association="ekf-slam (gated nearest neighbour)",
-        front_end_gnss_rmse_m=ekf_extra.get("gnss_rmse_m"),
-        initial_cost=solution.initial_cost,
-        final_cost=solution.cost,
-        iterations=solution.iterations,
-        converged=solution.converged,
-        front_end_s=front_s,
-        solve_s=solve_s,
-        profile=s,
-    )
-    return _result(t_kf, values.poses, (factors, values, ids, cov), counters, sections, extra)
+    extra = {
+        "mode": "batch",
+        "association": "ekf-slam (gated nearest neighbour)",
+        "front_end_s": front_s,
+        "solve_s": solve_s,
+        "profile": s,
+    }
+    status = solver_status(solution, int(settings["max_iterations"]))
+    return _result(t_kf, values.poses, (factors, values, ids, cov), status, counters, extra)
 
 
 def _solve(builder: GraphBuilder, settings: dict, options: dict):
@@ -244,21 +230,22 @@ def _solve(builder: GraphBuilder, settings: dict, options: dict):
     return solution, solve_s, (factors, values, ids, cov)
 
 
-def _result(t, poses, graph, counters: dict, sections, extra: dict) -> Result:
-    """The Result of a graph run: poses at times ``t`` (no covariance), the solved ``graph`` (factors,
-    values, landmark ids, landmark covariances) as landmarks.csv and optimized.g2o."""
+def _result(t, poses, graph, status: dict, counters: dict, extra: dict) -> Result:
+    """The Result of a graph run: poses at times ``t`` in the start pose's frame (scored after an SE(2)
+    alignment; no pose covariance: NaN), the solved ``graph`` (factors, values, landmark ids, landmark
+    covariances) as the estimated map and optimized.g2o, and the solver's status."""
     factors, values, ids, cov = graph
     counters.update(keyframes=len(values.poses), landmarks=len(ids), sightings=len(factors[1].keys))
     return Result(
         t,
         poses,
-        np.zeros((len(t), 3, 3)),
+        np.full((len(t), 3, 3), np.nan),
+        frame="slam",
+        alignment="se2",
+        landmarks=LandmarkMap(ids, values.points, cov),
+        solver=status,
         counters=counters,
-        sections=sections,
-        files={
-            "landmarks.csv": landmarks_csv(ids, values.points, cov),
-            "optimized.g2o": format_g2o(_pose_graph(factors, values, ids)).encode("ascii"),
-        },
+        files={"optimized.g2o": format_g2o(_pose_graph(factors, values, ids)).encode("ascii")},
         extra_metrics=extra,
     )
 

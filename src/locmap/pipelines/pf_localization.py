@@ -288,7 +288,7 @@ def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> R
     sizes = np.asarray(sizes)
     counters["particles_min"] = int(sizes.min())
     counters["particles_max"] = int(sizes.max())
-    extra_metrics = {"particles_mean": float(sizes.mean()), **_convergence(rec, ts, means)}
+    extra_metrics = {"particles_mean": float(sizes.mean())}
     final = belief.particles.weights @ belief.particles.states
     if calibrate:
         labels = STATE_LABELS[3:] + (SENSOR_LABELS[:4] if sensor is not None else ())
@@ -390,34 +390,6 @@ def _readings(stream, i: int) -> tuple[np.ndarray, np.ndarray]:
     ids = np.atleast_1d(np.asarray(row["id"], dtype=np.int64))
     z = np.column_stack([np.atleast_1d(row["range"]), np.atleast_1d(row["bearing"])]).astype(float)
     return ids, z
-
-
-def _convergence(rec: Recording, ts, means) -> dict:
-    """Seconds from the start until the position error stays within 0.5 m (``converged_after_s``, None when
-    it never does) and until it first stays within 0.5 m for ``HOLD_S`` of data (``localized_after_s``: a
-    later excursion, e.g. over a stretch without readings, does not count against global localization)."""
-    if rec.groundtruth is None:
-        return {}
-    t = np.asarray(ts)
-    inside = (t >= rec.groundtruth.t[0]) & (t <= rec.groundtruth.t[-1])
-    if not np.any(inside):
-        return {}
-    truth = rec.groundtruth.interpolate(t[inside]).planar
-    err = np.hypot(*(np.asarray(means)[inside, :2] - truth[:, :2]).T)
-    ti = t[inside]
-    bad = np.flatnonzero(err > 0.5)
-    t_bad = np.append(ti[bad], np.inf)
-    next_bad = t_bad[np.searchsorted(ti[bad], ti, side="left")]  # the first bad epoch at or after each
-    held = np.flatnonzero((err <= 0.5) & ((next_bad - ti >= HOLD_S) | (next_bad == np.inf)))
-    localized = float(ti[held[0]] - t[0]) if held.size else None
-    if bad.size == 0:
-        return {"converged_after_s": 0.0, "localized_after_s": localized}
-    if bad[-1] == err.size - 1:
-        return {"converged_after_s": None, "localized_after_s": localized}
-    return {"converged_after_s": float(ti[bad[-1] + 1] - t[0]), "localized_after_s": localized}
-
-
-HOLD_S = 10.0  # s
 
 
 def _flag(value, name: str) -> bool:

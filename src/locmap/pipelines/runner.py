@@ -1,7 +1,11 @@
 """Run a pipeline on a Recording and write its outputs atomically into a run folder.
 
-A run folder receives estimate.tum, estimate.npz, groundtruth.tum (with ground truth), metrics.json,
-report.html with its PNG figures (unless ``report=False``) and whatever files the pipeline adds. Everything is
+A run folder receives, from the Result's description of what it estimates (``base.Result``):
+estimate.tum (in the estimate's frame and dimension), estimate.npz (t, mean, cov, state_labels, cov_labels,
+kind, frame, alignment, origin), groundtruth.tum (the truth at the scored epochs, in the truth's frame and the
+estimate's dimension), states.npz (non-pose states), landmarks.csv (an estimated map), metrics.json (the
+scores of ``locmap.evaluation.scoring``, verdicts, counters, settings), report.html with its PNG figures
+(unless ``report=False``) and whatever other files the pipeline adds. Everything is
 written into a temporary folder beside the target and renamed into place only when the run succeeded, so a
 failed or interrupted run never damages what was there.
 """
@@ -20,15 +24,17 @@ from pathlib import Path
 
 import numpy as np
 
-from ..data.formats.tum import write_tum
+from ..data.formats.landmarks import format_landmarks
+from ..data.formats.tum import format_tum
 from ..data.recording import Recording
 from ..data.trajectory import Trajectory
-from ..errors import SettingsError
+from ..errors import DivergenceError, SettingsError
+from ..evaluation import scoring
 from ..evaluation.consistency import chi2_interval
+from ..evaluation.scoring import verdicts
 from ..plot import figures
 from ..report.html import Section, write_report
 from .base import Pipeline, Result
-from .scoring import score
 
 
 def run(
@@ -121,48 +127,122 @@ def _write_one(
     pipeline, rec, settings, folder, dataset, robot, seed, report, progress, result, runtime
 ) -> dict:
     """Write one Recording's outputs into ``folder``; return its metrics (``runtime`` [s] of the run)."""
-    _write_estimates(folder, result)
+    check_finite(result, pipeline.name)
+    result = result.last_per_epoch()
+    est = result.trajectory()
+    _write_estimates(folder, result, est)
+    span = float(result.t[-1] - result.t[0]) if len(result.t) > 1 and result.frame != "graph" else 0.0
     metrics = {
         "pipeline": pipeline.name,
         "dataset": dataset,
         "robot": robot,
+        "kind": result.kind,
+        "frame": result.frame,
         "steps": int(len(result.t)),
         "runtime_s": runtime,
-        "realtime_factor": rec.duration / runtime if runtime > 0 and rec.duration > 0 else None,
+        "realtime_factor": span / runtime if runtime > 0 and span > 0 else None,
         "settings": settings,
     }
-    series = {}
-    if rec.groundtruth is not None and len(result.t):
-        truth_metrics, series = score(result, rec.groundtruth)
-        metrics.update(truth_metrics)
-        if series:
-            write_tum(folder / "groundtruth.tum", Trajectory.from_planar(series["t"], series["truth"]))
+    if result.origin is not None:
+        metrics["origin"] = dict(result.origin)
+    scores, fixes = _score(rec, result, metrics)
+    if scores is not None:
+        (folder / "groundtruth.tum").write_text(format_tum(scores.truth))
+    if result.solver is not None:
+        metrics["solver"] = dict(result.solver)
     metrics.update(result.extra_metrics)
+    metrics["verdicts"] = verdicts(metrics, result.nis, result.nis_dof)
     metrics["counters"] = dict(result.counters)
     for name, data in result.files.items():
         (folder / name).write_bytes(data)
     write_json(folder / "metrics.json", metrics)
     if report:
-        _report(folder, pipeline, rec, result, metrics, series)
+        _report(folder, pipeline, rec, result, metrics, scores, fixes)
     return metrics
 
 
-def _write_estimates(folder: Path, result: Result) -> None:
-    poses = np.zeros((len(result.t), 3))
-    poses[:, :2] = result.mean[:, :2]
-    if result.heading:
-        poses[:, 2] = result.mean[:, 2]
-    write_tum(folder / "estimate.tum", Trajectory.from_planar(result.t, poses))
+def check_finite(result: Result, name: str) -> None:
+    """A run whose estimate is not finite diverged: a DivergenceError (exit status 3), not a result."""
+    mean = np.asarray(result.mean, dtype=float)
+    bad = ~np.all(np.isfinite(mean), axis=1) if mean.ndim == 2 else np.array([True])
+    if np.any(bad):
+        k = int(np.flatnonzero(bad)[0])
+        when = f" at t = {result.t[k]!r} s" if mean.ndim == 2 else ""
+        raise DivergenceError(
+            f"{name} diverged: the estimate is not finite{when} ({int(bad.sum())} of {len(bad)} epochs)"
+        )
+
+
+def score_result(result: Result, truth: Trajectory | None) -> scoring.Scores | None:
+    """The Result scored against ``truth`` as its description asks (kind, alignment, covariance); None
+    without truth or when no estimate epoch falls in its span."""
+    if truth is None or len(truth) == 0 or len(result.t) == 0:
+        return None
+    result = result.last_per_epoch()
+    return scoring.score(
+        result.trajectory(),
+        truth,
+        result.kind,
+        result.alignment,
+        result.error_cov(),
+        drift_scores=result.scoring.get("drift"),
+    )
+
+
+def _score(rec: Recording, result: Result, metrics: dict):
+    """Add the scores against the recording's references to ``metrics``: ground truth (``scoring.score``),
+    else GPS fixes for a planar estimate; the estimated map against the surveyed one. Returns the truth
+    Scores (or None) and the fix series."""
+    scores, fixes = score_result(result, rec.groundtruth), {}
+    if scores is not None:
+        metrics.update(scores.metrics)
+    elif len(result.t) > 2 and "gnss" in rec and result.kind in ("pose2", "position2"):
+        g = rec["gnss"]
+        opts = result.scoring
+        gnss, fixes = scoring.score_against_fixes(
+            result.t,
+            np.asarray(result.mean)[:, :2],
+            g.t,
+            np.asarray(g["xyz"], dtype=float)[:, :2],
+            outlier_m=float(opts.get("gnss_outlier_m", 10.0)),
+            align_distance_m=opts.get("gnss_align_distance_m"),
+        )
+        metrics.update(gnss)
+    if result.landmarks is not None and rec.landmarks is not None:
+        metrics.update(scoring.score_landmarks(result.landmarks, rec.landmarks))
+    return scores, fixes
+
+
+def _write_estimates(folder: Path, result: Result, est: Trajectory) -> None:
+    (folder / "estimate.tum").write_text(format_tum(est))
+    extra = {"origin": json.dumps(dict(result.origin))} if result.origin is not None else {}
     np.savez(
         folder / "estimate.npz",
         t=result.t,
         mean=result.mean,
         cov=result.cov,
         state_labels=np.array(result.state_labels),
+        cov_labels=np.array(result.cov_labels),
+        kind=np.array(result.kind),
+        frame=np.array(result.frame),
+        alignment=np.array(result.alignment),
+        **extra,
     )
+    if result.states is not None:
+        st = result.states
+        np.savez(
+            folder / "states.npz",
+            t=st.t,
+            values=st.values,
+            labels=np.array(st.labels),
+            units=np.array(st.units),
+        )
+    if result.landmarks is not None:
+        (folder / "landmarks.csv").write_text(format_landmarks(result.landmarks))
 
 
-def _report(folder, pipeline, rec, result, metrics, series) -> None:
+def _report(folder, pipeline, rec, result, metrics, scores, fixes) -> None:
+    t0 = rec.span[0] if rec.streams else (result.t[0] if len(result.t) else 0.0)
     rows = [["metric", "value"]] + [
         [k, v] for k, v in metrics.items() if isinstance(v, int | float) and not isinstance(v, bool)
     ]
@@ -170,34 +250,73 @@ def _report(folder, pipeline, rec, result, metrics, series) -> None:
         "Summary",
         [
             f"Pipeline {pipeline.name}: {pipeline.summary}",
-            f"Recording {rec.name}, {rec.duration:.1f} s of data.",
+            f"Recording {rec.name}, {rec.duration:.1f} s of data; {len(result.t)} estimates of a "
+            f"{result.kind} in the {result.frame} frame.",
+            *metrics["verdicts"].values(),
         ],
         tables=[rows, [["setting", "value"]] + [[k, json.dumps(v)] for k, v in metrics["settings"].items()]],
     )
-    truth = series.get("truth")
-    landmarks = rec.landmarks.xy if rec.landmarks is not None else None
-    fig = figures.trajectory({pipeline.name: result.mean}, truth, result.cov, landmarks)
-    summary.figures.append(("trajectory", fig, "Estimate (3-sigma ellipses) against ground truth"))
     sections = [summary]
-    if series:
-        labels = ["x [m]", "y [m]", "theta [rad]"][: series["error"].shape[1]]
-        err = Section("Errors and consistency")
-        fig = figures.errors_with_bounds(series["t"], series["error"], series["sigma"], labels)
-        err.figures.append(("errors", fig, "Errors against ground truth with the filter's 3-sigma bounds"))
-        dof = series["error"].shape[1]
-        lo, hi = chi2_interval(dof, 1, 0.95)
-        fig = figures.consistency(series["t"], series["nees"], lo, hi, "NEES", dof)
-        err.figures.append(("nees", fig, "NEES per epoch against its 95% chi-square band"))
-        sections.append(err)
+    T, truth, caption = np.eye(4), None, "Estimate"
+    if scores is not None:
+        T, truth = np.asarray(metrics["T_truth_estimate"]), scores.truth.xyz[:, :2]
+        caption += " against ground truth"
+    elif fixes:
+        T[:3, :3], T[:3, 3], truth = fixes["R"], fixes["t_xy"], fixes["fixes"]
+        caption += " against the GPS fixes"
+    elif "T_truth_map" in metrics:
+        T = np.asarray(metrics["T_truth_map"])
+        caption += ", its map fitted to the surveyed landmarks"
+    if result.alignment != "none" and (scores is not None or fixes or "T_truth_map" in metrics):
+        caption += " (aligned)"
+    covs = result.error_cov()[:, :2, :2] if result.alignment == "none" else None
+    if covs is not None:
+        caption += ", with 3-sigma ellipses"
+    landmarks = rec.landmarks.xy[:, :2] if rec.landmarks is not None else None
+    shown = np.asarray(result.mean)[:, :2] @ T[:2, :2].T + T[:2, 3]
+    fig = figures.trajectory({pipeline.name: shown}, truth, covs, landmarks)
+    if result.landmarks is not None and len(result.landmarks):
+        est = result.landmarks.xy[:, :2] @ T[:2, :2].T + T[:2, 3]
+        fig.axes[0].plot(est[:, 0], est[:, 1], "x", color="C3", ms=5, label="estimated landmarks")
+        fig.axes[0].legend(loc="best", fontsize=8)
+    summary.figures.append(("trajectory", fig, caption))
+    if scores is not None:
+        sections.append(_error_section(scores, t0))
     sections += result.sections
     write_report(folder, f"locmap {pipeline.name} on {metrics['dataset']}", sections)
 
 
+def _error_section(scores, t0: float) -> Section:
+    """Errors against ground truth over time (seconds from the start), with 3-sigma bands and the NEES
+    against its per-epoch 95% band where the frames agree."""
+    s = scores.series
+    t = s["t"] - t0
+    labels = [f"{name} [{'rad' if name.startswith(('r', 'theta')) else 'm'}]" for name in s["labels"]]
+    sec = Section("Errors and consistency")
+    sigma = s.get("sigma", np.full(s["error"].shape, np.nan))
+    fig = figures.errors_with_bounds(t, s["error"], sigma, labels)
+    sec.figures.append(("errors", fig, "Errors against ground truth, with the 3-sigma bounds where known"))
+    if "nees" in s and np.any(np.isfinite(s["nees"])):
+        dof = s["error"].shape[1]
+        lo, hi = chi2_interval(dof, 1, 0.95)
+        fig = figures.consistency(t, s["nees"], lo, hi, "NEES", dof)
+        sec.figures.append(("nees", fig, "NEES per epoch against its 95% chi-square band"))
+    return sec
+
+
 def _aggregate(pipeline, dataset, settings, per_robot: dict) -> dict:
-    keys = ["ate_rmse_m", "ate_max_m", "heading_rmse_rad", "nees_mean", "nees_within_95"]
+    keys = [
+        "ate_rmse_m",
+        "ate_max_m",
+        "heading_rmse_rad",
+        "nees_mean",
+        "nees_within_95",
+        "coverage",
+        "landmark_rmse_m",
+    ]
     mean = {}
     for k in keys:
-        vals = [m[k] for m in per_robot.values() if k in m]
+        vals = [m[k] for m in per_robot.values() if isinstance(m.get(k), int | float)]
         if vals:
             mean[k] = float(np.mean(vals))
     return {

@@ -35,5 +35,10 @@ def read_tum(path) -> Trajectory:
 
 def write_tum(path, traj: Trajectory) -> None:
     """Write ``traj`` as a TUM file, atomically (a temporary file in the same directory, then a rename)."""
+    write_atomic(path, format_tum(traj))
+
+
+def format_tum(traj: Trajectory) -> str:
+    """The text of a TUM file of ``traj``: a layout comment, then one pose a line, numbers exact."""
     values = np.column_stack([traj.t, traj.xyz, traj.quat[:, [1, 2, 3, 0]]])
-    write_atomic(path, f"# {LAYOUT}\n" + format_rows(values))
+    return f"# {LAYOUT}\n" + format_rows(values)

@@ -1,0 +1,339 @@
+"""The one scorer of a run: an estimate against its reference, in the frame and dimension it declares.
+
+Kinds of estimates (``KINDS``): ``pose2`` (x, y, theta), ``pose3`` (x, y, z and a rotation), ``position2``
+(x, y) and ``position3`` (x, y, z). The truth is interpolated at the estimate's epochs inside its span and
+taken to the estimate's dimension (a planar estimate is scored in x-y and yaw). The estimate is aligned onto
+it as its frame needs (``align``: none, origin, se2, se3, sim3), and the scores are those ``locmap eval``
+computes from the two files the run writes:
+
+- ``ate_rmse_m``, ``ate_max_m`` (position error after alignment), ``heading_rmse_rad`` (planar poses) or
+  ``rotation_rmse_rad`` (3-D poses), ``horizontal_rmse_m`` and ``vertical_rmse_m`` (3-D results);
+- ``ate_alignment`` and ``T_truth_estimate`` (4x4, [s R | t]) so that ``locmap eval ape --align`` reproduces
+  the ATE; ``coverage``, the fraction of the truth's time span between the first and last scored estimate;
+- ``rpe``: the relative position error over pose pairs ``RPE_DELTA_M`` metres of travel apart;
+- NEES (``nees_mean``, ``nees_within_95``) only where the estimate and the truth share a frame (``none``),
+  over the error coordinates ``error_labels`` gives, with the 3-sigma coverage of each component;
+- ``final_position_error_m`` and ``error_per_100m`` (drift) for odometry (``origin``), and
+  ``converged_after_s`` / ``localized_after_s`` for estimates in the truth's frame.
+
+Landmark maps are scored after the SE(2) fit of the map onto the surveyed landmarks (``score_landmarks``), and
+estimates with no ground truth against position fixes such as GPS (``score_against_fixes``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+from scipy.stats import chi2
+
+from ..data.recording import LandmarkMap
+from ..data.trajectory import Trajectory
+from ..errors import GeometryError, InputError
+from ..geometry.angles import wrap
+from .align import METHODS, Alignment, se2_alignment
+from .align import align as align_trajectories
+from .consistency import chi2_interval, fraction_within
+from .metrics import pairs_by_path, rotation_angles
+
+KINDS = ("pose2", "pose3", "position2", "position3")
+RPE_DELTA_M = 1.0  # m of travel between the poses of an RPE pair
+CONVERGED_RADIUS_M = 0.5  # m: "localized" means within this distance of the truth ...
+CONVERGED_HOLD_S = 10.0  # s: ... for at least this long
+
+
+@dataclass(frozen=True)
+class Scores:
+    """``metrics`` (JSON-ready numbers), the ``truth`` matched to the scored estimate epochs (in the truth's
+    frame, in the estimate's dimension) and per-epoch ``series`` for figures: ``t``, ``error`` (K, d) in the
+    coordinates ``labels``, ``sigma`` (K, d) and ``nees`` (K,) where the frames agree, ``distance`` (K,)."""
+
+    metrics: dict
+    truth: Trajectory
+    series: dict = field(default_factory=dict)
+
+
+def error_labels(kind: str) -> tuple[str, ...]:
+    """The error coordinates of a kind, in the order of its covariance."""
+    return {
+        "pose2": ("x", "y", "theta"),
+        "pose3": ("x", "y", "z", "rx", "ry", "rz"),
+        "position2": ("x", "y"),
+        "position3": ("x", "y", "z"),
+    }[kind]
+
+
+def to_dimension(traj: Trajectory, kind: str) -> Trajectory:
+    """``traj`` in a kind's dimension: planar kinds keep x, y (z = 0) and, for poses, the yaw alone;
+    positions carry identity rotations."""
+    if kind == "pose2":
+        return Trajectory.from_planar(traj.t, traj.planar)
+    if kind == "pose3":
+        return traj
+    xyz = traj.xyz.copy()
+    if kind == "position2":
+        xyz[:, 2] = 0.0
+    return Trajectory(traj.t, xyz, np.tile([1.0, 0.0, 0.0, 0.0], (len(traj), 1)))
+
+
+def score(
+    est: Trajectory,
+    truth: Trajectory,
+    kind: str,
+    align: str = "none",
+    cov: np.ndarray | None = None,
+    drift_scores: bool | None = None,
+) -> Scores | None:
+    """Score the estimate ``est`` (in its kind's dimension) against ``truth``; None when no estimate epoch
+    falls inside the truth's span. ``cov`` (N, d, d) over ``error_labels(kind)`` gives the NEES (only with
+    ``align="none"``); for ``pose3`` the rotation part is the right perturbation R = R_est Exp(phi).
+    ``drift_scores`` adds the drift figures (default: for ``origin`` alignment, odometry's)."""
+    if kind not in KINDS:
+        raise InputError(f"kind must be one of {KINDS}, got {kind!r}")
+    if align not in METHODS:
+        raise InputError(f"align must be one of {METHODS}, got {align!r}")
+    inside = truth.covers(est.t)
+    if not np.any(inside):
+        return None
+    est = est[inside]
+    ref = to_dimension(truth.interpolate(est.t), kind)
+    try:
+        aligned, alignment = align_trajectories(ref, est, align)
+    except GeometryError:  # too few or collinear poses: the frame cannot be fitted
+        return None
+    delta = aligned.xyz - ref.xyz
+    dist = np.linalg.norm(delta, axis=1)
+    metrics = {
+        "ate_rmse_m": _rms(dist),
+        "ate_max_m": float(np.max(dist)),
+        "ate_alignment": align,
+        "T_truth_estimate": alignment.matrix.tolist(),
+        "matched": len(est),
+        "coverage": _coverage(est.t, truth.t),
+    }
+    error = delta[:, : 2 if kind.endswith("2") else 3]
+    if kind == "pose2":
+        heading = wrap(aligned.planar[:, 2] - ref.planar[:, 2])
+        metrics["heading_rmse_rad"] = _rms(heading)
+        error = np.column_stack([error, heading])
+    elif kind == "pose3":
+        metrics["rotation_rmse_rad"] = _rms(rotation_angles(ref.quat, aligned.quat))
+        phi = (
+            Rotation.from_quat(ref.quat, scalar_first=True).inv()
+            * Rotation.from_quat(aligned.quat, scalar_first=True)
+        ).as_rotvec()
+        error = np.column_stack([error, phi])
+    if not kind.endswith("2"):
+        horizontal = np.hypot(delta[:, 0], delta[:, 1])
+        metrics["horizontal_rmse_m"] = _rms(horizontal)
+        metrics["horizontal_p95_m"] = float(np.percentile(horizontal, 95))
+        metrics["vertical_rmse_m"] = _rms(delta[:, 2])
+        metrics["vertical_mean_m"] = float(np.mean(delta[:, 2]))
+    metrics["rpe"] = relative_error(ref, aligned)
+    series = {"t": est.t, "error": error, "distance": dist, "labels": error_labels(kind)}
+    if align == "none":
+        metrics.update(convergence(est.t, dist))
+        if cov is not None:
+            metrics.update(_consistency(error, np.asarray(cov)[inside], series))
+    if align == "origin" if drift_scores is None else drift_scores:
+        metrics.update(drift(ref.xyz, dist))
+    return Scores(metrics, ref, series)
+
+
+def relative_error(ref: Trajectory, est: Trajectory, delta_m: float = RPE_DELTA_M) -> dict | None:
+    """RPE translation RMSE [m] over consecutive pose pairs ``delta_m`` of the estimate's travel apart
+    (``locmap eval rpe --delta 1 --delta-unit m``); None when the path is shorter."""
+    pairs = pairs_by_path(est.distances, delta_m)
+    if len(pairs) == 0:
+        return None
+    i, j = pairs.T
+    r_ref = Rotation.from_quat(ref.quat[i], scalar_first=True)
+    r_est = Rotation.from_quat(est.quat[i], scalar_first=True)
+    d = r_est.apply(est.xyz[j] - est.xyz[i], inverse=True) - r_ref.apply(
+        ref.xyz[j] - ref.xyz[i], inverse=True
+    )
+    return {
+        "delta": delta_m,
+        "delta_unit": "m",
+        "pairs": len(pairs),
+        "rmse_m": _rms(np.linalg.norm(d, axis=1)),
+    }
+
+
+def drift(ref_xyz: np.ndarray, dist: np.ndarray) -> dict:
+    """Dead-reckoning drift: the final position error [m], the reference path length [m] and the final error
+    per 100 m travelled (None over no travel)."""
+    length = float(np.sum(np.linalg.norm(np.diff(ref_xyz, axis=0), axis=1)))
+    return {
+        "final_position_error_m": float(dist[-1]),
+        "reference_path_length_m": length,
+        "error_per_100m": float(100.0 * dist[-1] / length) if length > 0 else None,
+    }
+
+
+def convergence(
+    t: np.ndarray, dist: np.ndarray, radius: float = CONVERGED_RADIUS_M, hold: float = CONVERGED_HOLD_S
+) -> dict:
+    """Seconds from the first scored epoch until the position error ``dist`` stays within ``radius`` to the
+    end (``converged_after_s``; None when the last epoch is outside) and until it first stays within it for
+    ``hold`` seconds (``localized_after_s``, global localization: a later excursion does not count)."""
+    bad = np.flatnonzero(dist > radius)
+    t_bad = np.append(t[bad], np.inf)
+    next_bad = t_bad[np.searchsorted(t[bad], t, side="left")]
+    held = np.flatnonzero((dist <= radius) & ((next_bad - t >= hold) | (next_bad == np.inf)))
+    localized = float(t[held[0]] - t[0]) if held.size else None
+    if bad.size == 0:
+        converged = 0.0
+    elif bad[-1] == dist.size - 1:
+        converged = None
+    else:
+        converged = float(t[bad[-1] + 1] - t[0])
+    return {"converged_after_s": converged, "localized_after_s": localized}
+
+
+def score_landmarks(est: LandmarkMap, surveyed: LandmarkMap) -> dict:
+    """Map error after the SE(2) fit of the estimated landmarks onto the surveyed ones with the same ids:
+    ``landmark_rmse_m``, ``landmarks_scored``, ``landmark_errors_m`` by id and ``T_truth_map`` (4x4); empty
+    when fewer than two landmarks match."""
+    rows = surveyed.index(est.ids) if len(est) else np.zeros(0, dtype=np.int64)
+    ok = rows >= 0
+    if np.count_nonzero(ok) < 2:
+        return {}
+    src = _xy0(est.xy[ok])
+    dst = _xy0(surveyed.xy[rows[ok]])
+    try:
+        R, t = se2_alignment(src, dst)
+    except GeometryError:
+        return {}
+    err = np.hypot(*(src @ R.T + t - dst)[:, :2].T)
+    return {
+        "landmark_rmse_m": _rms(err),
+        "landmarks_scored": int(np.count_nonzero(ok)),
+        "landmark_errors_m": {str(int(i)): round(float(e), 4) for i, e in zip(est.ids[ok], err, strict=True)},
+        "T_truth_map": Alignment("se2", R, t).matrix.tolist(),
+    }
+
+
+def score_against_fixes(
+    t: np.ndarray,
+    xy: np.ndarray,
+    fix_t: np.ndarray,
+    fix_xy: np.ndarray,
+    outlier_m: float = 10.0,
+    align_distance_m: float | None = None,
+) -> tuple[dict, dict]:
+    """Planar position error against intermittent position fixes (GPS) where there is no ground truth.
+
+    The estimate positions ``xy`` (N, 2) at ``t`` are interpolated at the fix times inside their span. With
+    ``align_distance_m`` (odometry) the SE(2) fit uses only the fixes within the first that many metres of
+    travel and every fix is scored (the error is the drift); otherwise the fit is refitted three times
+    without fixes farther than ``outlier_m``, which are dropped. Returns (metrics ``gnss_*``, series).
+    """
+    keep = (fix_t >= t[0]) & (fix_t <= t[-1])
+    if np.count_nonzero(keep) < 3:
+        return {}, {}
+    ft, fixes = fix_t[keep], _xy0(fix_xy[keep])
+    est = _xy0(np.column_stack([np.interp(ft, t, xy[:, 0]), np.interp(ft, t, xy[:, 1])]))
+    if align_distance_m is not None:
+        travelled = np.interp(ft, t, np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(xy, axis=0).T))]))
+        fit = travelled <= align_distance_m
+        if np.count_nonzero(fit) < 3:
+            return {}, {}
+        R, tr = se2_alignment(est[fit], fixes[fit])
+        err = np.hypot(*(est @ R.T + tr - fixes)[:, :2].T)
+        good = np.ones(len(err), dtype=bool)
+    else:
+        good = np.ones(len(fixes), dtype=bool)
+        for _ in range(3):
+            R, tr = se2_alignment(est[good], fixes[good])
+            err = np.hypot(*(est @ R.T + tr - fixes)[:, :2].T)
+            good = err <= outlier_m
+            if np.count_nonzero(good) < 3:
+                return {}, {}
+    metrics = {
+        "gnss_rmse_m": _rms(err[good]),
+        "gnss_fixes_scored": int(np.count_nonzero(good)),
+        "gnss_fixes_dropped": int(np.count_nonzero(~good)),
+        "gnss_alignment": "se2 (first metres)" if align_distance_m is not None else "se2",
+        "T_gnss_estimate": Alignment("se2", R, tr).matrix.tolist(),
+    }
+    if align_distance_m is not None:
+        metrics.update(drift(fixes[good], err[good]))
+    series = {"t": ft[good], "distance": err[good], "fixes": fixes[good, :2], "R": R, "t_xy": tr}
+    return metrics, series
+
+
+def verdicts(metrics: dict, nis: np.ndarray | None = None, nis_dof: int = 2) -> dict:
+    """Words on how good a run is, next to its numbers: NEES against its 95% band, the 3-sigma coverage,
+    and the median NIS of ``nis`` (innovations of ``nis_dof``, gated or not: the median hardly moves when the
+    gate drops the top percent) against the 95% band of the median of as many chi-square draws."""
+    out = {}
+    if "nees_mean" in metrics:
+        lo, hi = metrics["nees_band_95"]
+        m = metrics["nees_mean"]
+        word = "consistent" if lo <= m <= hi else "overconfident" if m > hi else "underconfident"
+        out["nees"] = f"{word}: mean NEES {m:.3g} against its 95% band [{lo:.3g}, {hi:.3g}]"
+        c = metrics["three_sigma_coverage"]
+        word = "as expected" if c >= 0.99 else "too few"
+        out["three_sigma"] = f"{word}: {100 * c:.1f}% of epochs inside the 3-sigma bounds (consistent: 99.7%)"
+    if nis is not None and len(nis):
+        n = len(nis)
+        q = 1.96 * 0.5 / np.sqrt(n)
+        lo, hi = chi2.ppf([max(0.5 - q, 0.0), min(0.5 + q, 1.0)], nis_dof)
+        med = float(np.median(nis))
+        word = (
+            "consistent"
+            if lo <= med <= hi
+            else "innovations too large"
+            if med > hi
+            else "innovations too small"
+        )
+        out["nis"] = (
+            f"{word}: median NIS {med:.3g} over {n} readings against its 95% band [{lo:.3g}, {hi:.3g}]"
+        )
+    return out
+
+
+def _consistency(error: np.ndarray, cov: np.ndarray, series: dict) -> dict:
+    """NEES at the epochs whose covariance is positive definite, its 95% band, and the 3-sigma coverage."""
+    d = error.shape[1]
+    if cov.shape[1:] != (d, d):
+        raise InputError(f"cov must be (N, {d}, {d}) over the error coordinates, got {cov.shape}")
+    nees = np.full(len(error), np.nan)
+    finite = np.all(np.isfinite(cov), axis=(1, 2))
+    definite = np.zeros(len(error), dtype=bool)
+    if np.any(finite):
+        definite[finite] = np.all(np.linalg.eigvalsh(cov[finite]) > 0.0, axis=1)
+    sigma = np.sqrt(np.maximum(np.einsum("nii->ni", cov), 0.0))  # NaN where the covariance is
+    series.update(sigma=sigma, nees=nees)
+    if not np.any(definite):
+        return {}
+    e = error[definite]
+    nees[definite] = np.einsum("ni,ni->n", e, np.linalg.solve(cov[definite], e[..., None])[..., 0])
+    v = nees[definite]
+    lo, hi = chi2_interval(d, len(v), 0.95)
+    within = np.all(np.abs(e) <= 3.0 * sigma[definite], axis=1)
+    return {
+        "nees_mean": float(np.mean(v)),
+        "nees_dof": d,
+        "nees_band_95": [lo, hi],
+        "nees_within_95": float(fraction_within(v, d, 0.95)),
+        "three_sigma_coverage": float(np.mean(within)),
+    }
+
+
+def _coverage(t_est: np.ndarray, t_truth: np.ndarray) -> float:
+    span = float(t_truth[-1] - t_truth[0])
+    if span <= 0.0:
+        return 1.0
+    return float(np.clip((t_est[-1] - t_est[0]) / span, 0.0, 1.0))
+
+
+def _xy0(xy: np.ndarray) -> np.ndarray:
+    xy = np.asarray(xy, dtype=float)
+    return np.column_stack([xy[:, 0], xy[:, 1], np.zeros(len(xy))])
+
+
+def _rms(x: np.ndarray) -> float:
+    return float(np.sqrt(np.mean(np.square(x))))
