@@ -96,7 +96,7 @@ def score(
     inside = truth.covers(est.t)
     if not np.any(inside):
         return None
-    est = est[inside]
+    est = to_dimension(est[inside], kind)
     ref = to_dimension(truth.interpolate(est.t), kind)
     try:
         aligned, alignment = align_trajectories(ref, est, align)
