@@ -43,16 +43,14 @@ and line.
 from __future__ import annotations
 
 import json
-import os
 import re
-import shutil
-import tempfile
 import warnings
 from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
 
+from ..atomic import output_folder
 from ..errors import FormatError, InputError, LocmapError, SettingsError
 from .recording import LandmarkMap, Recording, Stream
 from .trajectory import Trajectory
@@ -73,7 +71,7 @@ def write_recording(rec: Recording, folder, overwrite: bool = False) -> Path:
     the new folder is complete.
     """
     _check_writable(rec)
-    return _atomic_folder(Path(folder), overwrite, lambda tmp: _fill(rec, tmp))
+    return _atomic_folder(Path(folder), overwrite, lambda tmp: _fill(rec, tmp), INDEX)
 
 
 def write_recordings(recs: Sequence[Recording], folder, overwrite: bool = False) -> Path:
@@ -92,7 +90,7 @@ def write_recordings(recs: Sequence[Recording], folder, overwrite: bool = False)
             (tmp / name).mkdir()
             _fill(r, tmp / name)
 
-    return _atomic_folder(Path(folder), overwrite, fill)
+    return _atomic_folder(Path(folder), overwrite, fill, f"robot*/{INDEX}")
 
 
 def is_recording_folder(path) -> bool:
@@ -218,27 +216,9 @@ def _check_writable(rec: Recording):
             raise InputError(f"{key} cov must have shape {(len(m), d, d)}, got {np.shape(m.cov)}")
 
 
-def _atomic_folder(folder: Path, overwrite: bool, fill) -> Path:
-    if folder.exists():
-        if not folder.is_dir():
-            raise SettingsError(f"{folder} exists and is not a folder")
-        if any(folder.iterdir()) and not overwrite:
-            raise SettingsError(f"{folder} exists and is not empty; ask to overwrite it (--force)")
-    folder.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{folder.name}.", suffix=".tmp", dir=folder.parent))
-    try:
-        os.chmod(tmp, 0o755)
+def _atomic_folder(folder: Path, overwrite: bool, fill, marker: str) -> Path:
+    with output_folder(folder, overwrite, marker) as tmp:
         fill(tmp)
-        if folder.exists():
-            old = Path(tempfile.mkdtemp(prefix=f".{folder.name}.", suffix=".old", dir=folder.parent))
-            os.replace(folder, old / folder.name)
-            os.replace(tmp, folder)
-            shutil.rmtree(old, ignore_errors=True)
-        else:
-            os.replace(tmp, folder)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
     return folder
 
 

@@ -13,17 +13,14 @@ failed or interrupted run never damages what was there.
 from __future__ import annotations
 
 import json
-import os
-import shutil
 import sys
-import tempfile
 import time
-from collections.abc import Iterable, Iterator, Sequence
-from contextlib import contextmanager
+from collections.abc import Iterable, Sequence
 from pathlib import Path
 
 import numpy as np
 
+from ..atomic import output_folder
 from ..data.formats.landmarks import format_landmarks
 from ..data.formats.tum import format_tum
 from ..data.recording import Recording
@@ -80,24 +77,10 @@ def run(
     return metrics
 
 
-@contextmanager
-def staging(out: Path, force: bool = False) -> Iterator[Path]:
-    """A temporary folder beside ``out`` that replaces ``out`` only if the block completes.
-
-    A non-empty ``out`` is refused unless ``force``; on any error or interrupt the temporary folder is removed
-    and ``out`` is left as it was.
-    """
-    out = Path(out)
-    if out.exists() and (not out.is_dir() or any(out.iterdir())) and not force:
-        raise SettingsError(f"output folder {out} exists and is not empty; use --force to replace it")
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
-    try:
-        yield tmp
-        _replace(tmp, out)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
+def staging(out: Path, force: bool = False):
+    """A temporary folder that becomes the run folder ``out`` if the block completes (see
+    ``atomic.output_folder``: ``force`` replaces only a previous run folder, one that holds metrics.json)."""
+    return output_folder(out, force, marker="metrics.json")
 
 
 def progress_bar(enabled: bool):
@@ -339,16 +322,3 @@ def _json_default(o):
     if isinstance(o, np.ndarray):
         return o.tolist()
     raise TypeError(f"not JSON serializable: {type(o).__name__}")
-
-
-def _replace(tmp: Path, out: Path) -> None:
-    """Move the finished run folder into place, replacing an old one only now that the new one is complete."""
-    os.chmod(tmp, 0o755)
-    if out.exists():
-        old = Path(tempfile.mkdtemp(prefix=f".{out.name}.old.", dir=out.parent))
-        os.rmdir(old)
-        os.replace(out, old)
-        os.replace(tmp, out)
-        shutil.rmtree(old, ignore_errors=True)
-    else:
-        os.replace(tmp, out)
