@@ -65,7 +65,7 @@ def dead_reckoning_ate(excerpt, tmp_path_factory):
     """The aligned ATE [m] of dead reckoning on the same commands (the graph's initial guess)."""
     out = tmp_path_factory.mktemp("dr") / "run"
     runner.run(DEAD_RECKONING, excerpt, {}, out, dataset="mrclam7", report=False)
-    return evaluate("ape", out / "groundtruth.tum", out / "estimate.tum", align="se2")["rmse"]
+    return evaluate("ape", out / "groundtruth.tum", out / "estimate.tum", align="se2")[0]["rmse"]
 
 
 def test_a_window_over_the_whole_graph_is_the_batch_solve(excerpt):

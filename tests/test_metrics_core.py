@@ -91,8 +91,8 @@ def test_evaluate_checks_its_options(tmp_path):
     )
     path = tmp_path / "traj.txt"
     write_tum(path, traj)
-    assert evaluate("ape", path, path)["max"] == 0.0
-    assert evaluate("rpe", path, path, delta=2.0, delta_unit="m")["rmse"] == 0.0
+    assert evaluate("ape", path, path)[0]["max"] == 0.0
+    assert evaluate("rpe", path, path, delta=2.0, delta_unit="m")[0]["rmse"] == 0.0
     for kwargs, name in (
         ({"kind": "ate"}, "kind"),
         ({"fmt": "csv"}, "format"),

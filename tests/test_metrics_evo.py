@@ -100,12 +100,45 @@ def test_rpe_equals_evo(pairs, dataset, delta, unit, method, all_pairs):
 def test_evaluate_reads_files_and_matches(data, pairs):
     d = data / "trajectories"
     (ref, est), _ = pairs["tum"]
-    stats = evaluate(
+    stats, _ = evaluate(
         "ape", d / "freiburg1_xyz-groundtruth.txt", d / "freiburg1_xyz-rgbdslam.txt", align="se3"
     )
     direct = ape(ref, est, "se3")
-    assert stats == {**direct.stats, "matched": len(direct.errors)}
+    assert {k: stats[k] for k in direct.stats} == direct.stats and stats["matched"] == len(direct.errors)
+    assert stats["sse"] == pytest.approx(np.sum(direct.errors**2)) and stats["unit"] == "m"
     (ref, est), _ = pairs["kitti"]
-    stats = evaluate("rpe", d / "KITTI_00_gt.txt", d / "KITTI_00_ORB.txt", "kitti", "sim3", 5.0, "m")
+    stats, _ = evaluate("rpe", d / "KITTI_00_gt.txt", d / "KITTI_00_ORB.txt", "auto", "sim3", 5.0, "m")
     direct = rpe(ref, est, 5.0, "m", "sim3")
-    assert stats == {**direct.stats, "pairs": len(direct.errors)}
+    assert {k: stats[k] for k in direct.stats} == direct.stats and stats["pairs"] == len(direct.errors)
+
+
+EVO_RELATIONS = {
+    "rot_part": "rotation_part",
+    "angle_deg": "rotation_angle_deg",
+    "angle_rad": "rotation_angle_rad",
+    "full": "full_transformation",
+}
+
+
+@pytest.mark.parametrize("relation", sorted(EVO_RELATIONS))
+def test_pose_relations_equal_evo(pairs, relation):
+    """evo's -r: APE and RPE (1 frame) of the rotation part, the angle and the full transform on TUM fr1/xyz."""
+    metrics = reference("evo.core.metrics")
+    (ref, est), (eref, eest) = pairs["tum"]
+    pr = getattr(metrics.PoseRelation, EVO_RELATIONS[relation])
+    theirs, errors = evo_stats(metrics.APE(pr), eref, evo_aligned(eref, eest, "se3"))
+    ours = ape(ref, est, "se3", relation=relation)
+    assert_stats_equal(ours.stats, theirs)
+    assert np.allclose(ours.errors, errors, rtol=0, atol=TOL)
+    theirs, errors = evo_stats(metrics.RPE(pr, 1, metrics.Unit.frames), eref, eest)
+    assert_stats_equal(rpe(ref, est, 1, "frames", relation=relation).stats, theirs)
+
+
+def test_scale_only_alignment_equals_evo(pairs):
+    """evo's -s without -a corrects the scale alone."""
+    metrics = reference("evo.core.metrics")
+    (ref, est), (eref, eest) = pairs["kitti"]
+    eest = copy.deepcopy(eest)
+    eest.align(eref, correct_scale=True, correct_only_scale=True)
+    theirs, _ = evo_stats(metrics.APE(metrics.PoseRelation.translation_part), eref, eest)
+    assert_stats_equal(ape(ref, est, "scale").stats, theirs)

@@ -51,7 +51,7 @@ def test_eval_on_the_run_folder_reproduces_metrics(
     out = tmp_path / "run"
     m = runner.run(get(name), rec, settings, out, dataset=dataset, report=False)
     assert m["ate_alignment"] in ("none", "origin", "se2", "se3", "sim3")
-    stats = evaluate("ape", out / "groundtruth.tum", out / "estimate.tum", align=m["ate_alignment"])
+    stats, _ = evaluate("ape", out / "groundtruth.tum", out / "estimate.tum", align=m["ate_alignment"])
     assert stats["rmse"] == pytest.approx(m["ate_rmse_m"], abs=1e-6)
     assert stats["max"] == pytest.approx(m["ate_max_m"], abs=1e-6)
     assert stats["matched"] == m["matched"]

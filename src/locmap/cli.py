@@ -48,23 +48,47 @@ def _parser() -> argparse.ArgumentParser:
     d.add_argument("--force", action="store_true", help="replace a non-empty output folder")
     d.set_defaults(func=_demo)
 
-    e = sub.add_parser("eval", help="trajectory error against a reference (ATE/APE or RPE)")
-    e.add_argument("metric", choices=["ape", "rpe"])
-    e.add_argument("--ref", type=Path, required=True, help="reference trajectory file")
-    e.add_argument("--est", type=Path, required=True, help="estimated trajectory file")
-    e.add_argument("--format", choices=["tum", "kitti"], default="tum", help="file format (default tum)")
+    e = sub.add_parser(
+        "eval", help="trajectory error against a reference (APE/ATE or RPE), or compare saved results (res)"
+    )
+    e.add_argument("metric", choices=["ape", "rpe", "res"])
+    e.add_argument("files", nargs="*", type=Path, help="REF EST (ape, rpe), or saved result files (res)")
+    e.add_argument("--ref", type=Path, help="reference trajectory file (instead of the first file)")
+    e.add_argument("--est", type=Path, help="estimated trajectory file (instead of the second file)")
+    e.add_argument(
+        "--format", choices=["auto", "tum", "kitti"], default="auto", help="file format (default: recognized)"
+    )
     e.add_argument(
         "--align",
-        choices=["none", "origin", "se2", "se3", "sim3"],
-        default="none",
+        choices=["none", "origin", "se2", "se3", "sim3", "scale"],
         help="alignment (default none; origin: the first poses made to coincide)",
     )
+    e.add_argument(
+        "-a", "--align-se3", action="store_true", help="align in SE(3) (evo's -a; with -s: Sim(3))"
+    )
+    e.add_argument("-s", "--correct-scale", action="store_true", help="correct the scale (alone: scale only)")
+    e.add_argument(
+        "-r",
+        "--pose-relation",
+        choices=["trans_part", "rot_part", "angle_deg", "angle_rad", "full"],
+        default="trans_part",
+        help="the error of each pose or pair (evo's -r; default trans_part, in metres)",
+    )
     e.add_argument("--n-to-align", type=int, help="fit the alignment on the first N matched poses only")
+    e.add_argument("--t-offset", type=float, default=0.0, help="seconds added to the estimate's times")
+    e.add_argument(
+        "--t-max-diff",
+        "--max-diff",
+        dest="max_diff",
+        type=float,
+        default=0.01,
+        help="max timestamp difference [s] for matching (default 0.01)",
+    )
     e.add_argument("--delta", type=float, default=1, help="RPE step between pose pairs (default 1)")
     e.add_argument("--delta-unit", choices=["frames", "m"], default="frames", help="unit of --delta")
-    e.add_argument(
-        "--max-diff", type=float, default=0.01, help="max timestamp difference [s] for matching (tum)"
-    )
+    e.add_argument("--plot", action="store_true", help="write figures (PNG) and eval.html")
+    e.add_argument("--plot-dir", type=Path, help="folder for --plot (default: the current folder)")
+    e.add_argument("--save-results", type=Path, metavar="FILE", help="save the errors and statistics (JSON)")
     e.add_argument("--json", action="store_true", help="print only a JSON object of the statistics")
     e.set_defaults(func=_eval)
 
@@ -126,27 +150,107 @@ def _demo(args) -> int:
 
 
 def _eval(args) -> int:
+    if args.metric == "res":
+        return _eval_res(args)
     from .evaluation.metrics import evaluate
 
-    stats = evaluate(
+    ref, est = _eval_files(args)
+    summary, result = evaluate(
         args.metric,
-        args.ref,
-        args.est,
+        ref,
+        est,
         fmt=args.format,
-        align=args.align,
+        align=_eval_alignment(args),
         delta=args.delta,
         delta_unit=args.delta_unit,
         max_diff=args.max_diff,
         n_to_align=args.n_to_align,
+        relation=args.pose_relation,
+        offset=args.t_offset,
     )
+    if args.save_results:
+        from .evaluation.results import save_result
+
+        save_result(args.save_results, args.metric, args.pose_relation, summary, result, ref, est)
+    if args.plot:
+        _eval_plot(args, summary, result)
     if args.json:
-        print(json.dumps(stats))
-    else:
-        count = f"{stats['matched']} matched poses" if "matched" in stats else f"{stats['pairs']} pose pairs"
-        print(f"{args.metric.upper()} [m] (align {args.align}), {args.est} against {args.ref}: {count}")
-        for k in ("rmse", "mean", "median", "std", "min", "max"):
-            print(f"  {k:>6}  {stats[k]:.6f} m")
+        print(json.dumps(summary))
+        return 0
+    unit = f" {summary['unit']}" if summary["unit"] else ""
+    count = (
+        f"{summary['matched']} matched poses" if "matched" in summary else f"{summary['pairs']} pose pairs"
+    )
+    print(
+        f"{args.metric.upper()} {args.pose_relation} (align {result.alignment.method}), {est} against {ref}:"
+    )
+    print(f"  {count}")
+    for k in ("rmse", "mean", "median", "std", "min", "max", "sse"):
+        print(f"  {k:>6}  {summary[k]:.6f}{unit + '^2' if k == 'sse' and unit else unit}")
     return 0
+
+
+def _eval_files(args) -> tuple[Path, Path]:
+    files = list(args.files)
+    ref = args.ref or (files.pop(0) if files else None)
+    est = args.est or (files.pop(0) if files else None)
+    if ref is None or est is None or files:
+        raise SettingsError("eval ape|rpe takes two trajectory files: REF EST (or --ref REF --est EST)")
+    return ref, est
+
+
+def _eval_alignment(args) -> str:
+    """--align, or evo's flags: -a SE(3), -a -s Sim(3), -s alone the scale only."""
+    flags = "sim3" if args.align_se3 and args.correct_scale else "se3" if args.align_se3 else None
+    flags = "scale" if args.correct_scale and flags is None else flags
+    if args.align is not None and flags is not None:
+        raise SettingsError("give either --align or -a/-s, not both")
+    return args.align or flags or "none"
+
+
+def _eval_plot(args, summary: dict, result) -> None:
+    from .evaluation.results import result_figures
+    from .report.html import Section, write_report
+
+    folder = args.plot_dir or Path(".")
+    folder.mkdir(parents=True, exist_ok=True)
+    stats = [["statistic", "value"]] + [[k, summary[k]] for k in ("rmse", "mean", "median", "std", "max")]
+    unit = summary["unit"] or "-"
+    section = Section(
+        f"{args.metric.upper()} of {args.est or args.files[1]} against {args.ref or args.files[0]}",
+        [f"Pose relation {args.pose_relation}, alignment {result.alignment.method}, unit {unit}."],
+        tables=[stats],
+        figures=result_figures(args.metric, summary["unit"], result),
+    )
+    path = write_report(folder, f"locmap eval {args.metric}", [section], filename="eval.html")
+    if not args.json:
+        print(f"wrote {path} and its figures")
+
+
+def _eval_res(args) -> int:
+    from .evaluation.results import compare_results
+
+    if not args.files:
+        raise SettingsError("eval res takes one or more files written by eval --save-results")
+    rows, fig = compare_results(args.files)
+    if args.json:
+        print(json.dumps([dict(zip(rows[0], r, strict=True)) for r in rows[1:]]))
+    else:
+        widths = [max(len(_cell(r[i])) for r in rows) for i in range(len(rows[0]))]
+        for r in rows:
+            print("  ".join(_cell(v).rjust(w) for v, w in zip(r, widths, strict=True)))
+    if args.plot:
+        from .report.html import Section, write_report
+
+        folder = args.plot_dir or Path(".")
+        folder.mkdir(parents=True, exist_ok=True)
+        section = Section("Saved results compared", [], tables=[rows], figures=[("eval_res", fig, "Errors")])
+        write_report(folder, "locmap eval res", [section], filename="eval_res.html")
+    return 0
+
+
+def _cell(v) -> str:
+    return f"{v:.6f}" if isinstance(v, float) else str(v)
 
 
 def _run(args) -> int:

@@ -11,7 +11,7 @@ from .._checks import as_points
 from ..data.trajectory import Trajectory
 from ..errors import GeometryError, InputError
 
-METHODS = ("none", "origin", "se2", "se3", "sim3")
+METHODS = ("none", "origin", "se2", "se3", "sim3", "scale")
 
 
 @dataclass(frozen=True)
@@ -19,7 +19,7 @@ class Alignment:
     """The similarity x -> s R x + t that maps the estimate's frame into the reference's.
 
     ``method`` is one of ``METHODS``; ``R`` (3, 3) a rotation, ``t`` (3,) [m], ``s`` the scale
-    (1 unless sim3).
+    (1 unless sim3 or scale).
     """
 
     method: str
@@ -52,7 +52,8 @@ def align(
     ``"origin"`` makes the first poses coincide: the rigid transform T_ref0 T_est0^-1 (for odometry and dead
     reckoning; with identity rotations, as position-only files have, it is the translation alone).
     ``"se3"`` and ``"sim3"`` are Umeyama's rotation + translation (+ scale) in 3-D on the positions, as evo
-    does; ``"se2"`` is the planar closed form (``se2_alignment``): a rotation about z and an x-y translation.
+    does, and ``"scale"`` Umeyama's scale alone about the origin (evo's ``-s`` without ``-a``);
+    ``"se2"`` is the planar closed form (``se2_alignment``): a rotation about z and an x-y translation.
     ``n_to_align`` fits se2/se3/sim3 on the first that many poses only (evo's ``--n_to_align``).
     """
     if method not in METHODS:
@@ -77,6 +78,8 @@ def align(
     if method == "se2":
         R, t = se2_alignment(est.xyz[:n], ref.xyz[:n])
         s = 1.0
+    elif method == "scale":
+        R, t, s = np.eye(3), np.zeros(3), umeyama(est.xyz[:n], ref.xyz[:n], with_scale=True)[2]
     else:
         R, t, s = umeyama(est.xyz[:n], ref.xyz[:n], with_scale=method == "sim3")
     alignment = Alignment(method, R, t, s)

@@ -14,8 +14,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from .._checks import as_vector
-from ..data.formats.kitti import read_kitti
-from ..data.formats.tum import read_tum
+from ..data.formats.trajectory_file import read_trajectory
 from ..data.trajectory import Trajectory, associate
 from ..errors import InputError, SettingsError
 from ..geometry.angles import wrap
@@ -24,18 +23,23 @@ from .align import align as align_trajectories
 
 DELTA_UNITS = ("frames", "m")
 KINDS = ("ape", "rpe")
-FORMATS = ("tum", "kitti")
+FORMATS = ("auto", "tum", "kitti")
+# evo's pose relations (its -r values) and the unit of each error
+RELATIONS = {"trans_part": "m", "rot_part": "", "angle_deg": "deg", "angle_rad": "rad", "full": ""}
 
 
 @dataclass(frozen=True)
 class ErrorResult:
     """Per-pose (APE) or per-pair (RPE) errors ``(K,)``, the reference time of each ``t`` (K,) [s],
-    their ``stats`` (see ``statistics``) and the ``alignment`` applied to the estimate."""
+    their ``stats`` (see ``statistics``), the ``alignment`` applied to the estimate, and the matched ``ref``
+    and aligned ``est`` trajectories the errors come from."""
 
     errors: np.ndarray
     t: np.ndarray
     stats: dict
     alignment: Alignment
+    ref: Trajectory | None = None
+    est: Trajectory | None = None
 
 
 def ape(
@@ -44,16 +48,24 @@ def ape(
     align: str = "none",
     max_diff: float = 0.01,
     n_to_align: int | None = None,
+    relation: str = "trans_part",
+    offset: float = 0.0,
 ) -> ErrorResult:
-    """Absolute position error [m]: ||p_est,i - p_ref,i|| after association (within ``max_diff`` [s])
-    and alignment (on the first ``n_to_align`` poses when given; see ``align``).
+    """Absolute pose error after association (within ``max_diff`` [s], ``offset`` [s] added to ``est``'s
+    times) and alignment (on the first ``n_to_align`` poses when given; see ``align``).
 
-    Equals evo's APE with the translation part (``evo_ape --align`` / ``--correct_scale`` for se3 / sim3).
+    ``relation`` picks evo's pose relation of E_i = Q_i^-1 P_i: ``trans_part`` ||p_est,i - p_ref,i|| [m]
+    (the default), ``rot_part`` ||R(E_i) - I||_F, ``angle_deg``/``angle_rad`` the angle of R(E_i),
+    ``full`` ||E_i - I||_F. Equals evo's APE (``evo_ape -r``, ``--align`` / ``--correct_scale``).
     """
-    ref, est = associate(ref, est, max_diff)
+    _check_relation(relation)
+    ref, est = associate(ref, est, max_diff, offset)
     est, alignment = align_trajectories(ref, est, align, n_to_align)
-    errors = np.linalg.norm(est.xyz - ref.xyz, axis=1)
-    return ErrorResult(errors, ref.t, statistics(errors), alignment)
+    if relation == "trans_part":
+        errors = np.linalg.norm(est.xyz - ref.xyz, axis=1)
+    else:
+        errors = _relation_errors(np.linalg.inv(ref.matrices) @ est.matrices, relation)
+    return ErrorResult(errors, ref.t, statistics(errors), alignment, ref, est)
 
 
 def rpe(
@@ -66,17 +78,21 @@ def rpe(
     max_diff: float = 0.01,
     rel_tol: float = 0.1,
     n_to_align: int | None = None,
+    relation: str = "trans_part",
+    offset: float = 0.0,
 ) -> ErrorResult:
-    """Relative position error [m] over pose pairs (i, j) a ``delta`` apart, after association and alignment.
+    """Relative pose error over pose pairs (i, j) a ``delta`` apart, after association and alignment.
 
     The error of a pair is the translation of E_ij = (Q_i^-1 Q_j)^-1 (P_i^-1 P_j), whose norm is
     ||R_Pi^T (p_j - p_i) - R_Qi^T (q_j - q_i)|| (the rotation of Q_i^-1 Q_j drops out of the norm).
     Pairs are chosen on the (aligned) estimate by ``pairs_by_frames`` or ``pairs_by_path``; ``rel_tol`` is the
     relative tolerance on the path distance with ``all_pairs`` in metres. ``t`` holds the reference time of j.
+    ``relation`` and ``offset`` as in ``ape``, on E_ij.
     """
     if delta_unit not in DELTA_UNITS:
         raise InputError(f"delta_unit must be one of {DELTA_UNITS}, got {delta_unit!r}")
-    ref, est = associate(ref, est, max_diff)
+    _check_relation(relation)
+    ref, est = associate(ref, est, max_diff, offset)
     est, alignment = align_trajectories(ref, est, align, n_to_align)
     if delta_unit == "frames":
         pairs = pairs_by_frames(len(est), delta, all_pairs)
@@ -85,10 +101,15 @@ def rpe(
     if len(pairs) == 0:
         raise InputError(f"delta = {delta} {delta_unit} leaves no pose pairs in {len(est)} matched poses")
     i, j = pairs.T
-    d_ref = _rotate_into(ref.quat[i], ref.xyz[j] - ref.xyz[i])
-    d_est = _rotate_into(est.quat[i], est.xyz[j] - est.xyz[i])
-    errors = np.linalg.norm(d_est - d_ref, axis=1)
-    return ErrorResult(errors, ref.t[j], statistics(errors), alignment)
+    if relation == "trans_part":
+        d_ref = _rotate_into(ref.quat[i], ref.xyz[j] - ref.xyz[i])
+        d_est = _rotate_into(est.quat[i], est.xyz[j] - est.xyz[i])
+        errors = np.linalg.norm(d_est - d_ref, axis=1)
+    else:
+        Q, P = ref.matrices, est.matrices
+        inv = np.linalg.inv
+        errors = _relation_errors(inv(inv(Q[i]) @ Q[j]) @ (inv(P[i]) @ P[j]), relation)
+    return ErrorResult(errors, ref.t[j], statistics(errors), alignment, ref, est)
 
 
 def heading_errors(
@@ -180,31 +201,57 @@ def evaluate(
     kind: str,
     ref_path,
     est_path,
-    fmt: str = "tum",
+    fmt: str = "auto",
     align: str = "none",
     delta: float = 1,
     delta_unit: str = "frames",
     max_diff: float = 0.01,
     n_to_align: int | None = None,
-) -> dict:
-    """Read two trajectory files and return the statistics (rmse, mean, median, std, min, max) of their
-    APE or RPE [m], with the number of ``matched`` poses (APE) or ``pairs`` (RPE). KITTI files are timed by
-    frame index. Unknown options raise SettingsError."""
+    relation: str = "trans_part",
+    offset: float = 0.0,
+) -> tuple[dict, ErrorResult]:
+    """Read two trajectory files (TUM or KITTI, recognized from the files unless ``fmt`` names one; KITTI
+    files are timed by frame index) and compute their APE or RPE.
+
+    Returns (summary, ErrorResult): the summary holds the statistics (rmse, mean, median, std, min, max),
+    ``sse``, the ``unit`` of the relation and the number of ``matched`` poses (APE) or ``pairs`` (RPE).
+    Unknown options raise SettingsError."""
     for name, value, allowed in (
         ("kind", kind, KINDS),
         ("format", fmt, FORMATS),
         ("align", align, METHODS),
         ("delta-unit", delta_unit, DELTA_UNITS),
+        ("pose relation", relation, tuple(RELATIONS)),
     ):
         if value not in allowed:
             raise SettingsError(f"{name} must be one of {', '.join(allowed)}; got {value!r}")
-    read = read_tum if fmt == "tum" else read_kitti
-    ref, est = read(ref_path), read(est_path)
+    ref, est = read_trajectory(ref_path, fmt), read_trajectory(est_path, fmt)
     if kind == "ape":
-        result = ape(ref, est, align, max_diff, n_to_align)
+        result = ape(ref, est, align, max_diff, n_to_align, relation, offset)
     else:
-        result = rpe(ref, est, delta, delta_unit, align, max_diff=max_diff, n_to_align=n_to_align)
-    return {**result.stats, ("matched" if kind == "ape" else "pairs"): len(result.errors)}
+        result = rpe(ref, est, delta, delta_unit, align, False, max_diff, 0.1, n_to_align, relation, offset)
+    summary = {
+        **result.stats,
+        "sse": float(np.sum(result.errors**2)),
+        "unit": RELATIONS[relation],
+        ("matched" if kind == "ape" else "pairs"): len(result.errors),
+    }
+    return summary, result
+
+
+def _check_relation(relation: str) -> None:
+    if relation not in RELATIONS:
+        raise InputError(f"relation must be one of {', '.join(RELATIONS)}; got {relation!r}")
+
+
+def _relation_errors(E: np.ndarray, relation: str) -> np.ndarray:
+    """The error of each relative pose E (K, 4, 4) under an evo pose relation other than trans_part."""
+    if relation == "full":
+        return np.linalg.norm(E - np.eye(4), axis=(1, 2))
+    if relation == "rot_part":
+        return np.linalg.norm(E[:, :3, :3] - np.eye(3), axis=(1, 2))
+    angle = Rotation.from_matrix(E[:, :3, :3]).magnitude()
+    return np.degrees(angle) if relation == "angle_deg" else angle
 
 
 def _rotate_into(quat: np.ndarray, v: np.ndarray) -> np.ndarray:
