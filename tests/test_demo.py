@@ -5,6 +5,8 @@ from __future__ import annotations
 import json
 import re
 
+import pytest
+
 from locmap.cli import main
 
 
@@ -20,3 +22,7 @@ def test_demo_writes_report_and_metrics(tmp_path, capsys):
     assert metrics["robot"]["ekf"]["ate_rmse_m"] < 0.1
     assert metrics["robot"]["pf"]["ate_rmse_m"] < 0.15
     assert "report.html" in capsys.readouterr().out
+    # the EKF's estimate and the truth at its epochs reproduce its ATE through locmap eval
+    capsys.readouterr()
+    assert main(["eval", "ape", str(out / "groundtruth.tum"), str(out / "estimate.tum"), "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["rmse"] == pytest.approx(metrics["robot"]["ekf"]["ate_rmse_m"])

@@ -157,6 +157,7 @@ def test_a_non_finite_estimate_is_a_failed_run_that_leaves_the_folder(tmp_path):
 
     out = tmp_path / "out"
     out.mkdir()
+    (out / "metrics.json").write_text("{}")  # a previous run, which --force may replace
     (out / "keep.txt").write_text("old")
     with pytest.raises(DivergenceError, match="not finite"):
         runner.run(

@@ -9,11 +9,14 @@ from pathlib import Path
 
 import numpy as np
 
+from ..data.formats.tum import format_tum
 from ..data.sim import demo_scenario
+from ..data.trajectory import Trajectory
 from ..evaluation.consistency import chi2_interval
 from ..plot import figures
 from ..report.html import Section, write_report
 from . import estimate
+from .base import Result
 from .demo_linear import linear_section
 from .demo_sonar import sonar_section
 from .demo_umbmark import umbmark_section
@@ -33,10 +36,13 @@ FILTERS = {
 
 
 def run_demo(out: Path, seed: int = 0, force: bool = False, duration: float = 180.0) -> dict:
-    """Write ``out/report.html`` and ``out/metrics.json``; return the metrics."""
+    """Write ``out/report.html``, ``out/metrics.json`` and the EKF's ``estimate.tum`` with the truth at its
+    epochs (``groundtruth.tum``, for ``locmap eval``); return the metrics."""
     with staging(out, force) as tmp:
         start = time.perf_counter()
-        robot, robot_metrics = _robot_section(seed, duration)
+        robot, robot_metrics, (ekf, truth) = _robot_section(seed, duration)
+        (tmp / "estimate.tum").write_text(format_tum(ekf.last_per_epoch().trajectory()))
+        (tmp / "groundtruth.tum").write_text(format_tum(truth))
         linear, linear_metrics = linear_section(np.random.default_rng(seed))
         umbmark, umbmark_metrics = umbmark_section(np.random.default_rng(seed))
         sonar, sonar_metrics = sonar_section(np.random.default_rng(seed))
@@ -58,7 +64,7 @@ def run_demo(out: Path, seed: int = 0, force: bool = False, duration: float = 18
     return metrics
 
 
-def _robot_section(seed: int, duration: float) -> tuple[Section, dict]:
+def _robot_section(seed: int, duration: float) -> tuple[Section, dict, tuple[Result, Trajectory]]:
     rec = demo_scenario(seed=seed, duration=duration)
     results, metrics, series = {}, {}, {}
     for label, (name, given) in FILTERS.items():
@@ -66,7 +72,7 @@ def _robot_section(seed: int, duration: float) -> tuple[Section, dict]:
         key = name.split("-")[0]
         results[label] = result
         scores = score_result(result, rec.groundtruth)
-        metrics[key], series[label] = scores.metrics, scores.series
+        metrics[key], series[label] = scores.metrics, {**scores.series, "truth": scores.truth}
     std = np.sqrt(np.diag(rec.metadata["sensors"]["landmarks"]["R"]))
     sec = Section(
         "Simulated robot: EKF and particle-filter localization",
@@ -108,4 +114,4 @@ def _robot_section(seed: int, duration: float) -> tuple[Section, dict]:
         sec.figures.append(
             (f"robot_nees_{label.split()[0].lower()}", fig, f"{label} NEES, 95% chi-square band")
         )
-    return sec, metrics
+    return sec, metrics, (ekf, series["EKF"]["truth"])

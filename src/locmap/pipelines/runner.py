@@ -31,6 +31,7 @@ from ..evaluation.consistency import chi2_interval
 from ..evaluation.scoring import verdicts
 from ..plot import figures
 from ..report.html import Section, write_report
+from ..report.labels import metric_rows
 from .base import Pipeline, Result
 
 
@@ -226,18 +227,27 @@ def _write_estimates(folder: Path, result: Result, est: Trajectory) -> None:
 
 def _report(folder, pipeline, rec, result, metrics, scores, fixes) -> None:
     t0 = rec.span[0] if rec.streams else (result.t[0] if len(result.t) else 0.0)
-    rows = [["metric", "value"]] + [
-        [k, v] for k, v in metrics.items() if isinstance(v, int | float) and not isinstance(v, bool)
-    ]
+    timed = len(result.t) > 1 and result.frame != "graph"
+    span = f" over {result.t[-1] - result.t[0]:.1f} s" if timed else ""
+    alignment = {
+        "none": "in the truth's frame, without alignment",
+        "origin": "after making its first pose coincide with the truth's (odometry)",
+        "se2": "after the planar rigid fit of the whole path to the truth (SLAM's own frame)",
+        "se3": "after the rigid 3-D fit of the whole path to the truth",
+        "sim3": "after the similarity fit of the whole path to the truth",
+    }[result.alignment]
     summary = Section(
         "Summary",
         [
-            f"Pipeline {pipeline.name}: {pipeline.summary}",
-            f"Recording {rec.name}, {rec.duration:.1f} s of data; {len(result.t)} estimates of a "
-            f"{result.kind} in the {result.frame} frame.",
-            *metrics["verdicts"].values(),
+            f"Pipeline {pipeline.name}: {pipeline.summary}.",
+            f"Recording {rec.name}: {len(result.t)} estimates ({result.kind}){span} in the {result.frame} "
+            f"frame, scored {alignment}.",
+            *(f"{name.upper().replace('_', ' ')}: {words}" for name, words in metrics["verdicts"].items()),
         ],
-        tables=[rows, [["setting", "value"]] + [[k, json.dumps(v)] for k, v in metrics["settings"].items()]],
+        tables=[
+            metric_rows(metrics),
+            [["setting", "value"]] + [[k, json.dumps(v)] for k, v in metrics["settings"].items()],
+        ],
     )
     sections = [summary]
     T, truth, caption = np.eye(4), None, "Estimate"
