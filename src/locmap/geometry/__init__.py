@@ -4,7 +4,18 @@ The modules are namespaces (``se2.compose``, ``se3.compose``, ``so3.exp`` ...) b
 share names.
 """
 
-from . import angles, se2, se3, so3, wgs84
+from . import angles, kabsch, se2, se3, so3, wgs84
 from .angles import angle_diff, circular_mean, circular_std, wrap
 
-__all__ = ["angle_diff", "angles", "circular_mean", "circular_std", "se2", "se3", "so3", "wgs84", "wrap"]
+__all__ = [
+    "angle_diff",
+    "angles",
+    "circular_mean",
+    "circular_std",
+    "kabsch",
+    "se2",
+    "se3",
+    "so3",
+    "wgs84",
+    "wrap",
+]
