@@ -1,0 +1,285 @@
+"""Iterative closest point in 2-D and 3-D: point-to-point, point-to-plane and generalized ICP with covariance.
+
+The lecture's three steps, repeated: (1) match each source point, moved by the current transform, to its
+closest target point (a k-d tree; pairs farther than ``max_distance`` are dropped); (2) solve the transform
+that best aligns the matched pairs in least squares; (3) apply it and repeat until the step is below both
+tolerances (converged) or ``max_iter`` steps are done.
+
+Step (2) by method, for a source point p moved to p' = T p, matched to target q:
+
+- ``p2p``: min sum w |p' - q|^2, closed form (Kabsch by SVD, ``geometry.kabsch.align_points``);
+- ``p2plane``: min sum w (n . (p' - q))^2 with n the target normal at q (``estimate_normals``), one
+  Gauss-Newton step on the linearized transform (Chen and Medioni 1992; Low 2004);
+- ``gicp``: min sum w d^T (C_q + R C_p R^T)^-1 d, d = p' - q, with plane-like covariances of both clouds
+  (``plane_covariances``; Segal, Haehnel and Thrun 2009), one Gauss-Newton step.
+
+The weights w come from trimming or a robust loss (``robust.pair_weights``).
+
+**Perturbation and covariance.** The transform is updated on the left, T <- Exp(delta) T, in the target
+frame, with delta = [x, y, z, rx, ry, rz] (``geometry.se3.exp``, translation first) or [x, y, theta] in 2-D
+(``geometry.se2.exp``). The result's covariance is that of delta: T_true = Exp(delta) T_hat with
+delta ~ N(0, cov).
+It is sigma^2 H^-1 with H = sum w J^T A J the Gauss-Newton Hessian at the solution (J = d p' / d delta =
+[I, -[p']x] in 3-D, [I, perp(p')] in 2-D; A = I, n n^T or the GICP information) and sigma^2 = sum w r^T A r /
+(m - dof) the residual variance per scalar residual (m of them). For weights 0 or 1 (gating, trimming) and
+residual noise of equal variance this is Censi's (ICRA 2007)
+(d2J/dx2)^-1 (d2J/dz dx) Sigma_z (d2J/dz dx)^T (d2J/dx2)^-1 with fixed correspondences; for robust weights
+it is the usual IRLS approximation.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from .._checks import as_matrix, as_points
+from ..errors import GeometryError, InputError
+from ..geometry import se2, se3
+from ..geometry.kabsch import align_points
+from .preprocess import estimate_normals, plane_covariances
+from .robust import check_robust, pair_weights
+
+METHODS = ("p2p", "p2plane", "gicp")
+BACKENDS = ("numpy", "small_gicp")
+
+
+@dataclass(frozen=True)
+class Registration:
+    """An ICP result.
+
+    ``T`` ``(d + 1, d + 1)`` is T_target_source (maps source points into the target frame); ``cov`` ``(3, 3)``
+    over [x, y, theta] or ``(6, 6)`` over [x, y, z, rx, ry, rz], the left perturbation in the target frame
+    (see the module docstring); ``iterations`` the steps taken; ``converged`` whether the last step was
+    below both tolerances; ``fitness`` the fraction of source points matched within ``max_distance`` at ``T``
+    and ``inlier_rmse`` [m] the RMS distance of those pairs; ``inliers`` their number.
+    """
+
+    T: np.ndarray
+    cov: np.ndarray
+    iterations: int
+    converged: bool
+    fitness: float
+    inlier_rmse: float
+    inliers: int
+    method: str
+    backend: str
+
+
+def icp(
+    source,
+    target,
+    init=None,
+    *,
+    method: str = "p2p",
+    max_distance: float = 1.0,
+    max_iter: int = 50,
+    tol_translation: float = 1e-6,
+    tol_rotation: float = 1e-6,
+    loss: str | None = None,
+    loss_scale: float | None = None,
+    trim: float = 1.0,
+    k: int = 10,
+    backend: str = "numpy",
+) -> Registration:
+    """Register ``source`` ``(N, d)`` onto ``target`` ``(M, d)`` (d = 2 or 3) from ``init`` (T_target_source
+    ``(d + 1, d + 1)``, default identity); see the module docstring.
+
+    ``max_distance`` [m] gates the pairs; convergence when the step's translation is below ``tol_translation``
+    [m] and its rotation angle below ``tol_rotation`` [rad]; ``loss`` (None, "huber", "cauchy",
+    "geman_mcclure") with ``loss_scale`` (default from the residuals) or ``trim`` weight the pairs; ``k``
+    neighbours give normals and covariances. ``backend="small_gicp"`` (3-D, no loss or trimming; ``pip install
+    locmap[small_gicp]``) solves with that library, and the covariance and fit are then evaluated here at its
+    answer. GeometryError when fewer pairs than the transform needs lie within ``max_distance``.
+    """
+    src = as_points(source, "source")
+    tgt = as_points(target, "target", src.shape[1])
+    d = src.shape[1]
+    if d not in (2, 3):
+        raise InputError(
+            f"source and target must be (N, 2) or (N, 3) points, got {src.shape} and {tgt.shape}"
+        )
+    T0 = np.eye(d + 1) if init is None else as_matrix(init, "init", (d + 1, d + 1))
+    if method not in METHODS:
+        raise InputError(f"method must be one of {METHODS}, got {method!r}")
+    if backend not in BACKENDS:
+        raise InputError(f"backend must be one of {BACKENDS}, got {backend!r}")
+    check_robust(loss, loss_scale, trim)
+    if not float(max_distance) > 0.0 or int(max_iter) < 1:
+        raise InputError(f"max_distance must be positive and max_iter >= 1, got {max_distance}, {max_iter}")
+    problem = _Problem(src, tgt, method, float(max_distance), int(k))
+    if backend == "small_gicp":
+        from .small_gicp_backend import align_small_gicp
+
+        if d != 3 or loss is not None or trim < 1.0:
+            raise InputError("backend 'small_gicp' registers 3-D points without loss or trim")
+        T, iterations, converged = align_small_gicp(
+            src, tgt, T0, method, float(max_distance), int(max_iter), tol_translation, tol_rotation, int(k)
+        )
+    else:
+        T, iterations, converged = T0, 0, False
+        while iterations < int(max_iter):
+            pairs = problem.match(T)  # (1) closest points
+            w = pair_weights(pairs.r, loss, loss_scale, trim)
+            step = problem.step(pairs, w, T)  # (2) least-squares transform
+            T = step @ T  # (3) apply, repeat
+            iterations += 1
+            if _small(step, tol_translation, tol_rotation):
+                converged = True
+                break
+    pairs = problem.match(T)
+    w = pair_weights(pairs.r, loss, loss_scale, trim)
+    dist = np.linalg.norm(pairs.e, axis=1)
+    return Registration(
+        T,
+        problem.covariance(pairs, w, T),
+        iterations,
+        converged,
+        len(dist) / len(src),
+        float(np.sqrt(np.mean(dist**2))),
+        len(dist),
+        method,
+        backend,
+    )
+
+
+@dataclass(frozen=True)
+class _Pairs:
+    """Matched pairs at one transform: source indices ``i``, target indices ``j``, moved source points ``p``,
+    residual vectors ``e = p - q`` and the scalar residuals ``r`` the weights act on."""
+
+    i: np.ndarray
+    j: np.ndarray
+    p: np.ndarray
+    e: np.ndarray
+    r: np.ndarray
+
+
+class _Problem:
+    """The clouds, the target's k-d tree and what the method needs of each cloud (normals, covariances)."""
+
+    def __init__(self, src, tgt, method, max_distance, k):
+        self.src, self.tgt, self.method, self.max_distance = src, tgt, method, max_distance
+        self.d = src.shape[1]
+        self.dof = 3 if self.d == 2 else 6
+        self.tree = cKDTree(tgt)
+        if method == "p2plane":
+            self.normals = estimate_normals(tgt, k, self.tree)
+        if method == "gicp":
+            self.cov_t = plane_covariances(tgt, k, tree=self.tree)
+            self.cov_s = plane_covariances(src, k)
+        self.need = 2 if self.d == 2 else 3
+
+    def match(self, T) -> _Pairs:
+        moved = self.src @ T[: self.d, : self.d].T + T[: self.d, self.d]
+        dist, j = self.tree.query(moved, distance_upper_bound=self.max_distance)
+        i = np.flatnonzero(np.isfinite(dist))
+        if len(i) < max(self.need, self.dof if self.method == "p2plane" else 0):
+            raise GeometryError(
+                f"only {len(i)} source points lie within max_distance {self.max_distance} m of the target"
+            )
+        j, p = j[i], moved[i]
+        e = p - self.tgt[j]
+        if self.method == "p2p":
+            r = dist[i]
+        elif self.method == "p2plane":
+            r = np.einsum("ni,ni->n", self.normals[j], e)
+        else:
+            r = np.sqrt(np.einsum("ni,nij,nj->n", e, self._information(i, j, T), e))
+        return _Pairs(i, j, p, e, r)
+
+    def step(self, pairs: _Pairs, w, T) -> np.ndarray:
+        """The transform (d + 1, d + 1) of one least-squares step, applied on the left."""
+        if self.method == "p2p":
+            al = align_points(pairs.p, pairs.p - pairs.e, w)
+            step = np.eye(self.d + 1)
+            step[: self.d, : self.d], step[: self.d, self.d] = al.R, al.t
+            return step
+        H, g = self._normal_equations(pairs, w, T)
+        try:
+            delta = -np.linalg.solve(H, g)
+        except np.linalg.LinAlgError:
+            raise GeometryError("the matched points do not constrain every degree of freedom") from None
+        return exp_left(delta)
+
+    def covariance(self, pairs: _Pairs, w, T) -> np.ndarray:
+        """sigma^2 H^-1 at ``T`` (module docstring)."""
+        H, _ = self._normal_equations(pairs, w, T)
+        if self.method == "p2p":
+            chi2, m = float(w @ np.sum(pairs.e**2, axis=1)), self.d * float(np.sum(w > 0))
+        elif self.method == "p2plane":
+            chi2, m = float(w @ pairs.r**2), float(np.sum(w > 0))
+        else:
+            chi2, m = float(w @ pairs.r**2), self.d * float(np.sum(w > 0))
+        if m <= self.dof:
+            raise GeometryError(f"{m:.0f} residuals cannot give the covariance of {self.dof} parameters")
+        try:
+            cov = chi2 / (m - self.dof) * np.linalg.inv(H)
+        except np.linalg.LinAlgError:
+            raise GeometryError("the matched points do not constrain every degree of freedom") from None
+        return 0.5 * (cov + cov.T)
+
+    def _normal_equations(self, pairs: _Pairs, w, T):
+        """H = sum w J^T A J and g = sum w J^T A e over the pairs."""
+        J = point_jacobians(pairs.p)
+        if self.method == "p2p":
+            H = np.einsum("n,nki,nkj->ij", w, J, J)
+            g = np.einsum("n,nki,nk->i", w, J, pairs.e)
+        elif self.method == "p2plane":
+            Jn = np.einsum("nk,nki->ni", self.normals[pairs.j], J)
+            H = (Jn * w[:, None]).T @ Jn
+            g = Jn.T @ (w * pairs.r)
+        else:
+            A = self._information(pairs.i, pairs.j, T)
+            AJ = np.einsum("nkl,nli->nki", A, J)
+            H = np.einsum("n,nki,nkj->ij", w, J, AJ)
+            g = np.einsum("n,nki,nk->i", w, AJ, pairs.e)
+        return H, g
+
+    def _information(self, i, j, T):
+        R = T[: self.d, : self.d]
+        return np.linalg.inv(self.cov_t[j] + R @ self.cov_s[i] @ R.T)
+
+
+def point_jacobians(p) -> np.ndarray:
+    """d p / d delta ``(m, d, dof)`` of points ``p`` ``(m, d)`` under the left perturbation Exp(delta) p:
+    [I, -[p]x] in 3-D, [I, perp(p)] with perp(p) = [-p_y, p_x] in 2-D."""
+    m, d = p.shape
+    if d == 2:
+        J = np.zeros((m, 2, 3))
+        J[:, 0, 0] = J[:, 1, 1] = 1.0
+        J[:, 0, 2], J[:, 1, 2] = -p[:, 1], p[:, 0]
+        return J
+    J = np.zeros((m, 3, 6))
+    J[:, [0, 1, 2], [0, 1, 2]] = 1.0
+    x, y, z = p.T
+    J[:, 0, 4], J[:, 0, 5] = z, -y
+    J[:, 1, 3], J[:, 1, 5] = -z, x
+    J[:, 2, 3], J[:, 2, 4] = y, -x
+    return J
+
+
+def exp_left(delta) -> np.ndarray:
+    """The transform Exp(delta): ``(3, 3)`` of [x, y, theta], ``(4, 4)`` of [x, y, z, rx, ry, rz]."""
+    delta = np.asarray(delta, dtype=float)
+    if delta.shape == (3,):
+        return se2.to_matrix(se2.exp(delta))
+    return se3.exp(delta)
+
+
+def log_left(T) -> np.ndarray:
+    """The inverse of ``exp_left``: delta with Exp(delta) = T, for a (3, 3) or (4, 4) transform."""
+    T = np.asarray(T, dtype=float)
+    if T.shape == (3, 3):
+        return se2.log(se2.from_matrix(T))
+    return se3.log(T)
+
+
+def _small(step, tol_translation, tol_rotation) -> bool:
+    d = step.shape[0] - 1
+    if d == 2:
+        angle = abs(np.arctan2(step[1, 0], step[0, 0]))
+    else:
+        angle = float(np.linalg.norm(se3.log(step)[3:]))
+    return float(np.linalg.norm(step[:d, d])) < tol_translation and angle < tol_rotation
