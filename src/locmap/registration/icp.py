@@ -3,7 +3,8 @@
 The lecture's three steps, repeated: (1) match each source point, moved by the current transform, to its
 closest target point (a k-d tree; pairs farther than ``max_distance`` are dropped); (2) solve the transform
 that best aligns the matched pairs in least squares; (3) apply it and repeat until the step is below both
-tolerances (converged) or ``max_iter`` steps are done.
+tolerances, or undoes the previous step to within them (the matches alternate between two sets, a 2-cycle
+that point-to-plane and GICP can fall into), which is reported as converged; or until ``max_iter`` steps.
 
 Step (2) by method, for a source point p moved to p' = T p, matched to target q:
 
@@ -87,11 +88,12 @@ def icp(
     ``(d + 1, d + 1)``, default identity); see the module docstring.
 
     ``max_distance`` [m] gates the pairs; convergence when the step's translation is below ``tol_translation``
-    [m] and its rotation angle below ``tol_rotation`` [rad]; ``loss`` (None, "huber", "cauchy",
-    "geman_mcclure") with ``loss_scale`` (default from the residuals) or ``trim`` weight the pairs; ``k``
-    neighbours give normals and covariances. ``backend="small_gicp"`` (3-D, no loss or trimming; ``pip install
-    locmap[small_gicp]``) solves with that library, and the covariance and fit are then evaluated here at its
-    answer. GeometryError when fewer pairs than the transform needs lie within ``max_distance``.
+    [m] and its rotation angle below ``tol_rotation`` [rad] (or the step undoes the previous one as closely);
+    ``loss`` (None, "huber", "cauchy", "geman_mcclure") with ``loss_scale`` (default from the residuals) or
+    ``trim`` weight the pairs; ``k`` neighbours give normals and covariances. ``backend="small_gicp"`` (3-D,
+    no loss or trimming; ``pip install locmap[small_gicp]``) solves with that library, and the covariance and
+    fit are then evaluated here at its answer. GeometryError when fewer pairs than the transform needs lie
+    within ``max_distance``.
     """
     src = as_points(source, "source")
     tgt = as_points(target, "target", src.shape[1])
@@ -118,16 +120,19 @@ def icp(
             src, tgt, T0, method, float(max_distance), int(max_iter), tol_translation, tol_rotation, int(k)
         )
     else:
-        T, iterations, converged = T0, 0, False
+        T, iterations, converged, previous = T0, 0, False, None
         while iterations < int(max_iter):
             pairs = problem.match(T)  # (1) closest points
             w = pair_weights(pairs.r, loss, loss_scale, trim)
             step = problem.step(pairs, w, T)  # (2) least-squares transform
             T = step @ T  # (3) apply, repeat
             iterations += 1
-            if _small(step, tol_translation, tol_rotation):
+            if _small(step, tol_translation, tol_rotation) or (
+                previous is not None and _small(step @ previous, tol_translation, tol_rotation)
+            ):
                 converged = True
                 break
+            previous = step
     pairs = problem.match(T)
     w = pair_weights(pairs.r, loss, loss_scale, trim)
     dist = np.linalg.norm(pairs.e, axis=1)
@@ -147,13 +152,15 @@ def icp(
 @dataclass(frozen=True)
 class _Pairs:
     """Matched pairs at one transform: source indices ``i``, target indices ``j``, moved source points ``p``,
-    residual vectors ``e = p - q`` and the scalar residuals ``r`` the weights act on."""
+    residual vectors ``e = p - q``, the scalar residuals ``r`` the weights act on and, for GICP, each pair's
+    information ``A`` ``(m, d, d)``."""
 
     i: np.ndarray
     j: np.ndarray
     p: np.ndarray
     e: np.ndarray
     r: np.ndarray
+    A: np.ndarray | None = None
 
 
 class _Problem:
@@ -182,12 +189,12 @@ class _Problem:
         j, p = j[i], moved[i]
         e = p - self.tgt[j]
         if self.method == "p2p":
-            r = dist[i]
-        elif self.method == "p2plane":
-            r = np.einsum("ni,ni->n", self.normals[j], e)
-        else:
-            r = np.sqrt(np.einsum("ni,nij,nj->n", e, self._information(i, j, T), e))
-        return _Pairs(i, j, p, e, r)
+            return _Pairs(i, j, p, e, dist[i])
+        if self.method == "p2plane":
+            return _Pairs(i, j, p, e, np.einsum("ni,ni->n", self.normals[j], e))
+        R = T[: self.d, : self.d]
+        A = small_inverse(self.cov_t[j] + R @ self.cov_s[i] @ R.T)
+        return _Pairs(i, j, p, e, np.sqrt(np.einsum("ni,ni->n", e, (A @ e[:, :, None])[:, :, 0])), A)
 
     def step(self, pairs: _Pairs, w, T) -> np.ndarray:
         """The transform (d + 1, d + 1) of one least-squares step, applied on the left."""
@@ -196,7 +203,7 @@ class _Problem:
             step = np.eye(self.d + 1)
             step[: self.d, : self.d], step[: self.d, self.d] = al.R, al.t
             return step
-        H, g = self._normal_equations(pairs, w, T)
+        H, g = self._normal_equations(pairs, w)
         try:
             delta = -np.linalg.solve(H, g)
         except np.linalg.LinAlgError:
@@ -205,7 +212,7 @@ class _Problem:
 
     def covariance(self, pairs: _Pairs, w, T) -> np.ndarray:
         """sigma^2 H^-1 at ``T`` (module docstring)."""
-        H, _ = self._normal_equations(pairs, w, T)
+        H, _ = self._normal_equations(pairs, w)
         if self.method == "p2p":
             chi2, m = float(w @ np.sum(pairs.e**2, axis=1)), self.d * float(np.sum(w > 0))
         elif self.method == "p2plane":
@@ -220,26 +227,30 @@ class _Problem:
             raise GeometryError("the matched points do not constrain every degree of freedom") from None
         return 0.5 * (cov + cov.T)
 
-    def _normal_equations(self, pairs: _Pairs, w, T):
+    def _normal_equations(self, pairs: _Pairs, w):
         """H = sum w J^T A J and g = sum w J^T A e over the pairs."""
         J = point_jacobians(pairs.p)
-        if self.method == "p2p":
-            H = np.einsum("n,nki,nkj->ij", w, J, J)
-            g = np.einsum("n,nki,nk->i", w, J, pairs.e)
-        elif self.method == "p2plane":
-            Jn = np.einsum("nk,nki->ni", self.normals[pairs.j], J)
-            H = (Jn * w[:, None]).T @ Jn
-            g = Jn.T @ (w * pairs.r)
+        if self.method == "p2plane":
+            J = (self.normals[pairs.j][:, None, :] @ J)[:, 0, :]
+            e = pairs.r[:, None]
         else:
-            A = self._information(pairs.i, pairs.j, T)
-            AJ = np.einsum("nkl,nli->nki", A, J)
-            H = np.einsum("n,nki,nkj->ij", w, J, AJ)
-            g = np.einsum("n,nki,nk->i", w, AJ, pairs.e)
-        return H, g
+            e = pairs.e
+        AJ = J if pairs.A is None else pairs.A @ J
+        wAJ = (AJ * w[:, None, None]) if J.ndim == 3 else AJ * w[:, None]
+        flat = J.reshape(-1, self.dof), wAJ.reshape(-1, self.dof)
+        return flat[1].T @ flat[0], flat[1].T @ e.reshape(-1)
 
-    def _information(self, i, j, T):
-        R = T[: self.d, : self.d]
-        return np.linalg.inv(self.cov_t[j] + R @ self.cov_s[i] @ R.T)
+
+def small_inverse(S) -> np.ndarray:
+    """Inverses ``(m, d, d)`` of a batch of 2x2 or 3x3 matrices: adjugate (cofactors) over determinant."""
+    if S.shape[-1] == 2:
+        a, b, c, d = S[:, 0, 0], S[:, 0, 1], S[:, 1, 0], S[:, 1, 1]
+        adj = np.stack([np.stack([d, -b], -1), np.stack([-c, a], -1)], -2)
+        return adj / (a * d - b * c)[:, None, None]
+    r0, r1, r2 = S[:, 0], S[:, 1], S[:, 2]
+    adj_t = np.stack([np.cross(r1, r2), np.cross(r2, r0), np.cross(r0, r1)], -1)  # columns: cofactor rows
+    det = np.einsum("ni,ni->n", r0, adj_t[:, :, 0])
+    return adj_t / det[:, None, None]
 
 
 def point_jacobians(p) -> np.ndarray:

@@ -74,7 +74,7 @@ def local_covariances(points, k: int = 10, tree: cKDTree | None = None) -> np.nd
     _, idx = tree.query(p, k=k)
     nb = p[idx]
     centred = nb - nb.mean(axis=1, keepdims=True)
-    return np.einsum("nki,nkj->nij", centred, centred) / k
+    return np.swapaxes(centred, 1, 2) @ centred / k
 
 
 def estimate_normals(points, k: int = 10, tree: cKDTree | None = None) -> np.ndarray:
