@@ -94,3 +94,16 @@ def test_intel_scan_to_scan_follows_the_corrected_poses(data):
     assert median[0] < 0.04 and median[1] < np.radians(0.5)
     assert p90[0] < 0.10 and p90[1] < np.radians(1.5)
     assert median[0] < 0.5 * np.hypot(*start[:2]) and median[1] < 0.2 * start[2]
+
+
+def test_bunny_gicp_minimum_is_the_fit_of_the_overlap(bunny):
+    """Why GICP ends 6.6 deg from PCL's answer: bun4 sees only part of bun0, and the 5 cm gate (a third of the
+    bunny) pairs bun0's unseen part with the nearest wrong surface, which pulls point-to-point. Dropping the
+    worst 30 % of pairs (trimmed ICP) moves point-to-point itself to within 1 deg of the GICP minimum;
+    plane-to-plane pairs slide along the surfaces and do not pull there."""
+    pcl_like = icp(*bunny, method="p2p", max_distance=0.05)
+    gicp = icp(*bunny, method="gicp", max_distance=0.05)
+    trimmed = icp(*bunny, method="p2p", max_distance=0.05, trim=0.7, max_iter=300)
+    assert _angle_deg(gicp.T[:3, :3], PCL_EXPECTED[:, :3]) > 6.0
+    assert _angle_deg(trimmed.T[:3, :3], gicp.T[:3, :3]) < 1.0
+    assert _angle_deg(trimmed.T[:3, :3], pcl_like.T[:3, :3]) > 6.0
