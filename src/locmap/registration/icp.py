@@ -110,12 +110,12 @@ def icp(
     check_robust(loss, loss_scale, trim)
     if not float(max_distance) > 0.0 or int(max_iter) < 1:
         raise InputError(f"max_distance must be positive and max_iter >= 1, got {max_distance}, {max_iter}")
+    if backend == "small_gicp" and (d != 3 or loss is not None or trim < 1.0):
+        raise InputError("backend 'small_gicp' registers 3-D points without loss or trim")
     problem = _Problem(src, tgt, method, float(max_distance), int(k))
     if backend == "small_gicp":
         from .small_gicp_backend import align_small_gicp
 
-        if d != 3 or loss is not None or trim < 1.0:
-            raise InputError("backend 'small_gicp' registers 3-D points without loss or trim")
         T, iterations, converged = align_small_gicp(
             src, tgt, T0, method, float(max_distance), int(max_iter), tol_translation, tol_rotation, int(k)
         )
@@ -124,7 +124,7 @@ def icp(
         while iterations < int(max_iter):
             pairs = problem.match(T)  # (1) closest points
             w = pair_weights(pairs.r, loss, loss_scale, trim)
-            step = problem.step(pairs, w, T)  # (2) least-squares transform
+            step = problem.step(pairs, w)  # (2) least-squares transform
             T = step @ T  # (3) apply, repeat
             iterations += 1
             if _small(step, tol_translation, tol_rotation) or (
@@ -138,7 +138,7 @@ def icp(
     dist = np.linalg.norm(pairs.e, axis=1)
     return Registration(
         T,
-        problem.covariance(pairs, w, T),
+        problem.covariance(pairs, w),
         iterations,
         converged,
         len(dist) / len(src),
@@ -196,7 +196,7 @@ class _Problem:
         A = small_inverse(self.cov_t[j] + R @ self.cov_s[i] @ R.T)
         return _Pairs(i, j, p, e, np.sqrt(np.einsum("ni,ni->n", e, (A @ e[:, :, None])[:, :, 0])), A)
 
-    def step(self, pairs: _Pairs, w, T) -> np.ndarray:
+    def step(self, pairs: _Pairs, w) -> np.ndarray:
         """The transform (d + 1, d + 1) of one least-squares step, applied on the left."""
         if self.method == "p2p":
             al = align_points(pairs.p, pairs.p - pairs.e, w)
@@ -210,8 +210,8 @@ class _Problem:
             raise GeometryError("the matched points do not constrain every degree of freedom") from None
         return exp_left(delta)
 
-    def covariance(self, pairs: _Pairs, w, T) -> np.ndarray:
-        """sigma^2 H^-1 at ``T`` (module docstring)."""
+    def covariance(self, pairs: _Pairs, w) -> np.ndarray:
+        """sigma^2 H^-1 at the pairs' transform (module docstring)."""
         H, _ = self._normal_equations(pairs, w)
         if self.method == "p2p":
             chi2, m = float(w @ np.sum(pairs.e**2, axis=1)), self.d * float(np.sum(w > 0))
