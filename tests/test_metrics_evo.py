@@ -122,7 +122,7 @@ EVO_RELATIONS = {
 
 @pytest.mark.parametrize("relation", sorted(EVO_RELATIONS))
 def test_pose_relations_equal_evo(pairs, relation):
-    """evo's -r: APE and RPE (1 frame) of the rotation part, the angle and the full transform on TUM fr1/xyz."""
+    """evo's -r: APE and RPE (1 frame) of the rotation part, angle and full transform on TUM fr1/xyz."""
     metrics = reference("evo.core.metrics")
     (ref, est), (eref, eest) = pairs["tum"]
     pr = getattr(metrics.PoseRelation, EVO_RELATIONS[relation])
