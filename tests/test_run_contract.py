@@ -180,3 +180,28 @@ def test_excerpt_is_seconds_from_the_start_and_checks_its_arguments(data):
     for start, duration in ((-1.0, None), (0.0, 0.0), (1e6, None)):
         with pytest.raises(InputError):
             rec.excerpt(start, duration)
+
+
+def test_point_cloud_maps_are_written_as_ply(tmp_path):
+    from locmap.data.formats.ply import read_ply
+    from locmap.data.recording import Recording
+    from locmap.pipelines.base import Pipeline
+
+    points = np.random.default_rng(0).normal(size=(50, 3))
+
+    def mapping(rec, settings, rng, progress):
+        t = np.arange(3.0)
+        return Result(t, np.zeros((3, 3)), np.tile(np.eye(3), (3, 1, 1)), point_clouds={"map": points})
+
+    runner.run(
+        Pipeline("m", "maps", (), mapping), Recording("r", {}), {}, tmp_path / "o", dataset="x", report=False
+    )
+    np.testing.assert_array_equal(read_ply(tmp_path / "o" / "map.ply").xyz, points)
+    with pytest.raises(ValueError, match="collide"):
+        Result(
+            np.zeros(1),
+            np.zeros((1, 3)),
+            np.zeros((1, 3, 3)),
+            point_clouds={"map": points},
+            files={"map.ply": b""},
+        )

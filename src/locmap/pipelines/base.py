@@ -77,7 +77,8 @@ class Result:
     ``slam`` a map of its own, ``enu`` about ``origin`` {lat_deg, lon_deg, height_m}, ``ecef``, ``graph`` a
     graph file's) and ``alignment`` what scoring needs against the truth: none, origin, se2, se3 or sim3.
     ``landmarks`` is an estimated map (written to landmarks.csv, scored against the surveyed map),
-    ``states`` the non-pose states (states.npz), ``nis`` the readings' NIS values of ``nis_dof`` for the
+    ``states`` the non-pose states (states.npz), ``point_clouds`` point-cloud maps (name -> (N, 3) points [m]
+    in the estimate's frame, written as ``name.ply``), ``nis`` the readings' NIS values of ``nis_dof`` for the
     verdict, ``scoring`` options of the scorer (``drift``: report drift figures; ``gnss_outlier_m`` and
     ``gnss_align_distance_m`` for scoring against GPS fixes).
     ``counters`` are the pipeline's own counts, ``sections`` extra report sections, ``files`` extra output
@@ -102,6 +103,7 @@ class Result:
     solver: Mapping[str, object] | None = None
     counters: Mapping[str, object] = field(default_factory=dict)
     sections: list[Section] = field(default_factory=list)
+    point_clouds: Mapping[str, np.ndarray] = field(default_factory=dict)
     files: Mapping[str, bytes] = field(default_factory=dict)
     extra_metrics: Mapping[str, object] = field(default_factory=dict)
 
@@ -115,7 +117,7 @@ class Result:
             raise ValueError(
                 f"frame {self.frame!r} / alignment {self.alignment!r} not in {FRAMES} / {ALIGNMENTS}"
             )
-        clash = sorted(set(self.files) & set(CONTRACT_FILES))
+        clash = sorted(set(self.files) & (set(CONTRACT_FILES) | {f"{n}.ply" for n in self.point_clouds}))
         if clash:
             raise ValueError(f"pipeline files {clash} collide with the run folder's own files")
         object.__setattr__(self, "kind", kind)

@@ -22,6 +22,7 @@ import numpy as np
 
 from ..atomic import output_folder
 from ..data.formats.landmarks import format_landmarks
+from ..data.formats.ply import write_ply
 from ..data.formats.tum import format_tum
 from ..data.recording import Recording
 from ..data.trajectory import Trajectory
@@ -223,6 +224,8 @@ def _write_estimates(folder: Path, result: Result, est: Trajectory) -> None:
         )
     if result.landmarks is not None:
         (folder / "landmarks.csv").write_text(format_landmarks(result.landmarks))
+    for name, points in result.point_clouds.items():
+        write_ply(folder / f"{name}.ply", points, binary=True)
 
 
 def _report(folder, pipeline, rec, result, metrics, scores, fixes) -> None:
