@@ -16,7 +16,8 @@ import gtsam
 import numpy as np
 
 from locmap.data.datasets import load_graph, load_recording, resolve
-from locmap.pipelines.ekf_slam import PROFILES, Motion, evaluate
+from locmap.pipelines.defaults import SLAM_PROFILES
+from locmap.pipelines.ekf_slam import Motion, evaluate
 from locmap.pipelines.graph_slam import PIPELINE, solve_graph
 from locmap.pipelines.graph_slam_recording import _epochs
 from locmap.slam.graph.incremental import GraphBuilder, solve_window
@@ -62,7 +63,7 @@ def online_against_isam2(dataset: str = "mrclam7", robot: int = 1) -> None:
     factor in both); the last estimate's aligned ATE of each as a check that both did the work."""
     rec = load_recording(dataset, robot=robot)
     s = PIPELINE.resolve({"mode": "online"})
-    profile = dict(PROFILES["landmarks"])
+    profile = dict(SLAM_PROFILES["landmarks"])
     motion = Motion(rec, profile)
     R = np.diag([profile["range_std"] ** 2, profile["bearing_std"] ** 2])
     kernel = Kernel("huber", 3.0)

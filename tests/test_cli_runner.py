@@ -13,6 +13,7 @@ from locmap.data.recording import Recording, Stream
 from locmap.data.trajectory import Trajectory
 from locmap.errors import SettingsError
 from locmap.pipelines.base import Pipeline, Result, Setting, parse_assignment
+from locmap.pipelines.kinds import Number
 from locmap.pipelines.runner import run
 
 
@@ -37,7 +38,9 @@ def _offset_pipeline(fail=False):
         cov = np.tile(np.diag([0.01, 0.01, 0.001]), (len(t), 1, 1))
         return Result(t, mean, cov, counters={"used": len(t)})
 
-    return Pipeline("offset", "truth plus an offset", (Setting("dx", 0.3, "m", "offset in x"),), run_fn)
+    return Pipeline(
+        "offset", "truth plus an offset", (Setting("dx", 0.3, "m", "offset in x", Number()),), run_fn
+    )
 
 
 def test_run_writes_contract_with_closed_form_metrics(tmp_path):

@@ -73,10 +73,11 @@ def dead_reckoning_ate(excerpt, tmp_path_factory):
 
 def test_a_window_over_the_whole_graph_is_the_batch_solve(excerpt):
     excerpt = excerpt.between(excerpt.span[0], excerpt.span[0] + 100.0)
-    from locmap.pipelines.ekf_slam import PROFILES, Motion
+    from locmap.pipelines.defaults import SLAM_PROFILES
+    from locmap.pipelines.ekf_slam import Motion
     from locmap.pipelines.graph_slam_recording import _epochs
 
-    motion = Motion(excerpt, PROFILES["landmarks"])
+    motion = Motion(excerpt, SLAM_PROFILES["landmarks"])
     R = np.diag([0.15**2, 0.05**2])
     builders = [GraphBuilder(), GraphBuilder()]
     for t, kind, item in _epochs(excerpt, motion.stream):

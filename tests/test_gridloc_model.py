@@ -8,9 +8,10 @@ import math
 import numpy as np
 import pytest
 
+from locmap.data.sim import demo_scenario
 from locmap.errors import SettingsError
 from locmap.localization.calibration import SPIN_SPEED
-from locmap.pipelines.grid_localization import PIPELINE, _actual, _checked, _correlated
+from locmap.pipelines.grid_localization import PIPELINE, _actual, _correlated
 
 
 @pytest.mark.parametrize("dt, tau", [(0.24, 10.0), (0.5, 3.0), (2.0, 1.0)])
@@ -38,6 +39,10 @@ def test_held_commands_turn_and_slow_down_as_the_robots_do():
 
 
 def test_bad_grid_settings_are_rejected():
-    for key, value in (("range_model", [1.0, -1.0]), ("turn_scale", [0.8]), ("range_error_tau", 0.0)):
-        with pytest.raises(SettingsError, match=key):
-            _checked({**PIPELINE.resolve({}), key: value})
+    for key, value in (("turn_scale", [0.8]), ("range_error_tau", 0.0)):
+        with pytest.raises(SettingsError, match=f"setting {key}: got"):
+            PIPELINE.resolve({key: value})
+    rec = demo_scenario(seed=0, duration=2.0)
+    settings = PIPELINE.resolve({"range_model": [1.0, -1.0]})  # s + d = 0: a relation resolve cannot see
+    with pytest.raises(SettingsError, match="range_model"):
+        PIPELINE.run(rec, settings, np.random.default_rng(0), lambda it, **k: it)

@@ -14,12 +14,58 @@ from ..report.html import Section
 
 @dataclass(frozen=True)
 class Setting:
-    """A pipeline setting: its default, unit ('' when unitless) and a one-line description."""
+    """A pipeline setting: its default, unit ('' when unitless), a one-line description, and the ``kind`` of
+    value it takes (``locmap.pipelines.kinds``: type and bounds or choices). A setting whose default is None
+    also takes null (the pipeline then chooses, as its help says)."""
 
     name: str
     default: object
     unit: str
     help: str
+    kind: object
+
+    def __post_init__(self):
+        if self.default is not None:
+            try:
+                ok = self.kind.convert(self.default) == self.default
+            except ValueError:
+                ok = False
+            if not ok:
+                raise ValueError(
+                    f"setting {self.name}: default {self.default!r} is not {self.kind.describe()}"
+                )
+
+    @property
+    def nullable(self) -> bool:
+        return self.default is None
+
+    def check(self, value):
+        """``value`` in its canonical form; a one-line SettingsError naming the setting, the value given and
+        what is allowed otherwise."""
+        if value is None and self.nullable:
+            return None
+        try:
+            return self.kind.convert(value)
+        except ValueError:
+            unit = f" [{self.unit}]" if self.unit else ""
+            raise SettingsError(
+                f"setting {self.name}: got {_shown(value)}, expected {self.allowed()}{unit}"
+            ) from None
+
+    def allowed(self) -> str:
+        """What the setting takes, in words ("a number > 0", "null or one of nn, jcbb")."""
+        return ("null or " if self.nullable else "") + self.kind.describe()
+
+    def as_json(self) -> dict:
+        """name, type and bounds or choices, default, unit, nullable, help (``kinds`` documents the keys)."""
+        return {
+            "name": self.name,
+            **self.kind.as_json(),
+            "default": self.default,
+            "unit": self.unit,
+            "nullable": self.nullable,
+            "help": self.help,
+        }
 
 
 @dataclass(frozen=True)
@@ -61,15 +107,16 @@ class Pipeline:
     joint: bool = False
 
     def resolve(self, given: Mapping[str, object]) -> dict[str, object]:
-        """Defaults overridden by ``given``; an unknown key is a SettingsError listing the valid ones."""
-        known = {s.name: s.default for s in self.settings}
+        """Defaults overridden by ``given``, each given value checked by its setting (``Setting.check``); an
+        unknown key is a SettingsError listing the valid ones."""
+        known = {s.name: s for s in self.settings}
         unknown = sorted(set(given) - set(known))
         if unknown:
             raise SettingsError(
                 f"unknown setting(s) {', '.join(unknown)} for pipeline {self.name!r}; "
                 f"valid: {', '.join(sorted(known)) or '(none)'}"
             )
-        return {**known, **given}
+        return {name: s.check(given[name]) if name in given else s.default for name, s in known.items()}
 
 
 def parse_assignment(text: str) -> tuple[str, object]:
@@ -82,3 +129,11 @@ def parse_assignment(text: str) -> tuple[str, object]:
     except json.JSONDecodeError:
         parsed = value
     return key.strip(), parsed
+
+
+def _shown(value) -> str:
+    """A setting's value as JSON shows it (NaN as NaN), else its repr."""
+    try:
+        return json.dumps(value)
+    except (TypeError, ValueError):
+        return repr(value)

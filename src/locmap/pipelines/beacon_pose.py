@@ -21,15 +21,17 @@ from ..errors import GeometryError, SettingsError
 from ..geometry import se2
 from ..positioning.beacon_pose import beacon_pose
 from .base import Pipeline, Result, Setting
+from .defaults import LOSS, ODOMETRY
+from .kinds import NON_NEGATIVE, POSITIVE, Integer
 from .odometry import odometry_stream
 from .trilateration import dead_reckon_at
 
 
 def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> Result:
-    obs = landmark_epochs(rec, settings, min_count=max(int(settings["min_landmarks"]), 2))
+    obs = landmark_epochs(rec, settings, min_count=settings["min_landmarks"])
     loss = None if settings["loss"] == "none" else settings["loss"]
     sr0, sb0, odo, turn = (
-        float(settings[k]) for k in ("sigma_range", "sigma_bearing", "odometry_noise", "heading_noise")
+        settings[k] for k in ("sigma_range", "sigma_bearing", "odometry_noise", "heading_noise")
     )
 
     def solve(e):
@@ -111,9 +113,7 @@ class LandmarkEpochs:
 
 def landmark_epochs(rec: Recording, settings: dict, min_count: int) -> LandmarkEpochs:
     """Group a recording's ``landmarks`` observations into snapshot epochs, older ones moved by odometry."""
-    window = float(settings["window"])
-    if window < 0.0:
-        raise SettingsError(f"window must be non-negative, got {window}")
+    window = settings["window"]
     if "landmarks" not in rec or rec.landmarks is None:
         raise SettingsError(f"recording {rec.name!r} has no landmark observations and landmark map")
     s = rec["landmarks"]
@@ -161,20 +161,40 @@ PIPELINE = Pipeline(
     "beacon-pose",
     "snapshot pose from range-bearing observations of two or more known landmarks",
     settings=(
-        Setting("window", 0.5, "s", "observations older than this before an epoch are not used"),
-        Setting("min_landmarks", 2, "", "distinct landmarks needed for a pose (at least 2)"),
-        Setting("sigma_range", 0.15, "m", "range noise"),
-        Setting("sigma_bearing", 0.03, "rad", "bearing noise"),
-        Setting("odometry_noise", 0.05, "m/m", "added to a virtual observation's noise per metre travelled"),
         Setting(
-            "max_position_sigma", 1.0, "m", "fixes whose predicted position sigma exceeds this are refused"
+            "window", 0.5, "s", "observations older than this before an epoch are not used", NON_NEGATIVE
+        ),
+        Setting("min_landmarks", 2, "", "distinct landmarks needed for a pose (at least 2)", Integer(ge=2)),
+        Setting("sigma_range", 0.15, "m", "range noise", POSITIVE),
+        Setting("sigma_bearing", 0.03, "rad", "bearing noise", POSITIVE),
+        Setting(
+            "odometry_noise",
+            0.05,
+            "m/m",
+            "added to a virtual observation's noise per metre travelled",
+            NON_NEGATIVE,
         ),
         Setting(
-            "heading_noise", 0.1, "rad/s", "added to a virtual bearing's noise per second since it was taken"
+            "max_position_sigma",
+            1.0,
+            "m",
+            "fixes whose predicted position sigma exceeds this are refused",
+            POSITIVE,
         ),
-        Setting("loss", "huber", "", "robust loss: none, huber or cauchy"),
         Setting(
-            "odometry", "", "", "odometry stream for virtual observations (default: the recording's first)"
+            "heading_noise",
+            0.1,
+            "rad/s",
+            "added to a virtual bearing's noise per second since it was taken",
+            NON_NEGATIVE,
+        ),
+        Setting("loss", "huber", "", "robust loss: none, huber or cauchy", LOSS),
+        Setting(
+            "odometry",
+            "",
+            "",
+            "odometry stream for virtual observations (default: the recording's first)",
+            ODOMETRY,
         ),
     ),
     run=run,

@@ -42,48 +42,26 @@ from ..localization.cooperative import JointFilter, RobotModels
 from ..localization.ekf import command_odometry, fix_noise, relocalization
 from . import ekf_localization
 from .base import Pipeline, Result, Setting
+from .defaults import LOCALIZATION, SINGLE_ROBOT, without
+from .kinds import FLAG, POSITIVE
 
 # the single-robot filter's settings, with the same defaults (each robot's block is that filter's state),
 # plus the robots' readings of each other
-_SINGLE = {setting.name: setting for setting in ekf_localization.SETTINGS}
 SETTINGS = (
-    *(
-        _SINGLE[name]
-        for name in (
-            "init",
-            "init_window",
-            "init_landmarks",
-            "range_std",
-            "bearing_std",
-            "range_scale_std",
-            "range_distortion_std",
-            "range_offset_std",
-            "bearing_bias_std",
-            "range_error_std",
-            "range_error_tau",
-            "range_common_std",
-            "range_common_tau",
-            "gate",
-            "alpha",
-            "calibrate",
-            "slowdown_prior",
-            "spin_scale_prior",
-            "lag",
-            "scale_prior_std",
-            "scale_walk",
-            "bias_std",
-            "bias_tau",
-            "relocalize_after",
-            "relocalize_window",
-            "relocalize_std",
-            "epoch",
-        )
+    *without(LOCALIZATION, *SINGLE_ROBOT),
+    Setting(
+        "robot_range_std",
+        0.3,
+        "m",
+        "range noise of a reading of another robot (white, covers its drift)",
+        POSITIVE,
     ),
     Setting(
-        "robot_range_std", 0.3, "m", "range noise of a reading of another robot (white, covers its drift)"
+        "robot_bearing_std", 0.05, "rad", "bearing noise of a reading of another robot (likewise)", POSITIVE
     ),
-    Setting("robot_bearing_std", 0.05, "rad", "bearing noise of a reading of another robot (likewise)"),
-    Setting("use_robots", True, "", "use the robots' readings of each other (false: independent filters)"),
+    Setting(
+        "use_robots", True, "", "use the robots' readings of each other (false: independent filters)", FLAG
+    ),
 )
 
 _COMMAND, _LANDMARK, _ROBOT = 0, 1, 2
@@ -102,7 +80,7 @@ _COUNTERS = (
 
 def run(recordings: list[Recording], settings: dict, rng: np.random.Generator, progress) -> list[Result]:
     """One Result per Recording (robot), in order, from the joint filter over all of them."""
-    s = _checked(settings)
+    s = settings
     logged = _checked_recordings(recordings)
     readings = [_readings(rec["landmarks"]) for rec in logged]
     R = np.diag([s["range_std"] ** 2, s["bearing_std"] ** 2])
@@ -194,16 +172,6 @@ def _result(filt: JointFilter, i: int, counters: dict, t0: float, calibrate: boo
         labels = STATE_LABELS + SENSOR_LABELS
         extra.update({f"final_{k}": float(final[m]) for m, k in enumerate(labels) if m >= 3})
     return Result(t, means, covs, counters=counters, extra_metrics=extra)
-
-
-def _checked(settings: dict) -> dict:
-    s = ekf_localization.check_filter_settings(settings)
-    for key in ("robot_range_std", "robot_bearing_std"):
-        if not isinstance(s[key], int | float) or not s[key] > 0:
-            raise SettingsError(f"{key} must be a positive number, got {s[key]!r}")
-    if not isinstance(s["use_robots"], bool):
-        raise SettingsError(f"use_robots must be true or false, got {s['use_robots']!r}")
-    return s
 
 
 def _checked_recordings(recordings) -> list[Recording]:

@@ -19,12 +19,10 @@ reference's path.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 from matplotlib.figure import Figure
 
-from ..data.recording import Recording
+from ..data.recording import INPUT_STREAMS, Recording
 from ..errors import SettingsError
 from ..evaluation.align import se2_alignment
 from ..geometry import se2
@@ -34,6 +32,7 @@ from ..models.motion import Unicycle, velocity_increment
 from ..odometry.dead_reckoning import dead_reckon
 from ..report.html import Section
 from .base import Pipeline, Result, Setting
+from .kinds import FLAG, NON_NEGATIVE, POSITIVE, AnyOf, Choice, NumberMap, Vector
 from .odometry import HELD, odometry_stream, walk
 
 
@@ -44,10 +43,10 @@ def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> R
     t0 = t[0] - dt[0]
     if dt[0] == 0.0:  # an increment stream's first reading: its travel began before the clock's first event
         t, raw, dt = t[1:], raw[1:], dt[1:]
-    t, raw, dt = _subdivide(t, raw, dt, stream in HELD, _positive(settings["max_dt"], "max_dt"))
+    t, raw, dt = _subdivide(t, raw, dt, stream in HELD, settings["max_dt"])
     model, u, U, drive = _model_inputs(rec, stream, raw, dt, settings)
     x0 = _initial_pose(rec, settings["init"], t0)
-    P0 = np.diag(np.square(_floats(settings["init_std"], "init_std", 3)))
+    P0 = np.diag(np.square(np.asarray(settings["init_std"], dtype=float)))
     dr = dead_reckon(model, x0, P0, u, U)
     times = np.concatenate([[t0], t])
     extra, drift = _drift(rec, times, dr.poses, dr.covs, x0, settings)
@@ -67,24 +66,76 @@ PIPELINE = Pipeline(
     "dead-reckoning",
     "dead reckoning of the odometry through the drive model, with the propagated covariance",
     settings=(
-        Setting("init", "origin", "", '"origin", "truth" (first ground-truth pose) or [x, y, theta]'),
-        Setting("init_std", [0.01, 0.01, 0.001], "m, m, rad", "standard deviations of the initial pose"),
-        Setting("odometry", None, "", "odometry stream to use (None: the recording's first)"),
-        Setting("drive", "auto", "", '"auto" (from the stream), "unicycle", "differential" or "ackermann"'),
-        Setting("exact", True, "", "integrate along the arc (True) or by the midpoint rule (False)"),
-        Setting("max_dt", 0.1, "s", "split longer steps so that an estimate comes at least this often"),
-        Setting("alpha", [1e-3, 1e-4, 1e-3, 1e-4], "rad, rad^2/m, m, m^2/rad", "Unicycle input noise"),
-        Setting("k_wheel", 1e-4, "m^2/m", "wheel travel variance per metre (differential drive)"),
-        Setting("k_speed", 1e-3, "m^2/m", "encoder travel variance per metre (Ackermann)"),
-        Setting("steering_std", 0.01, "rad", "steering noise per step (Ackermann)"),
-        Setting("wheel_base", None, "m", "differential axle length (None: from the metadata)"),
-        Setting("wheel_radius", None, "m", "wheel radius for ticks (None: from the metadata)"),
-        Setting("ticks_per_rev", None, "", "encoder ticks per wheel revolution (None: from the metadata)"),
         Setting(
-            "car", None, "m", "{L: wheelbase, H: encoder offset left of the centreline} (None: metadata)"
+            "init",
+            "origin",
+            "",
+            '"origin", "truth" (first ground-truth pose) or [x, y, theta]',
+            AnyOf(Choice("origin", "truth"), Vector(3)),
         ),
-        Setting("calibrated", None, "", "systematic-error parameters to apply (module docstring)"),
-        Setting("align_distance", 50.0, "m", "travel over which GNSS is aligned to the dead reckoning"),
+        Setting(
+            "init_std",
+            [0.01, 0.01, 0.001],
+            "m, m, rad",
+            "standard deviations of the initial pose",
+            Vector(3, ge=0.0),
+        ),
+        Setting(
+            "odometry",
+            None,
+            "",
+            "odometry stream to use (None: the recording's first)",
+            Choice(*INPUT_STREAMS),
+        ),
+        Setting(
+            "drive",
+            "auto",
+            "",
+            '"auto" (from the stream), "unicycle", "differential" or "ackermann"',
+            Choice("auto", "unicycle", "differential", "ackermann"),
+        ),
+        Setting("exact", True, "", "integrate along the arc (True) or by the midpoint rule (False)", FLAG),
+        Setting(
+            "max_dt", 0.1, "s", "split longer steps so that an estimate comes at least this often", POSITIVE
+        ),
+        Setting(
+            "alpha",
+            [1e-3, 1e-4, 1e-3, 1e-4],
+            "rad, rad^2/m, m, m^2/rad",
+            "Unicycle input noise",
+            Vector(4, ge=0.0),
+        ),
+        Setting(
+            "k_wheel", 1e-4, "m^2/m", "wheel travel variance per metre (differential drive)", NON_NEGATIVE
+        ),
+        Setting("k_speed", 1e-3, "m^2/m", "encoder travel variance per metre (Ackermann)", NON_NEGATIVE),
+        Setting("steering_std", 0.01, "rad", "steering noise per step (Ackermann)", NON_NEGATIVE),
+        Setting("wheel_base", None, "m", "differential axle length (None: from the metadata)", POSITIVE),
+        Setting("wheel_radius", None, "m", "wheel radius for ticks (None: from the metadata)", POSITIVE),
+        Setting(
+            "ticks_per_rev",
+            None,
+            "",
+            "encoder ticks per wheel revolution (None: from the metadata)",
+            POSITIVE,
+        ),
+        Setting(
+            "car",
+            None,
+            "m",
+            "{L: wheelbase, H: encoder offset left of the centreline} (None: metadata)",
+            NumberMap(("L",), ("H",)),
+        ),
+        Setting(
+            "calibrated",
+            None,
+            "",
+            "systematic-error parameters to apply (module docstring; 3, 2, 2 or 1 numbers by stream)",
+            Vector((1, 2, 3)),
+        ),
+        Setting(
+            "align_distance", 50.0, "m", "travel over which GNSS is aligned to the dead reckoning", POSITIVE
+        ),
     ),
     run=run,
 )
@@ -131,19 +182,24 @@ def _model_inputs(rec: Recording, stream: str, raw, dt, settings):
         drive = auto[stream]
     if drive != auto[stream]:
         raise SettingsError(f"drive {drive!r} does not take the {stream} stream (it takes {auto[stream]!r})")
-    exact = bool(settings["exact"])
+    exact = settings["exact"]
     cal = settings["calibrated"]
+    needed = {"velocity": 3, "increments": 2, "wheels": 2, "ticks": 2, "speed_steering": 1}[stream]
+    if cal is not None and len(cal) != needed:
+        raise SettingsError(
+            f"setting calibrated: got {cal}, expected {needed} numbers for the {stream} stream"
+        )
     if drive == "unicycle":
         model = Unicycle(exact=exact)
         if stream == "velocity":
-            s_v, s_w, b_w = _floats(cal, "calibrated", 3) if cal is not None else (1.0, 1.0, 0.0)
+            s_v, s_w, b_w = cal if cal is not None else (1.0, 1.0, 0.0)
             u = velocity_increment(s_v * raw[:, 0], s_w * raw[:, 1] + b_w, dt)
         else:
-            s_d, s_t = _floats(cal, "calibrated", 2) if cal is not None else (1.0, 1.0)
+            s_d, s_t = cal if cal is not None else (1.0, 1.0)
             u = raw * np.array([s_d, s_t])
-        return model, u, model.input_noise(u, _floats(settings["alpha"], "alpha", 4)), drive
+        return model, u, model.input_noise(u, settings["alpha"]), drive
     if drive == "differential":
-        E_d, E_b = _floats(cal, "calibrated", 2) if cal is not None else (1.0, 1.0)
+        E_d, E_b = cal if cal is not None else (1.0, 1.0)
         meta = rec.metadata
         base = _meta(settings["wheel_base"], meta, ("wheel_base", "wheel_base_m"), "wheel_base")
         model = DifferentialDrive(base, E_d=E_d, E_b=E_b, exact=exact)
@@ -152,28 +208,26 @@ def _model_inputs(rec: Recording, stream: str, raw, dt, settings):
             radius = _meta(settings["wheel_radius"], meta, ("wheel_radius", "wheel_radius_m"), "wheel_radius")
             tpr = _meta(settings["ticks_per_rev"], meta, ("ticks_per_revolution",), "ticks_per_rev")
             u = DifferentialDrive(base, radius, tpr).wheels_from_ticks(raw)
-        return model, u, model.input_noise(u, float(settings["k_wheel"]), floor=1e-12), drive
+        return model, u, model.input_noise(u, settings["k_wheel"], floor=1e-12), drive
     car = settings["car"] if settings["car"] is not None else rec.metadata.get("car")
     if not isinstance(car, dict) or "L" not in car:
         raise SettingsError("the Ackermann drive needs car = {L: wheelbase, H: encoder offset} [m]")
     model = Ackermann(float(car["L"]), float(car.get("H", 0.0)), exact=exact)
-    s_v = _floats(cal, "calibrated", 1)[0] if cal is not None else 1.0
+    s_v = cal[0] if cal is not None else 1.0
     u = model.from_velocity(s_v * raw[:, 0], raw[:, 1], dt)
-    U = model.input_noise(u, float(settings["k_speed"]), float(settings["steering_std"]))
+    U = model.input_noise(u, settings["k_speed"], settings["steering_std"])
     return model, u, U, drive
 
 
 def _initial_pose(rec: Recording, init, t0: float) -> np.ndarray:
-    if isinstance(init, str) and init == "origin":
+    if init == "origin":
         return np.zeros(3)
-    if isinstance(init, str) and init == "truth":
+    if init == "truth":
         gt = rec.groundtruth
         if gt is None or len(gt) == 0:
             raise SettingsError(f"init=truth: recording {rec.name!r} has no ground truth")
         return gt.interpolate([t0]).planar[0] if gt.covers([t0])[0] else gt[0].planar[0]
-    if isinstance(init, list | tuple):
-        return _floats(init, "init", 3)
-    raise SettingsError(f'init must be "origin", "truth" or [x, y, theta], got {init!r}')
+    return np.asarray(init, dtype=float)
 
 
 # --- drift against the reference ---------------------------------------------------------------------------
@@ -199,7 +253,7 @@ def _drift(rec: Recording, t, poses, covs, x0, settings) -> tuple[dict, dict]:
         travelled = np.interp(
             tg, t, np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(poses[:, :2], axis=0).T))])
         )
-        first = travelled <= float(settings["align_distance"])
+        first = travelled <= settings["align_distance"]
         if first.sum() < 3:
             return {}, {}
         R, tr = se2_alignment(xy[first], est_xy[first])
@@ -253,28 +307,12 @@ def _drift_section(d: dict, drive: str) -> Section:
     return sec
 
 
-# --- settings checks ---------------------------------------------------------------------------------------
-
-
-def _floats(value, name: str, n: int) -> np.ndarray:
-    try:
-        a = np.asarray(value, dtype=float).reshape(-1)
-    except (TypeError, ValueError):
-        raise SettingsError(f"setting {name} must be {n} numbers, got {value!r}") from None
-    if a.shape != (n,) or not np.all(np.isfinite(a)):
-        raise SettingsError(f"setting {name} must be {n} finite numbers, got {value!r}")
-    return a
-
-
-def _positive(value, name: str) -> float:
-    if not isinstance(value, int | float) or not math.isfinite(value) or value <= 0:
-        raise SettingsError(f"setting {name} must be a positive number, got {value!r}")
-    return float(value)
+# --- recording metadata ----------------------------------------------------------------------------------
 
 
 def _meta(given, meta, keys, name: str) -> float:
     if given is not None:
-        return _positive(given, name)
+        return given
     for k in keys:
         if k in meta:
             return float(meta[k])

@@ -40,72 +40,8 @@ from ..localization.ekf import (
     smooth,
     start_pose,
 )
-from .base import Pipeline, Result, Setting
-
-SETTINGS = (
-    Setting(
-        "init", "data", "", "data: first fix from >= 2 landmarks; truth: the true pose (evaluation only)"
-    ),
-    Setting("init_window", 5.0, "s", "readings of the first fix lie within this window"),
-    Setting("init_landmarks", 3, "", "distinct landmarks the first fix needs (at least 2)"),
-    Setting("range_std", 0.07, "m", "white range noise (standard deviation)"),
-    Setting("bearing_std", 0.02, "rad", "white bearing noise (standard deviation)"),
-    Setting("range_scale_std", 0.05, "", "prior standard deviation of the range scale"),
-    Setting(
-        "range_distortion_std",
-        1.0,
-        "1/rad^2",
-        "prior std of d_r: the range is (s_r + d_r bearing^2) times the true one (a camera's distortion)",
-    ),
-    Setting("range_offset_std", 0.05, "m", "prior standard deviation of the range offset"),
-    Setting("bearing_bias_std", 0.01, "rad", "prior standard deviation of the bearing bias"),
-    Setting("range_error_std", 0.15, "m", "stationary std of each landmark's correlated range error"),
-    Setting("range_error_tau", 5.0, "s", "correlation time of the landmarks' range errors"),
-    Setting("range_common_std", 0.1, "m", "stationary std of the range error common to all landmarks"),
-    Setting("range_common_tau", 3.0, "s", "correlation time of the common range error"),
-    Setting("gate", 0.99, "", "chi-square probability of the NIS validation gate (1 disables it)"),
-    Setting("alpha", [0.01, 0.001, 0.001, 0.0001], "", "input noise (a1 rad, a2 rad^2/m, a3 m, a4 m^2/rad)"),
-    Setting(
-        "calibrate",
-        True,
-        "",
-        "estimate command scales, a correlated turn-rate error, the range scale/offset, the bearing bias and "
-        "the landmarks' correlated range errors online",
-    ),
-    Setting(
-        "slowdown_prior",
-        [0.8, 0.3],
-        "s/rad",
-        "prior mean and std of c_v: the speed is (k_v - c_v |omega|) times the commanded speed",
-    ),
-    Setting("spin_scale_prior", [0.6, 0.3], "", "prior mean and std of the turn-rate scale in place"),
-    Setting("lag", 0.2, "s", "dead time between a logged command and the drive acting on it"),
-    Setting("scale_prior_std", [0.1, 0.3], "", "prior standard deviation of the speed and turn-rate scales"),
-    Setting(
-        "scale_walk", [0.002, 0.01], "1/sqrt(s)", "random-walk density of the speed and turn-rate scales"
-    ),
-    Setting("bias_std", 0.05, "rad/s", "stationary std of the correlated turn-rate error"),
-    Setting("bias_tau", 2.0, "s", "correlation time of the turn-rate error"),
-    Setting(
-        "relocalize_after",
-        5,
-        "",
-        "after this many readings gated out in a row, reset the pose to a closed-form fix (0: never)",
-    ),
-    Setting("relocalize_window", 2.0, "s", "readings of a relocalization fix lie within this window"),
-    Setting(
-        "relocalize_std",
-        0.3,
-        "m",
-        "a closed-form fix (first or relocalization) must determine x, y to this std",
-    ),
-    Setting("iterations", 1, "", "EKF update iterations (more than 1: iterated EKF)"),
-    Setting("epoch", 0.1, "s", "longest time between estimate epochs"),
-    Setting("smooth", False, "", "Rauch-Tung-Striebel smoothing of the filtered run"),
-    Setting(
-        "outliers", 0.0, "", "fraction of readings replaced by uniform outliers (robustness experiments)"
-    ),
-)
+from .base import Pipeline, Result
+from .defaults import LOCALIZATION
 
 
 def run_localization(estimator: str):
@@ -118,7 +54,9 @@ def run_localization(estimator: str):
 
 
 def _run(rec, settings, rng, progress, estimator) -> Result:
-    s = _checked(settings, estimator)
+    s = settings
+    if s["smooth"] and estimator != "ekf":
+        raise SettingsError("smooth=true needs the EKF's Jacobians: use ekf-localization")
     if rec.landmarks is None or "landmarks" not in rec:
         raise SettingsError(f"recording {rec.name!r} has no landmark map and landmark readings")
     if "velocity" not in rec:
@@ -216,73 +154,6 @@ def _held_increments(tc, v, omega, times) -> tuple[np.ndarray, np.ndarray]:
     return np.diff(s), np.diff(w)
 
 
-def _checked(settings: dict, estimator: str) -> dict:
-    s = check_filter_settings(settings)
-    if not isinstance(s["iterations"], int) or s["iterations"] < 1:
-        raise SettingsError(f"iterations must be a positive integer, got {s['iterations']!r}")
-    if not isinstance(s["outliers"], int | float) or not 0 <= s["outliers"] < 1:
-        raise SettingsError(f"outliers must be a fraction in [0, 1), got {s['outliers']!r}")
-    if not isinstance(s["smooth"], bool):
-        raise SettingsError(f"smooth must be true or false, got {s['smooth']!r}")
-    if s["smooth"] and estimator != "ekf":
-        raise SettingsError("smooth=true needs the EKF's Jacobians: use ekf-localization")
-    return s
-
-
-def check_filter_settings(settings: dict) -> dict:
-    """A copy of ``settings`` after checking the filter's settings (those cooperative-localization shares),
-    raising SettingsError naming the first bad one."""
-    s = dict(settings)
-    if s["init"] not in ("data", "truth"):
-        raise SettingsError(f"init must be 'data' or 'truth', got {s['init']!r}")
-    if not isinstance(s["relocalize_after"], int) or s["relocalize_after"] < 0:
-        raise SettingsError(f"relocalize_after must be a non-negative integer, got {s['relocalize_after']!r}")
-    if not isinstance(s["init_landmarks"], int) or s["init_landmarks"] < 2:
-        raise SettingsError(f"init_landmarks must be an integer >= 2, got {s['init_landmarks']!r}")
-    for key in (
-        "range_std",
-        "bearing_std",
-        "bias_tau",
-        "epoch",
-        "range_error_tau",
-        "range_common_tau",
-        "relocalize_std",
-    ):
-        if not isinstance(s[key], int | float) or not s[key] > 0:
-            raise SettingsError(f"{key} must be a positive number, got {s[key]!r}")
-    for key in (
-        "init_window",
-        "relocalize_window",
-        "lag",
-        "bias_std",
-        "range_scale_std",
-        "range_distortion_std",
-        "range_offset_std",
-        "bearing_bias_std",
-        "range_error_std",
-        "range_common_std",
-    ):
-        if not isinstance(s[key], int | float) or s[key] < 0:
-            raise SettingsError(f"{key} must be a non-negative number, got {s[key]!r}")
-    if not isinstance(s["gate"], int | float) or not 0 < s["gate"] <= 1:
-        raise SettingsError(f"gate must be a probability in (0, 1], got {s['gate']!r}")
-    for key, n in (
-        ("alpha", 4),
-        ("scale_prior_std", 2),
-        ("scale_walk", 2),
-        ("slowdown_prior", 2),
-        ("spin_scale_prior", 2),
-    ):
-        v = s[key]
-        if not (
-            isinstance(v, list) and len(v) == n and all(isinstance(a, int | float) and a >= 0 for a in v)
-        ):
-            raise SettingsError(f"{key} must be a list of {n} non-negative numbers, got {v!r}")
-    if not isinstance(s["calibrate"], bool):
-        raise SettingsError(f"calibrate must be true or false, got {s['calibrate']!r}")
-    return s
-
-
 def _flat_readings(stream: Stream):
     """(t (K,), id (K,), z (K, 2) [range, bearing]) of every reading, one per event or ragged."""
     if stream.offsets is None:
@@ -314,7 +185,7 @@ def _with_outliers(z: np.ndarray, fraction: float, rng) -> np.ndarray:
 
 
 def sensor_calibration(s: dict) -> SensorCalibration:
-    """The range-bearing sensor's calibration model from the (checked) settings."""
+    """The range-bearing sensor's calibration model from the settings."""
     return SensorCalibration(
         s["range_scale_std"],
         s["range_distortion_std"],
@@ -397,6 +268,6 @@ def _skipped(rec: Recording) -> int:
 PIPELINE = Pipeline(
     "ekf-localization",
     "EKF against the known landmark map, commands calibrated online, NIS-gated range-bearing updates",
-    settings=SETTINGS,
+    settings=LOCALIZATION,
     run=run_localization("ekf"),
 )

@@ -13,10 +13,10 @@ the start pose, and the runner's ``ate_rmse_m`` (scored in the data frame) mostl
 pose lies in the Vicon frame; the aligned scores below are the meaningful ones, and the report's
 ``slam_aligned`` figure draws the path and the map after that alignment.
 
-Settings left at ``null`` take the dataset's profile (``PROFILES``); the values used are in metrics.json
-under ``profile``. Beside the runner's scores (in the data frame), ``ate_aligned_rmse_m`` is the position
-error after the SE(2) alignment of the whole path to the ground truth, ``landmark_rmse_m`` the map error
-after aligning the estimated landmarks to the surveyed ones, and ``gnss_rmse_m`` the error against the
+Settings left at ``null`` take the dataset's profile (``defaults.SLAM_PROFILES``); the values used are in
+metrics.json under ``profile``. Beside the runner's scores (in the data frame), ``ate_aligned_rmse_m`` is the
+position error after the SE(2) alignment of the whole path to the ground truth, ``landmark_rmse_m`` the map
+error after aligning the estimated landmarks to the surveyed ones, and ``gnss_rmse_m`` the error against the
 GPS fixes (outliers beyond ``gnss_outlier`` m after a first alignment dropped) where a ``gnss`` stream exists.
 The estimated map is written to ``landmarks.csv`` (id, x, y, var_x, cov_xy, var_y; id -1 where unknown).
 """
@@ -38,63 +38,9 @@ from ..models.sensors import RangeBearing
 from ..plot import figures
 from ..report.html import Section
 from ..slam.ekf_slam import EkfSlam
-from .base import Pipeline, Result, Setting
+from .base import Pipeline, Result
+from .defaults import SLAM, SLAM_PROFILES
 from .odometry import HELD, odometry_stream, walk
-
-PROFILES = {
-    "landmarks": {
-        "association": "known",
-        "range_std": 0.15,
-        "bearing_std": 0.05,
-        "alpha": [0.05, 0.02, 0.02, 0.005],
-        "k_wheel": 1e-4,
-        "k_encoder": 1e-3,
-        "steering_std": 0.01,
-        "gate": 0.9999,
-        "new_gate": 0.9999,
-        "min_range": 0.0,
-        "max_range": 1e9,
-        "confirm": 3,
-        "max_misses": 3,
-        "patience": 20,
-    },
-    "detections": {
-        "association": "unknown",
-        "range_std": 1.0,
-        "bearing_std": 0.05,
-        "alpha": [0.05, 0.02, 0.02, 0.005],
-        "k_wheel": 1e-4,
-        "k_encoder": 0.01,
-        "steering_std": 0.03,
-        "gate": 0.99,
-        "new_gate": 0.9999,
-        "min_range": 1.0,
-        "max_range": 30.0,
-        "confirm": 3,
-        "max_misses": 4,
-        "patience": 25,
-    },
-}
-
-SETTINGS = (
-    Setting("init", "origin", "", "origin (the map frame is the start pose) or truth"),
-    Setting("association", None, "", "known (by id) or unknown"),
-    Setting("method", "nn", "", "unknown association: nn (gated nearest neighbour) or jcbb"),
-    Setting("range_std", None, "m", "range noise standard deviation"),
-    Setting("bearing_std", None, "rad", "bearing noise standard deviation"),
-    Setting("alpha", None, "", "unicycle input noise for velocity odometry (a1 rad, a2 rad^2/m, a3 m, a4)"),
-    Setting("k_wheel", None, "m^2/m", "differential drive: wheel travel variance per metre"),
-    Setting("k_encoder", None, "m^2/m", "Ackermann: encoder travel variance per metre"),
-    Setting("steering_std", None, "rad", "Ackermann: steering noise per step"),
-    Setting("gate", None, "", "chi-square gate probability of an association (known: outlier rejection)"),
-    Setting("new_gate", None, "", "unknown association: a reading outside this gate starts a landmark"),
-    Setting("min_range", None, "m", "readings nearer than this are ignored"),
-    Setting("max_range", None, "m", "readings farther than this are ignored (also the visibility range)"),
-    Setting("confirm", None, "", "associations that confirm a landmark"),
-    Setting("max_misses", None, "", "misses that remove a tentative landmark"),
-    Setting("patience", None, "", "scans after which a still tentative landmark is removed"),
-    Setting("gnss_outlier", 10.0, "m", "GPS fixes farther than this from the aligned path are not scored"),
-)
 
 
 def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> Result:
@@ -102,13 +48,11 @@ def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> R
     kind, s = profile(rec, settings)
     motion = Motion(rec, s)
     sensor = RangeBearing(offset=laser_offset(rec))
-    R = np.diag([float(s["range_std"]) ** 2, float(s["bearing_std"]) ** 2])
+    R = np.diag([s["range_std"] ** 2, s["bearing_std"] ** 2])
     pose0 = initial_pose(rec, settings["init"])
     slam = EkfSlam(pose0, np.diag([1e-9, 1e-9, 1e-9]), sensor, R)
     stream = rec[kind]
     known = s["association"] == "known"
-    if settings["method"] not in ("nn", "jcbb"):
-        raise SettingsError(f"method must be 'nn' or 'jcbb', got {settings['method']!r}")
     fov = math.pi if kind == "detections" else 2.0 * math.pi
     counters = dict.fromkeys(
         ("readings", "out_of_range", "unknown_ids", "updates", "gated_out", "new", "discarded", "removed"), 0
@@ -125,7 +69,7 @@ def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> R
             labels, Z, inside = ranged_readings(stream, step.index, s, counters)
             if known:
                 counters["unknown_ids"] += int(np.count_nonzero(inside & (labels < 0)))
-                used, new, rejected = slam.observe_known(labels[inside], Z[inside], gate=float(s["gate"]))
+                used, new, rejected = slam.observe_known(labels[inside], Z[inside], gate=s["gate"])
                 counters["updates"] += used
                 counters["new"] += new
                 counters["gated_out"] += rejected
@@ -144,7 +88,7 @@ def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> R
     counters["landmarks"] = slam.size
     ids, xy, lcov = slam.labels, slam.landmarks, slam.landmark_covs
     if not known:
-        ok = slam.hits >= int(s["confirm"])
+        ok = slam.hits >= s["confirm"]
         ids, xy, lcov = ids[ok], xy[ok], lcov[ok]
         counters["landmarks_confirmed"] = int(np.count_nonzero(ok))
     return slam_result(rec, (ts, means, covs), (ids, xy, lcov), counters, s, float(settings["gnss_outlier"]))
@@ -158,18 +102,10 @@ def profile(rec: Recording, settings: dict) -> tuple[str, dict]:
     kind = "detections" if "detections" in rec else "landmarks" if "landmarks" in rec else None
     if kind is None:
         raise SettingsError(f"recording {rec.name!r} has no landmarks or detections stream to map")
-    s = {k: (PROFILES[kind][k] if v is None else v) for k, v in settings.items() if k in PROFILES[kind]}
-    if s["association"] not in ("known", "unknown"):
-        raise SettingsError(f"association must be 'known' or 'unknown', got {s['association']!r}")
+    chosen = SLAM_PROFILES[kind]
+    s = {k: (chosen[k] if v is None else v) for k, v in settings.items() if k in chosen}
     if kind == "detections" and s["association"] == "known":
         raise SettingsError("the detections stream has no ids: use association=unknown")
-    for name in ("range_std", "bearing_std", "max_range"):
-        value = s[name]
-        if isinstance(value, bool) or not isinstance(value, int | float) or not value > 0:
-            raise SettingsError(f"setting {name} must be a positive number, got {value!r}")
-    for name in ("gate", "new_gate"):
-        if not isinstance(s[name], int | float) or not 0 < s[name] < 1:
-            raise SettingsError(f"setting {name} must be a probability in (0, 1), got {s[name]!r}")
     return kind, s
 
 
@@ -198,9 +134,9 @@ class Motion:
         s = self.s
         if self.stream == "speed_steering":
             u = self.model.from_velocity(step.u[0], step.u[1], step.dt)
-            return u, self.model.input_noise(u, float(s["k_encoder"]), float(s["steering_std"]))
+            return u, self.model.input_noise(u, s["k_encoder"], s["steering_std"])
         if self.stream == "wheels":
-            return step.u, self.model.input_noise(step.u, float(s["k_wheel"]), floor=1e-12)
+            return step.u, self.model.input_noise(step.u, s["k_wheel"], floor=1e-12)
         u = step.u * step.dt if self.stream in HELD else step.u
         return u, self.model.input_noise(u, s["alpha"])
 
@@ -222,11 +158,9 @@ def initial_pose(rec: Recording, init) -> np.ndarray:
     """The start pose: the origin of the map frame, or the ground truth's first pose (``init=truth``)."""
     if init == "origin":
         return np.zeros(3)
-    if init == "truth":
-        if rec.groundtruth is None:
-            raise SettingsError("init=truth needs ground truth in the recording")
-        return rec.groundtruth.interpolate(np.array([rec.span[0]])).planar[0]
-    raise SettingsError(f"init must be 'origin' or 'truth', got {init!r}")
+    if rec.groundtruth is None:
+        raise SettingsError("init=truth needs ground truth in the recording")
+    return rec.groundtruth.interpolate(np.array([rec.span[0]])).planar[0]
 
 
 def readings(stream, i: int) -> tuple[np.ndarray, np.ndarray]:
@@ -250,12 +184,12 @@ def ranged_readings(stream, i: int, s: dict, counters: dict) -> tuple[np.ndarray
 def association(s: dict, fov: float) -> dict:
     """The association settings of ``observe_unknown`` (EKF-SLAM's and FastSLAM's) from the profile ``s``."""
     return {
-        "gate": float(s["gate"]),
-        "new_gate": float(s["new_gate"]),
-        "confirm": int(s["confirm"]),
-        "max_misses": int(s["max_misses"]),
-        "patience": int(s["patience"]),
-        "max_range": float(s["max_range"]),
+        "gate": s["gate"],
+        "new_gate": s["new_gate"],
+        "confirm": s["confirm"],
+        "max_misses": s["max_misses"],
+        "patience": s["patience"],
+        "max_range": s["max_range"],
         "fov": fov,
     }
 
@@ -484,6 +418,6 @@ def _align2(src, dst) -> tuple[np.ndarray, np.ndarray]:
 PIPELINE = Pipeline(
     "ekf-slam",
     "EKF-SLAM: pose and landmarks in one Gaussian, known or gated nearest-neighbour association",
-    settings=SETTINGS,
+    settings=SLAM,
     run=run,
 )

@@ -22,43 +22,50 @@ from ..models.motion import Unicycle
 from ..models.sensors import RangeBearing
 from ..slam.fastslam import FastSlam
 from .base import Pipeline, Result, Setting
-from .ekf_slam import SETTINGS as EKF_SETTINGS
+from .defaults import SLAM, without
 from .ekf_slam import Motion, association, initial_pose, laser_offset, profile, ranged_readings, slam_result
+from .kinds import NON_NEGATIVE, Choice, Integer, Number
 from .odometry import walk
 
 SETTINGS = (
-    Setting("version", 2, "", "FastSLAM 1 (motion proposal) or 2 (proposal conditioned on the readings)"),
-    Setting("particles", 100, "", "number of particles"),
-    Setting("resample_threshold", 0.5, "", "resample when ESS < threshold * particles"),
-    Setting("new_log_likelihood", -8.0, "", "log weight of a reading that starts a landmark"),
-    Setting("merge_dt", 0.1, "s", "merge unicycle motion steps over at most this much data time"),
-) + tuple(s for s in EKF_SETTINGS if s.name != "method")
+    Setting(
+        "version",
+        2,
+        "",
+        "FastSLAM 1 (motion proposal) or 2 (proposal conditioned on the readings)",
+        Choice(1, 2),
+    ),
+    Setting("particles", 100, "", "number of particles", Integer(ge=1)),
+    Setting(
+        "resample_threshold", 0.5, "", "resample when ESS < threshold * particles", Number(gt=0.0, le=1.0)
+    ),
+    Setting("new_log_likelihood", -8.0, "", "log weight of a reading that starts a landmark", Number()),
+    Setting(
+        "merge_dt", 0.1, "s", "merge unicycle motion steps over at most this much data time", NON_NEGATIVE
+    ),
+    *without(SLAM, "method"),
+)
 
 
 def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> Result:
     """Run FastSLAM over ``rec``; see the module docstring."""
     kind, s = profile(rec, settings)
     n = settings["particles"]
-    if isinstance(n, bool) or not isinstance(n, int) or n < 1:
-        raise SettingsError(f"setting particles must be a positive integer, got {n!r}")
     motion = Motion(rec, s)
-    R = np.diag([float(s["range_std"]) ** 2, float(s["bearing_std"]) ** 2])
+    R = np.diag([s["range_std"] ** 2, s["bearing_std"] ** 2])
     pose0 = initial_pose(rec, settings["init"])
-    try:
-        fs = FastSlam(
-            np.tile(pose0, (n, 1)),
-            RangeBearing(offset=laser_offset(rec)),
-            R,
-            version=settings["version"],
-            resample_threshold=float(settings["resample_threshold"]),
-            new_log_likelihood=float(settings["new_log_likelihood"]),
-        )
-    except ValueError as e:
-        raise SettingsError(str(e)) from None
+    fs = FastSlam(
+        np.tile(pose0, (n, 1)),
+        RangeBearing(offset=laser_offset(rec)),
+        R,
+        version=settings["version"],
+        resample_threshold=settings["resample_threshold"],
+        new_log_likelihood=settings["new_log_likelihood"],
+    )
     stream = rec[kind]
     known = s["association"] == "known"
     merge = isinstance(motion.model, Unicycle)
-    merge_dt = float(settings["merge_dt"])
+    merge_dt = settings["merge_dt"]
     fov = math.pi if kind == "detections" else 2.0 * math.pi
     counters = dict.fromkeys(
         ("readings", "out_of_range", "unknown_ids", "associated", "new", "removed", "resamplings"), 0
@@ -113,7 +120,7 @@ def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> R
     flush()
     if not ts:
         raise SettingsError(f"recording {rec.name!r} has no odometry or readings to run on")
-    slots, xy, lcov = fs.best_map(0 if known else int(s["confirm"]))
+    slots, xy, lcov = fs.best_map(0 if known else s["confirm"])
     if known:
         label_of = {slot: label for label, slot in fs.labels.items()}
         ids = np.array([label_of[int(k)] for k in slots], dtype=np.int64)

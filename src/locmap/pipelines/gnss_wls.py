@@ -27,6 +27,8 @@ from ..positioning.dop import dop
 from ..positioning.multilateration import multilaterate
 from ..report.html import Section
 from .base import Pipeline, Result, Setting
+from .defaults import LOSS
+from .kinds import FLAG, POSITIVE, Choice, Integer
 
 CSV_HEADER = "t,x_ecef,y_ecef,z_ecef,lat_deg,lon_deg,height_m"
 
@@ -34,14 +36,8 @@ CSV_HEADER = "t,x_ecef,y_ecef,z_ecef,lat_deg,lon_deg,height_m"
 def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> Result:
     if "pseudoranges" not in rec:
         raise SettingsError(f"recording {rec.name!r} has no pseudoranges stream (an Android GNSS log)")
-    loss = settings["loss"] if settings["loss"] not in ("none", None) else None
-    if loss not in (None, "huber", "cauchy"):
-        raise SettingsError(f"loss must be none, huber or cauchy, got {settings['loss']!r}")
-    if settings["sigma_scale"] not in ("estimated", "reported"):
-        raise SettingsError(f"sigma_scale must be estimated or reported, got {settings['sigma_scale']!r}")
-    min_sats = int(settings["min_satellites"])
-    if min_sats < 4:
-        raise SettingsError(f"min_satellites must be at least 4, got {min_sats}")
+    loss = None if settings["loss"] == "none" else settings["loss"]
+    min_sats = settings["min_satellites"]
     s = rec["pseudoranges"]
     t, fixes, covs, rows = [], [], [], []
     failed = 0
@@ -57,9 +53,9 @@ def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> R
                 row["pseudorange"],
                 row["sigma"],
                 x0=x0,
-                earth_rotation=bool(settings["earth_rotation"]),
+                earth_rotation=settings["earth_rotation"],
                 loss=loss,
-                loss_scale=float(settings["loss_scale"]),
+                loss_scale=settings["loss_scale"],
                 estimate_scale=settings["sigma_scale"] == "estimated",
             )
             d = dop(row["sat_xyz"], fix.x[:3])
@@ -170,20 +166,29 @@ PIPELINE = Pipeline(
     "gnss-wls",
     "GNSS position and clock bias per epoch by weighted least squares on corrected pseudoranges",
     settings=(
-        Setting("loss", "cauchy", "", "robust loss on the whitened residuals: none, huber or cauchy"),
+        Setting("loss", "cauchy", "", "robust loss on the whitened residuals: none, huber or cauchy", LOSS),
         Setting(
-            "loss_scale", 2.3849, "sigma", "where the robust loss starts to downweight, in (scaled) sigmas"
+            "loss_scale",
+            2.3849,
+            "sigma",
+            "where the robust loss starts to downweight, in (scaled) sigmas",
+            POSITIVE,
         ),
         Setting(
             "sigma_scale",
             "estimated",
             "",
             "estimated: scale the reported sigmas per epoch by the residuals' robust spread (>= 1); reported",
+            Choice("estimated", "reported"),
         ),
         Setting(
-            "earth_rotation", True, "", "rotate satellites by the Earth's turn during the signal's flight"
+            "earth_rotation",
+            True,
+            "",
+            "rotate satellites by the Earth's turn during the signal's flight",
+            FLAG,
         ),
-        Setting("min_satellites", 5, "", "epochs with fewer pseudoranges are skipped"),
+        Setting("min_satellites", 5, "", "epochs with fewer pseudoranges are skipped", Integer(ge=4)),
     ),
     run=run,
 )

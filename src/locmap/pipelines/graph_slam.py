@@ -39,10 +39,11 @@ from ..geometry import se3
 from ..geometry.angles import wrap
 from ..slam.graph import factors as fx
 from ..slam.graph.initialization import chordal, lago, spanning_tree
-from ..slam.graph.kernels import Kernel
+from ..slam.graph.kernels import KERNELS, Kernel
 from ..slam.graph.solver import Solution, marginals, optimize
 from .base import Pipeline, Result, Setting
 from .ekf_slam import landmarks_csv
+from .kinds import NON_NEGATIVE, POSITIVE, Choice, Integer, Vector
 
 INITS = ("auto", "file", "tree")
 
@@ -177,8 +178,8 @@ def solve_graph(graph: PoseGraph, settings: dict) -> tuple[GraphProblem, Solutio
         method=settings["method"],
         kernel=kernel,
         warm_kernel=warm,
-        max_iterations=int(settings["max_iterations"]),
-        rel_tol=float(settings["rel_tol"]),
+        max_iterations=settings["max_iterations"],
+        rel_tol=settings["rel_tol"],
     )
     return problem, solution, time.perf_counter() - start
 
@@ -244,9 +245,7 @@ def _kernel(settings: dict, default: str = "none", default_scale: float = 1.0) -
     if name == "none":
         return None
     scale = default_scale if settings["kernel_scale"] is None else settings["kernel_scale"]
-    if isinstance(scale, bool) or not isinstance(scale, int | float):
-        raise SettingsError(f"setting kernel_scale must be a number, got {scale!r}")
-    return Kernel(name, float(scale))
+    return Kernel(name, scale)
 
 
 def _warm_kernel(settings: dict, default: str) -> Kernel | None:
@@ -254,10 +253,7 @@ def _warm_kernel(settings: dict, default: str) -> Kernel | None:
     name = default if settings["warm_kernel"] is None else settings["warm_kernel"]
     if name == "none":
         return None
-    scale = settings["warm_scale"]
-    if isinstance(scale, bool) or not isinstance(scale, int | float):
-        raise SettingsError(f"setting warm_scale must be a number, got {scale!r}")
-    return Kernel(name, float(scale))
+    return Kernel(name, settings["warm_scale"])
 
 
 def _anchor(poses, graph: PoseGraph, pose_ids, root: int):
@@ -284,32 +280,72 @@ PIPELINE = Pipeline(
     "graph-slam",
     "Pose(-landmark) graph SLAM of a g2o/TORO/GTSAM file or a recording: sparse Gauss-Newton / LM",
     settings=(
-        Setting("init", "auto", "", "initial guess: auto (LAGO 2-D, chordal 3-D), file, tree"),
+        Setting(
+            "init", "auto", "", "initial guess: auto (LAGO 2-D, chordal 3-D), file, tree", Choice(*INITS)
+        ),
         Setting(
             "method",
             "gn-lm",
             "",
             "gn-lm (Gauss-Newton steps, then Levenberg-Marquardt from the best), lm, gn (Gauss-Newton)",
+            Choice("gn-lm", "lm", "gn"),
         ),
-        Setting("kernel", None, "", "robust kernel: none, huber, cauchy (null: none for files, huber else)"),
-        Setting("kernel_scale", None, "", "kernel threshold on sqrt(e^T Omega e) (null: 1 files, 3 else)"),
+        Setting(
+            "kernel",
+            None,
+            "",
+            "robust kernel: none, huber, cauchy (null: none for files, huber else)",
+            Choice("none", *KERNELS),
+        ),
+        Setting(
+            "kernel_scale",
+            None,
+            "",
+            "kernel threshold on sqrt(e^T Omega e) (null: 1 files, 3 else)",
+            POSITIVE,
+        ),
         Setting(
             "warm_kernel",
             None,
             "",
             "solve first with this kernel, then without (null: cauchy for bearing-range graphs, else none)",
+            Choice("none", *KERNELS),
         ),
-        Setting("warm_scale", 3.0, "", "the warm-start kernel's threshold on sqrt(e^T Omega e)"),
-        Setting("max_iterations", 100, "", "most linearizations"),
-        Setting("mode", "batch", "", "recordings: batch (one solve at the end) or online (sliding windows)"),
-        Setting("window", 30, "", "recordings, online: keyframes relinearized per update"),
-        Setting("solve_every", 1.0, "s", "recordings, online: data time between window updates"),
-        Setting("keyframe_dt", 1.0, "s", "recordings: a keyframe at least this often while moving"),
-        Setting("range_std", None, "m", "recordings: range noise (null: ekf-slam's landmarks profile)"),
-        Setting("bearing_std", None, "rad", "recordings: bearing noise (null: ekf-slam's landmarks profile)"),
-        Setting("alpha", None, "", "recordings: unicycle input noise (null: ekf-slam's landmarks profile)"),
+        Setting("warm_scale", 3.0, "", "the warm-start kernel's threshold on sqrt(e^T Omega e)", POSITIVE),
+        Setting("max_iterations", 100, "", "most linearizations", Integer(ge=1)),
         Setting(
-            "rel_tol", 1e-5, "", "stop when the chi-square falls by less than this fraction (GTSAM's default)"
+            "mode",
+            "batch",
+            "",
+            "recordings: batch (one solve at the end) or online (sliding windows)",
+            Choice("batch", "online"),
+        ),
+        Setting("window", 30, "", "recordings, online: keyframes relinearized per update", Integer(ge=1)),
+        Setting("solve_every", 1.0, "s", "recordings, online: data time between window updates", POSITIVE),
+        Setting("keyframe_dt", 1.0, "s", "recordings: a keyframe at least this often while moving", POSITIVE),
+        Setting(
+            "range_std", None, "m", "recordings: range noise (null: ekf-slam's landmarks profile)", POSITIVE
+        ),
+        Setting(
+            "bearing_std",
+            None,
+            "rad",
+            "recordings: bearing noise (null: ekf-slam's landmarks profile)",
+            POSITIVE,
+        ),
+        Setting(
+            "alpha",
+            None,
+            "",
+            "recordings: unicycle input noise (null: ekf-slam's landmarks profile)",
+            Vector(4, ge=0.0),
+        ),
+        Setting(
+            "rel_tol",
+            1e-5,
+            "",
+            "stop when the chi-square falls by less than this fraction (GTSAM's default)",
+            NON_NEGATIVE,
         ),
     ),
     run=run,

@@ -37,8 +37,8 @@ from ..slam.graph.factors import Values
 from ..slam.graph.incremental import GraphBuilder, solve_all, solve_window
 from ..slam.graph.solver import marginals
 from .base import Result
+from .defaults import SLAM_PROFILES
 from .ekf_slam import (
-    PROFILES,
     Motion,
     association,
     evaluate,
@@ -50,8 +50,6 @@ from .ekf_slam import (
 from .graph_slam import GraphProblem, _kernel, optimized_graph
 from .odometry import walk
 
-MODES = ("batch", "online")
-
 
 def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> Result:
     """Build and solve the graph of ``rec``; see the module docstring."""
@@ -62,24 +60,15 @@ def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> R
             f"recording {rec.name!r}: graph-slam needs a landmarks stream with ids or a detections stream"
         )
     mode = settings["mode"]
-    if mode not in MODES:
-        raise SettingsError(f"mode must be one of {MODES}, got {mode!r}")
-    s = dict(PROFILES["landmarks"])
-    for key in ("range_std", "bearing_std", "alpha"):
-        if settings[key] is not None:
-            s[key] = settings[key]
-    for key in ("range_std", "bearing_std", "keyframe_dt", "solve_every"):
-        value = s.get(key, settings[key])
-        if isinstance(value, bool) or not isinstance(value, int | float) or not value > 0:
-            raise SettingsError(f"setting {key} must be a positive number, got {value!r}")
+    s = _profile("landmarks", settings)
     motion = Motion(rec, s)
-    R = np.diag([float(s["range_std"]) ** 2, float(s["bearing_std"]) ** 2])
+    R = np.diag([s["range_std"] ** 2, s["bearing_std"] ** 2])
     kernel = _kernel(settings, "huber", 3.0)
-    options = dict(method=settings["method"], kernel=kernel, rel_tol=float(settings["rel_tol"]))
+    options = dict(method=settings["method"], kernel=kernel, rel_tol=settings["rel_tol"])
     window, every, kf_dt = (
-        int(settings["window"]),
-        float(settings["solve_every"]),
-        float(settings["keyframe_dt"]),
+        settings["window"],
+        settings["solve_every"],
+        settings["keyframe_dt"],
     )
     online = mode == "online"
     builder = GraphBuilder()
@@ -108,7 +97,7 @@ def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> R
         if len(Z):
             builder.observe(labels, Z, R)
         if online and t - last_solve >= every:
-            if solve_window(builder, window, max_iterations=int(settings["max_iterations"]), **options):
+            if solve_window(builder, window, max_iterations=settings["max_iterations"], **options):
                 counters["window_solves"] += 1
             last_solve = t
         if online:
@@ -147,23 +136,22 @@ def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> R
     return _result(t_est, pose, (factors, values, ids, cov), counters, sections, extra)
 
 
+def _profile(kind: str, settings: dict) -> dict:
+    """ekf-slam's profile of the ``kind`` of readings, with the noise settings given (not null)."""
+    given = {k: settings[k] for k in ("range_std", "bearing_std", "alpha") if settings[k] is not None}
+    return {**SLAM_PROFILES[kind], **given}
+
+
 def _run_detections(rec: Recording, settings: dict, progress) -> Result:
     """Batch graph SLAM of a ``detections`` recording behind EKF-SLAM's association (module docstring)."""
     if settings["mode"] != "batch":
         raise SettingsError(f"recording {rec.name!r}: detections (unknown association) need mode=batch")
-    s = dict(PROFILES["detections"])
-    for key in ("range_std", "bearing_std", "alpha"):
-        if settings[key] is not None:
-            s[key] = settings[key]
-    for key in ("range_std", "bearing_std", "keyframe_dt"):
-        value = s.get(key, settings[key])
-        if isinstance(value, bool) or not isinstance(value, int | float) or not value > 0:
-            raise SettingsError(f"setting {key} must be a positive number, got {value!r}")
+    s = _profile("detections", settings)
     motion = Motion(rec, s)
     offset = laser_offset(rec)
-    R = np.diag([float(s["range_std"]) ** 2, float(s["bearing_std"]) ** 2])
+    R = np.diag([s["range_std"] ** 2, s["bearing_std"] ** 2])
     slam = EkfSlam(np.zeros(3), np.diag([1e-9, 1e-9, 1e-9]), RangeBearing(offset=offset), R)
-    kf_dt = float(settings["keyframe_dt"])
+    kf_dt = settings["keyframe_dt"]
     stream = rec["detections"]
     counters = dict.fromkeys(("readings", "out_of_range", "associated", "discarded"), 0)
     events, next_id = [], 0  # ("move", t, u, U, ekf pose) and ("read", t, ids, Z, ekf pose)
@@ -185,7 +173,7 @@ def _run_detections(rec: Recording, settings: dict, progress) -> Result:
         counters["discarded"] += int(np.count_nonzero(~ok))
         events.append(("read", step.t, slam.labels[a.slots[ok]], Z[ok], slam.pose))
     front_s = time.perf_counter() - start
-    confirmed = slam.hits >= int(s["confirm"])
+    confirmed = slam.hits >= s["confirm"]
     final = dict(zip(slam.labels[confirmed].tolist(), slam.landmarks[confirmed], strict=True))
     builder, init, last_kf, moved = GraphBuilder(), [], -np.inf, False
     for kind, t, a, b, pose in events:
@@ -211,7 +199,7 @@ def _run_detections(rec: Recording, settings: dict, progress) -> Result:
         Values(np.array(init), np.array([final[i] for i in builder.landmark_ids]).reshape(-1, 2))
     )
     kernel = _kernel(settings, "huber", 3.0)
-    options = dict(method=settings["method"], kernel=kernel, rel_tol=float(settings["rel_tol"]))
+    options = dict(method=settings["method"], kernel=kernel, rel_tol=settings["rel_tol"])
     solution, solve_s, (factors, values, ids, cov) = _solve(builder, settings, options)
     t_kf = np.array(builder.times)
     extra, sections = evaluate(rec, t_kf, values.poses, ids, values.points, 10.0)
@@ -236,7 +224,7 @@ def _solve(builder: GraphBuilder, settings: dict, options: dict):
     """Solve the whole graph: (solution, seconds spent, (factors, values, landmark ids, landmark marginal
     covariances with pose 0 fixed))."""
     start = time.perf_counter()
-    solution = solve_all(builder, max_iterations=int(settings["max_iterations"]), **options)
+    solution = solve_all(builder, max_iterations=settings["max_iterations"], **options)
     solve_s = time.perf_counter() - start
     factors, values = builder.factors(), builder.values()
     ids = np.array(builder.landmark_ids, dtype=np.int64)

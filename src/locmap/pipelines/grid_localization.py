@@ -45,51 +45,76 @@ from ..localization.grid import cell_poses, pose_grid, predict_motion
 from ..localization.particle import point_log_likelihood
 from ..models.sensors import RangeBearing
 from .base import Pipeline, Result, Setting
+from .kinds import NON_NEGATIVE, POSITIVE, Integer, Number, Vector
 from .odometry import HELD, odometry_stream, walk
 
 SETTINGS = (
-    Setting("resolution", 0.2, "m", "cell size in x and y"),
+    Setting("resolution", 0.2, "m", "cell size in x and y", POSITIVE),
     Setting(
         "headings",
         36,
         "",
         "heading cells over the circle (10 deg: a cell's own spread res / sqrt(12) about the bearing noise)",
+        Integer(ge=4),
     ),
-    Setting("margin", 1.0, "m", "margin around the landmarks' bounding box"),
+    Setting("margin", 1.0, "m", "margin around the landmarks' bounding box", NON_NEGATIVE),
     Setting(
         "range_model",
         [1.035, -0.47],
         "-, 1/rad^2",
-        "the camera's range is (s + d bearing^2) times the true one: [s, d]",
+        "the camera's range is (s + d bearing^2) times the true one: [s, d] (s > 0, s + d > 0)",
+        Vector(2),
     ),
-    Setting("range_std", 0.025, "m", "white range noise standard deviation (after the range model)"),
-    Setting("range_error_std", 0.03, "m", "stationary std of each landmark's correlated range error"),
-    Setting("range_error_tau", 10.0, "s", "correlation time of a landmark's range error"),
-    Setting("range_common_std", 0.03, "m", "stationary std of the range error common to all landmarks"),
-    Setting("range_common_tau", 3.0, "s", "correlation time of the common range error"),
-    Setting("bearing_std", 0.05, "rad", "bearing noise standard deviation"),
-    Setting("p_outlier", 0.05, "", "probability that a reading is an outlier"),
-    Setting("max_range", 10.0, "m", "the sensor's range span for the outlier density"),
     Setting(
-        "motion_noise", [0.1, 0.2], "", "position std per sqrt(m) travelled, heading std per sqrt(rad) turned"
+        "range_std", 0.025, "m", "white range noise standard deviation (after the range model)", POSITIVE
+    ),
+    Setting(
+        "range_error_std", 0.03, "m", "stationary std of each landmark's correlated range error", NON_NEGATIVE
+    ),
+    Setting("range_error_tau", 10.0, "s", "correlation time of a landmark's range error", POSITIVE),
+    Setting(
+        "range_common_std",
+        0.03,
+        "m",
+        "stationary std of the range error common to all landmarks",
+        NON_NEGATIVE,
+    ),
+    Setting("range_common_tau", 3.0, "s", "correlation time of the common range error", POSITIVE),
+    Setting("bearing_std", 0.05, "rad", "bearing noise standard deviation", POSITIVE),
+    Setting("p_outlier", 0.05, "", "probability that a reading is an outlier", Number(ge=0.0, lt=1.0)),
+    Setting("max_range", 10.0, "m", "the sensor's range span for the outlier density", POSITIVE),
+    Setting(
+        "motion_noise",
+        [0.1, 0.2],
+        "",
+        "position std per sqrt(m) travelled, heading std per sqrt(rad) turned",
+        Vector(2, ge=0.0),
     ),
     Setting(
         "drift",
         [0.05, 0.1],
         "m/sqrt(s), rad/sqrt(s)",
         "position and heading diffusion with time (heading: turn-rate error 0.05 rad/s correlated over 2 s)",
+        Vector(2, ge=0.0),
     ),
-    Setting("lag", 0.2, "s", "dead time between a logged (held) command and the drive acting on it"),
+    Setting(
+        "lag", 0.2, "s", "dead time between a logged (held) command and the drive acting on it", NON_NEGATIVE
+    ),
     Setting(
         "turn_scale",
         [0.85, 0.6],
         "",
         "true/commanded turn rate of a held command while driving and when turning in place",
+        Vector(2, ge=0.0),
     ),
     Setting(
-        "slowdown", 0.8, "s/rad", "a held command's speed is (1 - slowdown |omega|) times the commanded one"
+        "slowdown",
+        0.8,
+        "s/rad",
+        "a held command's speed is (1 - slowdown |omega|) times the commanded one",
+        NON_NEGATIVE,
     ),
-    Setting("merge_dt", 0.5, "s", "apply motion at least this often (and before every update)"),
+    Setting("merge_dt", 0.5, "s", "apply motion at least this often (and before every update)", POSITIVE),
 )
 
 
@@ -99,7 +124,12 @@ def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> R
         raise SettingsError(
             f"grid-localization needs a landmark map and a landmarks stream; {rec.name!r} lacks it"
         )
-    s = _checked(settings)
+    s = settings
+    scale, distortion = s["range_model"]
+    if not (scale > 0 and scale + distortion > 0):
+        raise SettingsError(
+            f"setting range_model: got {s['range_model']}, expected [s, d] with s > 0 and s + d > 0"
+        )
     odo = odometry_stream(rec)
     if odo not in ("velocity", "increments"):
         raise SettingsError(f"grid-localization reads velocity or increments odometry, not {odo!r}")
@@ -117,7 +147,6 @@ def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> R
     res_theta = grid.resolution[2]
     white_r = s["range_std"] ** 2 + s["resolution"] ** 2 / 6.0
     var_b = s["bearing_std"] ** 2 + res_theta**2 / 12.0
-    scale, distortion = s["range_model"]
     k_move, k_spin = s["turn_scale"]
     last_seen: dict[int, float] = {}
     last_reading = None
@@ -207,42 +236,6 @@ def _correlated(std: float, t: float, previous: float | None, tau: float) -> flo
         return std * std
     rho = math.exp(-max(t - previous, 1e-3) / tau)
     return std * std * (1.0 + rho) / (1.0 - rho)
-
-
-def _checked(settings: dict) -> dict:
-    s = dict(settings)
-    for key in (
-        "resolution",
-        "range_std",
-        "bearing_std",
-        "max_range",
-        "merge_dt",
-        "range_error_tau",
-        "range_common_tau",
-    ):
-        if not _number(s[key]) or not s[key] > 0:
-            raise SettingsError(f"{key} must be a positive number, got {s[key]!r}")
-    for key in ("margin", "lag", "range_error_std", "range_common_std", "slowdown"):
-        if not _number(s[key]) or s[key] < 0:
-            raise SettingsError(f"{key} must be a non-negative number, got {s[key]!r}")
-    if not isinstance(s["headings"], int) or isinstance(s["headings"], bool) or s["headings"] < 4:
-        raise SettingsError(f"headings must be an integer >= 4, got {s['headings']!r}")
-    if not _number(s["p_outlier"]) or not 0 <= s["p_outlier"] < 1:
-        raise SettingsError(f"p_outlier must lie in [0, 1), got {s['p_outlier']!r}")
-    for key in ("motion_noise", "drift", "turn_scale"):
-        v = s[key]
-        if not (isinstance(v, list) and len(v) == 2 and all(_number(a) and a >= 0 for a in v)):
-            raise SettingsError(f"{key} must be a list of 2 non-negative numbers, got {v!r}")
-    v = s["range_model"]
-    if not (
-        isinstance(v, list) and len(v) == 2 and all(_number(a) for a in v) and v[0] > 0 and v[0] + v[1] > 0
-    ):
-        raise SettingsError(f"range_model must be [s, d] with s > 0 and s + d > 0, got {v!r}")
-    return s
-
-
-def _number(v) -> bool:
-    return isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
 
 
 PIPELINE = Pipeline(

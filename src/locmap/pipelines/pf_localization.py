@@ -11,7 +11,8 @@ share its covariance, and a reading weighs a particle by its marginal likelihood
 readings whose errors persist are not counted as independent. Readings that are likely outliers (mixture
 probability ``p_outlier``) are counted as such. Motion steps are merged over at most ``merge_dt`` seconds.
 At each resampling the poses are jittered by the regularized particle filter's kernel (``regularize``).
-Noise settings shared with ``ekf-localization`` take its declarations (the same defaults, one place).
+Noise settings shared with ``ekf-localization`` take its declarations (``defaults.LOCALIZATION``: the same
+defaults, one place).
 
 Start: at the first closed-form fix of ``init_landmarks`` landmarks within ``init_window`` s, as
 ``ekf-localization`` starts (``init=fix``; the readings before it are in the fix), from the uniform prior
@@ -47,78 +48,103 @@ from ..localization.particle import (
 )
 from ..models.motion import Unicycle
 from ..models.sensors import RangeBearing
-from . import ekf_localization
 from .base import Pipeline, Result, Setting
+from .defaults import LOCALIZATION, named
+from .kinds import FLAG, NON_NEGATIVE, POSITIVE, Choice, Integer, Number, Vector
 from .odometry import HELD, odometry_stream, walk
 
-_EKF = {setting.name: setting for setting in ekf_localization.SETTINGS}
+_BOUNDS = Vector(2)  # [low, high] of a uniform prior; low <= high is checked with the others in ``run``
 SETTINGS = (
-    Setting("particles", 1000, "", "initial particle count (and the KLD maximum)"),
+    Setting("particles", 1000, "", "initial particle count (and the KLD maximum)", Integer(ge=1)),
     Setting(
         "init",
         "fix",
         "",
         "fix (the first closed-form fix, as ekf-localization), reading (uniform prior conditioned on the "
         "first reading), uniform (over the map's extent) or truth",
+        Choice("fix", "reading", "uniform", "truth"),
     ),
-    _EKF["init_window"],
-    _EKF["init_landmarks"],
-    _EKF["alpha"],
+    *named(LOCALIZATION, "init_window", "init_landmarks", "alpha"),
     Setting(
         "calibrate",
         True,
         "",
         "speed/turn-rate scales, speed lost while turning, turn scale in place, a correlated turn-rate error",
+        FLAG,
     ),
-    _EKF["lag"],
-    Setting("speed_scale", [0.9, 1.1], "", "speed scale k_v: uniform prior bounds"),
-    Setting("turn_scale", [0.4, 1.2], "", "turn-rate scale k_w while moving: uniform prior bounds"),
-    Setting("slowdown", [0.0, 1.2], "s/rad", "c_v, the speed is (k_v - c_v |omega|) v: uniform prior bounds"),
-    Setting("spin_scale", [0.3, 1.1], "", "turn-rate scale k_s in place: uniform prior bounds"),
-    _EKF["scale_walk"],
-    _EKF["bias_std"],
-    _EKF["bias_tau"],
+    *named(LOCALIZATION, "lag"),
+    Setting("speed_scale", [0.9, 1.1], "", "speed scale k_v: uniform prior bounds", _BOUNDS),
+    Setting("turn_scale", [0.4, 1.2], "", "turn-rate scale k_w while moving: uniform prior bounds", _BOUNDS),
+    Setting(
+        "slowdown",
+        [0.0, 1.2],
+        "s/rad",
+        "c_v, the speed is (k_v - c_v |omega|) v: uniform prior bounds",
+        _BOUNDS,
+    ),
+    Setting("spin_scale", [0.3, 1.1], "", "turn-rate scale k_s in place: uniform prior bounds", _BOUNDS),
+    *named(LOCALIZATION, "scale_walk", "bias_std", "bias_tau"),
     Setting(
         "pose_walk",
         [0.0, 0.0],
         "m/sqrt(s), rad/sqrt(s)",
         "extra pose diffusion while moving (position, heading)",
+        Vector(2, ge=0.0),
     ),
     Setting(
         "calibrate_range",
         True,
         "",
         "range scale, distortion, offset, bearing bias, correlated range errors: marginalized per particle",
+        FLAG,
     ),
-    _EKF["range_std"],
-    _EKF["bearing_std"],
-    _EKF["range_scale_std"],
-    _EKF["range_distortion_std"],
-    _EKF["range_offset_std"],
-    _EKF["bearing_bias_std"],
-    _EKF["range_error_std"],
-    _EKF["range_error_tau"],
-    _EKF["range_common_std"],
-    _EKF["range_common_tau"],
+    *named(
+        LOCALIZATION,
+        "range_std",
+        "bearing_std",
+        "range_scale_std",
+        "range_distortion_std",
+        "range_offset_std",
+        "bearing_bias_std",
+        "range_error_std",
+        "range_error_tau",
+        "range_common_std",
+        "range_common_tau",
+    ),
     Setting(
-        "p_outlier", 0.05, "", "probability that a reading is an outlier (uniform over the sensor's span)"
+        "p_outlier",
+        0.05,
+        "",
+        "probability that a reading is an outlier (uniform over the sensor's span)",
+        Number(ge=0.0, lt=1.0),
     ),
-    Setting("max_range", 10.0, "m", "the sensor's range span for the outlier density"),
-    Setting("margin", 1.0, "m", "margin around the landmarks' bounding box for the uniform prior"),
-    Setting("resample_threshold", 0.5, "", "resample when ESS < threshold * particles"),
-    Setting("regularize", True, "", "kernel jitter of the regularized particle filter at each resampling"),
-    Setting("kld", False, "", "KLD-adaptive particle count at resampling"),
-    Setting("n_min", 300, "", "KLD minimum particle count"),
+    Setting("max_range", 10.0, "m", "the sensor's range span for the outlier density", POSITIVE),
+    Setting(
+        "margin", 1.0, "m", "margin around the landmarks' bounding box for the uniform prior", NON_NEGATIVE
+    ),
+    Setting(
+        "resample_threshold", 0.5, "", "resample when ESS < threshold * particles", Number(ge=0.0, le=1.0)
+    ),
+    Setting(
+        "regularize", True, "", "kernel jitter of the regularized particle filter at each resampling", FLAG
+    ),
+    Setting("kld", False, "", "KLD-adaptive particle count at resampling", FLAG),
+    Setting("n_min", 300, "", "KLD minimum particle count", Integer(ge=1)),
     Setting(
         "alpha_fast",
         0.02,
         "",
         "kidnapping recovery: fast likelihood average rate (0: no injection); its memory of 50 readings "
         "outlasts a streak of readings of one misplaced landmark (MR.CLAM Dataset1), which must not inject",
+        Number(ge=0.0, le=1.0),
     ),
-    Setting("alpha_slow", 0.002, "", "kidnapping recovery: slow likelihood average rate"),
-    Setting("inject_ratio", 0.2, "", "inject only while w_fast < inject_ratio * w_slow"),
-    Setting("merge_dt", 0.1, "s", "merge motion steps over at most this much data time"),
+    Setting(
+        "alpha_slow", 0.002, "", "kidnapping recovery: slow likelihood average rate", Number(ge=0.0, le=1.0)
+    ),
+    Setting(
+        "inject_ratio", 0.2, "", "inject only while w_fast < inject_ratio * w_slow", Number(gt=0.0, le=1.0)
+    ),
+    Setting("merge_dt", 0.1, "s", "merge motion steps over at most this much data time", NON_NEGATIVE),
 )
 
 
@@ -131,34 +157,32 @@ def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> R
     odo = odometry_stream(rec)
     if odo not in ("velocity", "increments"):
         raise SettingsError(f"pf-localization reads velocity or increments odometry, not {odo!r}")
-    n = _positive_int(settings["particles"], "particles")
+    n = settings["particles"]
     calibrate, calibrate_range = settings["calibrate"], settings["calibrate_range"]
-    for name, value in (("calibrate", calibrate), ("calibrate_range", calibrate_range)):
-        if not isinstance(value, bool):
-            raise SettingsError(f"{name} must be true or false, got {value!r}")
-    lag = _number(settings["lag"], "lag")
+    lag = settings["lag"]
     if lag and odo in HELD:
         moved = rec[odo]
         rec = replace(rec, streams={**rec.streams, odo: Stream(moved.t + lag, moved.fields)})
     lm = rec.landmarks
     mcl = MCL(
-        extent=_extent(rec, float(settings["margin"])),
-        resample_threshold=float(settings["resample_threshold"]),
-        kld=bool(settings["kld"]),
-        n_min=min(_positive_int(settings["n_min"], "n_min"), n),
+        extent=_extent(rec, settings["margin"]),
+        resample_threshold=settings["resample_threshold"],
+        kld=settings["kld"],
+        n_min=min(settings["n_min"], n),
         n_max=n,
-        alpha_slow=float(settings["alpha_slow"]),
-        alpha_fast=float(settings["alpha_fast"]),
-        inject_ratio=float(settings["inject_ratio"]),
-        regularize=_flag(settings["regularize"], "regularize"),
+        alpha_slow=settings["alpha_slow"],
+        alpha_fast=settings["alpha_fast"],
+        inject_ratio=settings["inject_ratio"],
+        regularize=settings["regularize"],
     )
     names = ("speed_scale", "turn_scale", "bias", "slowdown", "spin_scale")
     bounds = [settings[k] for k in names if k != "bias"] if calibrate else [[1, 1], [1, 1], [0, 0], [1, 1]]
     bounds.insert(2, [0.0, 0.0])
     extra = np.array(bounds, dtype=float)
-    if extra.shape != (5, 2) or not np.all(extra[:, 0] <= extra[:, 1]):
+    if not np.all(extra[:, 0] <= extra[:, 1]):
         raise SettingsError(
-            "speed_scale, turn_scale, slowdown, spin_scale must be [low, high] with low <= high"
+            "speed_scale, turn_scale, slowdown, spin_scale must be [low, high] with low <= high, got "
+            + ", ".join(f"{k}={settings[k]}" for k in names if k != "bias")
         )
     sensor = _sensor(settings) if calibrate_range else None
     sensor_cov = None
@@ -166,22 +190,19 @@ def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> R
         mean0, var0 = sensor.prior(len(lm))
         extra = np.vstack([extra, np.column_stack([mean0, mean0])])
         sensor_cov = np.diag(var0)
-    bias_std = _number(settings["bias_std"], "bias_std") if calibrate else 0.0
-    walk_std = tuple(float(v) for v in settings["scale_walk"]) if calibrate else (0.0, 0.0)
-    pose_walk = tuple(float(v) for v in settings["pose_walk"])
-    model = CalibratedUnicycle(bias_tau=float(settings["bias_tau"]))
+    bias_std = settings["bias_std"] if calibrate else 0.0
+    walk_std = tuple(settings["scale_walk"]) if calibrate else (0.0, 0.0)
+    pose_walk = tuple(settings["pose_walk"])
+    model = CalibratedUnicycle(bias_tau=settings["bias_tau"])
     base = Unicycle()
     alpha = settings["alpha"]
-    R = np.diag(
-        [_number(settings["range_std"], "range_std"), _number(settings["bearing_std"], "bearing_std")]
-    )
-    R = R * R
+    R = np.diag([settings["range_std"], settings["bearing_std"]]) ** 2
     R_first = R if sensor is None else R + np.diag([var0[4] + (sensor.range_error_std) ** 2, var0[3]])
     R_fix = fix_noise(R_first[0, 0], R_first[1, 1])
     t0, belief = _initial(rec, mcl, n, settings, extra, R_fix, rng)
-    p_out = float(settings["p_outlier"])
-    density = 1.0 / (float(settings["max_range"]) * 2.0 * math.pi)
-    merge_dt = float(settings["merge_dt"])
+    p_out = settings["p_outlier"]
+    density = 1.0 / (settings["max_range"] * 2.0 * math.pi)
+    merge_dt = settings["merge_dt"]
     stream = rec["landmarks"]
     ts, means, covs, sizes = [], [], [], []
     counters = {
@@ -322,10 +343,7 @@ def _sensor(settings: dict) -> SensorCalibration:
         "range_common_std",
         "range_common_tau",
     )
-    values = [_number(settings[k], k) for k in keys]
-    if not values[5] > 0 or not values[7] > 0:
-        raise SettingsError("range_error_tau and range_common_tau must be positive")
-    return SensorCalibration(*values)
+    return SensorCalibration(*(settings[k] for k in keys))
 
 
 def _initial(rec: Recording, mcl: MCL, n: int, settings, extra, R_fix, rng) -> tuple[float, MCLBelief | None]:
@@ -335,8 +353,6 @@ def _initial(rec: Recording, mcl: MCL, n: int, settings, extra, R_fix, rng) -> t
         return t_begin, None
     if init == "uniform":
         return t_begin, mcl.uniform(n, rng, extra)
-    if init not in ("fix", "truth"):
-        raise SettingsError(f"init must be 'fix', 'reading', 'uniform' or 'truth', got {init!r}")
     if init == "truth" and rec.groundtruth is None:
         raise SettingsError("init=truth needs ground truth in the recording")
     if init == "fix" and "velocity" not in rec:
@@ -355,9 +371,7 @@ def _start(rec: Recording, settings, R_fix) -> tuple[float, Gaussian]:
         t0 = float(max(rec.span[0], rec.groundtruth.t[0]))
         pose = rec.groundtruth.interpolate(np.array([t0])).planar[0]
         return t0, Gaussian(pose, np.diag([0.05, 0.05, 0.02]) ** 2)
-    window, count = _number(settings["init_window"], "init_window"), settings["init_landmarks"]
-    if not isinstance(count, int) or count < 2:
-        raise SettingsError(f"init_landmarks must be an integer >= 2, got {count!r}")
+    window, count = settings["init_window"], settings["init_landmarks"]
     stream = rec["landmarks"]
     t = stream.t if stream.offsets is None else np.repeat(stream.t, np.diff(stream.offsets))
     ids = np.asarray(stream["id"], dtype=np.int64)
@@ -418,24 +432,6 @@ def _convergence(rec: Recording, ts, means) -> dict:
 
 
 HOLD_S = 10.0  # s
-
-
-def _flag(value, name: str) -> bool:
-    if not isinstance(value, bool):
-        raise SettingsError(f"setting {name} must be true or false, got {value!r}")
-    return value
-
-
-def _number(value, name: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float) or not value >= 0:
-        raise SettingsError(f"setting {name} must be a non-negative number, got {value!r}")
-    return float(value)
-
-
-def _positive_int(value, name: str) -> int:
-    if isinstance(value, bool) or not isinstance(value, int | float) or int(value) != value or value < 1:
-        raise SettingsError(f"setting {name} must be a positive integer, got {value!r}")
-    return int(value)
 
 
 PIPELINE = Pipeline(

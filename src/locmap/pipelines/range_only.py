@@ -12,8 +12,6 @@ particle filter mixes in an outlier density instead. Estimates after every updat
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from ..data.recording import Recording
@@ -31,31 +29,50 @@ from ..localization.range_only import (
 )
 from ..models.motion import Unicycle
 from .base import Pipeline, Result, Setting
+from .kinds import NON_NEGATIVE, POSITIVE, Choice, Integer, Number, Vector
 from .odometry import HELD, odometry_stream, walk
 
 SETTINGS = (
-    Setting("filter", "ekf", "", "ekf or pf"),
-    Setting("init", "data", "", "data (window fix), uniform (pf only) or truth"),
-    Setting("init_window", 60.0, "s", "length of the first window fitted for the start"),
-    Setting("range_std", 0.5, "m", "range noise standard deviation"),
+    Setting("filter", "ekf", "", "ekf or pf", Choice("ekf", "pf")),
     Setting(
-        "alpha", [0.005, 0.0005, 0.005, 0.0001], "", "odometry noise (a1 rad, a2 rad^2/m, a3 m, a4 m^2/rad)"
+        "init",
+        "data",
+        "",
+        "data (window fix), uniform (pf only) or truth",
+        Choice("data", "uniform", "truth"),
     ),
-    Setting("scale_std", 0.1, "", "prior standard deviation of the range scale (about 1)"),
-    Setting("offset_std", 0.5, "m", "prior standard deviation of the range offset (about 0)"),
-    Setting("scale_walk", 1e-4, "1/sqrt(s)", "random-walk density of the range scale"),
-    Setting("offset_walk", 1e-3, "m/sqrt(s)", "random-walk density of the range offset"),
-    Setting("gate", 0.999, "", "EKF: chi-square probability of the NIS gate (1 disables it)"),
-    Setting("particles", 5000, "", "PF: particle count"),
-    Setting("p_outlier", 0.05, "", "PF: probability that a reading is an outlier"),
-    Setting("max_range", 100.0, "m", "PF: the span of outlier ranges"),
-    Setting("margin", 10.0, "m", "PF init=uniform: margin around the beacons' bounding box"),
+    Setting("init_window", 60.0, "s", "length of the first window fitted for the start", POSITIVE),
+    Setting("range_std", 0.5, "m", "range noise standard deviation", POSITIVE),
+    Setting(
+        "alpha",
+        [0.005, 0.0005, 0.005, 0.0001],
+        "",
+        "odometry noise (a1 rad, a2 rad^2/m, a3 m, a4 m^2/rad)",
+        Vector(4, ge=0.0),
+    ),
+    Setting("scale_std", 0.1, "", "prior standard deviation of the range scale (about 1)", NON_NEGATIVE),
+    Setting("offset_std", 0.5, "m", "prior standard deviation of the range offset (about 0)", NON_NEGATIVE),
+    Setting("scale_walk", 1e-4, "1/sqrt(s)", "random-walk density of the range scale", NON_NEGATIVE),
+    Setting("offset_walk", 1e-3, "m/sqrt(s)", "random-walk density of the range offset", NON_NEGATIVE),
+    Setting(
+        "gate",
+        0.999,
+        "",
+        "EKF: chi-square probability of the NIS gate (1 disables it)",
+        Number(gt=0.0, le=1.0),
+    ),
+    Setting("particles", 5000, "", "PF: particle count", Integer(ge=1)),
+    Setting("p_outlier", 0.05, "", "PF: probability that a reading is an outlier", Number(ge=0.0, lt=1.0)),
+    Setting("max_range", 100.0, "m", "PF: the span of outlier ranges", POSITIVE),
+    Setting("margin", 10.0, "m", "PF init=uniform: margin around the beacons' bounding box", NON_NEGATIVE),
 )
 
 
 def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> Result:
     """Run the range-only filter over ``rec``; see the module docstring."""
-    s = _checked(settings)
+    s = settings
+    if s["init"] == "uniform" and s["filter"] != "pf":
+        raise SettingsError("init=uniform is for filter=pf; the EKF starts from the window fix (init=data)")
     if rec.beacons is None or len(rec.beacons) == 0 or "beacons" not in rec:
         raise SettingsError(f"range-only needs a beacon map and a beacons stream; {rec.name!r} lacks them")
     odo = odometry_stream(rec)
@@ -204,36 +221,6 @@ def _window_path(rec, odo, t0, t1, rows) -> tuple[np.ndarray, np.ndarray]:
             path.append(pose)
             idx.append(step.index)
     return np.asarray(path).reshape(-1, 3), np.asarray(idx, dtype=int)
-
-
-def _checked(settings: dict) -> dict:
-    s = dict(settings)
-    if s["filter"] not in ("ekf", "pf"):
-        raise SettingsError(f"filter must be 'ekf' or 'pf', got {s['filter']!r}")
-    if s["init"] not in ("data", "uniform", "truth"):
-        raise SettingsError(f"init must be 'data', 'uniform' or 'truth', got {s['init']!r}")
-    if s["init"] == "uniform" and s["filter"] != "pf":
-        raise SettingsError("init=uniform is for filter=pf; the EKF starts from the window fix (init=data)")
-    for key in ("init_window", "range_std", "max_range"):
-        if not _number(s[key]) or not s[key] > 0:
-            raise SettingsError(f"{key} must be a positive number, got {s[key]!r}")
-    for key in ("scale_std", "offset_std", "scale_walk", "offset_walk", "margin"):
-        if not _number(s[key]) or s[key] < 0:
-            raise SettingsError(f"{key} must be a non-negative number, got {s[key]!r}")
-    if not _number(s["gate"]) or not 0 < s["gate"] <= 1:
-        raise SettingsError(f"gate must be a probability in (0, 1], got {s['gate']!r}")
-    if not _number(s["p_outlier"]) or not 0 <= s["p_outlier"] < 1:
-        raise SettingsError(f"p_outlier must lie in [0, 1), got {s['p_outlier']!r}")
-    if not isinstance(s["particles"], int) or isinstance(s["particles"], bool) or s["particles"] < 1:
-        raise SettingsError(f"particles must be a positive integer, got {s['particles']!r}")
-    a = s["alpha"]
-    if not (isinstance(a, list) and len(a) == 4 and all(_number(v) and v >= 0 for v in a)):
-        raise SettingsError(f"alpha must be a list of 4 non-negative numbers, got {a!r}")
-    return s
-
-
-def _number(v) -> bool:
-    return isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
 
 
 PIPELINE = Pipeline(

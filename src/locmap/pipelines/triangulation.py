@@ -18,12 +18,14 @@ from ..positioning.triangulation import triangulate
 from ..positioning.virtual import virtual_beacons, virtual_bearings
 from .base import Pipeline, Result, Setting
 from .beacon_pose import landmark_epochs, solve_epochs
+from .defaults import LOSS, ODOMETRY
+from .kinds import NON_NEGATIVE, POSITIVE, Integer
 
 
 def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> Result:
-    obs = landmark_epochs(rec, settings, min_count=max(int(settings["min_landmarks"]), 3))
+    obs = landmark_epochs(rec, settings, min_count=settings["min_landmarks"])
     loss = None if settings["loss"] == "none" else settings["loss"]
-    sb0, odo, turn = (float(settings[k]) for k in ("sigma_bearing", "odometry_noise", "heading_noise"))
+    sb0, odo, turn = (settings[k] for k in ("sigma_bearing", "odometry_noise", "heading_noise"))
 
     def solve(e):
         phi = virtual_bearings(e.measured, e.earlier)
@@ -41,18 +43,44 @@ PIPELINE = Pipeline(
     "triangulation",
     "snapshot pose from bearings alone to three or more known landmarks",
     settings=(
-        Setting("window", 0.0, "s", "bearings older than this before an epoch are used as virtual beacons"),
-        Setting("min_landmarks", 3, "", "distinct landmarks needed for a pose (at least 3)"),
-        Setting("sigma_bearing", 0.03, "rad", "bearing noise"),
-        Setting("odometry_noise", 0.05, "m/m", "added to a virtual bearing's noise per metre travelled"),
         Setting(
-            "max_position_sigma", 2.0, "m", "fixes whose predicted position sigma exceeds this are refused"
+            "window",
+            0.0,
+            "s",
+            "bearings older than this before an epoch are used as virtual beacons",
+            NON_NEGATIVE,
+        ),
+        Setting("min_landmarks", 3, "", "distinct landmarks needed for a pose (at least 3)", Integer(ge=3)),
+        Setting("sigma_bearing", 0.03, "rad", "bearing noise", POSITIVE),
+        Setting(
+            "odometry_noise",
+            0.05,
+            "m/m",
+            "added to a virtual bearing's noise per metre travelled",
+            NON_NEGATIVE,
         ),
         Setting(
-            "heading_noise", 0.3, "rad/s", "added to a virtual bearing's noise per second since it was taken"
+            "max_position_sigma",
+            2.0,
+            "m",
+            "fixes whose predicted position sigma exceeds this are refused",
+            POSITIVE,
         ),
-        Setting("loss", "huber", "", "robust loss: none, huber or cauchy"),
-        Setting("odometry", "", "", "odometry stream for virtual beacons (default: the recording's first)"),
+        Setting(
+            "heading_noise",
+            0.3,
+            "rad/s",
+            "added to a virtual bearing's noise per second since it was taken",
+            NON_NEGATIVE,
+        ),
+        Setting("loss", "huber", "", "robust loss: none, huber or cauchy", LOSS),
+        Setting(
+            "odometry",
+            "",
+            "",
+            "odometry stream for virtual beacons (default: the recording's first)",
+            ODOMETRY,
+        ),
     ),
     run=run,
 )

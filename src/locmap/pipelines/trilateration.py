@@ -24,22 +24,18 @@ from ..positioning.calibration import calibrate_ranges
 from ..positioning.trilateration import trilaterate
 from ..positioning.virtual import virtual_beacons
 from .base import Pipeline, Result, Setting
+from .defaults import LOSS, ODOMETRY
+from .kinds import FLAG, NON_NEGATIVE, POSITIVE, Choice, Integer
 from .odometry import odometry_stream, walk
 
 RANGE_MODELS = {"scale+offset": ("scale", "offset"), "scale": ("scale",), "offset": ("offset",), "none": ()}
 
 
 def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> Result:
-    window, min_beacons = float(settings["window"]), int(settings["min_beacons"])
-    if not window > 0.0 or min_beacons < 3:
-        raise SettingsError("window must be positive and min_beacons at least 3")
-    if settings["range_model"] not in RANGE_MODELS:
-        raise SettingsError(
-            f"range_model must be one of {', '.join(RANGE_MODELS)}, got {settings['range_model']!r}"
-        )
+    window, min_beacons = settings["window"], settings["min_beacons"]
     if "beacons" not in rec or rec.beacons is None:
         raise SettingsError(f"recording {rec.name!r} has no beacon ranges and beacon map")
-    sigma0, odo = float(settings["sigma"]), float(settings["odometry_noise"])
+    sigma0, odo = settings["sigma"], settings["odometry_noise"]
     stream = rec["beacons"]
     dr = dead_reckon_at(rec, "beacons", odometry_stream(rec, settings["odometry"] or None))
     rows = rec.beacons.index(stream["id"])
@@ -171,21 +167,32 @@ PIPELINE = Pipeline(
     "trilateration",
     "snapshot trilateration from beacon ranges with virtual beacons and a self-calibrated range model",
     settings=(
-        Setting("window", 5.0, "s", "ranges older than this before an epoch are not used"),
-        Setting("min_beacons", 3, "", "distinct beacons needed for a fix"),
-        Setting("sigma", 0.5, "m", "range noise before it is estimated"),
+        Setting("window", 5.0, "s", "ranges older than this before an epoch are not used", POSITIVE),
+        Setting("min_beacons", 3, "", "distinct beacons needed for a fix", Integer(ge=3)),
+        Setting("sigma", 0.5, "m", "range noise before it is estimated", POSITIVE),
         Setting(
-            "estimate_sigma", True, "", "use the calibration's robust residual spread as the range noise"
+            "estimate_sigma",
+            True,
+            "",
+            "use the calibration's robust residual spread as the range noise",
+            FLAG,
         ),
-        Setting("odometry_noise", 0.02, "m/m", "added to a virtual beacon's sigma per metre travelled since"),
+        Setting(
+            "odometry_noise",
+            0.02,
+            "m/m",
+            "added to a virtual beacon's sigma per metre travelled since",
+            NON_NEGATIVE,
+        ),
         Setting(
             "range_model",
             "scale+offset",
             "",
             "range error parameters to calibrate: scale+offset, scale, offset, none",
+            Choice(*RANGE_MODELS),
         ),
-        Setting("loss", "huber", "", "robust loss of each fix: none, huber or cauchy"),
-        Setting("odometry", "", "", "odometry stream (default: the recording's first)"),
+        Setting("loss", "huber", "", "robust loss of each fix: none, huber or cauchy", LOSS),
+        Setting("odometry", "", "", "odometry stream (default: the recording's first)", ODOMETRY),
     ),
     run=run,
 )

@@ -7,11 +7,12 @@ used. Smoothing is the EKF's (``smooth`` is refused here).
 from __future__ import annotations
 
 from .base import Pipeline
-from .ekf_localization import SETTINGS, run_localization
+from .defaults import LOCALIZATION
+from .ekf_localization import run_localization
 
 PIPELINE = Pipeline(
     "ukf-localization",
     "UKF against the known landmark map, commands calibrated online, NIS-gated range-bearing updates",
-    settings=SETTINGS,
+    settings=LOCALIZATION,
     run=run_localization("ukf"),
 )

@@ -1,0 +1,229 @@
+"""Settings and defaults that several pipelines share, declared once (the pipelines import them from here).
+
+``LOCALIZATION`` is the landmark-map localization filter's: ``ekf-localization`` and ``ukf-localization`` take
+all of it, ``cooperative-localization`` all but the single-robot ones (``SINGLE_ROBOT``; each robot's block
+is that filter's state), ``pf-localization`` the noise, calibration and first-fix settings (``named``).
+``LOSS`` and ``ODOMETRY`` are the kinds of the snapshot pipelines' robust loss and odometry settings.
+``SLAM`` are ``ekf-slam``'s settings, which ``fastslam`` shares but for ``method``; a SLAM setting left at
+null takes its value from the profile of the recording's reading stream, ``SLAM_PROFILES`` (also the
+defaults of ``graph-slam`` on recordings).
+"""
+
+from __future__ import annotations
+
+from .base import Setting
+from .kinds import FLAG, NON_NEGATIVE, POSITIVE, Choice, Integer, Number, Vector
+
+# the robust losses of the snapshot solvers (gnss-wls, trilateration, beacon-pose, triangulation)
+LOSS = Choice("none", "huber", "cauchy")
+# the odometry the snapshot pipelines dead-reckon between epochs (``trilateration.dead_reckon_at``); "": the
+# recording's first
+ODOMETRY = Choice("", "increments", "velocity")
+
+LOCALIZATION = (
+    Setting(
+        "init",
+        "data",
+        "",
+        "data: first fix from >= 2 landmarks; truth: the true pose (evaluation only)",
+        Choice("data", "truth"),
+    ),
+    Setting("init_window", 5.0, "s", "readings of the first fix lie within this window", NON_NEGATIVE),
+    Setting("init_landmarks", 3, "", "distinct landmarks the first fix needs (at least 2)", Integer(ge=2)),
+    Setting("range_std", 0.07, "m", "white range noise (standard deviation)", POSITIVE),
+    Setting("bearing_std", 0.02, "rad", "white bearing noise (standard deviation)", POSITIVE),
+    Setting("range_scale_std", 0.05, "", "prior standard deviation of the range scale", NON_NEGATIVE),
+    Setting(
+        "range_distortion_std",
+        1.0,
+        "1/rad^2",
+        "prior std of d_r: the range is (s_r + d_r bearing^2) times the true one (a camera's distortion)",
+        NON_NEGATIVE,
+    ),
+    Setting("range_offset_std", 0.05, "m", "prior standard deviation of the range offset", NON_NEGATIVE),
+    Setting("bearing_bias_std", 0.01, "rad", "prior standard deviation of the bearing bias", NON_NEGATIVE),
+    Setting(
+        "range_error_std", 0.15, "m", "stationary std of each landmark's correlated range error", NON_NEGATIVE
+    ),
+    Setting("range_error_tau", 5.0, "s", "correlation time of the landmarks' range errors", POSITIVE),
+    Setting(
+        "range_common_std",
+        0.1,
+        "m",
+        "stationary std of the range error common to all landmarks",
+        NON_NEGATIVE,
+    ),
+    Setting("range_common_tau", 3.0, "s", "correlation time of the common range error", POSITIVE),
+    Setting(
+        "gate",
+        0.99,
+        "",
+        "chi-square probability of the NIS validation gate (1 disables it)",
+        Number(gt=0.0, le=1.0),
+    ),
+    Setting(
+        "alpha",
+        [0.01, 0.001, 0.001, 0.0001],
+        "",
+        "input noise (a1 rad, a2 rad^2/m, a3 m, a4 m^2/rad)",
+        Vector(4, ge=0.0),
+    ),
+    Setting(
+        "calibrate",
+        True,
+        "",
+        "estimate command scales, a correlated turn-rate error, the range scale/offset, the bearing bias and "
+        "the landmarks' correlated range errors online",
+        FLAG,
+    ),
+    Setting(
+        "slowdown_prior",
+        [0.8, 0.3],
+        "s/rad",
+        "prior mean and std of c_v: the speed is (k_v - c_v |omega|) times the commanded speed",
+        Vector(2, ge=0.0),
+    ),
+    Setting(
+        "spin_scale_prior",
+        [0.6, 0.3],
+        "",
+        "prior mean and std of the turn-rate scale in place",
+        Vector(2, ge=0.0),
+    ),
+    Setting("lag", 0.2, "s", "dead time between a logged command and the drive acting on it", NON_NEGATIVE),
+    Setting(
+        "scale_prior_std",
+        [0.1, 0.3],
+        "",
+        "prior standard deviation of the speed and turn-rate scales",
+        Vector(2, ge=0.0),
+    ),
+    Setting(
+        "scale_walk",
+        [0.002, 0.01],
+        "1/sqrt(s)",
+        "random-walk density of the speed and turn-rate scales",
+        Vector(2, ge=0.0),
+    ),
+    Setting("bias_std", 0.05, "rad/s", "stationary std of the correlated turn-rate error", NON_NEGATIVE),
+    Setting("bias_tau", 2.0, "s", "correlation time of the turn-rate error", POSITIVE),
+    Setting(
+        "relocalize_after",
+        5,
+        "",
+        "after this many readings gated out in a row, reset the pose to a closed-form fix (0: never)",
+        Integer(ge=0),
+    ),
+    Setting(
+        "relocalize_window", 2.0, "s", "readings of a relocalization fix lie within this window", NON_NEGATIVE
+    ),
+    Setting(
+        "relocalize_std",
+        0.3,
+        "m",
+        "a closed-form fix (first or relocalization) must determine x, y to this std",
+        POSITIVE,
+    ),
+    Setting("iterations", 1, "", "EKF update iterations (more than 1: iterated EKF)", Integer(ge=1)),
+    Setting("epoch", 0.1, "s", "longest time between estimate epochs", POSITIVE),
+    Setting("smooth", False, "", "Rauch-Tung-Striebel smoothing of the filtered run", FLAG),
+    Setting(
+        "outliers",
+        0.0,
+        "",
+        "fraction of readings replaced by uniform outliers (robustness experiments)",
+        Number(ge=0.0, lt=1.0),
+    ),
+)
+
+# the settings of LOCALIZATION that only the single-robot filters take
+SINGLE_ROBOT = ("iterations", "smooth", "outliers")
+
+SLAM_PROFILES = {
+    "landmarks": {
+        "association": "known",
+        "range_std": 0.15,
+        "bearing_std": 0.05,
+        "alpha": [0.05, 0.02, 0.02, 0.005],
+        "k_wheel": 1e-4,
+        "k_encoder": 1e-3,
+        "steering_std": 0.01,
+        "gate": 0.9999,
+        "new_gate": 0.9999,
+        "min_range": 0.0,
+        "max_range": 1e9,
+        "confirm": 3,
+        "max_misses": 3,
+        "patience": 20,
+    },
+    "detections": {
+        "association": "unknown",
+        "range_std": 1.0,
+        "bearing_std": 0.05,
+        "alpha": [0.05, 0.02, 0.02, 0.005],
+        "k_wheel": 1e-4,
+        "k_encoder": 0.01,
+        "steering_std": 0.03,
+        "gate": 0.99,
+        "new_gate": 0.9999,
+        "min_range": 1.0,
+        "max_range": 30.0,
+        "confirm": 3,
+        "max_misses": 4,
+        "patience": 25,
+    },
+}
+
+_GATE = Number(gt=0.0, lt=1.0)
+SLAM = (
+    Setting(
+        "init", "origin", "", "origin (the map frame is the start pose) or truth", Choice("origin", "truth")
+    ),
+    Setting("association", None, "", "known (by id) or unknown", Choice("known", "unknown")),
+    Setting(
+        "method", "nn", "", "unknown association: nn (gated nearest neighbour) or jcbb", Choice("nn", "jcbb")
+    ),
+    Setting("range_std", None, "m", "range noise standard deviation", POSITIVE),
+    Setting("bearing_std", None, "rad", "bearing noise standard deviation", POSITIVE),
+    Setting(
+        "alpha",
+        None,
+        "",
+        "unicycle input noise for velocity odometry (a1 rad, a2 rad^2/m, a3 m, a4)",
+        Vector(4, ge=0.0),
+    ),
+    Setting("k_wheel", None, "m^2/m", "differential drive: wheel travel variance per metre", NON_NEGATIVE),
+    Setting("k_encoder", None, "m^2/m", "Ackermann: encoder travel variance per metre", NON_NEGATIVE),
+    Setting("steering_std", None, "rad", "Ackermann: steering noise per step", NON_NEGATIVE),
+    Setting(
+        "gate", None, "", "chi-square gate probability of an association (known: outlier rejection)", _GATE
+    ),
+    Setting(
+        "new_gate", None, "", "unknown association: a reading outside this gate starts a landmark", _GATE
+    ),
+    Setting("min_range", None, "m", "readings nearer than this are ignored", NON_NEGATIVE),
+    Setting(
+        "max_range", None, "m", "readings farther than this are ignored (also the visibility range)", POSITIVE
+    ),
+    Setting("confirm", None, "", "associations that confirm a landmark", Integer(ge=1)),
+    Setting("max_misses", None, "", "misses that remove a tentative landmark", Integer(ge=1)),
+    Setting("patience", None, "", "scans after which a still tentative landmark is removed", Integer(ge=1)),
+    Setting(
+        "gnss_outlier",
+        10.0,
+        "m",
+        "GPS fixes farther than this from the aligned path are not scored",
+        POSITIVE,
+    ),
+)
+
+
+def named(settings: tuple[Setting, ...], *names: str) -> tuple[Setting, ...]:
+    """The settings called ``names``, in that order."""
+    by_name = {s.name: s for s in settings}
+    return tuple(by_name[name] for name in names)
+
+
+def without(settings: tuple[Setting, ...], *names: str) -> tuple[Setting, ...]:
+    """``settings`` but those called ``names``, in their order."""
+    return tuple(s for s in settings if s.name not in names)
