@@ -68,7 +68,9 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("pipeline", nargs="?", help="pipeline name (see --list)")
     r.add_argument("--list", action="store_true", help="list the pipelines")
     r.add_argument(
-        "--settings", action="store_true", help="list the pipeline's settings with defaults and units"
+        "--settings",
+        action="store_true",
+        help="list the pipeline's settings: defaults, units, types and bounds (--json: as JSON)",
     )
     r.add_argument("--dataset", help="dataset short name or path")
     r.add_argument("--data-dir", type=Path, help="where datasets are (else LOCMAP_DATA, else ../shared/data)")
@@ -80,7 +82,11 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a setting")
     r.add_argument("--config", type=Path, help="JSON or TOML file of settings (--set overrides it)")
     r.add_argument("--no-report", action="store_true", help="skip report.html and its figures")
-    r.add_argument("--json", action="store_true", help="print only metrics.json on stdout")
+    r.add_argument(
+        "--json",
+        action="store_true",
+        help="print only metrics.json on stdout (with --settings: the settings)",
+    )
     r.set_defaults(func=_run)
 
     ds = sub.add_parser("datasets", help="list, describe and convert datasets")
@@ -153,9 +159,7 @@ def _run(args) -> int:
         raise SettingsError("name a pipeline (locmap run --list shows them)")
     pipeline = get(args.pipeline)
     if args.settings:
-        for s in pipeline.settings:
-            unit = f" [{s.unit}]" if s.unit else ""
-            print(f"{s.name} = {json.dumps(s.default)}{unit}  {s.help}")
+        _print_settings(pipeline, args.json)
         return 0
     if not args.dataset:
         raise SettingsError("--dataset is required (a short name from 'locmap datasets list', or a path)")
@@ -207,6 +211,19 @@ def _run(args) -> int:
             if isinstance(shown.get(k), float):
                 print(f"  {k}: {shown[k]:.4g}")
     return 0
+
+
+def _print_settings(pipeline, as_json: bool) -> None:
+    """The pipeline's settings: a table of name, default, unit, what is allowed and help, or with
+    ``as_json`` a JSON list of ``Setting.as_json`` objects."""
+    if as_json:
+        print(json.dumps([s.as_json() for s in pipeline.settings]))
+        return
+    rows = [("setting", "default", "unit", "allowed", "help")]
+    rows += [(s.name, json.dumps(s.default), s.unit, s.allowed(), s.help) for s in pipeline.settings]
+    widths = [max(len(r[i]) for r in rows) for i in range(4)]
+    for r in rows:
+        print("  ".join(f"{c:<{w}}" for c, w in zip(r, widths, strict=False)) + "  " + r[4])
 
 
 def _datasets_list(args) -> int:
