@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from numbers import Integral, Real
+from numbers import Real
 
 import numpy as np
 
@@ -64,17 +64,10 @@ class Integer:
     le: int | None = None
 
     def convert(self, value) -> int:
-        if isinstance(value, bool | np.bool_):
+        x = _real(value)
+        if not x.is_integer() or not _within(self, x):
             raise ValueError
-        if isinstance(value, Integral):
-            n = int(value)
-        elif isinstance(value, Real) and math.isfinite(value) and float(value).is_integer():
-            n = int(value)
-        else:
-            raise ValueError
-        if not _within(self, n):
-            raise ValueError
-        return n
+        return int(value)
 
     def describe(self) -> str:
         return f"an integer{_bounds_text(self)}"
@@ -83,27 +76,20 @@ class Integer:
         return {"type": "int", **_bounds_json(self)}
 
 
+@dataclass(frozen=True, init=False)
 class Choice:
     """One of the listed values (strings, or integers such as a method's version)."""
 
+    choices: tuple
+
     def __init__(self, *choices):
-        self.choices = tuple(choices)
-
-    def __eq__(self, other) -> bool:
-        return isinstance(other, Choice) and self.choices == other.choices
-
-    def __hash__(self) -> int:
-        return hash(self.choices)
-
-    def __repr__(self) -> str:
-        return f"Choice{self.choices!r}"
+        object.__setattr__(self, "choices", tuple(choices))
 
     def convert(self, value):
+        if isinstance(value, bool | np.bool_):
+            raise ValueError
         for c in self.choices:
-            same_kind = isinstance(value, str) == isinstance(c, str) and not isinstance(
-                value, bool | np.bool_
-            )
-            if same_kind and value == c:
+            if isinstance(value, str) == isinstance(c, str) and value == c:
                 return c
         raise ValueError
 
@@ -178,20 +164,14 @@ class NumberMap:
         }
 
 
+@dataclass(frozen=True, init=False)
 class AnyOf:
     """A value that one of ``kinds`` accepts (the first that does converts it)."""
 
+    kinds: tuple
+
     def __init__(self, *kinds):
-        self.kinds = tuple(kinds)
-
-    def __eq__(self, other) -> bool:
-        return isinstance(other, AnyOf) and self.kinds == other.kinds
-
-    def __hash__(self) -> int:
-        return hash(self.kinds)
-
-    def __repr__(self) -> str:
-        return f"AnyOf{self.kinds!r}"
+        object.__setattr__(self, "kinds", tuple(kinds))
 
     def convert(self, value):
         for kind in self.kinds:
