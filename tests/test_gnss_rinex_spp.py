@@ -1,0 +1,162 @@
+"""Broadcast orbits and clocks against closed forms, the atmosphere models' textbook values, and single-point
+positioning of GEONET 0759 over its hour against the station's surveyed position."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from locmap.data.formats.rinex import read_navigation, read_observations
+from locmap.geometry.wgs84 import ecef_to_enu, ecef_to_geodetic
+from locmap.positioning.atmosphere import klobuchar, saastamoinen_zenith, tropo_mapping, troposphere
+from locmap.positioning.ephemeris import (
+    C_LIGHT,
+    MU_GPS,
+    OMEGA_E_GPS,
+    Ephemerides,
+    satellite_clock,
+    satellite_position,
+    transmit_states,
+)
+from locmap.positioning.spp import earth_rotated, spp
+
+OBS = "gnss/rinex/07590920.05o"
+NAV = "gnss/rinex/07590920.05n"
+
+
+@pytest.fixture(scope="module")
+def rinex(data):
+    obs = read_observations(data / OBS)
+    nav = read_navigation(data / NAV)
+    return obs, nav, Ephemerides.from_records(nav.records)
+
+
+def _one(eph: Ephemerides, k: int, **changes) -> Ephemerides:
+    """Record ``k`` of ``eph`` alone, with some fields replaced."""
+    values = {name: np.atleast_1d(getattr(eph, name)[k]).copy() for name in eph.__dataclass_fields__}
+    values.update({name: np.atleast_1d(float(v)) for name, v in changes.items()})
+    return Ephemerides.from_records(values)
+
+
+def test_circular_orbit_is_kepler_closed_form(rinex):
+    """e = 0 and no perturbations: radius A, motion at n = sqrt(mu / A^3) on a fixed inertial plane."""
+    eph = _one(
+        rinex[2], 0, e=0.0, crs=0.0, crc=0.0, cus=0.0, cuc=0.0, cis=0.0, cic=0.0, delta_n=0.0, idot=0.0
+    )
+    eph = _one(eph, 0, omega_dot=0.0)
+    a = eph.sqrt_a[0] ** 2
+    n = np.sqrt(MU_GPS / a**3)
+    t = eph.t_oe[0] + np.linspace(-7200.0, 7200.0, 9)
+    xyz, E = satellite_position(eph, np.zeros(len(t), int), t)
+    np.testing.assert_allclose(np.linalg.norm(xyz, axis=1), a, rtol=1e-13)
+    # into the inertial frame aligned with ECEF at the week start: rotate back by Omega_E (t - week start)
+    ang = OMEGA_E_GPS * (t - eph.week[0] * 604800.0)
+    c, s = np.cos(ang), np.sin(ang)
+    inertial = np.column_stack([c * xyz[:, 0] - s * xyz[:, 1], s * xyz[:, 0] + c * xyz[:, 1], xyz[:, 2]])
+    node = eph.omega0[0]
+    inc = eph.i0[0]
+    u = eph.m0[0] + n * (t - eph.t_oe[0]) + eph.omega[0]  # argument of latitude on a circle
+    want = a * np.column_stack(
+        [
+            np.cos(u) * np.cos(node) - np.sin(u) * np.cos(inc) * np.sin(node),
+            np.cos(u) * np.sin(node) + np.sin(u) * np.cos(inc) * np.cos(node),
+            np.sin(u) * np.sin(inc),
+        ]
+    )
+    np.testing.assert_allclose(inertial, want, atol=1e-5)
+    np.testing.assert_allclose(
+        satellite_clock(eph, [0], t[:1], E[:1], 0.0), eph.af0[0] + eph.af1[0] * (t[0] - eph.toc[0])
+    )
+
+
+def test_relativistic_term_and_vis_viva_on_a_real_record(rinex):
+    """On a broadcast record without its harmonic perturbations: the clock's relativistic term equals
+    -2 r.v / c^2 (IS-GPS-200 20.3.3.3.3.1) and the inertial speed obeys v^2 = mu (2 / r - 1 / a)."""
+    eph = _one(rinex[2], 3, crs=0.0, crc=0.0, cus=0.0, cuc=0.0, cis=0.0, cic=0.0, idot=0.0, delta_n=0.0)
+    assert eph.e[0] > 0.007
+    t = eph.t_oe[0] + np.array([-5000.0, -100.0, 2500.0, 7000.0])
+    h = 1.0
+    idx = np.zeros(len(t), int)
+    (p, E), (pp, _), (pm, _) = (satellite_position(eph, idx, t + d) for d in (0.0, h, -h))
+    v = (pp - pm) / ((t + h) - (t - h))[
+        :, None
+    ]  # ECEF velocity; r.(omega x r) = 0, so r.v is the inertial one too
+    rel = satellite_clock(eph, idx, t, E, 0.0) - (eph.af0[0] + eph.af1[0] * (t - eph.toc[0]))
+    np.testing.assert_allclose(rel, -2.0 * np.sum(p * v, axis=1) / C_LIGHT**2, rtol=1e-6, atol=0)
+    assert np.max(np.abs(rel)) * C_LIGHT > 4.0  # metres: the term matters
+    w = np.array([0.0, 0.0, OMEGA_E_GPS - eph.omega_dot[0]])
+    v_inertial = v + np.cross(w, p)  # the orbit plane turns at omega_dot - Omega_E in ECEF
+    r = np.linalg.norm(p, axis=1)
+    a = eph.sqrt_a[0] ** 2
+    np.testing.assert_allclose(np.sum(v_inertial**2, axis=1), MU_GPS * (2 / r - 1 / a), rtol=1e-8)
+
+
+def test_transmit_time_solves_the_pseudorange_equation(rinex):
+    obs, _, eph = rinex
+    k = 40
+    p1 = obs.obs["C1"][k]
+    have = np.isfinite(p1)
+    sat = transmit_states(eph, obs.prn()[have], obs.t[k], p1[have])
+    assert sat.valid.all()
+    # t_tx = t_rx - P / c - dt_sv(t_tx), dt_sv with the L1 group delay
+    _, E = satellite_position(eph, eph.select(obs.prn()[have], sat.t_tx), sat.t_tx)
+    again = satellite_clock(eph, eph.select(obs.prn()[have], sat.t_tx), sat.t_tx, E, 1.0)
+    np.testing.assert_allclose(sat.t_tx, obs.t[k] - p1[have] / C_LIGHT - again, atol=1e-12, rtol=0)
+    np.testing.assert_allclose(sat.clock, again, atol=1e-15)
+    rx = obs.approx_xyz
+    rot = earth_rotated(sat.xyz, rx)
+    tau = np.linalg.norm(sat.xyz - rx, axis=1) / C_LIGHT
+    np.testing.assert_allclose(np.linalg.norm(rot[:, :2], axis=1), np.linalg.norm(sat.xyz[:, :2], axis=1))
+    angle = np.arctan2(sat.xyz[:, 1], sat.xyz[:, 0]) - np.arctan2(rot[:, 1], rot[:, 0])
+    np.testing.assert_allclose(angle, OMEGA_E_GPS * tau, rtol=1e-9)
+    unknown = transmit_states(eph, [32], obs.t[k], [2.2e7])
+    assert not unknown.valid[0] and np.isnan(unknown.xyz).all()
+
+
+def test_atmosphere_models_textbook_values():
+    zhd, zwd = saastamoinen_zenith(np.deg2rad(45.0), 0.0)
+    assert zhd == pytest.approx(0.0022768 * 1013.25, rel=1e-12)  # 2.3070 m at sea level, 45 deg
+    assert 0.05 < zwd < 0.3
+    assert saastamoinen_zenith(np.deg2rad(45.0), 2000.0)[0] < 0.8 * zhd  # the pressure falls with height
+    assert tropo_mapping(np.pi / 2) == pytest.approx(1.0, abs=1e-6)
+    el = np.deg2rad([45.0, 30.0])
+    np.testing.assert_allclose(tropo_mapping(el), 1 / np.sin(el), rtol=0.01)  # flat-Earth slant at high E
+    assert troposphere(0.6, 0.0, np.deg2rad(5.0)) == pytest.approx(
+        10.0 * sum(saastamoinen_zenith(0.6, 0.0)), rel=0.05
+    )
+    alpha, beta = [1.118e-08, 1.49e-08, -5.96e-08, -5.96e-08], [88060.0, 16380.0, -196600.0, -131100.0]
+    f = 1.0 + 16.0 * (0.53 - 0.5) ** 3
+    night = klobuchar(0.6, 2.4, 0.0, np.pi / 2, 0.0 - 43200.0 * 2.4 / np.pi, alpha, beta)
+    assert night == pytest.approx(C_LIGHT * f * 5e-9, rel=1e-12)  # local midnight at the zenith: 5 ns
+    noon = klobuchar(0.6, 2.4, 0.0, np.pi / 2, 50400.0 - 43200.0 * 2.4 / np.pi, alpha, beta)
+    psi = 0.0137 / (0.5 + 0.11) - 0.022  # the pierce point's offset, northward at azimuth 0
+    phi_m = 0.6 / np.pi + psi + 0.064 * np.cos((2.4 / np.pi - 1.617) * np.pi)
+    amp = sum(a * phi_m**k for k, a in enumerate(alpha))
+    assert noon == pytest.approx(C_LIGHT * f * (5e-9 + amp), rel=1e-9)  # the peak at 14:00 local time
+    low = klobuchar(0.6, 2.4, 0.0, np.deg2rad(5.0), 50400.0 - 43200.0 * 2.4 / np.pi, alpha, beta)
+    assert 2.5 < low / noon < 3.2  # the slant factor at 5 deg
+
+
+def _run(rinex, **options):
+    obs, nav, eph = rinex
+    lat, lon, h = ecef_to_geodetic(obs.approx_xyz)
+    prn, err, x = obs.prn(), [], None
+    for k, t in enumerate(obs.t):
+        f = spp(t, prn, obs.obs["C1"][k], eph, p2=obs.obs["P2"][k], ion_alpha=nav.ion_alpha,
+                ion_beta=nav.ion_beta, x0=x, **options)  # fmt: skip
+        x = f.fix.x
+        err.append(ecef_to_enu(x[:3], lat, lon, h))
+    err = np.array(err)
+    return np.sqrt(np.mean(err[:, 0] ** 2 + err[:, 1] ** 2)), np.sqrt(np.mean(err[:, 2] ** 2)), f
+
+
+def test_spp_hour_of_0759_against_the_surveyed_position(rinex):
+    """Code-only SPP with broadcast orbits, Klobuchar and Saastamoinen, 10 deg mask, elevation weights:
+    measured horizontal 0.49 m, vertical 0.84 m, 3-D 0.97 m RMSE over the 120 epochs (a careful reference SPP
+    reaches 1.01 m 3-D here); without either atmosphere model the height is off by metres."""
+    horizontal, vertical, last = _run(rinex)
+    assert horizontal < 0.6 and vertical < 1.0 and np.hypot(horizontal, vertical) < 1.05
+    assert last.used.sum() >= 6 and np.all(np.rad2deg(last.elevation[last.used]) >= 10.0)
+    assert 1.0 < last.dop.pdop < 4.0 and abs(last.fix.x[3]) < C_LIGHT * 0.01
+    bare_h, bare_v, _ = _run(rinex, ionosphere="none", troposphere_model=False)
+    assert bare_v > 10.0 * vertical and bare_h > horizontal
