@@ -37,6 +37,7 @@ NAMES = [
     "sphere2500",
     "garage",
     "android2021",
+    "android2023",
     "rinex0759",
     "planetary3",
     "bunny",
@@ -56,6 +57,7 @@ FORMAT_OF = {
     "intel-graph": "graph",
     "sphere2500": "graph",
     "garage": "graph",
+    "android2023": "android-gnss",
 }
 
 

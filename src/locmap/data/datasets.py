@@ -18,6 +18,7 @@ from typing import NamedTuple
 from ..errors import SettingsError
 from .disk import is_recording_folder, jsonable, read_recording, recording_subfolders
 from .loaders.android import android_names, load_android
+from .loaders.android_gnss import android_gnss_names, load_android_gnss
 from .loaders.mrclam import is_mrclam_folder, load_mrclam, load_mrclam_robot
 from .loaders.plaza import load_plaza, plaza_runs
 from .loaders.victoria_park import is_victoria_park_folder, load_victoria_park
@@ -90,6 +91,9 @@ DATASETS: dict[str, Dataset] = {
         Dataset("sphere2500", "posegraph/sphere2500.g2o", "graph", "Sphere 3-D pose graph, 2500 poses"),
         Dataset("garage", "posegraph/parking-garage.g2o", "graph", "Parking garage 3-D pose graph"),
         Dataset("android2021", "gnss/android", "recording", "Smartphone Decimeter Challenge 2021 excerpt"),
+        Dataset(
+            "android2023", "gnss/android2023", "recording", "Smartphone Decimeter 2023 (device_gnss.csv)"
+        ),
         Dataset("rinex0759", "gnss/rinex", "gnss", "RINEX 2.10 observations + navigation, GEONET 0759, 1 h"),
         Dataset(
             "planetary3",
@@ -106,6 +110,7 @@ FORMATS = {
     "victoria-park": "Victoria Park folder (aa3_dr.mat, VictoriaParkSinSincronizar.mat)",
     "plaza": "Plaza folder (<RUN>_DR.txt, <RUN>_TD.txt, <RUN>_.mat)",
     "android": "Android GNSS folder (<NAME>_derived.csv, <NAME>_ground_truth.csv)",
+    "android-gnss": "Android GNSS folder (<PREFIX>device_gnss.csv, <PREFIX>ground_truth.csv)",
     "carmen": "CARMEN log (.log or .log.gz)",
     "mines": "MINES log (.dat, one scan per line)",
     "graph": "pose graph text (g2o, TORO or GTSAM)",
@@ -177,6 +182,8 @@ def detect_format(path) -> str:
             return "plaza"
         if android_names(path):
             return "android"
+        if android_gnss_names(path):
+            return "android-gnss"
         if recording_subfolders(path):
             return "recordings"
     else:
@@ -223,6 +230,8 @@ def load_recording(
         rec = load_victoria_park(path)
     elif fmt == "android":
         rec = load_android(path)
+    elif fmt == "android-gnss":
+        rec = load_android_gnss(path)
     elif fmt == "recording":
         rec = read_recording(path)
     elif fmt == "carmen":
