@@ -160,3 +160,35 @@ def test_spp_hour_of_0759_against_the_surveyed_position(rinex):
     assert 1.0 < last.dop.pdop < 4.0 and abs(last.fix.x[3]) < C_LIGHT * 0.01
     bare_h, bare_v, _ = _run(rinex, ionosphere="none", troposphere_model=False)
     assert bare_v > 10.0 * vertical and bare_h > horizontal
+
+
+def test_raim_removes_an_injected_30_m_fault(rinex):
+    """The error model's scale is taken from the first half hour's fault-free residuals (scale 0.28: the
+    model is conservative); on every 5th epoch of the second half a 30 m fault is put on each used satellite
+    in turn. Measured: removed in all 23 trials with 7 or more satellites; with 6 (two redundant) in 45 of 54,
+    the others detected but pinned on the wrong satellite; no fault-free epoch loses a satellite."""
+    obs, nav, eph = rinex
+    options = dict(ion_alpha=nav.ion_alpha, ion_beta=nav.ion_beta)
+    x, sse, dof = None, 0.0, 0
+    for k in range(60):
+        f = spp(obs.t[k], obs.prn(), obs.obs["C1"][k], eph, x0=x, **options)
+        x = f.fix.x
+        sse += np.sum((f.fix.residuals / f.sigma[f.used]) ** 2)
+        dof += f.used.sum() - 4
+    scale = np.sqrt(sse / dof)
+    assert 0.1 < scale < 0.5
+    removed, clean_exclusions = {6: [], 7: []}, 0
+    for k in range(60, 120, 5):
+        clean = spp(obs.t[k], obs.prn(), obs.obs["C1"][k], eph, x0=x, raim=True, sigma_scale=scale, **options)
+        clean_exclusions += clean.excluded.any()
+        x = clean.fix.x
+        for j in np.flatnonzero(clean.used):
+            p = obs.obs["C1"][k].copy()
+            p[j] += 30.0
+            f = spp(obs.t[k], obs.prn(), p, eph, x0=x, raim=True, sigma_scale=scale, **options)
+            removed[min(int(clean.used.sum()), 7)].append(bool(f.excluded[j]) and f.excluded.sum() == 1)
+    assert clean_exclusions == 0
+    assert len(removed[7]) >= 15 and np.mean(removed[7]) >= 0.95
+    assert len(removed[6]) >= 15 and np.mean(removed[6]) >= 0.75
+    unchecked = spp(obs.t[70], obs.prn(), obs.obs["C1"][70] + 30.0 * (obs.prn() == 20), eph, x0=x, **options)
+    assert not unchecked.excluded.any()

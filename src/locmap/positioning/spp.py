@@ -28,6 +28,7 @@ from .dop import DOP, dop
 from .ephemeris import C_LIGHT, GAMMA_L2, OMEGA_E_GPS, SECONDS_PER_WEEK, Ephemerides, transmit_states
 from .fix import Fix
 from .multilateration import multilaterate
+from .raim import raim_fix
 
 IONOSPHERE = ("klobuchar", "iono-free", "none")
 WEIGHTING = ("elevation", "equal")
@@ -39,12 +40,14 @@ _TROPO_ERROR = 0.3  # [m] at the zenith, RTKLIB's ERR_SAAS
 @dataclass(frozen=True)
 class SppFix:
     """One epoch's solution. ``fix.x`` = [x, y, z, c b] [m ECEF; m], ``fix`` as from ``multilaterate`` over
-    the ``used`` satellites. Per satellite ``(M,)``: ``used`` (ephemeris found, pseudorange present, above
-    the mask), ``elevation``, ``azimuth`` [rad], ``iono`` and ``tropo`` delays applied [m], ``sat_xyz``
-    ``(M, 3)`` [m ECEF at transmission], ``sat_clock`` [s], ``sigma`` [m]; ``dop`` of the used satellites."""
+    the ``used`` satellites. Per satellite ``(M,)``: ``used`` (ephemeris found, pseudorange present, above the
+    mask, not excluded), ``excluded`` (by RAIM), ``elevation``, ``azimuth`` [rad], ``iono`` and ``tropo``
+    delays applied [m], ``sat_xyz`` ``(M, 3)`` [m ECEF at transmission], ``sat_clock`` [s], ``sigma`` [m];
+    ``dop`` of the used satellites."""
 
     fix: Fix
     used: np.ndarray
+    excluded: np.ndarray
     elevation: np.ndarray
     azimuth: np.ndarray
     iono: np.ndarray
@@ -69,6 +72,9 @@ def spp(
     elevation_mask: float = np.deg2rad(10.0),
     weighting: str = "elevation",
     sigma: float = 0.3,
+    sigma_scale: float = 1.0,
+    raim: bool = False,
+    p_fa: float = 1e-3,
     x0=None,
 ) -> SppFix:
     """The SPP fix at receiver time ``t_rx`` [GPS s] from L1 code pseudoranges ``p1`` ``(M,)`` [m] of GPS
@@ -115,19 +121,27 @@ def spp(
             tropo = troposphere(lat, h, el) if troposphere_model else np.zeros(m)
             if ionosphere == "klobuchar":
                 iono = klobuchar(lat, lon, az, el, np.mod(t_rx, SECONDS_PER_WEEK), ion_alpha, ion_beta)
-            sig = _sigmas(
-                el, sigma * noise, eph.accuracy[np.maximum(eph.select(prn, t_rx), 0)], iono, weighting
-            )
+            ura = eph.accuracy[np.maximum(eph.select(prn, t_rx), 0)]
+            sig = sigma_scale * _sigmas(el, sigma * noise, ura, iono, weighting)
         if used.sum() < 4:
             raise GeometryError(f"SPP needs 4 satellites with ephemerides above the mask, got {used.sum()}")
         rho = rho0 - iono - tropo
-        fix = multilaterate(sat.xyz[used], rho[used], sig[used], x0=x, earth_rotation=True)
+        excluded = np.zeros(m, dtype=bool)
+        if raim and located:
+            checked = raim_fix(sat.xyz[used], rho[used], sig[used], p_fa=p_fa, x0=x)
+            fix = checked.fix
+            excluded[np.flatnonzero(used)[~checked.kept]] = True
+        else:
+            fix = multilaterate(sat.xyz[used], rho[used], sig[used], x0=x, earth_rotation=True)
         moved = np.linalg.norm(fix.x[:3] - x[:3])
         x = fix.x
         if located and moved < 1e-3:
             break
         located = True
-    return SppFix(fix, used, el, az, iono, tropo, sat.xyz, sat.clock, sig, dop(sat.xyz[used], x[:3]))
+    used = used & ~excluded
+    return SppFix(
+        fix, used, excluded, el, az, iono, tropo, sat.xyz, sat.clock, sig, dop(sat.xyz[used], x[:3])
+    )
 
 
 def earth_rotated(sat_xyz, receiver) -> np.ndarray:
