@@ -96,13 +96,14 @@ class Ephemerides:
 class SatelliteStates:
     """Satellites at their transmission times: ``t_tx`` ``(M,)`` [GPS s], ``xyz`` ``(M, 3)`` [m] in the ECEF
     frame of the transmission time, ``clock`` ``(M,)`` [s] the satellite clock offset including the
-    relativistic term and, per the signal, the group delay (GPS time = satellite time - clock), and ``valid``
-    ``(M,)`` whether an ephemeris was found (the other rows are NaN)."""
+    relativistic term and, per the signal, the group delay (GPS time = satellite time - clock), ``valid``
+    ``(M,)`` whether an ephemeris was found (the other rows are NaN), ``index`` ``(M,)`` which (-1: none)."""
 
     t_tx: np.ndarray
     xyz: np.ndarray
     clock: np.ndarray
     valid: np.ndarray
+    index: np.ndarray
 
 
 def satellite_position(eph: Ephemerides, index, t) -> tuple[np.ndarray, np.ndarray]:
@@ -182,4 +183,4 @@ def transmit_states(
     else:
         xyz, clock = np.zeros((len(prn), 3)), np.zeros(len(prn))
     xyz = np.where(valid[:, None], xyz, np.nan)
-    return SatelliteStates(np.where(valid, t_tx, np.nan), xyz, np.where(valid, clock, np.nan), valid)
+    return SatelliteStates(np.where(valid, t_tx, np.nan), xyz, np.where(valid, clock, np.nan), valid, idx)

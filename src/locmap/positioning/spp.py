@@ -6,8 +6,9 @@ corrected pseudoranges rho = P + c dt_sv - I - T: the satellites at transmission
 the L1/L2 combination P_IF = (gamma P1 - P2) / (gamma - 1), gamma = (f1 / f2)^2), the troposphere T from
 Saastamoinen with a mapping function (``locmap.positioning.atmosphere``). Elevations, and with them the
 corrections, the mask and the weights, depend on the receiver position: the solve is repeated from the
-previous fix until it moves less than a millimetre (the first pass, from the Earth's centre, uses all
-satellites uncorrected).
+previous fix until it moves less than 10 m, when the elevations change by under 5e-7 rad and the
+corrections by under a millimetre (the first pass, from the Earth's centre, uses all satellites
+uncorrected; from a previous epoch's fix one pass usually suffices).
 
 Weights follow RTKLIB's error model (T. Takasu, RTKLIB 2.4.2 manual, E.6): variance
 a^2 + b^2 / sin^2 E of the code (a = b = ``sigma``), plus the satellite's user range accuracy squared, plus
@@ -33,6 +34,7 @@ from .raim import raim_fix
 IONOSPHERE = ("klobuchar", "iono-free", "none")
 WEIGHTING = ("elevation", "equal")
 _MAX_PASSES = 8
+_SETTLED = 10.0  # [m] a fix this close to the one the corrections were computed at ends the passes
 _KLOBUCHAR_RESIDUAL = 0.5  # fraction of the broadcast model's delay taken as its error (1 sigma)
 _TROPO_ERROR = 0.3  # [m] at the zenith, RTKLIB's ERR_SAAS
 
@@ -121,7 +123,7 @@ def spp(
             tropo = troposphere(lat, h, el) if troposphere_model else np.zeros(m)
             if ionosphere == "klobuchar":
                 iono = klobuchar(lat, lon, az, el, np.mod(t_rx, SECONDS_PER_WEEK), ion_alpha, ion_beta)
-            ura = eph.accuracy[np.maximum(eph.select(prn, t_rx), 0)]
+            ura = eph.accuracy[np.maximum(sat.index, 0)]
             sig = sigma_scale * _sigmas(el, sigma * noise, ura, iono, weighting)
         if used.sum() < 4:
             raise GeometryError(f"SPP needs 4 satellites with ephemerides above the mask, got {used.sum()}")
@@ -135,7 +137,7 @@ def spp(
             fix = multilaterate(sat.xyz[used], rho[used], sig[used], x0=x, earth_rotation=True)
         moved = np.linalg.norm(fix.x[:3] - x[:3])
         x = fix.x
-        if located and moved < 1e-3:
+        if located and moved < _SETTLED:
             break
         located = True
     used = used & ~excluded
