@@ -131,3 +131,44 @@ def test_malformed_files_name_file_and_line(data, tmp_path):
     bad = _edited(NAV3, tmp_path / "h.rnx", 16, lambda s: "Q" + s[1:])
     with pytest.raises(FormatError, match=r"h\.rnx:16: expected a navigation record"):
         read_navigation(bad)
+
+
+def _rinex2_text(n_sat: int, types: list[str]) -> tuple[str, dict]:
+    """A RINEX 2.11 file written here to the spec: 10 types (the header's type list wraps after 9, each
+    satellite's record after 5 fields), 13 satellites (the epoch's list wraps after 12), a clock offset."""
+
+    def label(text, name):
+        return f"{text:<60}{name:<20}"
+
+    type_lines = [f"{len(types):6d}" + "".join(f"{t:>6s}" for t in types[:9])]
+    type_lines.append(" " * 6 + "".join(f"{t:>6s}" for t in types[9:]))
+    lines = [label("     2.11           OBSERVATION DATA    M (MIXED)", "RINEX VERSION / TYPE")]
+    lines += [label(t, "# / TYPES OF OBSERV") for t in type_lines]
+    lines += [label("", "END OF HEADER")]
+    sats = [f"G{k + 1:2d}" if k < 10 else f"R{k - 9:02d}" for k in range(n_sat)]
+    values = {}
+    head = " 23  9  7 18 59 58.0000000  0" + f"{n_sat:3d}" + "".join(sats[:12])
+    lines.append(f"{head:<68}{-0.000123456:12.9f}")
+    lines.append(" " * 32 + "".join(sats[12:]))
+    for k, s in enumerate(sats):
+        fields = []
+        for j, _ in enumerate(types):
+            v = 20000000.0 + 1000.0 * k + j + 0.125
+            values[(s.replace(" ", "0"), j)] = v
+            fields.append(f"{v:14.3f}{(k + j) % 2}{j % 10}")
+        for a in range(0, len(fields), 5):
+            lines.append("".join(fields[a : a + 5]))
+    return "\n".join(lines) + "\n", values
+
+
+def test_rinex2_wrapped_lists_and_records(tmp_path):
+    types = ["C1", "L1", "D1", "S1", "P1", "P2", "L2", "D2", "S2", "C5"]
+    text, values = _rinex2_text(13, types)
+    (tmp_path / "wrap.23o").write_text(text)
+    obs = read_observations(tmp_path / "wrap.23o")
+    assert obs.codes["G"] == tuple(types) == obs.codes["R"] and len(obs.satellites) == 13
+    assert obs.satellites[-3:] == ("R01", "R02", "R03") and obs.clock_offset[0] == -0.000123456
+    for (sat, j), v in values.items():
+        k = obs.satellites.index(sat)
+        assert obs.obs[types[j]][0, k] == v
+        assert obs.lli[types[j]][0, k] == (int(sat[1:]) - 1 + (10 if sat[0] == "R" else 0) + j) % 2
