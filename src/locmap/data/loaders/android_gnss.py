@@ -131,7 +131,7 @@ def load_android_gnss(folder, name: str | None = None) -> Recording:
         "satellites_per_epoch": [int(c) for c in counts],
         "units": {"pseudorange": "m", "sigma": "m", "sat_xyz": "m ECEF", "elevation": "rad", "cn0": "dB-Hz"},
     }
-    return Recording(name or folder.name, {"pseudoranges": stream}, None, None, truth, metadata)
+    return Recording(name.rstrip("_") or folder.name, {"pseudoranges": stream}, None, None, truth, metadata)
 
 
 def _truth(path: Path) -> tuple[Trajectory, tuple[float, float, float]]:
