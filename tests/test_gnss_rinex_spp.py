@@ -18,6 +18,7 @@ from locmap.positioning.ephemeris import (
     satellite_position,
     transmit_states,
 )
+from locmap.positioning.hatch import hatch_smooth
 from locmap.positioning.spp import earth_rotated, spp
 
 OBS = "gnss/rinex/07590920.05o"
@@ -192,3 +193,48 @@ def test_raim_removes_an_injected_30_m_fault(rinex):
     assert len(removed[6]) >= 15 and np.mean(removed[6]) >= 0.75
     unchecked = spp(obs.t[70], obs.prn(), obs.obs["C1"][70] + 30.0 * (obs.prn() == 20), eph, x0=x, **options)
     assert not unchecked.excluded.any()
+
+
+def test_hatch_filter_variance_closed_form_and_resets():
+    """White code noise sigma, exact carrier: the smoothed error has variance sigma^2 / n while n grows and
+    sigma^2 / (2 N - 1) at window N; a flagged slip, a gap and an unflagged 100 m jump each restart it."""
+    rng = np.random.default_rng(7)
+    n_epochs, n_sats, window, sigma, lam = 60, 4000, 10, 2.0, 0.19
+    t = np.arange(n_epochs)[:, None]
+    true = 2.2e7 + 800.0 * t + rng.uniform(-1e6, 1e6, n_sats)
+    phase = (true + rng.uniform(0, 50, n_sats)) / lam  # an arbitrary integer-ambiguity offset per satellite
+    code = true + sigma * rng.standard_normal(true.shape)
+    smooth, count = hatch_smooth(code, phase, lam, window=window)
+    err = smooth - true
+    for k in (0, 3, 8):
+        assert count[k, 0] == k + 1
+        assert np.var(err[k]) == pytest.approx(sigma**2 / (k + 1), rel=0.1)
+    steady = err[40:].ravel()
+    assert np.var(steady) == pytest.approx(sigma**2 / (2 * window - 1), rel=0.1)
+    slip = np.zeros(code.shape, dtype=bool)
+    slip[30, 0] = True
+    code[20, 1] = np.nan
+    code[25:, 2] += 100.0
+    phase[25:, 2] += 3.0  # the carrier jumps by 0.57 m, the code by 100 m: a slip no one flagged
+    _, count = hatch_smooth(code, phase, lam, window=window, slip=slip)
+    assert count[30, 0] == 1 and count[20, 1] == 0 and count[21, 1] == 1 and count[25, 2] == 1
+    assert count[30, 3] == window
+
+
+def test_hatch_smoothed_spp_on_0759(rinex):
+    """Smoothing C1 with L1 over 5 epochs (150 s), restarting at the file's loss-of-lock flags: measured
+    3-D RMSE 0.86 m against 0.97 m unsmoothed."""
+    obs, nav, eph = rinex
+    smooth, count = hatch_smooth(obs.obs["C1"], obs.obs["L1"], C_LIGHT / 1575.42e6, window=5,
+                                 slip=(obs.lli["L1"] & 1) > 0)  # fmt: skip
+    assert np.all(count[(obs.lli["L1"] & 1) > 0] <= 1)
+    raw_h, raw_v, _ = _run(rinex)
+    lat, lon, h = ecef_to_geodetic(obs.approx_xyz)
+    err, x = [], None
+    for k, t in enumerate(obs.t):
+        f = spp(t, obs.prn(), smooth[k], eph, ion_alpha=nav.ion_alpha, ion_beta=nav.ion_beta, x0=x)
+        x = f.fix.x
+        err.append(ecef_to_enu(x[:3], lat, lon, h))
+    err = np.array(err)
+    three_d = np.sqrt(np.mean(np.sum(err**2, axis=1)))
+    assert three_d < 0.95 * np.hypot(raw_h, raw_v)
