@@ -163,8 +163,9 @@ def transmit_states(
     [GPS s on the receiver's clock] with ``pseudorange`` ``(M,)`` [m].
 
     The pseudorange is c (t_rx - t_sv), so the transmission on the satellite's clock is t_sv = t_rx - P / c
-    whatever the receiver's clock error, and in GPS time t_tx = t_sv - dt_sv(t_tx), two fixed-point steps
-    (dt_sv changes by under 1e-11 s over the correction). The position is in the ECEF frame of t_tx; the
+    whatever the receiver's clock error, and in GPS time t_tx = t_sv - dt_sv(t_tx), one fixed-point step
+    t_tx = t_sv - dt_sv(t_sv) (over |dt_sv| < 1 ms the clock changes by under 1e-14 s, af1 and the
+    relativistic term's rate being below 1e-11). The position is in the ECEF frame of t_tx; the
     Earth's rotation during the signal's travel (Sagnac) is left to the solver, which knows the receiver.
     """
     prn = np.asarray(prn, dtype=np.int64)
@@ -175,9 +176,8 @@ def transmit_states(
     i = np.where(valid, idx, 0)
     t_tx = t_sv
     if len(eph.prn):
-        for _ in range(2):
-            _, E = satellite_position(eph, i, t_tx)
-            t_tx = t_sv - satellite_clock(eph, i, t_tx, E, group_delay)
+        _, E = satellite_position(eph, i, t_sv)
+        t_tx = t_sv - satellite_clock(eph, i, t_sv, E, group_delay)
         xyz, E = satellite_position(eph, i, t_tx)
         clock = satellite_clock(eph, i, t_tx, E, group_delay)
     else:
