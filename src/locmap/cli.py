@@ -1,7 +1,8 @@
 """The ``locmap`` command line: a thin layer over the library.
 
 A user's mistake (a bad option, a malformed file, an unknown name) prints one line on stderr and exits 2;
-an interrupted command exits 130. Results go to stdout (``--json`` prints JSON only).
+a run that failed (a diverging estimate, ``DivergenceError``) prints one line and exits 3; an interrupted
+command exits 130. Results go to stdout (``--json`` prints JSON only).
 """
 
 from __future__ import annotations
@@ -13,7 +14,7 @@ import time
 from pathlib import Path
 
 from . import __version__
-from .errors import LocmapError, SettingsError
+from .errors import DivergenceError, LocmapError, SettingsError
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -27,6 +28,9 @@ def main(argv: list[str] | None = None) -> int:
     except LocmapError as e:
         print(f"locmap: error: {e}", file=sys.stderr)
         return 2
+    except DivergenceError as e:
+        print(f"locmap: failed: {e}", file=sys.stderr)
+        return 3
     except FileNotFoundError as e:
         print(f"locmap: error: {e.filename or e}: no such file or directory", file=sys.stderr)
         return 2

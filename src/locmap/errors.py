@@ -1,7 +1,9 @@
-"""The exceptions a user of locmap can cause, and only those.
+"""The exceptions a user of locmap can cause, and the one for a run that failed.
 
 Every error a user can provoke (a malformed file, a wrong shape, an unknown option) is a ``LocmapError``;
-the CLI prints it on one line and exits with status 2. Anything else escaping locmap is a bug.
+the CLI prints it on one line and exits with status 2. A ``DivergenceError`` is not a user's mistake but a
+failed run (an estimate that became non-finite or a cost without bound): the CLI prints it on one line and
+exits with status 3, and leaves any existing output folder as it was. Anything else escaping locmap is a bug.
 """
 
 from __future__ import annotations
@@ -31,3 +33,9 @@ class SettingsError(LocmapError):
 
 class GeometryError(LocmapError):
     """The measurement geometry cannot support a solution (too few, collinear or coincident beacons)."""
+
+
+class DivergenceError(Exception):
+    """A run failed: the estimate diverged (a state or cost that is not finite, a cost that grows without
+    bound or falls below zero). Not a ``LocmapError``: the input was well formed, the estimation broke down.
+    The message says what diverged and where (the iteration)."""

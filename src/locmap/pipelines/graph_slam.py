@@ -30,9 +30,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..data.datasets import load_graph, resolve
+from ..data.datasets import resolve
 from ..data.formats.g2o import format_g2o
-from ..data.formats.posegraph import PoseGraph
+from ..data.formats.posegraph import PoseGraph, read_graph
 from ..data.recording import Recording
 from ..errors import SettingsError
 from ..geometry import se3
@@ -194,7 +194,7 @@ def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> R
         from .graph_slam_recording import run as run_recording
 
         return run_recording(rec, settings, rng, progress)
-    graph = load_graph(rec.metadata["graph"])
+    graph = read_graph(rec.metadata["graph"], information=settings["information"])
     problem, solution, solve_s = solve_graph(graph, settings)
     values = solution.values
     if graph.dim == 2:
@@ -233,6 +233,7 @@ def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> R
             "iterations": solution.iterations,
             "converged": solution.converged,
             "solve_s": solve_s,
+            "information_edges_changed": graph.information_changed,
             **extra,
         },
     )
@@ -310,6 +311,13 @@ PIPELINE = Pipeline(
         Setting("alpha", None, "", "recordings: unicycle input noise (null: ekf-slam's landmarks profile)"),
         Setting(
             "rel_tol", 1e-5, "", "stop when the chi-square falls by less than this fraction (GTSAM's default)"
+        ),
+        Setting(
+            "information",
+            "check",
+            "",
+            "files: check (refuse information matrices that are not PSD) or nearest-psd (clip their negative "
+            "eigenvalues; metrics count them in information_edges_changed)",
         ),
     ),
     run=run,

@@ -24,7 +24,8 @@ from __future__ import annotations
 import numpy as np
 
 from ...errors import FormatError
-from .posegraph import PoseGraph, group_rows, make_graph, overflow_quietly, parse_rows, read_lines, unique_ids
+from ._text import read_lines
+from .graph import PoseGraph, group_rows, make_graph, overflow_quietly, parse_rows, unique_ids
 
 _POSE_TAGS = ("VERTEX", "VERTEX2", "VERTEX_SE2")
 _EDGE_TAGS = ("EDGE", "EDGE2", "EDGE_SE2", "ODOMETRY")
@@ -37,13 +38,14 @@ _COUNTS = {
 }
 
 
-def read_gtsam(path) -> PoseGraph:
-    """Read a GTSAM text graph (plain or gzip)."""
-    return parse_gtsam(read_lines(path), path)
+def read_gtsam(path, information: str = "check") -> PoseGraph:
+    """Read a GTSAM text graph (plain or gzip); ``information`` as in ``locmap.data.formats.graph.make_graph``
+    (the information matrices of this format are diagonal with positive variances, so always PSD)."""
+    return parse_gtsam(read_lines(path), path, information)
 
 
 @overflow_quietly
-def parse_gtsam(lines: list[tuple[int, list[str]]], path) -> PoseGraph:
+def parse_gtsam(lines: list[tuple[int, list[str]]], path, information: str = "check") -> PoseGraph:
     """A PoseGraph from the ``(line number, tokens)`` lines of a GTSAM text graph (module docstring)."""
     g = group_rows(path, lines, _COUNTS, unknown="skip")
     vrows = sorted((r for t in _POSE_TAGS for r in g[t]), key=lambda r: r[0])
@@ -59,6 +61,8 @@ def parse_gtsam(lines: list[tuple[int, list[str]]], path) -> PoseGraph:
     mark_edge_ids, z, info = _bearing_range(path, lrows)
     return make_graph(
         path,
+        information,
+        ([n for n, _ in erows], [n for n, _ in lrows]),
         2,
         ids[:, 0],
         poses,

@@ -22,14 +22,14 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from ...errors import FormatError, InputError
-from .posegraph import (
+from ._text import read_lines
+from .graph import (
     PoseGraph,
-    format_rows,
+    format_tagged,
     group_rows,
     make_graph,
     overflow_quietly,
     parse_rows,
-    read_lines,
     symmetric_from_upper,
     unique_ids,
     upper_entries,
@@ -40,13 +40,13 @@ INFO2_ORDER = ((0, 0), (0, 1), (1, 1), (2, 2), (0, 2), (1, 2))
 _D = np.array([1.0, 1.0, 1.0, 2.0, 2.0, 2.0])
 
 
-def read_toro(path) -> PoseGraph:
-    """Read a TORO file (plain or gzip)."""
-    return parse_toro(read_lines(path), path)
+def read_toro(path, information: str = "check") -> PoseGraph:
+    """Read a TORO file (plain or gzip); ``information`` as in ``locmap.data.formats.graph.make_graph``."""
+    return parse_toro(read_lines(path), path, information)
 
 
 @overflow_quietly
-def parse_toro(lines: list[tuple[int, list[str]]], path) -> PoseGraph:
+def parse_toro(lines: list[tuple[int, list[str]]], path, information: str = "check") -> PoseGraph:
     """A PoseGraph from the ``(line number, tokens)`` lines of a TORO file (see the module docstring)."""
     g = group_rows(path, lines, _COUNTS)
     first3 = min((r[0][0] for t in ("VERTEX3", "EDGE3") if (r := g[t])), default=None)
@@ -59,15 +59,17 @@ def parse_toro(lines: list[tuple[int, list[str]]], path) -> PoseGraph:
         ids, poses = parse_rows(path, g["VERTEX2"], "VERTEX2", 1, 3)
         edge_ids, e = parse_rows(path, g["EDGE2"], "EDGE2", 2, 9)
         unique_ids(path, ids[:, 0], g["VERTEX2"], "vertex")
-        information = symmetric_from_upper(e[:, 3:], 3, INFO2_ORDER)
+        info = symmetric_from_upper(e[:, 3:], 3, INFO2_ORDER)
         return make_graph(
             path,
+            information,
+            ([n for n, _ in g["EDGE2"]], []),
             2,
             ids[:, 0],
             poses,
             edge_ids,
             e[:, :3],
-            information,
+            info,
             equivalences=equivalences,
             source="toro",
         )
@@ -76,15 +78,17 @@ def parse_toro(lines: list[tuple[int, list[str]]], path) -> PoseGraph:
     unique_ids(path, ids[:, 0], g["VERTEX3"], "vertex")
     poses = np.column_stack([v[:, :3], quaternions_from_rpy(v[:, 3:6])])
     measurements = np.column_stack([e[:, :3], quaternions_from_rpy(e[:, 3:6])])
-    information = symmetric_from_upper(e[:, 6:], 6) * _D[:, None] * _D[None, :]
+    info = symmetric_from_upper(e[:, 6:], 6) * _D[:, None] * _D[None, :]
     return make_graph(
         path,
+        information,
+        ([n for n, _ in g["EDGE3"]], []),
         3,
         ids[:, 0],
         poses,
         edge_ids,
         measurements,
-        information,
+        info,
         equivalences=equivalences,
         source="toro",
     )
@@ -97,15 +101,15 @@ def format_toro(graph: PoseGraph) -> str:
     if len(graph.fixed):
         raise InputError("TORO has no FIX element: a graph with fixed vertices cannot be written as TORO")
     if graph.dim == 2:
-        lines = format_rows("VERTEX2", graph.ids[:, None], graph.poses)
+        lines = format_tagged("VERTEX2", graph.ids[:, None], graph.poses)
         values = np.column_stack([graph.measurements, upper_entries(graph.information, INFO2_ORDER)])
-        lines += format_rows("EDGE2", graph.edge_ids, values)
+        lines += format_tagged("EDGE2", graph.edge_ids, values)
     else:
         poses = np.column_stack([graph.poses[:, :3], rpy_from_quaternions(graph.poses[:, 3:])])
-        lines = format_rows("VERTEX3", graph.ids[:, None], poses)
+        lines = format_tagged("VERTEX3", graph.ids[:, None], poses)
         info = graph.information / (_D[:, None] * _D[None, :])
         meas = np.column_stack([graph.measurements[:, :3], rpy_from_quaternions(graph.measurements[:, 3:])])
-        lines += format_rows("EDGE3", graph.edge_ids, np.column_stack([meas, upper_entries(info)]))
+        lines += format_tagged("EDGE3", graph.edge_ids, np.column_stack([meas, upper_entries(info)]))
     lines += [f"EQUIV {i} {j}" for i, j in graph.equivalences.tolist()]
     return "\n".join(lines) + "\n"
 

@@ -41,7 +41,7 @@ from pathlib import Path
 import numpy as np
 
 from ...errors import FormatError
-from ..formats.posegraph import check_tag, floats, ints, read_lines
+from ..formats._text import check_tag, floats, ints, read_lines
 from ..recording import Recording, Stream
 from ..trajectory import Trajectory
 

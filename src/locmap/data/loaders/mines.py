@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from ...errors import FormatError
-from ..formats.posegraph import floats, read_lines
+from ..formats._text import floats, read_lines
 from ..recording import Recording, Stream
 
 COLUMNS = 707

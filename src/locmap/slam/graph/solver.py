@@ -7,6 +7,13 @@ fixed poses (the gauge) are left out of the system. Levenberg-Marquardt damps wi
 (Marquardt's scaling) and adapts lambda by the gain ratio (Nielsen's rule); ``gn-lm`` runs undamped
 Gauss-Newton steps first and Levenberg-Marquardt from the cheapest of them. The cost is the chi-square sum
 sum rho(e^T Omega e) (GTSAM's ``error`` is half of it without a kernel).
+
+A solve that diverges raises ``DivergenceError`` (a failed run, not a user's mistake): a factor whose
+chi-square is negative or a Hessian with a negative diagonal entry (below -1e-9 |Omega|_F |e|^2, or -1e-9
+times the largest diagonal entry, past rounding: an information matrix is indefinite, so the cost is
+unbounded below and every "optimum" is garbage), a cost that is not finite at the start or at an
+accepted iterate, or an undamped Gauss-Newton run (``method="gn"``) whose cost climbs past ``_DIVERGED``
+times its cheapest iterate. Levenberg-Marquardt rejects a trial step of non-finite cost and damps more.
 """
 
 from __future__ import annotations
@@ -18,7 +25,7 @@ import cvxopt
 import numpy as np
 from cvxopt import cholmod
 
-from ...errors import InputError
+from ...errors import DivergenceError, InputError
 from .factors import POSE, Values, chi2
 from .kernels import Kernel
 from .linear import solve_factor
@@ -75,6 +82,7 @@ def optimize(
         raise InputError(f"max_iterations must be at least 1, got {max_iterations!r}")
     system = _System(factors, values, fixed)
     initial = system.linearize(values, kernel)[0]
+    _check_cost(initial, "at the initial values")
     iterations, history = 0, []
     if warm_kernel is not None:
         values, _, iterations, _, history = _run(
@@ -127,6 +135,13 @@ def _gauss_newton(system, values, cost, lin, kernel, max_iterations, rel_tol, *,
         if not strict and not new_cost < _DIVERGED * best[1]:  # diverging (or not finite): stop here
             history.append(best[1])
             break
+        if strict:
+            where = f"after Gauss-Newton iteration {iterations}"
+            _check_cost(new_cost, where)
+            if new_cost > _DIVERGED * best[1]:
+                raise DivergenceError(
+                    f"Gauss-Newton diverged: the cost grew from {best[1]:.6g} to {new_cost:.6g} {where}"
+                )
         converged = abs(cost - new_cost) <= rel_tol * max(cost, 1e-300)
         values, cost = new_values, new_cost
         if strict or cost < best[1]:
@@ -155,6 +170,7 @@ def _levenberg_marquardt(system, values, cost, lin, kernel, max_iterations, rel_
                 # the model's decrease -(2 g.dx + dx.H dx), with (H + lam D) dx = -g
                 predicted = lam * dx @ (diag * dx) - g @ dx
                 if new_cost < cost and predicted > 0:
+                    _check_cost(new_cost, f"after Levenberg-Marquardt iteration {iterations}")
                     rho = (cost - new_cost) / predicted
                     lam *= max(1.0 / 3.0, 1.0 - (2.0 * rho - 1.0) ** 3)
                     nu = 2.0
@@ -168,6 +184,12 @@ def _levenberg_marquardt(system, values, cost, lin, kernel, max_iterations, rel_
                 break
         history.append(cost)
     return values, cost, iterations, converged, history
+
+
+def _check_cost(cost: float, where: str) -> None:
+    """Raise DivergenceError unless ``cost`` is finite."""
+    if not np.isfinite(cost):
+        raise DivergenceError(f"the cost is not finite ({cost}) {where}: the solve diverged")
 
 
 @dataclass(frozen=True)
@@ -234,6 +256,7 @@ class _System:
 
     def __init__(self, factors, values: Values, fixed):
         self.factors = [f for f in factors if len(f.keys)]
+        self.information_norms = [np.linalg.norm(f.information, axis=(1, 2)) for f in self.factors]
         n_poses, n_points = len(values.poses), len(values.points)
         d = values.pose_dof
         fixed = np.asarray(fixed, dtype=np.int64).ravel()
@@ -283,9 +306,16 @@ class _System:
     def linearize(self, values: Values, kernel: Kernel | None):
         """The cost sum rho(e^T Omega e) at ``values`` and every factor's (e, Jacobians, chi-squares)."""
         total, lin = 0.0, []
-        for f in self.factors:
+        for f, norm in zip(self.factors, self.information_norms, strict=True):
             e, J = f.linearize(values)
             s = np.einsum("ni,nij,nj->n", e, f.information, e)
+            negative = s < -1e-9 * norm * np.einsum("ni,ni->n", e, e)
+            if np.any(negative):
+                k = int(np.argmax(negative))
+                raise DivergenceError(
+                    f"{type(f).__name__} factor {k} (keys {f.keys[k].tolist()}) has a negative chi-square "
+                    f"{s[k]:.6g}: its information matrix is indefinite, so the cost has no lower bound"
+                )
             total += float(np.sum(s if kernel is None else kernel.rho(s)))
             lin.append((e, J, s))
         return total, lin
@@ -302,6 +332,12 @@ class _System:
             grad.append((JtO @ e[:, :, None]).reshape(-1)[gkeep])
         H = np.bincount(self.inverse, weights=np.concatenate(data), minlength=self.n_entries)
         g = np.bincount(self.gidx, weights=np.concatenate(grad), minlength=self.n)
+        d = H[self.diag]
+        if np.any(d < -1e-9 * np.max(np.abs(d))):
+            raise DivergenceError(
+                f"the Hessian has a negative diagonal entry ({d.min():.6g}, column {int(np.argmin(d))}): an "
+                "information matrix is indefinite, so the cost has no lower bound"
+            )
         return H, g
 
     def factorize(self, H: np.ndarray):
