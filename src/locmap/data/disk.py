@@ -153,7 +153,8 @@ def read_recording(folder) -> Recording:
 def read_table(
     path, ncols: int | None = None, *, delimiter: str | None = None, skip_rows: int = 0, comments="#"
 ):
-    """The numbers of a text table as a float ``(N, ncols)`` array; a malformed line is a FormatError.
+    """The numbers of a text table as a float ``(N, ncols)`` array; a malformed line, or one holding NaN or
+    an infinity, is a FormatError naming it.
 
     ``delimiter`` None splits on whitespace; ``skip_rows`` leading lines (a header) are skipped, as are
     blank lines and, when ``comments`` is given, lines starting with it. Fast (numpy's C parser); the file
@@ -174,6 +175,7 @@ def read_table(
         return np.empty((0, ncols or 0))
     if ncols is not None and a.shape[1] != ncols:
         _raise_bad_line(path, ncols, delimiter, skip_rows, comments, f"expected {ncols} columns")
+    check_finite(path, a, "expected finite numbers, got NaN or an infinity", skip_rows, comments)
     return a
 
 

@@ -11,7 +11,8 @@ Subjects 1-5 are the robots, 6-20 the landmarks. A measurement's barcode is mapp
 ``metadata["skipped_barcodes"]`` ({barcode: count}). Every robot's times stay on the dataset's one clock, UNIX
 time [s], so the robots of one dataset share it.
 
-The files are read as published. In Dataset1 the surveyed positions of landmarks 11 and 17 look exchanged:
+The files are read as published; a NaN or an infinity in any of them is a FormatError naming the file and line
+(``locmap.data.disk.read_table``). In Dataset1 the surveyed positions of landmarks 11 and 17 look exchanged:
 EKF-SLAM, FastSLAM and graph SLAM on every robot place landmark 11 where 17 is surveyed and 17 where 11 is
 (6.0-6.5 m off; with the labels exchanged every landmark is within 0.5 m). The loader does not correct this,
 since which file holds the mistake cannot be told from the data; map-error figures on Dataset1 say so.
@@ -25,7 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from ...errors import FormatError, SettingsError
-from ..disk import check_finite, check_integers, check_times, read_table
+from ..disk import check_integers, check_times, read_table
 from ..recording import LandmarkMap, Recording, Stream
 from ..trajectory import Trajectory
 
@@ -118,7 +119,6 @@ def _load_robot(folder: Path, robot: int, barcodes: dict[int, int], landmarks: L
     if gt_path.is_file():
         gt = read_table(gt_path, 4)
         check_times(gt_path, gt[:, 0], 0, "#")
-        check_finite(gt_path, gt, "expected finite poses", 0, "#")
         groundtruth = Trajectory.from_planar(gt[:, 0], gt[:, 1:4])
     metadata = {
         "source": "UTIAS MR.CLAM",

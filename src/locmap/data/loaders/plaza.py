@@ -10,7 +10,8 @@ A Plaza folder holds one or more runs ``<RUN>`` (``Plaza1``, ``Plaza2``, ...), e
   ``metadata["ranges_reordered"]``.
 - ``<RUN>_.mat``: ``GT`` (time, x, y, theta) -> ground truth, ``TL`` (beacon id, x, y) -> the beacon map.
 
-All times are seconds of the run's one clock.
+All times are seconds of the run's one clock. A NaN or an infinity is a FormatError naming the file and the
+line (text files) or the variable and index (``.mat``).
 """
 
 from __future__ import annotations
@@ -19,13 +20,13 @@ import re
 from pathlib import Path
 
 import numpy as np
-import scipy.io
 
 from ...errors import FormatError, SettingsError
-from ..disk import check_finite, check_integers, check_times, read_table
+from ..disk import check_integers, check_times, read_table
 from ..recording import LandmarkMap, Recording, Stream
 from ..trajectory import Trajectory
 from ._choice import choose
+from .matfile import check_finite, load_mat
 
 _RUN_FILE = re.compile(r"(.+)_DR\.txt\Z")
 
@@ -44,7 +45,6 @@ def load_plaza(folder, run: str | None = None) -> Recording:
     td_path = folder / f"{run}_TD.txt"
     td = read_table(td_path, 4)
     check_integers(td_path, td[:, 1:3], "expected integer ids", 0, "#")
-    check_finite(td_path, td[:, 0], "times must be finite", 0, "#")
     reordered = int(np.sum(np.diff(td[:, 0]) < 0))
     td = td[np.argsort(td[:, 0], kind="stable")]
     gt, tl = _read_mat(folder / f"{run}_.mat")
@@ -80,17 +80,13 @@ def plaza_runs(folder) -> list[str]:
 
 def _read_mat(path: Path) -> tuple[np.ndarray, np.ndarray]:
     """``GT`` (N, 4) and ``TL`` (M, 3) of a run's .mat file, checked."""
-    try:
-        m = scipy.io.loadmat(path, variable_names=["GT", "TL"])
-    except (ValueError, TypeError, OSError, NotImplementedError) as e:
-        raise FormatError(path, None, f"not a readable MATLAB file: {e}") from None
+    m = load_mat(path, ("GT", "TL"))
     out = []
     for name, ncols in (("GT", 4), ("TL", 3)):
-        a = np.asarray(m.get(name, np.empty(0)))
+        a = np.asarray(m[name])
         if a.dtype.kind not in "iuf" or a.ndim != 2 or a.shape[1] != ncols:
             raise FormatError(path, None, f"variable {name} must be a numeric N x {ncols} matrix")
-        if not np.all(np.isfinite(a)):
-            raise FormatError(path, None, f"variable {name} holds NaN or infinite values")
+        check_finite(path, name, a)
         out.append(a.astype(float))
     gt, tl = out
     if np.any(np.diff(gt[:, 0]) < 0):

@@ -19,6 +19,9 @@ Files of a Victoria Park folder (MATLAB .mat, read with ``scipy.io.loadmat``):
   loses 564 of them beyond 10 m, starts 60% more landmarks and leaves four times as many tree readings
   ambiguous (``locmap.pipelines.ekf_slam.laser_offset``).
 
+A NaN or an infinity in any variable read is a FormatError naming the file, the variable and the (1-based)
+index, e.g. ``zt{5}(1, 2)``.
+
 One clock: the dead-reckoning and GPS times are milliseconds and the laser times seconds of the same clock
 (``VictoriaParkSinSincronizar.mat`` carries the dead-reckoning times again, in seconds, equal to ``time /
 1000``); the loader puts every stream in seconds on that clock.
@@ -30,10 +33,10 @@ import re
 from pathlib import Path
 
 import numpy as np
-import scipy.io
 
 from ...errors import FormatError, SettingsError
 from ..recording import Recording, Stream
+from .matfile import check_finite, load_mat
 
 DEAD_RECKONING = "aa3_dr.mat"
 GPS = "aa3_gpsx.mat"
@@ -48,13 +51,13 @@ def load_victoria_park(folder) -> Recording:
     for name in (DEAD_RECKONING, DETECTIONS):
         if not (folder / name).is_file():
             raise SettingsError(f"{folder}: not a Victoria Park folder (no {name})")
-    dr = _load_mat(folder / DEAD_RECKONING, ("time", "speed", "steering"))
+    dr = load_mat(folder / DEAD_RECKONING, ("time", "speed", "steering"))
     t = _column(folder / DEAD_RECKONING, dr, "time") / 1000.0
     speed = _column(folder / DEAD_RECKONING, dr, "speed", len(t))
     steering = _column(folder / DEAD_RECKONING, dr, "steering", len(t))
     streams = {"speed_steering": _stream(folder / DEAD_RECKONING, t, {"speed": speed, "steering": steering})}
     if (folder / GPS).is_file():
-        gps = _load_mat(folder / GPS, ("timeGps", "Lo_m", "La_m"))
+        gps = load_mat(folder / GPS, ("timeGps", "Lo_m", "La_m"))
         tg = _column(folder / GPS, gps, "timeGps") / 1000.0
         east = _column(folder / GPS, gps, "Lo_m", len(tg))
         north = _column(folder / GPS, gps, "La_m", len(tg))
@@ -82,7 +85,7 @@ def is_victoria_park_folder(path) -> bool:
 
 
 def _detections(path: Path) -> Stream:
-    m = _load_mat(path, ("TLsr", "zt"))
+    m = load_mat(path, ("TLsr", "zt"))
     t = _column(path, m, "TLsr")
     zt = np.asarray(m["zt"]).ravel()
     if zt.dtype != object or len(zt) != len(t):
@@ -92,6 +95,7 @@ def _detections(path: Path) -> Stream:
         z = np.asarray(z, dtype=float) if np.size(z) else np.empty((3, 0))
         if z.ndim != 2 or z.shape[0] != 3:
             raise FormatError(path, None, f"zt scan {i + 1} must be a 3 x K array, got shape {z.shape}")
+        check_finite(path, f"zt{{{i + 1}}}", z)
         scans.append(z)
     counts = np.array([z.shape[1] for z in scans], dtype=np.int64)
     rows = np.concatenate(scans, axis=1) if scans else np.empty((3, 0))
@@ -115,21 +119,11 @@ def _car_constants(path: Path) -> dict[str, float]:
     return out
 
 
-def _load_mat(path: Path, names: tuple[str, ...]) -> dict:
-    try:
-        m = scipy.io.loadmat(path, variable_names=list(names))
-    except (ValueError, TypeError, OSError, NotImplementedError) as e:
-        raise FormatError(path, None, f"not a readable MATLAB file: {e}") from None
-    missing = [n for n in names if n not in m]
-    if missing:
-        raise FormatError(path, None, f"missing variable(s) {', '.join(missing)}")
-    return m
-
-
 def _column(path: Path, m: dict, name: str, n: int | None = None) -> np.ndarray:
     a = np.asarray(m[name])
     if a.dtype.kind not in "iuf" or a.ndim != 2 or min(a.shape) > 1:
         raise FormatError(path, None, f"{name} must be a numeric vector, got {a.dtype} of shape {a.shape}")
+    check_finite(path, name, a)
     a = a.ravel().astype(float)
     if n is not None and len(a) != n:
         raise FormatError(path, None, f"{name} must have {n} entries, got {len(a)}")
@@ -137,6 +131,6 @@ def _column(path: Path, m: dict, name: str, n: int | None = None) -> np.ndarray:
 
 
 def _stream(path: Path, t: np.ndarray, fields: dict, ragged=None, offsets=None) -> Stream:
-    if not np.all(np.isfinite(t)) or np.any(np.diff(t) < 0):
-        raise FormatError(path, None, "times must be finite and non-decreasing")
+    if np.any(np.diff(t) < 0):  # finite: checked by _column
+        raise FormatError(path, None, "times must be non-decreasing")
     return Stream(t, fields, ragged or {}, offsets)
