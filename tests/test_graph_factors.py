@@ -14,12 +14,12 @@ from locmap.slam.graph.initialization import chordal, lago, spanning_tree
 from locmap.slam.graph.kernels import Kernel
 
 
-def _random_values(rng, dim, n=4, m=3):
+def _random_values(rng, dim, n=4, m=3, point_dim=2):
     if dim == 2:
         poses = np.column_stack([rng.normal(0, 3, (n, 2)), rng.uniform(-np.pi, np.pi, n)])
     else:
         poses = se3.exp(np.column_stack([rng.normal(0, 3, (n, 3)), rng.normal(0, 1, (n, 3))]))
-    return fx.Values(poses, rng.normal(0, 5, (m, 2)))
+    return fx.Values(poses, rng.normal(0, 5, (m, point_dim)))
 
 
 def _factor(kind, rng):
@@ -41,15 +41,18 @@ def _factor(kind, rng):
             rng.normal(0, 2, (n, 2)),
             np.tile(np.eye(2), (n, 1, 1)),
         )
+    if kind == "xyz3":
+        keys = np.array([[0, 1], [1, 2], [3, 0], [2, 2]])
+        return fx.PointInPose3D(keys, rng.normal(0, 2, (n, 3)), np.tile(np.eye(3), (n, 1, 1)))
     Z = se3.exp(np.column_stack([rng.normal(0, 1, (n, 3)), rng.normal(0, 0.5, (n, 3))]))
     return fx.Between3D(np.array([[0, 1], [1, 2], [3, 0], [2, 3]]), Z, np.tile(np.eye(6), (n, 1, 1)))
 
 
-@pytest.mark.parametrize("kind", ["between2", "prior2", "gps2", "br2", "xy2", "between3"])
+@pytest.mark.parametrize("kind", ["between2", "prior2", "gps2", "br2", "xy2", "between3", "xyz3"])
 def test_jacobians_match_central_differences(kind):
     rng = np.random.default_rng(7)
-    dim = 3 if kind == "between3" else 2
-    values = _random_values(rng, dim)
+    dim = 3 if kind.endswith("3") else 2
+    values = _random_values(rng, dim, point_dim=dim)
     f = _factor(kind, rng)
     _, J = f.linearize(values)
     d = values.pose_dof
@@ -66,7 +69,7 @@ def test_jacobians_match_central_differences(kind):
                     dl[var] = delta
                 return f.linearize(values.retract(dp, dl))[0][n]
 
-            size = d if kind_a == fx.POSE else 2
+            size = d if kind_a == fx.POSE else values.points.shape[1]
             num = numerical_jacobian(residual, np.zeros(size), eps=1e-6)
             np.testing.assert_allclose(J[a][n], num, atol=1e-6, rtol=1e-5)
 

@@ -101,7 +101,7 @@ def problem_from_graph(graph: PoseGraph, init: str = "auto") -> GraphProblem:
     if not have_file:
         poses = _anchor(poses, graph, pose_ids, root)
     factors = [between]
-    points = np.zeros((len(mark_ids), 2))
+    points = np.zeros((len(mark_ids), graph.dim))
     if len(graph.landmark_edge_ids):
         keys = np.column_stack(
             [
@@ -110,7 +110,8 @@ def problem_from_graph(graph: PoseGraph, init: str = "auto") -> GraphProblem:
             ]
         )
         z = graph.landmark_measurements
-        cls = fx.BearingRange2D if graph.landmark_kind == "bearing_range" else fx.PointInPose2D
+        kinds = {"bearing_range": fx.BearingRange2D, "xy": fx.PointInPose2D, "xyz": fx.PointInPose3D}
+        cls = kinds[graph.landmark_kind]
         factors.append(fx.batch(cls, keys, z, graph.landmark_information))
         xy = (
             np.stack([z[:, 1] * np.cos(z[:, 0]), z[:, 1] * np.sin(z[:, 0])], 1)
@@ -119,10 +120,13 @@ def problem_from_graph(graph: PoseGraph, init: str = "auto") -> GraphProblem:
         )
         _, first = np.unique(keys[:, 1], return_index=True)
         p = poses[keys[first, 0]]
-        c, s = np.cos(p[:, 2]), np.sin(p[:, 2])
-        points[keys[first, 1]] = p[:, :2] + np.stack(
-            [c * xy[first, 0] - s * xy[first, 1], s * xy[first, 0] + c * xy[first, 1]], 1
-        )
+        if graph.dim == 3:
+            points[keys[first, 1]] = np.einsum("nij,nj->ni", p[:, :3, :3], z[first]) + p[:, :3, 3]
+        else:
+            c, s = np.cos(p[:, 2]), np.sin(p[:, 2])
+            points[keys[first, 1]] = p[:, :2] + np.stack(
+                [c * xy[first, 0] - s * xy[first, 1], s * xy[first, 0] + c * xy[first, 1]], 1
+            )
         if init == "file" and len(graph.landmark_ids):
             points[np.searchsorted(mark_ids, graph.landmark_ids)] = graph.landmarks
     return GraphProblem(tuple(factors), fx.Values(poses, points), fixed, pose_ids, mark_ids)
@@ -157,7 +161,7 @@ def optimized_graph(graph: PoseGraph, problem: GraphProblem, values: fx.Values) 
         landmark_edge_ids=graph.landmark_edge_ids,
         landmark_measurements=z,
         landmark_information=info,
-        landmark_kind="xy",
+        landmark_kind="xy" if graph.dim == 2 else "xyz",
         source="",
     )
 
@@ -204,7 +208,7 @@ def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> R
         mean, labels = np.column_stack([xyz, q]), ("x", "y", "z", "qw", "qx", "qy", "qz")
     files = {"optimized.g2o": format_g2o(optimized_graph(graph, problem, values)).encode("ascii")}
     extra = {}
-    if len(problem.landmark_ids):
+    if len(problem.landmark_ids) and graph.dim == 2:  # landmarks.csv holds planar landmarks
         start = time.perf_counter()
         cov = marginals(
             problem.factors,

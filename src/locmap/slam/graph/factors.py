@@ -1,11 +1,11 @@
 """Factors of a pose(-landmark) graph, vectorized over all factors of one kind, with analytic Jacobians.
 
 Variables live in ``Values``: planar poses ``[x, y, theta]`` (N, 3), or 3-D poses T_world_vertex (N, 4, 4),
-and planar points (L, 2) [m]. A factor batch holds ``keys`` (E, k) indices into those arrays, a measurement
-and the information ``Omega`` (E, r, r) of its error e; its cost is the chi-square e^T Omega e (GTSAM reports
-half of it). ``linearize`` returns e (E, r) and one Jacobian (E, r, d) per key, d the dimension of the
-variable's tangent: planar poses are perturbed additively (theta wrapped), 3-D poses on the right,
-T exp([rho, phi]) to first order (R exp(hat(phi)), t + R rho), points additively.
+and points (L, 2) planar or (L, 3) in 3-D [m]. A factor batch holds ``keys`` (E, k) indices into those arrays,
+a measurement and the information ``Omega`` (E, r, r) of its error e; its cost is the chi-square e^T Omega e
+(GTSAM reports half of it). ``linearize`` returns e (E, r) and one Jacobian (E, r, d) per key, d the dimension
+of the variable's tangent: planar poses are perturbed additively (theta wrapped), 3-D poses on the right, T
+exp([rho, phi]) to first order (R exp(hat(phi)), t + R rho), points additively.
 """
 
 from __future__ import annotations
@@ -23,7 +23,7 @@ POSE, POINT = "pose", "point"
 
 @dataclass(frozen=True)
 class Values:
-    """The variables of a graph: ``poses`` (N, 3) planar or (N, 4, 4) 3-D, ``points`` (L, 2) [m]."""
+    """The variables of a graph: ``poses`` (N, 3) planar or (N, 4, 4) 3-D, ``points`` (L, 2|3) [m]."""
 
     poses: np.ndarray
     points: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
@@ -37,7 +37,7 @@ class Values:
         return 3 if self.dim == 2 else 6
 
     def retract(self, delta_poses: np.ndarray, delta_points: np.ndarray) -> Values:
-        """The values moved by tangent steps (N, 3|6) and (L, 2), as the module docstring defines."""
+        """The values moved by tangent steps (N, 3|6) and (L, 2|3), as the module docstring defines."""
         if self.dim == 2:
             poses = self.poses + delta_poses
             poses[:, 2] = wrap(poses[:, 2])
@@ -224,6 +224,27 @@ class Between3D:
         ad[:, 3:, 3:] = RAT
         Ji = -Jj @ ad
         return e, (Ji, Jj)
+
+
+@dataclass(frozen=True)
+class PointInPose3D:
+    """A 3-D point l seen in 3-D pose i's frame [m] (g2o EDGE_SE3_TRACKXYZ): e = R_i^T (l - t_i) - z. With
+    q = R_i^T (l - t_i) and the right perturbation (R exp(hat(phi)), t + R rho), e moves by -rho + hat(q) phi
+    (de/d[rho, phi] = [-I, hat(q)]) and by R_i^T dl."""
+
+    keys: np.ndarray
+    measurement: np.ndarray
+    information: np.ndarray
+    kinds = (POSE, POINT)
+
+    def linearize(self, values: Values):
+        T, pt = values.poses[self.keys[:, 0]], values.points[self.keys[:, 1]]
+        RT = np.swapaxes(T[:, :3, :3], 1, 2)
+        q = np.einsum("nij,nj->ni", RT, pt - T[:, :3, 3])
+        Jp = np.zeros((len(q), 3, 6))
+        Jp[:, :, :3] = -np.eye(3)
+        Jp[:, :, 3:] = so3.hat(q)
+        return q - self.measurement, (Jp, RT)
 
 
 def _right_jacobian_inverse(phi: np.ndarray) -> np.ndarray:

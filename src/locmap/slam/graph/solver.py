@@ -197,7 +197,7 @@ class Marginals:
     """Marginal covariances at a solution, H^-1's diagonal blocks (the cost being the chi-square, H is the
     Hessian of the negative log-likelihood): ``poses`` (k, d, d) in the poses' tangent (``factors``
     module: world-frame [x, y, theta] in 2-D, body-frame [rho, phi] in 3-D) [m^2, m rad, rad^2], zero for a
-    fixed pose; ``points`` (m, 2, 2) [m^2]."""
+    fixed pose; ``points`` (m, 2, 2) or (m, 3, 3) [m^2]."""
 
     poses: np.ndarray
     points: np.ndarray
@@ -224,8 +224,9 @@ def marginals(
         raise InputError(f"point indices must lie in [0, {len(values.points)}), got {points.tolist()}")
     d = system.d
     free = system.free[poses]
-    starts = np.concatenate([system.pose_col[poses[free]], system.n_pose_cols + 2 * points])
-    sizes = np.concatenate([np.full(int(free.sum()), d), np.full(len(points), 2)])
+    p = system.point_dof
+    starts = np.concatenate([system.pose_col[poses[free]], system.n_pose_cols + p * points])
+    sizes = np.concatenate([np.full(int(free.sum()), d), np.full(len(points), p)])
     cols = np.concatenate([s + np.arange(k) for s, k in zip(starts, sizes, strict=True)]).astype(np.int64)
     F = system.factorize(system.normal_equations(system.linearize(values, kernel)[1], kernel)[0])
     if F is None:
@@ -236,7 +237,7 @@ def marginals(
     nf, m, k = int(free.sum()), len(points), int(free.sum()) * d
     pose_cov = np.zeros((len(poses), d, d))
     pose_cov[free] = X[:k, :k].reshape(nf, d, nf, d)[np.arange(nf), :, np.arange(nf), :]
-    point_cov = X[k:, k:].reshape(m, 2, m, 2)[np.arange(m), :, np.arange(m), :]
+    point_cov = X[k:, k:].reshape(m, p, m, p)[np.arange(m), :, np.arange(m), :]
     return Marginals(pose_cov, point_cov)
 
 
@@ -267,8 +268,9 @@ class _System:
         pose_col = np.full(n_poses, -1, dtype=np.int64)
         pose_col[free] = np.arange(int(free.sum())) * d
         self.n_pose_cols = int(free.sum()) * d
-        point_col = self.n_pose_cols + np.arange(n_points, dtype=np.int64) * 2
-        self.n = self.n_pose_cols + 2 * n_points
+        self.point_dof = k = values.points.shape[1]
+        point_col = self.n_pose_cols + np.arange(n_points, dtype=np.int64) * k
+        self.n = self.n_pose_cols + k * n_points
         self.pose_col, self.d, self.free = pose_col, d, free
         for f in self.factors:
             for a, kind in enumerate(f.kinds):
@@ -284,7 +286,7 @@ class _System:
             cols = []
             for a, kind in enumerate(f.kinds):
                 start = (pose_col if kind == POSE else point_col)[f.keys[:, a], None]
-                cols.append(np.where(start >= 0, start + np.arange(d if kind == POSE else 2), -1))
+                cols.append(np.where(start >= 0, start + np.arange(d if kind == POSE else k), -1))
             idx = np.concatenate(cols, axis=1)
             rr, cc = idx[:, :, None], idx[:, None, :]
             keep = ((rr >= cc) & (cc >= 0)).ravel()
@@ -354,4 +356,4 @@ class _System:
     def retract(self, values: Values, dx: np.ndarray) -> Values:
         dp = np.zeros((len(values.poses), self.d))
         dp[self.free] = dx[: self.n_pose_cols].reshape(-1, self.d)
-        return values.retract(dp, dx[self.n_pose_cols :].reshape(-1, 2))
+        return values.retract(dp, dx[self.n_pose_cols :].reshape(-1, self.point_dof))
