@@ -36,6 +36,9 @@ class GeometryError(LocmapError):
 
 
 class DivergenceError(Exception):
-    """A run failed: the estimate diverged (a state or cost that is not finite, a cost that grows without
-    bound or falls below zero). Not a ``LocmapError``: the input was well formed, the estimation broke down.
-    The message says what diverged and where (the iteration)."""
+    """A run that failed: a solve or filter diverged (a non-finite state or cost, a cost growing without bound
+    or falling below zero, as an indefinite information matrix makes it).
+
+    Not a user's mistake and not a bug in the input: the CLI prints it on one line and exits with status 3,
+    leaving an existing output folder as it was. The message says what diverged and where.
+    """
