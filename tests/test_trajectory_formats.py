@@ -9,11 +9,10 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from conftest import reference
-from locmap.data.formats import _text
 from locmap.data.formats.kitti import read_kitti, write_kitti
 from locmap.data.formats.tum import read_tum, write_tum
 from locmap.data.trajectory import Trajectory
-from locmap.errors import FormatError
+from locmap.errors import FormatError, SettingsError
 
 
 @pytest.fixture
@@ -114,5 +113,5 @@ def test_writing_is_atomic(tmp_path, traj, monkeypatch):
         write_tum(path, traj[:3])
     assert path.read_text() == before and os.listdir(tmp_path) == ["est.txt"]
     monkeypatch.undo()
-    with pytest.raises(FormatError, match="cannot write"):
-        _text.write_atomic(tmp_path / "no" / "such" / "dir.txt", "x")
+    with pytest.raises(SettingsError, match="cannot write"):
+        write_tum(tmp_path / "no" / "such" / "dir.txt", traj)

@@ -1,5 +1,5 @@
 """Text files: reading lines and numbers with file:line errors (every text reader and loader of locmap uses
-these), and atomic writing.
+these), and formatting numbers to read back exactly. Files are written through ``locmap.atomic.write_text``.
 
 Every number read through here is checked finite: a NaN or an infinity in a file is a FormatError naming the
 file and the line (``read_rows``, ``floats``).
@@ -8,9 +8,7 @@ file and the line (``read_rows``, ``floats``).
 from __future__ import annotations
 
 import gzip
-import os
 import re
-import tempfile
 import zlib
 from pathlib import Path
 
@@ -55,27 +53,6 @@ def read_rows(path, ncols: int, layout: str) -> tuple[np.ndarray, np.ndarray]:
             path, int(lines[~finite][0]), f"non-finite value; expected {ncols} numbers ({layout})"
         )
     return values, lines
-
-
-def write_atomic(path, text: str) -> None:
-    """Write ``text`` to ``path`` through a temporary file in the same directory and ``os.replace``.
-
-    A failure leaves any previous file at ``path`` as it was.
-    """
-    path = Path(path)
-    try:
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    except OSError as e:
-        raise FormatError(path, None, f"cannot write the file ({e})") from None
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            f.write(text)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        os.unlink(tmp)
-        raise
 
 
 def format_rows(values: np.ndarray) -> str:

@@ -10,9 +10,10 @@ import os
 import numpy as np
 
 from ..._checks import as_vector
+from ...atomic import write_text
 from ...errors import FormatError, InputError
 from ..trajectory import Trajectory, rotation_defect
-from ._text import format_rows, read_rows, write_atomic
+from ._text import format_rows, read_rows
 
 LAYOUT = "r11 r12 r13 tx r21 r22 r23 ty r31 r32 r33 tz"
 ROTATION_TOL = 1e-3
@@ -38,9 +39,9 @@ def read_kitti(path, times=None) -> Trajectory:
 
 def write_kitti(path, traj: Trajectory, times_path=None) -> None:
     """Write ``traj``'s poses as a KITTI file, and its times to ``times_path`` if given; both atomically."""
-    write_atomic(path, format_rows(traj.matrices[:, :3, :].reshape(-1, 12)))
+    write_text(path, format_rows(traj.matrices[:, :3, :].reshape(-1, 12)))
     if times_path is not None:
-        write_atomic(times_path, format_rows(traj.t[:, None]))
+        write_text(times_path, format_rows(traj.t[:, None]))
 
 
 def _times(times, n: int, path) -> np.ndarray:

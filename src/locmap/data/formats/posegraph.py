@@ -7,9 +7,10 @@ helpers the formats share live in ``graph``, the formats in ``g2o``, ``toro`` an
 
 from __future__ import annotations
 
+from ...atomic import write_text
 from ...errors import FormatError, InputError
 from . import g2o, gtsam_text, toro
-from ._text import read_lines, write_atomic
+from ._text import read_lines
 from .graph import LANDMARK_KINDS, PoseGraph
 
 __all__ = ["FORMATS", "LANDMARK_KINDS", "WRITABLE", "PoseGraph", "detect_format", "read_graph", "write_graph"]
@@ -53,7 +54,7 @@ def write_graph(path, graph: PoseGraph, fmt: str = "g2o") -> None:
     writers = {"g2o": g2o.format_g2o, "toro": toro.format_toro}
     if fmt not in writers:
         raise InputError(f"fmt must be one of {WRITABLE} for writing, got {fmt!r}")
-    write_atomic(path, writers[fmt](graph))
+    write_text(path, writers[fmt](graph))
 
 
 def detect_format(lines: list[tuple[int, list[str]]], path) -> str:

@@ -8,9 +8,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from ...atomic import write_text
 from ...errors import FormatError
 from ..trajectory import Trajectory
-from ._text import format_rows, read_rows, write_atomic
+from ._text import format_rows, read_rows
 
 LAYOUT = "t tx ty tz qx qy qz qw"
 QUAT_NORM_TOL = 1e-2
@@ -35,7 +36,7 @@ def read_tum(path) -> Trajectory:
 
 def write_tum(path, traj: Trajectory) -> None:
     """Write ``traj`` as a TUM file, atomically (a temporary file in the same directory, then a rename)."""
-    write_atomic(path, format_tum(traj))
+    write_text(path, format_tum(traj))
 
 
 def format_tum(traj: Trajectory) -> str:
