@@ -30,9 +30,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..data.datasets import load_graph, resolve
+from ..data.datasets import resolve
 from ..data.formats.g2o import format_g2o
-from ..data.formats.posegraph import PoseGraph
+from ..data.formats.posegraph import PoseGraph, read_graph
 from ..data.recording import LandmarkMap, Recording
 from ..errors import SettingsError
 from ..geometry import se3
@@ -101,7 +101,7 @@ def problem_from_graph(graph: PoseGraph, init: str = "auto") -> GraphProblem:
     if not have_file:
         poses = _anchor(poses, graph, pose_ids, root)
     factors = [between]
-    points = np.zeros((len(mark_ids), 2))
+    points = np.zeros((len(mark_ids), graph.dim))
     if len(graph.landmark_edge_ids):
         keys = np.column_stack(
             [
@@ -110,7 +110,8 @@ def problem_from_graph(graph: PoseGraph, init: str = "auto") -> GraphProblem:
             ]
         )
         z = graph.landmark_measurements
-        cls = fx.BearingRange2D if graph.landmark_kind == "bearing_range" else fx.PointInPose2D
+        kinds = {"bearing_range": fx.BearingRange2D, "xy": fx.PointInPose2D, "xyz": fx.PointInPose3D}
+        cls = kinds[graph.landmark_kind]
         factors.append(fx.batch(cls, keys, z, graph.landmark_information))
         xy = (
             np.stack([z[:, 1] * np.cos(z[:, 0]), z[:, 1] * np.sin(z[:, 0])], 1)
@@ -119,10 +120,13 @@ def problem_from_graph(graph: PoseGraph, init: str = "auto") -> GraphProblem:
         )
         _, first = np.unique(keys[:, 1], return_index=True)
         p = poses[keys[first, 0]]
-        c, s = np.cos(p[:, 2]), np.sin(p[:, 2])
-        points[keys[first, 1]] = p[:, :2] + np.stack(
-            [c * xy[first, 0] - s * xy[first, 1], s * xy[first, 0] + c * xy[first, 1]], 1
-        )
+        if graph.dim == 3:
+            points[keys[first, 1]] = np.einsum("nij,nj->ni", p[:, :3, :3], z[first]) + p[:, :3, 3]
+        else:
+            c, s = np.cos(p[:, 2]), np.sin(p[:, 2])
+            points[keys[first, 1]] = p[:, :2] + np.stack(
+                [c * xy[first, 0] - s * xy[first, 1], s * xy[first, 0] + c * xy[first, 1]], 1
+            )
         if init == "file" and len(graph.landmark_ids):
             points[np.searchsorted(mark_ids, graph.landmark_ids)] = graph.landmarks
     return GraphProblem(tuple(factors), fx.Values(poses, points), fixed, pose_ids, mark_ids)
@@ -157,7 +161,7 @@ def optimized_graph(graph: PoseGraph, problem: GraphProblem, values: fx.Values) 
         landmark_edge_ids=graph.landmark_edge_ids,
         landmark_measurements=z,
         landmark_information=info,
-        landmark_kind="xy",
+        landmark_kind="xy" if graph.dim == 2 else "xyz",
         source="",
     )
 
@@ -194,7 +198,7 @@ def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> R
         from .graph_slam_recording import run as run_recording
 
         return run_recording(rec, settings, rng, progress)
-    graph = load_graph(rec.metadata["graph"])
+    graph = read_graph(rec.metadata["graph"], information=settings["information"])
     problem, solution, solve_s = solve_graph(graph, settings)
     values = solution.values
     if graph.dim == 2:
@@ -204,7 +208,8 @@ def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> R
         mean, labels, kind = np.column_stack([xyz, q]), ("x", "y", "z", "qw", "qx", "qy", "qz"), "pose3"
     d = 3 if graph.dim == 2 else 6
     files = {"optimized.g2o": format_g2o(optimized_graph(graph, problem, values)).encode("ascii")}
-    extra, landmarks = {"solve_s": solve_s}, None
+    extra = {"solve_s": solve_s, "information_edges_changed": graph.information_changed}
+    landmarks = None
     if len(problem.landmark_ids):
         start = time.perf_counter()
         cov = marginals(
@@ -355,6 +360,13 @@ PIPELINE = Pipeline(
             "",
             "stop when the chi-square falls by less than this fraction (GTSAM's default)",
             NON_NEGATIVE,
+        ),
+        Setting(
+            "information",
+            "check",
+            "",
+            "files: check (refuse information matrices that are not PSD) or nearest-psd (clip their negative "
+            "eigenvalues; metrics count them in information_edges_changed)",
         ),
     ),
     run=run,
