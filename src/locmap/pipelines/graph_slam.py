@@ -367,6 +367,7 @@ PIPELINE = Pipeline(
             "",
             "files: check (refuse information matrices that are not PSD) or nearest-psd (clip their negative "
             "eigenvalues; metrics count them in information_edges_changed)",
+            Choice("check", "nearest-psd"),
         ),
     ),
     run=run,
