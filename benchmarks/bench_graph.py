@@ -19,7 +19,8 @@ from locmap.data.datasets import load_graph, load_recording, resolve
 from locmap.pipelines.base import Result
 from locmap.pipelines.defaults import SLAM_PROFILES
 from locmap.pipelines.ekf_slam import Motion
-from locmap.pipelines.graph_slam import PIPELINE, solve_graph
+from locmap.pipelines.graph_problem import solve_graph
+from locmap.pipelines.graph_slam import PIPELINE
 from locmap.pipelines.graph_slam_recording import _epochs
 from locmap.pipelines.runner import score_result
 from locmap.slam.graph.incremental import GraphBuilder, solve_window

@@ -30,7 +30,8 @@ import numpy as np
 from locmap.data.datasets import load_graph, load_recording, resolve
 from locmap.evaluation.scoring import score_landmarks
 from locmap.pipelines.ekf_slam import PIPELINE as EKF_SLAM
-from locmap.pipelines.graph_slam import PIPELINE, problem_from_graph, solve_graph
+from locmap.pipelines.graph_problem import problem_from_graph, solve_graph
+from locmap.pipelines.graph_slam import PIPELINE
 from locmap.pipelines.runner import score_result
 
 NAMES = ("m3500", "manhattan", "intel-graph", "sphere2500", "garage", "victoria-park-graph")

@@ -10,7 +10,8 @@ from conftest import reference
 from locmap.data.formats.posegraph import PoseGraph, read_graph, write_graph
 from locmap.errors import FormatError
 from locmap.geometry import se3
-from locmap.pipelines.graph_slam import PIPELINE, solve_graph
+from locmap.pipelines.graph_problem import solve_graph
+from locmap.pipelines.graph_slam import PIPELINE
 
 
 def _spd(rng, n, scale):

@@ -7,7 +7,8 @@ import pytest
 
 from conftest import reference
 from locmap.data.datasets import load_graph
-from locmap.pipelines.graph_slam import PIPELINE, problem_from_graph, solve_graph
+from locmap.pipelines.graph_problem import problem_from_graph, solve_graph
+from locmap.pipelines.graph_slam import PIPELINE
 from locmap.slam.graph import factors as fx
 from locmap.slam.graph.kernels import Kernel
 from locmap.slam.graph.solver import marginals, optimize, total_cost

@@ -9,7 +9,8 @@ import pytest
 
 from conftest import reference
 from locmap.data.datasets import load_graph
-from locmap.pipelines.graph_slam import PIPELINE, solve_graph
+from locmap.pipelines.graph_problem import solve_graph
+from locmap.pipelines.graph_slam import PIPELINE
 
 # GTSAM's LevenbergMarquardtOptimizer (default parameters, the first pose held by a 1e-6 prior) from the
 # file's guess ends at this error on gtsam_victoria_park.txt (GTSAM 4.3, 64 iterations); it takes 6-25 s, too

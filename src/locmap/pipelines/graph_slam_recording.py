@@ -46,7 +46,7 @@ from .ekf_slam import (
     ranged_readings,
     readings,
 )
-from .graph_slam import GraphProblem, _kernel, optimized_graph, solver_status
+from .graph_problem import GraphProblem, optimized_graph, settings_kernel, solver_status
 from .odometry import walk
 
 
@@ -62,7 +62,7 @@ def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> R
     s = _profile("landmarks", settings)
     motion = Motion(rec, s)
     R = np.diag([s["range_std"] ** 2, s["bearing_std"] ** 2])
-    kernel = _kernel(settings, "huber", 3.0)
+    kernel = settings_kernel(settings, "huber", 3.0)
     options = dict(method=settings["method"], kernel=kernel, rel_tol=settings["rel_tol"])
     window, every, kf_dt = (
         settings["window"],
@@ -191,7 +191,7 @@ def _run_detections(rec: Recording, settings: dict, progress) -> Result:
     builder.set_values(
         Values(np.array(init), np.array([final[i] for i in builder.landmark_ids]).reshape(-1, 2))
     )
-    kernel = _kernel(settings, "huber", 3.0)
+    kernel = settings_kernel(settings, "huber", 3.0)
     options = dict(method=settings["method"], kernel=kernel, rel_tol=settings["rel_tol"])
     solution, solve_s, (factors, values, ids, cov) = _solve(builder, settings, options)
     t_kf = np.array(builder.times)
