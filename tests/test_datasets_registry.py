@@ -56,6 +56,7 @@ FORMAT_OF = {
     "intel-graph": "graph",
     "sphere2500": "graph",
     "garage": "graph",
+    "planetary3": "planetary",
 }
 
 
@@ -166,7 +167,7 @@ def test_converted_folders_load_back(data, tmp_path):
     np.testing.assert_array_equal(r3["velocity"].t, robots[2]["velocity"].t)
 
 
-@pytest.mark.parametrize("name", ["rinex0759", "planetary3", "bunny"])
+@pytest.mark.parametrize("name", ["rinex0759", "bunny"])
 def test_later_loaders_are_not_available_yet(data, name):
     with pytest.raises(SettingsError, match="not available yet"):
         load_recording(name, data_dir=data)

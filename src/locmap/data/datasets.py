@@ -19,13 +19,14 @@ from ..errors import SettingsError
 from .disk import is_recording_folder, jsonable, read_recording, recording_subfolders
 from .loaders.android import android_names, load_android
 from .loaders.mrclam import is_mrclam_folder, load_mrclam, load_mrclam_robot
+from .loaders.planetary import is_planetary_folder, load_planetary
 from .loaders.plaza import load_plaza, plaza_runs
 from .loaders.victoria_park import is_victoria_park_folder, load_victoria_park
 from .paths import data_dirs
 from .recording import Recording
 
 KINDS = ("recording", "graph", "gnss", "imu", "pointcloud")
-LOADABLE_KINDS = ("recording", "graph")
+LOADABLE_KINDS = ("recording", "graph", "imu")
 
 
 @dataclass(frozen=True)
@@ -106,6 +107,7 @@ FORMATS = {
     "victoria-park": "Victoria Park folder (aa3_dr.mat, VictoriaParkSinSincronizar.mat)",
     "plaza": "Plaza folder (<RUN>_DR.txt, <RUN>_TD.txt, <RUN>_.mat)",
     "android": "Android GNSS folder (<NAME>_derived.csv, <NAME>_ground_truth.csv)",
+    "planetary": "Canadian Planetary rover folder (imu_planetary.mat, gps-latlong.txt)",
     "carmen": "CARMEN log (.log or .log.gz)",
     "mines": "MINES log (.dat, one scan per line)",
     "graph": "pose graph text (g2o, TORO or GTSAM)",
@@ -177,6 +179,8 @@ def detect_format(path) -> str:
             return "plaza"
         if android_names(path):
             return "android"
+        if is_planetary_folder(path):
+            return "planetary"
         if recording_subfolders(path):
             return "recordings"
     else:
@@ -223,6 +227,8 @@ def load_recording(
         rec = load_victoria_park(path)
     elif fmt == "android":
         rec = load_android(path)
+    elif fmt == "planetary":
+        rec = load_planetary(path)
     elif fmt == "recording":
         rec = read_recording(path)
     elif fmt == "carmen":
