@@ -10,7 +10,7 @@ from locmap.errors import InputError
 from locmap.geometry import so3, wgs84
 from locmap.inertial import ENU_TO_NED, NavFrame, NavState, normal_gravity, strapdown
 from locmap.inertial.alignment import so3_angle
-from locmap.inertial.mechanization import prefix_products
+from locmap.inertial.mechanization import prefix_products, rotations
 
 LAT, LON, H = np.radians(45.5), np.radians(-73.4), 25.0
 
@@ -47,6 +47,12 @@ def test_frame_conversions_round_trip_and_ned():
     assert not np.any(NavFrame(LAT, LON, H, earth_rate=False).omega_ie)
     with pytest.raises(InputError, match="lat"):
         NavFrame(2.0, 0.0, 0.0)
+
+
+def test_fast_rotations_equal_so3_exp_small_and_large():
+    rng = np.random.default_rng(2)
+    phi = np.concatenate([rng.normal(size=(20, 3)), 1e-6 * rng.normal(size=(5, 3)), np.zeros((1, 3))])
+    np.testing.assert_allclose(rotations(phi), so3.exp(phi), atol=1e-14)
 
 
 def test_prefix_products_equal_the_sequential_products():

@@ -43,13 +43,15 @@ def run_aided(
     nhc_std: float | None = None,
     nhc_rate: float = 10.0,
     R_body_vehicle=None,
+    nhc_rows=(1, 2),
     still=None,
     zupt_std: float = 0.02,
     smooth: bool = False,
 ) -> AidedRun:
     """Run ``filt`` (built with ``record=True``) over IMU samples ``t`` (N,), ``gyro``, ``accel`` (N, 3) and
     GNSS antenna fixes ``gnss_p`` (M, 3) [m ENU] at ``gnss_t`` (M,) with covariances ``gnss_cov`` (M, 3, 3)
-    or (3, 3). ``nhc_std`` [m/s] switches the non-holonomic constraint on; ``still`` (N,) bool the ZUPTs."""
+    or (3, 3). ``nhc_std`` [m/s] switches the non-holonomic constraint on, on the vehicle-frame velocity
+    components ``nhc_rows`` (1 lateral, 2 vertical); ``still`` (N,) bool the zero-velocity updates."""
     t = as_vector(t, "t")
     gyro = as_matrix(gyro, "gyro", (t.shape[0], 3))
     accel = as_matrix(accel, "accel", (t.shape[0], 3))
@@ -89,6 +91,6 @@ def run_aided(
                 filt.update_zupt(zupt_std)
                 n_zupt += 1
             elif nhc_std is not None:
-                filt.update_nhc(nhc_std, R_body_vehicle)
+                filt.update_nhc(nhc_std, R_body_vehicle, nhc_rows)
                 n_nhc += 1
     return AidedRun(filt.track(), filt.smooth() if smooth else None, gnss_t, nis, accepted, n_nhc, n_zupt)

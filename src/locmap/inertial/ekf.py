@@ -27,7 +27,7 @@ from ..estimation.gaussian import UpdateInfo
 from ..estimation.smoother import rts_smooth
 from ..geometry import so3
 from . import errorstate as es
-from .mechanization import NavState, strapdown
+from .mechanization import GRAVITY_HOLD, NavState, strapdown
 from .navframe import NavFrame
 
 
@@ -113,6 +113,7 @@ class GnssIns:
         self.bg = np.zeros(3) if bg is None else as_vector(bg, "bg", 3)
         self.P = as_covariance(P0, "P0", es.N_STATES)
         self.t = float(t0)
+        self._g, self._g_at = None, None  # gravity held while the vehicle stays within GRAVITY_HOLD
         self._log = {k: [] for k in ("t", "p", "v", "R", "ba", "bg", "d", "Pp", "Pf", "Phi")}
         if record:
             self._open_epoch(np.eye(es.N_STATES))
@@ -132,7 +133,9 @@ class GnssIns:
         dt = np.diff(np.concatenate([[self.t], t]))
         if np.any(dt <= 0):
             raise InputError(f"IMU stamps must increase past the filter time {self.t}")
-        block = strapdown(self.state, gyro - self.bg, accel - self.ba, dt, self.frame)
+        if self._g is None or np.max(np.abs(self.state.p - self._g_at)) > GRAVITY_HOLD:
+            self._g, self._g_at = self.frame.gravity(self.state.p), self.state.p.copy()
+        block = strapdown(self.state, gyro - self.bg, accel - self.ba, dt, self.frame, self._g)
         ends = _substep_ends(np.cumsum(dt), self.cov_step)
         w_ie, noise, Qc = self.frame.omega_ie, self.noise, self.noise.Qc
         start = 0
@@ -187,12 +190,14 @@ class GnssIns:
         h, H = es.velocity(self.state, _lever(lever), omega)
         return self.update(np.asarray(z, dtype=float) - h, H, R, gate)
 
-    def update_nhc(self, std: float, R_body_vehicle=None, gate: float | None = None) -> UpdateInfo:
-        """Non-holonomic constraint: lateral and vertical velocity 0 (+- ``std`` m/s) in the vehicle frame,
-        whose axes are R_body_vehicle's columns in the body frame (None: the body frame itself)."""
+    def update_nhc(
+        self, std: float, R_body_vehicle=None, rows=(1, 2), gate: float | None = None
+    ) -> UpdateInfo:
+        """Non-holonomic constraint: velocity components ``rows`` (1 lateral, 2 vertical) are 0 (+- ``std``
+        m/s) in the vehicle frame, whose axes are R_body_vehicle's columns in the body frame (None: body)."""
         R_bv = np.eye(3) if R_body_vehicle is None else as_matrix(R_body_vehicle, "R_body_vehicle", (3, 3))
-        h, H = es.body_velocity(self.state, R_bv)
-        return self.update(-h, H, std**2 * np.eye(2), gate)
+        h, H = es.body_velocity(self.state, R_bv, rows)
+        return self.update(-h, H, std**2 * np.eye(len(h)), gate)
 
     def update_zupt(self, std: float) -> UpdateInfo:
         """Zero-velocity update: v = 0 (+- ``std`` m/s) while the vehicle stands still."""

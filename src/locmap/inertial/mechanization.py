@@ -29,7 +29,6 @@ import numpy as np
 
 from .._checks import as_matrix, as_vector
 from ..errors import InputError
-from ..geometry import so3
 from .navframe import NavFrame
 
 GRAVITY_HOLD = 1.0  # [m] of motion in a block beyond which gravity is re-evaluated per sample
@@ -71,13 +70,16 @@ class Block:
     dt: np.ndarray
 
     def last(self) -> NavState:
-        """The state after the block's last sample (its attitude re-orthonormalized)."""
-        return NavState(self.p[-1], self.v[-1], so3.quat_to_matrix(so3.matrix_to_quat(self.R[-1])))
+        """The state after the block's last sample, its attitude re-orthonormalized by one Newton step of
+        the polar decomposition, R (3 I - R^T R) / 2 (the rounding of a block is ~1e-15)."""
+        R = self.R[-1]
+        return NavState._trusted(self.p[-1].copy(), self.v[-1].copy(), R @ (1.5 * np.eye(3) - 0.5 * R.T @ R))
 
 
-def strapdown(state: NavState, gyro, accel, dt, frame: NavFrame) -> Block:
+def strapdown(state: NavState, gyro, accel, dt, frame: NavFrame, gravity=None) -> Block:
     """Mechanize ``N`` samples from ``state``: ``gyro`` omega_ib^b (N, 3) [rad/s] and ``accel`` f^b (N, 3)
-    [m/s^2], already corrected for biases, over intervals ``dt`` (N,) [s] (module docstring, steps 1-3)."""
+    [m/s^2], already corrected for biases, over intervals ``dt`` (N,) [s] (module docstring, steps 1-3).
+    ``gravity``: g^n (3,) at the block's start if the caller holds it (None: evaluated at ``state.p``)."""
     gyro = as_matrix(gyro, "gyro", (None, 3))
     n = gyro.shape[0]
     accel = as_matrix(accel, "accel", (n, 3))
@@ -87,16 +89,20 @@ def strapdown(state: NavState, gyro, accel, dt, frame: NavFrame) -> Block:
     if np.any(dt <= 0):
         raise InputError("dt must be positive")
     rot = gyro * dt[:, None]
-    body = prefix_products(so3.exp(rot))  # exp(w_1 dt_1) ... exp(w_k dt_k)
+    body = prefix_products(rotations(rot))  # exp(w_1 dt_1) ... exp(w_k dt_k)
     prev_body = np.concatenate([np.eye(3)[None], body[:-1]])
     T = np.cumsum(dt)
     w_ie = frame.omega_ie
-    earth = so3.exp(-w_ie[None] * T[:, None])  # exp(-omega_ie T_k)
-    R = earth @ state.R @ body
-    mid = so3.exp(-w_ie[None] * (T - 0.5 * dt)[:, None]) @ state.R @ prev_body @ so3.exp(0.5 * rot)
+    R = state.R @ body
+    mid = state.R @ prev_body @ rotations(0.5 * rot)
+    E2 = None
+    if frame.earth_rate:
+        R = rotations(-w_ie[None] * T[:, None]) @ R  # exp(-omega_ie T_k) C_0 ...
+        mid = rotations(-w_ie[None] * (T - 0.5 * dt)[:, None]) @ mid
+        E2 = rotations(-2.0 * w_ie[None] * T[:, None])
     f_nav = np.einsum("kij,kj->ki", mid, accel)
-    E2 = so3.exp(-2.0 * w_ie[None] * T[:, None])
-    p, v = _translate(state, f_nav + frame.gravity(state.p), E2, dt)
+    g = frame.gravity(state.p) if gravity is None else gravity
+    p, v = _translate(state, f_nav + g, E2, dt)
     if np.max(np.abs(p - state.p)) > GRAVITY_HOLD:
         p, v = _translate(
             state, f_nav + frame.gravity(0.5 * (p + np.concatenate([state.p[None], p[:-1]]))), E2, dt
@@ -107,9 +113,26 @@ def strapdown(state: NavState, gyro, accel, dt, frame: NavFrame) -> Block:
 def _translate(state: NavState, a, E2, dt):
     """Steps 2 and 3 for accelerations ``a`` (N, 3): v_k = E(2T_k) v_0 + sum_j E(2(T_k - T_j)) a_j dt_j with
     E(s) = exp(-omega_ie s), as a cumulative sum in E(-2T_j), then the trapezoid in p."""
-    v = np.einsum("kij,kj->ki", E2, state.v + np.cumsum(np.einsum("kji,kj->ki", E2, a * dt[:, None]), 0))
+    if E2 is None:  # no Earth rate: E = I
+        v = state.v + np.cumsum(a * dt[:, None], axis=0)
+    else:
+        v = np.einsum("kij,kj->ki", E2, state.v + np.cumsum(np.einsum("kji,kj->ki", E2, a * dt[:, None]), 0))
     prev_v = np.concatenate([state.v[None], v[:-1]])
     return state.p + np.cumsum(0.5 * (prev_v + v) * dt[:, None], axis=0), v
+
+
+def rotations(phi: np.ndarray) -> np.ndarray:
+    """exp([phi x]) (N, 3, 3) of rotation vectors (N, 3) by Rodrigues, I + (sin t / t) K + ((1 - cos t) / t^2)
+    K^2, with the series below t = 1e-4 (``so3.exp`` without its general batch checks, for the inner loop)."""
+    t2 = np.einsum("ki,ki->k", phi, phi)
+    small = t2 < 1e-8
+    t = np.sqrt(np.where(small, 1.0, t2))
+    a = np.where(small, 1.0 - t2 / 6.0, np.sin(t) / t)
+    b = np.where(small, 0.5 - t2 / 24.0, (1.0 - np.cos(t)) / (t * t))
+    K = np.zeros((phi.shape[0], 3, 3))
+    K[:, 0, 1], K[:, 0, 2], K[:, 1, 2] = -phi[:, 2], phi[:, 1], -phi[:, 0]
+    K[:, 1, 0], K[:, 2, 0], K[:, 2, 1] = phi[:, 2], -phi[:, 1], phi[:, 0]
+    return np.eye(3) + a[:, None, None] * K + b[:, None, None] * (K @ K)
 
 
 def prefix_products(M: np.ndarray) -> np.ndarray:
