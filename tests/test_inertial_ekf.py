@@ -111,3 +111,22 @@ def test_filter_rejects_bad_input():
         filt.propagate(np.array([0.5]), np.zeros((1, 3)), np.zeros((1, 3)))
     with pytest.raises(InputError, match="record"):
         filt.smooth()
+
+
+def test_zero_velocity_updates_hold_a_standing_imu():
+    rng = np.random.default_rng(5)
+    R = so3.exp(np.array([0.01, -0.02, 0.7]))
+    n, dt = 3000, 0.01  # 30 s at 100 Hz, no GNSS
+    ba, bg = np.array([0.02, -0.03, 0.01]), np.array([2e-4, -1e-4, 3e-4])
+    gyro = R.T @ FRAME.omega_ie + bg + 1e-3 / np.sqrt(dt) * rng.standard_normal((n, 3))
+    accel = -R.T @ FRAME.gravity(np.zeros(3)) + ba + 0.01 / np.sqrt(dt) * rng.standard_normal((n, 3))
+    t = dt * np.arange(1, n + 1)
+    drift = {}
+    for zupt in (False, True):
+        filt = GnssIns(FRAME, NavState(np.zeros(3), np.zeros(3), R), np.diag(SIGMA0**2), NOISE, record=True)
+        still = np.full(n, zupt)
+        out = run_aided(filt, t, gyro, accel, np.empty(0), np.empty((0, 3)), np.eye(3), still=still)
+        drift[zupt] = np.linalg.norm(out.track.p[-1])
+        assert out.zupt_updates == (300 if zupt else 0)
+    # unaided, a 0.03 m/s^2 accelerometer bias walks ~0.5 a t^2 = 14 m in 30 s; ZUPTs hold it to centimetres
+    assert drift[False] > 5.0 and drift[True] < 0.05, drift
