@@ -94,7 +94,7 @@ def make_filter(rec, cal, forward, frame):
     return GnssIns(frame, state, np.diag(sigma**2), cal["noise"], t0=t0 - 0.005, bg=a.bg, record=True), R_bv
 
 
-def run(rec, cal, forward, fix_keep=None, until=None, smooth=False, lever=None, every=20):
+def run(rec, cal, forward, fix_keep=None, until=None, smooth=False, lever=None, every=20, nhc=None):
     frame = NavFrame(*rec.metadata["enu_origin"], earth_rate=False)
     filt, R_bv = make_filter(rec, cal, forward, frame)
     imu, gnss = rec["imu"], rec["gnss"]
@@ -108,7 +108,8 @@ def run(rec, cal, forward, fix_keep=None, until=None, smooth=False, lever=None, 
     lever = np.zeros(3) if lever is None else lever
     return run_aided(
         filt, t[k], imu["gyro"][k], imu["accel"][k], gnss.t[fix], gnss["xyz"][fix], np.diag(GNSS_STD**2),
-        lever=lever, nhc_std=NHC_STD, nhc_rate=NHC_RATE, R_body_vehicle=R_bv, nhc_rows=(1,), smooth=smooth,
+        lever=lever, nhc_std=(nhc or (NHC_STD, NHC_RATE))[0], nhc_rate=(nhc or (NHC_STD, NHC_RATE))[1],
+        R_body_vehicle=R_bv, nhc_rows=(1,), smooth=smooth,
     ), R_bv  # fmt: skip
 
 
@@ -198,21 +199,30 @@ def main():
         report(label, rec, out, R_bv, time.process_time() - t0)
     print()
     for a, b in OUTAGES:
-        t_a, t_b = gt.t[0] + a, gt.t[0] + b
-        keep = (g.t < t_a) | (g.t > t_b)
-        out, _ = run(rec, cal, forward, fix_keep=keep, lever=lever_mat)
-        ts, e, _ = score(rec, out.track, R_bv)
-        inside = (ts >= t_a) & (ts <= t_b)
-        end = np.argmin(np.abs(ts - t_b))
-        hold = np.array([np.interp(t_a, g.t, g["xyz"][:, i]) for i in range(2)])
-        hold_err = np.linalg.norm(gt.xyz[end, :2] - hold)
-        before = np.argmin(np.abs(ts - t_a))
-        e0, e1 = np.linalg.norm(e[before, :2]), np.linalg.norm(e[end, :2])
-        worst = np.max(np.linalg.norm(e[inside, :2], axis=1))
-        print(
-            f"outage {a:.0f}-{b:.0f} s ({b - a:.0f} s): horizontal error {e0:.2f} m at its start, {e1:.2f} m "
-            f"at its end, max {worst:.2f} m (holding the last fix: {hold_err:.2f} m)"
-        )
+        for nhc in ((NHC_STD, NHC_RATE), (0.1, 10.0), (0.02, 10.0)):
+            outage(rec, cal, forward, lever_mat, R_bv, a, b, nhc)
+
+
+def outage(rec, cal, forward, lever, R_bv, a, b, nhc):
+    """Drop the fixes from ``a`` to ``b`` s after the first reference pose; print the drift through the gap
+    and the NIS of the first fix after it (the drift as the filter itself sees it, without the reference)."""
+    gt, g = rec.groundtruth, rec["gnss"]
+    t_a, t_b = gt.t[0] + a, gt.t[0] + b
+    keep = (g.t < t_a) | (g.t > t_b)
+    out, _ = run(rec, cal, forward, fix_keep=keep, lever=lever, nhc=nhc)
+    ts, e, _ = score(rec, out.track, R_bv)
+    inside = (ts >= t_a) & (ts <= t_b)
+    end, before = np.argmin(np.abs(ts - t_b)), np.argmin(np.abs(ts - t_a))
+    hold = np.array([np.interp(t_a, g.t, g["xyz"][:, i]) for i in range(2)])
+    hold_err = np.linalg.norm(gt.xyz[end, :2] - hold)
+    e0, e1 = np.linalg.norm(e[before, :2]), np.linalg.norm(e[end, :2])
+    worst = np.max(np.linalg.norm(e[inside, :2], axis=1))
+    back = float(out.gnss_nis[np.flatnonzero(out.gnss_t > t_b)[0]])
+    print(
+        f"outage {a:.0f}-{b:.0f} s ({b - a:.0f} s), NHC {nhc[0]} m/s at {nhc[1]:.0f} Hz: horizontal error "
+        f"{e0:.2f} m at its start, {e1:.2f} m at its end, max {worst:.2f} m (holding the last fix: "
+        f"{hold_err:.2f} m); NIS of the first fix after it {back:.1f}"
+    )
 
 
 if __name__ == "__main__":
