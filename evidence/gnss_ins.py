@@ -22,7 +22,7 @@ import numpy as np
 from locmap.data.datasets import load_recording
 from locmap.geometry import so3
 from locmap.geometry.angles import wrap
-from locmap.inertial import GnssIns, ImuNoise, NavFrame, NavState, run_aided, static_alignment
+from locmap.inertial import GnssIns, ImuNoise, NavFrame, NavState, course_at, run_aided, static_alignment
 from locmap.inertial.calibration import (
     clock_offset,
     course_rate,
@@ -67,25 +67,21 @@ def calibrate(rec, verbose=True):
     return {"up": up, "offset": clock.offset, "noise": noise, "n_static": n_static, "clock": clock}
 
 
-def initial_yaw(rec, cal, forward, t_course=3.0):
-    """ENU yaw of ``forward`` at the IMU's start: the receiver's course over [t - 1.5, t + 1.5] s at
-    ``t_course`` less the gyro's turn since the start."""
+def initial_yaw(rec, cal, t_course=3.0):
+    """ENU yaw of the vehicle's forward axis at the IMU's start: the receiver's course over 3 s around
+    ``t_course`` s in, less the gyro's turn since the start."""
     imu, gnss = rec["imu"], rec["gnss"]
     t_imu = imu.t + cal["offset"]
     t_c = t_imu[0] + t_course
-    xy = np.column_stack([np.interp([t_c - 1.5, t_c + 1.5], gnss.t, gnss["xyz"][:, i]) for i in range(2)])
-    course = np.arctan2(*(xy[1] - xy[0])[::-1])
-    k = np.searchsorted(t_imu, t_c)
-    turned = float(np.sum(imu["gyro"][:k] @ cal["up"]) / 200.0)
-    del forward  # the vehicle drives along its forward axis: course = vehicle yaw
-    return wrap(course - turned)
+    turned = float(np.sum(imu["gyro"][: np.searchsorted(t_imu, t_c)] @ cal["up"]) / 200.0)
+    return wrap(course_at(gnss.t, gnss["xyz"], t_c) - turned)
 
 
 def make_filter(rec, cal, forward, frame):
     imu = rec["imu"]
     n = cal["n_static"]
     R_bv = vehicle_axes(cal["up"], forward)
-    yaw = initial_yaw(rec, cal, forward)
+    yaw = initial_yaw(rec, cal)
     a = static_alignment(imu["gyro"][:n], imu["accel"][:n], yaw, frame, forward=R_bv[:, 0])
     t0 = imu.t[0] + cal["offset"]
     p0 = np.array([np.interp(t0, rec["gnss"].t, rec["gnss"]["xyz"][:, i]) for i in range(3)])

@@ -11,6 +11,7 @@ from locmap.geometry import so3
 from locmap.inertial import (
     NavFrame,
     NavState,
+    course_at,
     course_over_ground,
     heading_from_yaw,
     level,
@@ -103,6 +104,18 @@ def test_static_alignment_recovers_attitude_and_gyro_bias():
     assert np.arctan2(fwd[1], fwd[0]) == pytest.approx(0.8, abs=1e-3)
     with pytest.raises(InputError, match="forward"):
         level(np.array([0.0, 0.0, 1.0]), 0.0, forward=(0.0, 0.0, 2.0))
+
+
+def test_course_at_reads_a_noisy_straight_track():
+    t = np.arange(0.0, 10.0, 0.05)
+    heading = np.radians(30.0)
+    xy = 0.5 * t[:, None] * [np.cos(heading), np.sin(heading)] + 0.01 * RNG.standard_normal((t.size, 2))
+    # 1.5 m of travel in 3 s against 1 cm of noise: within 1 deg
+    assert course_at(t, xy, 5.0) == pytest.approx(heading, abs=np.radians(1.0))
+    with pytest.raises(InputError, match="window"):
+        course_at(t, xy, 9.5)
+    with pytest.raises(InputError, match="moves"):
+        course_at(t, np.zeros_like(xy), 5.0)
 
 
 def test_course_and_heading_conventions():

@@ -11,7 +11,7 @@ from locmap.data.datasets import detect_format, load_recording
 from locmap.data.loaders.planetary import load_planetary
 from locmap.errors import FormatError
 from locmap.geometry import so3
-from locmap.inertial import GnssIns, ImuNoise, NavFrame, NavState, run_aided, static_alignment
+from locmap.inertial import GnssIns, ImuNoise, NavFrame, NavState, course_at, run_aided, static_alignment
 from locmap.inertial.calibration import (
     clock_offset,
     course_rate,
@@ -106,9 +106,8 @@ def test_clock_and_mounting_without_the_reference_then_run_the_first_minute(rec)
     for forward in horizontal_candidates(up):
         R_bv = vehicle_axes(up, forward)
         t_c = t[0] + 3.0
-        xy = np.column_stack([np.interp([t_c - 1.5, t_c + 1.5], gnss.t, gnss["xyz"][:, i]) for i in range(2)])
         turned = np.sum(imu["gyro"][: np.searchsorted(t, t_c)] @ up) / 200.0
-        yaw0 = np.arctan2(*(xy[1] - xy[0])[::-1]) - turned
+        yaw0 = course_at(gnss.t, gnss["xyz"], t_c) - turned
         a = static_alignment(imu["gyro"][:200], imu["accel"][:200], yaw0, frame, forward=R_bv[:, 0])
         p0 = np.array([np.interp(t[0], gnss.t, gnss["xyz"][:, i]) for i in range(3)])
         sigma = np.r_[[1.0] * 3, [0.2] * 3, np.radians([2.0, 2.0, 10.0]), [0.05] * 3, [2e-3] * 3]

@@ -7,7 +7,15 @@ models), ``ekf`` (the filter and its RTS smoother), ``aided`` (a run over logged
 """
 
 from .aided import AidedRun, run_aided
-from .alignment import Alignment, course_over_ground, heading_from_yaw, level, static_alignment, stationary
+from .alignment import (
+    Alignment,
+    course_at,
+    course_over_ground,
+    heading_from_yaw,
+    level,
+    static_alignment,
+    stationary,
+)
 from .ekf import Epoch, GnssIns, ImuNoise, Track
 from .mechanization import Block, NavState, strapdown
 from .navframe import ENU_TO_NED, NavFrame, normal_gravity
@@ -23,6 +31,7 @@ __all__ = [
     "NavFrame",
     "NavState",
     "Track",
+    "course_at",
     "course_over_ground",
     "heading_from_yaw",
     "level",

@@ -68,6 +68,22 @@ def course_over_ground(v_enu) -> np.ndarray:
     return np.arctan2(v[..., 1], v[..., 0])
 
 
+def course_at(t, xy, t_at: float, window: float = 3.0) -> float:
+    """ENU course [rad] of a GNSS track ``xy`` (N, 2+) [m] at ``t`` (N,): the direction of its displacement
+    from ``t_at - window / 2`` to ``t_at + window / 2`` (positions interpolated), for the initial heading of a
+    vehicle that drives along its forward axis. InputError when it moves less than 0.1 m in the window."""
+    t = as_vector(t, "t")
+    xy = as_matrix(xy, "xy", (t.shape[0], None))
+    ends = [t_at - 0.5 * window, t_at + 0.5 * window]
+    if ends[0] < t[0] or ends[1] > t[-1]:
+        raise InputError(f"course_at: the window around t_at = {t_at} must lie within the track")
+    p = np.array([np.interp(ends, t, xy[:, i]) for i in range(2)])  # (2 axes, 2 ends)
+    d = p[:, 1] - p[:, 0]
+    if np.hypot(*d) < 0.1:
+        raise InputError(f"course_at: the track moves {np.hypot(*d):.3f} m in the window: no course")
+    return float(np.arctan2(d[1], d[0]))
+
+
 def heading_from_yaw(yaw):
     """True heading (clockwise from north) of an ENU yaw (counter-clockwise from east), wrapped; and back."""
     return np.mod(0.5 * np.pi - np.asarray(yaw, dtype=float) + np.pi, 2 * np.pi) - np.pi
