@@ -137,24 +137,20 @@ class GnssIns:
             self._g, self._g_at = self.frame.gravity(self.state.p), self.state.p.copy()
         block = strapdown(self.state, gyro - self.bg, accel - self.ba, dt, self.frame, self._g)
         ends = _substep_ends(np.cumsum(dt), self.cov_step)
-        w_ie, noise, Qc = self.frame.omega_ie, self.noise, self.noise.Qc
-        start = 0
-        for end in ends:
-            span = float(np.sum(dt[start:end]))
-            mid = (start + end - 1) // 2
-            F = es.error_dynamics(
-                block.R[mid], block.f_nav[start:end].mean(0), w_ie, noise.accel_tau, noise.gyro_tau
-            )
-            Phi, Qd = es.discretize(F, es.noise_input(block.R[mid]), Qc, span)
-            self.P = Phi @ self.P @ Phi.T + Qd
+        starts = np.concatenate([[0], ends[:-1]])
+        spans = np.add.reduceat(dt, starts)
+        mids = (starts + ends - 1) // 2
+        f_mean = np.add.reduceat(block.f_nav, starts, axis=0) / (ends - starts)[:, None]
+        noise = self.noise
+        F = es.error_dynamics(block.R[mids], f_mean, self.frame.omega_ie, noise.accel_tau, noise.gyro_tau)
+        Phis, Qds = es.discretize(F, es.noise_input(block.R[mids]), noise.Qc, spans)
+        for j, end in enumerate(ends):
+            self.P = Phis[j] @ self.P @ Phis[j].T + Qds[j]
             self.t = float(t[end - 1])
+            self._decay_biases(float(spans[j]))
             if self.record:
                 self.state = NavState._trusted(block.p[end - 1], block.v[end - 1], block.R[end - 1])
-                self._decay_biases(span)
-                self._open_epoch(Phi)
-            else:
-                self._decay_biases(span)
-            start = end
+                self._open_epoch(Phis[j])
         self.state = block.last()
 
     def update(self, residual, H, R, gate: float | None = None) -> UpdateInfo:

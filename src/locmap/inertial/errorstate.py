@@ -31,37 +31,41 @@ LABELS = tuple(
 
 
 def error_dynamics(R, f_nav, omega_ie, tau_a: float = np.inf, tau_g: float = np.inf):
-    """F (15, 15) of dx_dot = F dx at attitude ``R`` = C_b^n and specific force in n ``f_nav`` (3,)."""
-    F = np.zeros((N_STATES, N_STATES))
-    F[P, V] = np.eye(3)
-    F[V, V] = -2.0 * skew(omega_ie)
-    F[V, PHI] = -skew(f_nav)
-    F[V, BA] = -R
-    F[PHI, PHI] = -skew(omega_ie)
-    F[PHI, BG] = -R
-    F[BA, BA] = -np.eye(3) / tau_a
-    F[BG, BG] = -np.eye(3) / tau_g
+    """F (..., 15, 15) of dx_dot = F dx at attitudes ``R`` (..., 3, 3) = C_b^n and specific forces in n
+    ``f_nav`` (..., 3); vectorized over the leading axes (one epoch or a block's sub-steps)."""
+    R = np.asarray(R, dtype=float)
+    F = np.zeros(R.shape[:-2] + (N_STATES, N_STATES))
+    F[..., P, V] = np.eye(3)
+    F[..., V, V] = -2.0 * skew(omega_ie)
+    F[..., V, PHI] = -so3.hat(f_nav)
+    F[..., V, BA] = -R
+    F[..., PHI, PHI] = -skew(omega_ie)
+    F[..., PHI, BG] = -R
+    F[..., BA, BA] = -np.eye(3) / tau_a
+    F[..., BG, BG] = -np.eye(3) / tau_g
     return F
 
 
 def noise_input(R):
-    """G (15, 12) mapping the white noises [n_a, n_g, w_a, w_g] into dx_dot."""
-    G = np.zeros((N_STATES, 12))
-    G[V, 0:3] = -R
-    G[PHI, 3:6] = -R
-    G[BA, 6:9] = np.eye(3)
-    G[BG, 9:12] = np.eye(3)
+    """G (..., 15, 12) of the white noises [n_a, n_g, w_a, w_g] in dx_dot at attitudes R (..., 3, 3)."""
+    R = np.asarray(R, dtype=float)
+    G = np.zeros(R.shape[:-2] + (N_STATES, 12))
+    G[..., V, 0:3] = -R
+    G[..., PHI, 3:6] = -R
+    G[..., BA, 6:9] = np.eye(3)
+    G[..., BG, 9:12] = np.eye(3)
     return G
 
 
-def discretize(F, G, Qc, dt: float):
-    """(Phi, Qd) over ``dt``: Phi = I + F dt + (F dt)^2 / 2 and the trapezoid
+def discretize(F, G, Qc, dt):
+    """(Phi, Qd) over ``dt`` [s] (scalar or (...,)): Phi = I + F dt + (F dt)^2 / 2 and the trapezoid
     Qd = (Phi G Qc G^T Phi^T + G Qc G^T) dt / 2 of the integral of Phi(s) G Qc G^T Phi(s)^T."""
+    dt = np.asarray(dt, dtype=float)[..., None, None]
     Fd = F * dt
-    Phi = np.eye(F.shape[0]) + Fd + 0.5 * Fd @ Fd
-    GQG = G @ Qc @ G.T
-    Qd = 0.5 * (Phi @ GQG @ Phi.T + GQG) * dt
-    return Phi, 0.5 * (Qd + Qd.T)
+    Phi = np.eye(F.shape[-1]) + Fd + 0.5 * Fd @ Fd
+    GQG = G @ Qc @ np.swapaxes(G, -1, -2)
+    Qd = 0.5 * (Phi @ GQG @ np.swapaxes(Phi, -1, -2) + GQG) * dt
+    return Phi, 0.5 * (Qd + np.swapaxes(Qd, -1, -2))
 
 
 def inject(state: NavState, ba, bg, dx):
