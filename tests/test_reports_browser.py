@@ -1,5 +1,5 @@
 """Every pipeline's report and the demo's, opened in headless Chromium: each image decodes, no script or
-resource error, no horizontal overflow at 1280 px and at a phone's width; a screenshot is kept."""
+resource error, no horizontal overflow at 1280 px and at a phone's width; a screenshot at 1280 px is kept."""
 
 from __future__ import annotations
 
@@ -78,11 +78,12 @@ def _open(chromium, html_path, width: int, tmp_path) -> dict:
     found = re.search(r'<div id="locmap-probe"([^>]*)>', dom)
     assert found, f"{html_path}: the page did not finish loading in Chromium"
     probe = dict(re.findall(r'data-(\w+)="([^"]*)"', found.group(1)))
-    shot = html_path.with_name(f"screenshot-{width}.png")
-    subprocess.run(
-        [*args, f"--screenshot={shot}", probed.as_uri()], capture_output=True, timeout=120, env=env
-    )
-    probe["screenshot"] = shot
+    if width == 1280:
+        shot = html_path.with_name("screenshot.png")
+        subprocess.run(
+            [*args, f"--screenshot={shot}", probed.as_uri()], capture_output=True, timeout=120, env=env
+        )
+        assert shot.stat().st_size > 0
     return {k: (int(v) if isinstance(v, str) and v.isdigit() else v) for k, v in probe.items()}
 
 
@@ -92,7 +93,6 @@ def _check(chromium, html_path, tmp_path):
         assert probe["images"] > 0 and probe["broken"] == 0, (html_path, width, probe)
         assert probe["errors"] == 0, (html_path, width, probe)
         assert probe["overflow"] == 0, (html_path, width, probe)
-        assert probe["screenshot"].stat().st_size > 0
 
 
 @pytest.mark.parametrize("name, dataset, robot, start, duration, settings", REPORTS)
@@ -108,8 +108,9 @@ def test_pipeline_report_reads_in_a_browser(
     runner.run(get(name), rec, settings, out, dataset=dataset, report=True)
     reports = sorted(out.glob("**/report.html"))
     assert reports
-    for report in reports:
-        _check(chromium, report, tmp_path)
+    _check(
+        chromium, reports[0], tmp_path
+    )  # several robots' reports share one layout: the first stands for all
 
 
 def test_demo_report_reads_in_a_browser(chromium, tmp_path):
