@@ -1,5 +1,6 @@
-"""Estimators, generic over models: Kalman (standard, Joseph, information form, RTS smoother), EKF, UKF,
-particle sets and resampling, histogram (discrete Bayes) filters, weighted least squares, gating.
+"""Estimators, generic over models: Kalman (standard, Joseph, information form, RTS smoother), EKF (and its
+partitioned, in-place form for big states), UKF, particle sets and resampling, histogram (discrete Bayes)
+filters, weighted least squares, gating.
 
 The step functions live in their modules (``kalman.update``, ``ekf.update``, ``ukf.update``) since they share
 names; the types are exported here.
@@ -15,6 +16,7 @@ from . import (
     kalman,
     least_squares,
     particles,
+    partitioned,
     smoother,
     ukf,
 )
@@ -57,6 +59,7 @@ __all__ = [
     "kalman",
     "least_squares",
     "numerical_jacobian",
+    "partitioned",
     "particles",
     "resample",
     "rts_smooth",

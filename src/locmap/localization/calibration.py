@@ -101,26 +101,51 @@ class CalibratedStep:
 
     def jacobians(self, x, u) -> tuple[np.ndarray, np.ndarray]:
         """(F ``(8, 8)``, G ``(8, 2)``) at one state ``x`` (8,) and commanded increments ``u`` (2,)."""
+        return self.f_and_jacobians(x, u)[1:]
+
+    def f_and_jacobians(self, x, u) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(f(x, u) (8,), F (8, 8), G (8, 2)) at one state ``x`` (8,) and command ``u`` (2,), in scalar
+        arithmetic (the EKF's per-step call). With the actual increments a = (ds_a, dtheta_a) the pose moves
+        by the unicycle arc: chord c ds_a along theta + dtheta_a / 2, c = sin(h) / h, h = dtheta_a / 2
+        (series below 1e-4); F and G follow by the chain rule through a, whose derivatives are
+        d ds_a = ds d k_v - rate ds d c_v + (k_v - c_v rate) d ds - c_v sign(dtheta) speed d dtheta and
+        d dtheta_a = dtheta d k + m dt d b_w + k d dtheta."""
         x = _state(x)
-        u = np.asarray(u, dtype=float)
-        ds_a, dth_a = self._actual(x, u)
-        F3, G3 = _UNICYCLE.jacobians(x[:3], np.array([ds_a, dth_a]))
-        rate = abs(u[1]) / self.dt if self.dt > 0 else 0.0
-        speed = u[0] / self.dt if self.dt > 0 else 0.0
-        moving = self._moving(u)
+        ds, dtheta = np.asarray(u, dtype=float).tolist()
+        dt = self.dt
+        theta, kv, kw, bw, cv, ks = x[2:8].tolist()
+        rate, speed = (abs(dtheta) / dt, ds / dt) if dt > 0 else (0.0, 0.0)
+        nds, ndth = (ds, dtheta) if self.nominal is None else self.nominal
+        moving = abs(nds) > SPIN_SPEED * dt
+        k = kw if moving else ks
+        drift = dt if moving or abs(ndth) > STILL_RATE * dt else 0.0  # a robot at rest does not turn
+        a_ds, a_dth = (kv - cv * rate) * ds, k * dtheta + bw * drift
+        half = 0.5 * a_dth
+        if abs(half) < 1e-4:
+            c, dc = 1.0 - half * half / 6.0, -half / 3.0
+        else:
+            sh, ch = math.sin(half), math.cos(half)
+            c, dc = sh / half, (half * ch - sh) / (half * half)
+        mid = theta + half
+        cm, sm = math.cos(mid), math.sin(mid)
+        g00, g10 = c * cm, c * sm  # d pose / d ds_a
+        g01, g11 = 0.5 * a_ds * (dc * cm - c * sm), 0.5 * a_ds * (dc * sm + c * cm)  # d pose / d dtheta_a
+        w, ws = (dtheta, 0.0) if moving else (0.0, dtheta)
+        decay = self._decay
         F = np.eye(8)
-        F[:3, :3] = F3
-        F[:3, 3] = G3[:, 0] * u[0]
-        F[:3, 6] = -G3[:, 0] * rate * u[0]
-        F[:3, 4] = G3[:, 1] * u[1] * moving
-        F[:3, 7] = G3[:, 1] * u[1] * (1.0 - moving)
-        F[:3, 5] = G3[:, 1] * self.dt * self._active(u)
-        F[5, 5] = self._decay
-        k = x[4] if moving else x[7]
-        A = np.array([[x[3] - x[6] * rate, -x[6] * math.copysign(1.0, u[1]) * speed], [0.0, k]])
+        F[:3, 2:] = (
+            (-a_ds * sm * c, g00 * ds, g01 * w, g01 * drift, -g00 * rate * ds, g01 * ws),
+            (a_ds * cm * c, g10 * ds, g11 * w, g11 * drift, -g10 * rate * ds, g11 * ws),
+            (1.0, 0.0, w, drift, 0.0, ws),
+        )
+        F[5, 5] = decay
+        dv, dw = kv - cv * rate, -cv * math.copysign(1.0, dtheta) * speed
         G = np.zeros((8, 2))
-        G[:3] = G3 @ A
-        return F, G
+        G[:3] = ((g00 * dv, g00 * dw + g01 * k), (g10 * dv, g10 * dw + g11 * k), (0.0, k))
+        new = x.copy()
+        new[:3] = x[0] + a_ds * c * cm, x[1] + a_ds * c * sm, _wrap(theta + a_dth)
+        new[5] = bw * decay
+        return new, F, G
 
     def normalize(self, x) -> np.ndarray:
         """The state(s) with the heading wrapped."""
@@ -149,6 +174,12 @@ class CalibratedStep:
 
 
 _UNICYCLE = Unicycle()
+
+
+def _wrap(a: float) -> float:
+    """A scalar angle wrapped to [-pi, pi) (``geometry.angles.wrap`` without numpy's per-call cost)."""
+    r = (a + math.pi) % (2.0 * math.pi) - math.pi
+    return r - 2.0 * math.pi if r >= math.pi else r
 
 
 def _state(x) -> np.ndarray:
@@ -283,46 +314,80 @@ class CalibratedReading:
     """Range-bearing reading of the landmark at ``xy`` (2,) whose range error is state ``N_FIXED + row``.
 
     h(x) = [(s_r + d_r b^2) r + o_r + c_r + e_row, wrap(b + b_b)], r and b the range and bearing of the
-    landmark from the pose x[:3] (d_r: the range distortion across the camera's field of view).
+    landmark from the pose x[:3] (d_r: the range distortion across the camera's field of view). It depends
+    on the nine ``states`` (pose, sensor calibration, e_row) only; ``local`` is the same reading as a model
+    of those (``locmap.estimation.partitioned``).
     """
 
     xy: np.ndarray
     row: int
 
+    @property
+    def states(self) -> np.ndarray:
+        """Indices (9,) of [x, y, theta, s_r, d_r, o_r, b_b, c_r, e_row] in the whole state."""
+        return np.array([0, 1, 2, *range(N_COMMAND, N_FIXED), N_FIXED + self.row])
+
+    @property
+    def local(self) -> LocalReading:
+        return LocalReading(self.xy)
+
     def h(self, x) -> np.ndarray:
-        x = np.asarray(x, dtype=float)
-        dx, dy = self.xy[0] - x[..., 0], self.xy[1] - x[..., 1]
-        r = np.hypot(dx, dy)
-        b = wrap(np.arctan2(dy, dx) - x[..., 2])
-        s_r, d_r, o_r, b_b = (x[..., N_COMMAND + k] for k in range(4))
-        rng = (s_r + d_r * b * b) * r + o_r + x[..., N_MARKOV] + x[..., N_FIXED + self.row]
-        return np.stack([rng, wrap(b + b_b)], axis=-1)
+        return self.local.h(np.asarray(x, dtype=float)[..., self.states])
 
     def jacobian(self, x) -> np.ndarray:
         x = np.asarray(x, dtype=float)
-        dx, dy = self.xy[0] - x[0], self.xy[1] - x[1]
+        H = np.zeros((2, x.shape[0]))
+        H[:, self.states] = self.local.jacobian(x[self.states])
+        return H
+
+    def residual(self, z, zhat) -> np.ndarray:
+        return self.local.residual(z, zhat)
+
+    def normalize(self, x) -> np.ndarray:
+        return wrap_heading(x)
+
+
+@dataclass(frozen=True)
+class LocalReading:
+    """``CalibratedReading`` as a model of its nine states s = [x, y, theta, s_r, d_r, o_r, b_b, c_r, e]."""
+
+    xy: np.ndarray
+
+    def h(self, s) -> np.ndarray:
+        """Readings ``(..., 2)`` [range, bearing] of sub-states ``(..., 9)``."""
+        s = np.asarray(s, dtype=float)
+        dx, dy = self.xy[0] - s[..., 0], self.xy[1] - s[..., 1]
+        r = np.hypot(dx, dy)
+        b = wrap(np.arctan2(dy, dx) - s[..., 2])
+        rng = (s[..., 3] + s[..., 4] * b * b) * r + s[..., 5] + s[..., 7] + s[..., 8]
+        return np.stack([rng, wrap(b + s[..., 6])], axis=-1)
+
+    def jacobian(self, s) -> np.ndarray:
+        return self.h_and_jacobian(s)[1]
+
+    def h_and_jacobian(self, s) -> tuple[np.ndarray, np.ndarray]:
+        """(h (2,), H (2, 9)) at one sub-state, in scalar arithmetic: with k = s_r + d_r b^2,
+        d range = k d r + 2 d_r b r d b + r d s_r + r b^2 d d_r + d o_r + d c_r + d e,
+        d bearing = d b + d b_b, d b = (dy dx_r - dx dy_r) / r^2 - d theta."""
+        x0, x1, theta, s_r, d_r, o_r, b_b, c_r, e = np.asarray(s, dtype=float).tolist()
+        dx, dy = float(self.xy[0]) - x0, float(self.xy[1]) - x1
         q = dx * dx + dy * dy
         r = math.sqrt(q)
-        b = float(wrap(math.atan2(dy, dx) - x[2]))
-        s_r, d_r = x[N_COMMAND], x[N_COMMAND + 1]
+        b = _wrap(math.atan2(dy, dx) - theta)
         k, kb = s_r + d_r * b * b, 2.0 * d_r * b * r
-        db = np.array([dy / q, -dx / q, -1.0])
-        H = np.zeros((2, x.shape[0]))
-        H[0, :3] = np.array([-k * dx / r, -k * dy / r, 0.0]) + kb * db
-        H[1, :3] = db
-        H[0, N_COMMAND : N_COMMAND + 3] = r, r * b * b, 1.0
-        H[0, N_MARKOV] = 1.0
-        H[0, N_FIXED + self.row] = 1.0
-        H[1, N_COMMAND + 3] = 1.0
-        return H
+        b0, b1 = dy / q, -dx / q
+        H = np.array(
+            [
+                [-k * dx / r + kb * b0, -k * dy / r + kb * b1, -kb, r, r * b * b, 1.0, 0.0, 1.0, 1.0],
+                [b0, b1, -1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0],
+            ]
+        )
+        return np.array([k * r + o_r + c_r + e, _wrap(b + b_b)]), H
 
     def residual(self, z, zhat) -> np.ndarray:
         d = np.asarray(z, dtype=float) - zhat
         d[..., 1] = wrap(d[..., 1])
         return d
-
-    def normalize(self, x) -> np.ndarray:
-        return wrap_heading(x)
 
 
 def calibration_prior(

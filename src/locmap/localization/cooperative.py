@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..estimation.gating import chi2_threshold
+from ..estimation import partitioned
 from ..estimation.gaussian import Gaussian
 from ..geometry.angles import wrap
 from ..models.motion import Unicycle, velocity_increment
@@ -20,6 +20,7 @@ from ..models.sensors import RangeBearing
 from .calibration import AugmentedStep, CalibratedReading, CommandCalibration, SensorCalibration
 
 _SENSOR = RangeBearing()
+_POSE = np.arange(3)
 _UNICYCLE = Unicycle()
 
 
@@ -44,8 +45,12 @@ class RobotModels:
         return step, step.Q(n)
 
     def landmark(self, xy, row: int):
-        """The reading model of the landmark at ``xy`` (row ``row`` of the map) on a block."""
-        return CalibratedReading(np.asarray(xy, dtype=float), row) if self.calibrated else PointReading(xy)
+        """(model, states): the reading model of the landmark at ``xy`` (row ``row`` of the map) as a model
+        of the block's states ``states`` it depends on."""
+        if not self.calibrated:
+            return PointReading(xy), _POSE
+        reading = CalibratedReading(np.asarray(xy, dtype=float), row)
+        return reading.local, reading.states
 
 
 class JointFilter:
@@ -100,29 +105,23 @@ class JointFilter:
             u = velocity_increment(self.held[i][0], self.held[i][1], dt)
             U = _UNICYCLE.input_noise(u, self.alpha)
             model, Q = self.models.motion(dt, b.stop - b.start)
-            F, G = model.jacobians(self.x[b], u)
-            self.x[b] = model.f(self.x[b], u)
-            P = self.P
-            P[b, :] = F @ P[b, :]
-            P[:, b] = P[:, b] @ F.T
-            P[b, b] += G @ U @ G.T + (0.0 if Q is None else Q)
+            partitioned.predict(self.x, self.P, b, model, u, U, Q)
         self.time[i] = max(self.time[i], t)
 
     def observe_landmark(self, i: int, t: float, xy, row: int, z, R, gate) -> bool:
         """Update with robot ``i``'s reading ``z`` [r, b] of the landmark at ``xy`` (map row ``row``) at
         ``t``; True if the gate accepted it."""
         self.advance(i, t)
-        b = self.block(i)
-        return self._update(self.models.landmark(xy, row), np.arange(b.start, b.stop), z, R, gate, (i,), t)
+        model, states = self.models.landmark(xy, row)
+        return self._update(model, self.offsets[i] + states, z, R, gate, (i,), t)
 
     def observe_robot(self, i: int, j: int, t: float, z, R, gate) -> bool:
         """Update with robot ``i``'s reading ``z`` [r, b] of robot ``j``'s position at ``t``; True: used."""
         self.advance(i, t)
         self.advance(j, t)
-        b, o = self.block(i), int(self.offsets[j])
-        idx = np.concatenate([np.arange(b.start, b.stop), [o, o + 1]])
-        model = RobotReading(b.stop - b.start)
-        return self._update(model, idx, z, R, gate, (i, j), t)
+        o_i, o_j = int(self.offsets[i]), int(self.offsets[j])
+        idx = np.array([o_i, o_i + 1, o_i + 2, o_j, o_j + 1])
+        return self._update(_ROBOT_READING, idx, z, R, gate, (i, j), t)
 
     def epoch(self, t: float) -> None:
         """Advance every started robot to ``t`` and record it."""
@@ -131,25 +130,19 @@ class JointFilter:
             self._record(int(i), t)
 
     def _update(self, model, idx, z, R, gate, robots, t) -> bool:
-        """(12.26)-(12.30) with H nonzero on the states ``idx`` only: P H^T = P[:, idx] H_idx^T."""
-        xs = self.x[idx]
-        H = model.jacobian(xs)
-        nu = model.residual(np.asarray(z, dtype=float), model.h(xs))
-        PHt = self.P[:, idx] @ H.T
-        S = H @ PHt[idx] + R
-        S_inv = np.linalg.inv(S)
-        nis = float(nu @ S_inv @ nu)
-        if gate is not None and not nis <= chi2_threshold(gate, 2):
+        """(12.26)-(12.30) with H nonzero on the states ``idx`` only (``locmap.estimation.partitioned``)."""
+        info = partitioned.update(self.x, self.P, idx, z, model, R, gate, normalize=self._wrap_headings)
+        if not info.accepted:
             return False
-        K = PHt @ S_inv
-        self.x += K @ nu
-        heading = self.offsets[:-1] + 2
-        self.x[heading] = wrap(self.x[heading])
-        P = self.P - K @ PHt.T
-        self.P = 0.5 * (P + P.T)
         for i in robots:
             self._record(i, t)
         return True
+
+    def _wrap_headings(self, x) -> np.ndarray:
+        x = x.copy()
+        heading = self.offsets[:-1] + 2
+        x[heading] = wrap(x[heading])
+        return x
 
     def _record(self, i: int, t: float) -> None:
         b = self.block(i)
@@ -170,9 +163,7 @@ class PointReading:
         return _SENSOR.h(x[:3], self.xy)
 
     def jacobian(self, x) -> np.ndarray:
-        H = np.zeros((2, len(x)))
-        H[:, :3] = _SENSOR.jacobians(x[:3], self.xy)[0]
-        return H
+        return _SENSOR.jacobians(x[:3], self.xy)[0]
 
     def residual(self, z, zhat) -> np.ndarray:
         return _SENSOR.residual(z, zhat)
@@ -199,3 +190,6 @@ class RobotReading:
 
     def residual(self, z, zhat) -> np.ndarray:
         return _SENSOR.residual(z, zhat)
+
+
+_ROBOT_READING = RobotReading(3)  # on [pose_i, p_j]: robot readings depend on nothing else

@@ -19,6 +19,7 @@ import numpy as np
 from .._checks import as_covariance, as_points, as_vector
 from ..errors import GeometryError, InputError
 from ..estimation import ekf as _ekf
+from ..estimation import partitioned
 from ..estimation import ukf as _ukf
 from ..estimation.gating import chi2_threshold
 from ..estimation.gaussian import Gaussian
@@ -30,8 +31,6 @@ from .calibration import (
     N_COMMAND,
     N_FIXED,
     N_MARKOV,
-    SPIN_SPEED,
-    STILL_RATE,
     AugmentedStep,
     CalibratedReading,
     CalibratedStep,
@@ -89,6 +88,8 @@ def _normal_equations(pose, lm, z, W) -> tuple[np.ndarray, np.ndarray]:
 
 
 _GN_ITERATIONS = 10
+_COMMAND = slice(0, N_COMMAND)  # the calibrated filter's pose and command states
+_MARKOV = slice(N_MARKOV, None)  # its Gauss-Markov range errors [c_r, e_1..e_M]
 
 
 def _procrustes(lm, z) -> np.ndarray:
@@ -561,14 +562,7 @@ class CalibratedLocalizer:
         self._active = np.flatnonzero(np.diag(self.P) > 0)
         self._moving = self._active[self._active < N_COMMAND]  # moved by the nonlinear command step
         self._still = self._active[self._active >= N_COMMAND]  # sensor constants and decaying range errors
-        self._decay = np.ones(n)
-        self._q = np.zeros(n - 3)
-        self._markov_var = np.full(n - N_MARKOV, sensor.range_error_std**2)
-        self._markov_var[0] = sensor.common_std**2
-        self._q_flat = np.arange(3, n) * (n + 1)  # the diagonal of the states after the pose
-        self._columns = [  # the states a reading of each landmark depends on
-            np.array([0, 1, 2, *range(N_COMMAND, N_MARKOV + 1), N_FIXED + row]) for row in range(n - N_FIXED)
-        ]
+        self._columns = [CalibratedReading(xy[row], row).states for row in range(n - N_FIXED)]
         self._keep = n if track_jacobians else 3  # covariances recorded: all, or the pose block
         self._prior = None
         self._record: list[tuple] = []
@@ -595,29 +589,18 @@ class CalibratedLocalizer:
         if self._ukf:
             self._ukf_predict(ds, dtheta, dt, U)
             return
-        # F = D F' with F' the identity but for the pose rows F3 (3, 8) and D = diag(d) the decays of b_w
-        # and of the range errors: P <- D (F' P F'^T) D + G U G^T + Q, touching only what moves
+        # the command block moves by CalibratedStep, the Gauss-Markov range errors decay and the sensor
+        # constants stay: (12.39) on the rows and columns that move (locmap.estimation.partitioned)
         x, P = self.x, self.P
-        F3, G3, d5, pose = _command_step(x, ds, dtheta, dt, self.command.bias_tau)
-        d = self._decay
-        d[5] = d5
-        d[N_MARKOV] = math.exp(-dt / self.sensor.common_tau)
-        d[N_FIXED:] = math.exp(-dt / self.sensor.range_error_tau)
-        x[:3] = pose
-        x *= d
-        P[:3] = F3 @ P[:N_COMMAND]
-        P[:, :3] = P[:, :N_COMMAND] @ F3.T
-        P *= d
-        P *= d[:, None]
-        P[:3, :3] += (G3 * U) @ G3.T
-        qv, qw = self.command.scale_walk[0] ** 2 * dt, self.command.scale_walk[1] ** 2 * dt
-        q = self._q
-        q[:5] = qv, qw, self.command.bias_std**2 * (1.0 - d5 * d5), qv, qw
-        q[N_MARKOV - 3 :] = self._markov_var * (1.0 - d[N_MARKOV:] ** 2)  # the sensor constants: none
-        P.flat[self._q_flat] += q
+        F = partitioned.predict(
+            x, P, _COMMAND, CalibratedStep(self.command, dt), (ds, dtheta), np.diag(U), self.command.Q(dt)
+        )
+        m = x.shape[0] - N_FIXED
+        d = self.sensor.decay(dt, m)
+        partitioned.predict_diagonal(x, P, _MARKOV, d, self.sensor.q(dt, m))
         if self._track:
-            self._F[:3] = F3 @ self._F[:N_COMMAND]
-            self._F *= d[:, None]
+            self._F[_COMMAND] = F @ self._F[_COMMAND]
+            self._F[_MARKOV] *= d[:, None]
 
     def observe(self, landmark_id: int, z) -> bool | None:
         """Update with ``z`` = [range, bearing] of ``landmark_id``: True used, False gated, None unknown."""
@@ -668,7 +651,7 @@ class CalibratedLocalizer:
         decay[N_MARKOV:] = d
         q = np.diag(AugmentedStep(self.command, self.sensor, dt).Q(x.shape[0]))
         x[a] = mean
-        x[2] = _wrap(x[2])
+        x[2] = wrap(x[2])
         x[o] *= decay[o]
         P_ao = T @ P[np.ix_(a, o)] * decay[o]
         P[np.ix_(o, o)] *= np.outer(decay[o], decay[o])
@@ -700,43 +683,26 @@ class CalibratedLocalizer:
             return nis, False
         K = Pxz @ Si
         x += K @ nu
-        x[2] = _wrap(x[2])
+        x[2] = wrap(x[2])
         P -= K @ S @ K.T
         P[:] = 0.5 * (P + P.T)
         return nis, True
 
     def _ekf_update(self, model, z) -> tuple[float, bool]:
-        """The EKF update (12.27)-(12.30), iterated (Gauss-Newton on the prior and the reading) up to
-        ``iterations`` times; the gate tests the NIS at the prior. ``CalibratedReading`` in scalar math."""
-        x, P = self.x, self.P
-        idx = self._columns[model.row]
-        xi = x
-        for it in range(self.iterations):
-            zr, zb, H = _reading(xi, model.xy, N_FIXED + model.row)
-            nu = np.array([z[0] - zr, _wrap(z[1] - zb)])
-            PHt = P[:, idx] @ H.T
-            S = H @ PHt[idx] + self.R
-            det = S[0, 0] * S[1, 1] - S[0, 1] * S[1, 0]
-            Si = np.array([[S[1, 1], -S[0, 1]], [-S[1, 0], S[0, 0]]]) / det
-            if it == 0:
-                nis = float(nu @ Si @ nu)
-                if nis > self._limit:
-                    return nis, False
-            else:
-                d = xi[idx] - x[idx]
-                d[2] = _wrap(d[2])
-                nu += H @ d  # z - h(x_i) - H_i (x - x_i)
-            K = PHt @ Si
-            step = K @ nu
-            done = it > 0 and float(np.max(np.abs(x + step - xi))) < 1e-6
-            xi = x + step
-            xi[2] = _wrap(xi[2])
-            if done:
-                break
-        self.x = xi
-        P -= K @ PHt.T
-        self.P = 0.5 * (P + P.T)
-        return nis, True
+        """The EKF update (12.27)-(12.30) on the reading's nine states, iterated (Gauss-Newton on the prior
+        and the reading) up to ``iterations`` times; the gate tests the NIS at the prior."""
+        info = partitioned.update(
+            self.x,
+            self.P,
+            self._columns[model.row],
+            np.asarray(z, dtype=float),
+            model.local,
+            self.R,
+            gate=self.gate,
+            normalize=wrap_heading,
+            iterations=self.iterations,
+        )
+        return info.nis, info.accepted
 
     def record(self, t: float) -> None:
         """Close an estimate epoch at ``t`` [s] (as ``LandmarkLocalizer.record``)."""
@@ -762,60 +728,6 @@ class CalibratedLocalizer:
         return LocalizationRun(t, means, covs, means_p, covs_p, F, dict(self.counters), np.array(self._nis))
 
 
-def _command_step(x, ds, dtheta, dt, tau):
-    """``CalibratedStep`` in scalar math at ``x`` for the commanded increments: (F3 (3, 8) the pose rows of
-    its F, G3 (3, 2) those of its G, the decay of b_w, the next pose)."""
-    kv, kw, bw, cv, ks = x[3], x[4], x[5], x[6], x[7]
-    rate = abs(dtheta) / dt if dt > 0 else 0.0
-    speed = ds / dt if dt > 0 else 0.0
-    moving = abs(ds) > SPIN_SPEED * dt
-    k = kw if moving else ks
-    drift = dt if moving or abs(dtheta) > STILL_RATE * dt else 0.0  # a robot at rest does not turn
-    a_ds, a_dth = (kv - cv * rate) * ds, k * dtheta + bw * drift
-    half = 0.5 * a_dth
-    if abs(half) < 1e-4:
-        c, dc = 1.0 - half * half / 6.0, -half / 3.0
-    else:
-        sh, ch = math.sin(half), math.cos(half)
-        c, dc = sh / half, (half * ch - sh) / (half * half)
-    mid = x[2] + half
-    cm, sm = math.cos(mid), math.sin(mid)
-    g00, g10 = c * cm, c * sm
-    g01, g11 = 0.5 * a_ds * (dc * cm - c * sm), 0.5 * a_ds * (dc * sm + c * cm)
-    w, ws = (dtheta, 0.0) if moving else (0.0, dtheta)
-    F3 = np.array(
-        [
-            [1.0, 0.0, -a_ds * sm * c, g00 * ds, g01 * w, g01 * drift, -g00 * rate * ds, g01 * ws],
-            [0.0, 1.0, a_ds * cm * c, g10 * ds, g11 * w, g11 * drift, -g10 * rate * ds, g11 * ws],
-            [0.0, 0.0, 1.0, 0.0, w, drift, 0.0, ws],
-        ]
-    )
-    dv = kv - cv * rate
-    dw = -cv * math.copysign(1.0, dtheta) * speed
-    G3 = np.array([[g00 * dv, g00 * dw + g01 * k], [g10 * dv, g10 * dw + g11 * k], [0.0, k]])
-    pose = (x[0] + a_ds * c * cm, x[1] + a_ds * c * sm, _wrap(x[2] + a_dth))
-    return F3, G3, math.exp(-dt / tau), pose
-
-
-def _reading(x, xy, e_index):
-    """``CalibratedReading`` h and Jacobian at ``x`` in scalar math: (range, bearing, H (2, 9)) with H over
-    the states [x, y, theta, s_r, d_r, o_r, b_b, c_r, e_row] (``e_index`` the index of e_row)."""
-    s_r, d_r, o_r, b_b, c_r = x[N_COMMAND : N_MARKOV + 1]
-    dx, dy = xy[0] - x[0], xy[1] - x[1]
-    q = dx * dx + dy * dy
-    r = math.sqrt(q)
-    b = _wrap(math.atan2(dy, dx) - x[2])
-    k, kb = s_r + d_r * b * b, 2.0 * d_r * b * r
-    b0, b1 = dy / q, -dx / q
-    H = np.array(
-        [
-            [-k * dx / r + kb * b0, -k * dy / r + kb * b1, -kb, r, r * b * b, 1.0, 0.0, 1.0, 1.0],
-            [b0, b1, -1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0],
-        ]
-    )
-    return k * r + o_r + c_r + x[e_index], _wrap(b + b_b), H
-
-
 def _spread(L: int) -> _ukf.SigmaParams:
     """Sigma points at sqrt(3) standard deviations for a state of dimension ``L``: alpha^2 L = 3 (Julier's
     L + kappa = 3, which matches a Gaussian's fourth moment along each axis, by the scaling alpha so that the
@@ -829,9 +741,3 @@ def _wrapped(d: np.ndarray) -> np.ndarray:
     """Differences ``(..., k)`` of pose-first states with the heading (column 2) wrapped."""
     d[..., 2] = wrap(d[..., 2])
     return d
-
-
-def _wrap(a: float) -> float:
-    """A scalar angle wrapped to [-pi, pi)."""
-    r = (a + math.pi) % (2.0 * math.pi) - math.pi
-    return r - 2.0 * math.pi if r >= math.pi else r

@@ -23,20 +23,21 @@ and ``jacobians(x, u) -> (F, G)`` (``locmap.models.motion``, ``locmap.models.dri
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from .._checks import as_covariance, as_vector
 from ..errors import InputError
+from ..estimation import partitioned
 from ..estimation.association import jcbb, nearest_neighbour
 from ..estimation.gating import chi2_threshold
 from ..estimation.gaussian import Gaussian, UpdateInfo
 from ..geometry.angles import wrap
+from ..models.motion import wrap_heading
 
-_LOG_2PI = math.log(2.0 * math.pi)
 POSE = 3
+_POSE = slice(0, POSE)
 
 
 @dataclass(frozen=True)
@@ -138,53 +139,23 @@ class EkfSlam:
         P_rr = F P_rr F^T + G U G^T + Q, P_rm = F P_rm: O(n), the landmark block untouched.
         """
         n = self.n
-        x_r = self._x[:POSE]
-        F, G = model.jacobians(x_r, u)
-        new = np.asarray(model.f(x_r, u), dtype=float)
-        P = self._P
-        Prr = F.dot(P[:POSE, :POSE]).dot(F.T)
-        if u_cov is not None:
-            Prr += G.dot(u_cov).dot(G.T)
-        if Q is not None:
-            Prr += Q
-        P[:POSE, :POSE] = 0.5 * (Prr + Prr.T)
-        if n > POSE:
-            cross = F.dot(P[:POSE, POSE:n])
-            P[:POSE, POSE:n] = cross
-            P[POSE:n, :POSE] = cross.T
-        self._x[:POSE] = new
+        partitioned.predict(self._x[:n], self._P[:n, :n], _POSE, model, u, u_cov, Q)
 
     # --- updates --------------------------------------------------------------------------------------------
 
     def update(self, slot: int, z, gate: float | None = None) -> UpdateInfo:
         """Correct with reading ``z`` [r, b] of landmark ``slot``, in O(n^2); returns the diagnostics.
 
-        H is [H_r, 0, ..., H_l, ..., 0]: P H^T = P_:r H_r^T + P_:l H_l^T (n, 2), S = H P H^T + R,
-        K = P H^T S^-1, x += K nu, P -= K S K^T (as W W^T with W = P H^T chol(S^-1), symmetric by
-        construction). With ``gate`` a reading whose NIS lies outside the chi-square quantile is rejected.
+        H is [H_r, 0, ..., H_l, ..., 0]: P H^T = P[:, (r, l)] [H_r, H_l]^T (n, 2), S = H P H^T + R,
+        K = P H^T S^-1, x += K nu, P -= K S K^T (as W W^T with W = P H^T L^-T, S = L L^T, symmetric by
+        construction): ``locmap.estimation.partitioned.update``. With ``gate`` a reading whose NIS lies
+        outside the chi-square quantile is rejected.
         """
-        n = self.n
-        l0 = POSE + 2 * slot
-        x, P = self._x, self._P
-        z = np.asarray(z, dtype=float)
-        H_r, H_l = self.sensor.jacobians(x[:POSE], x[l0 : l0 + 2])
-        nu = self.sensor.residual(z, self.sensor.h(x[:POSE], x[l0 : l0 + 2]))
-        PHt = P[:n, :POSE].dot(H_r.T) + P[:n, l0 : l0 + 2].dot(H_l.T)
-        S = H_r.dot(PHt[:POSE]) + H_l.dot(PHt[l0 : l0 + 2]) + self.R
-        S_inv, logdet = _inverse_2x2(S)
-        K = PHt.dot(S_inv)
-        y = S_inv.dot(nu)
-        nis = float(nu.dot(y))
-        if not math.isfinite(nis):
-            raise InputError("the innovation is not finite (NaN or infinite values in z)")
-        ll = -0.5 * (nis + logdet + 2 * _LOG_2PI)
-        if gate is not None and nis > chi2_threshold(gate, 2):
-            return UpdateInfo(nu, S, K, nis, ll, False)
-        x[:n] += PHt.dot(y)
-        x[2] = wrap(x[2])
-        W = PHt.dot(_chol_factor(S_inv))
-        P[:n, :n] -= W.dot(W.T)
-        return UpdateInfo(nu, S, K, nis, ll, True)
+        n, l0 = self.n, POSE + 2 * slot
+        idx = np.array([0, 1, 2, l0, l0 + 1])
+        return partitioned.update(
+            self._x[:n], self._P[:n, :n], idx, z, LandmarkReading(self.sensor), self.R, gate, wrap_heading
+        )
 
     def add_landmark(self, z, label: int = -1) -> int:
         """Start a landmark at the inverse model l = g(x_r, z) with its cross-covariances; its slot.
@@ -383,20 +354,21 @@ class EkfSlam:
         self._x, self._P = x, P
 
 
-def _inverse_2x2(S: np.ndarray) -> tuple[np.ndarray, float]:
-    (a, b), (c, d) = S.tolist()
-    det = a * d - b * c
-    if not (det > 0.0 and a > 0.0):
-        raise InputError("the innovation covariance S = H P H^T + R is not positive definite (check R and P)")
-    return np.array([[d / det, -b / det], [-c / det, a / det]]), math.log(det)
+@dataclass(frozen=True)
+class LandmarkReading:
+    """A point sensor's reading of a landmark as a model of the five states [x_r, y_r, theta, l_x, l_y] it
+    depends on: h = sensor.h(pose, l), H = [H_r, H_l] (``locmap.estimation.partitioned``)."""
 
+    sensor: object
 
-def _chol_factor(A: np.ndarray) -> np.ndarray:
-    """Lower-triangular C (2, 2) with C C^T = A for a symmetric positive definite 2x2 A."""
-    a, b, d = A[0, 0], 0.5 * (A[0, 1] + A[1, 0]), A[1, 1]
-    l11 = math.sqrt(a)
-    l21 = b / l11
-    return np.array([[l11, 0.0], [l21, math.sqrt(max(d - l21 * l21, 0.0))]])
+    def h(self, s) -> np.ndarray:
+        return self.sensor.h(s[:POSE], s[POSE:])
+
+    def jacobian(self, s) -> np.ndarray:
+        return np.hstack(self.sensor.jacobians(s[:POSE], s[POSE:]))
+
+    def residual(self, z, zhat) -> np.ndarray:
+        return self.sensor.residual(z, zhat)
 
 
 def _quadratic_2x2(nu: np.ndarray, S: np.ndarray) -> np.ndarray:
