@@ -88,6 +88,7 @@ def _normal_equations(pose, lm, z, W) -> tuple[np.ndarray, np.ndarray]:
 
 
 _GN_ITERATIONS = 10
+_POSE = slice(0, 3)
 _COMMAND = slice(0, N_COMMAND)  # the calibrated filter's pose and command states
 _MARKOV = slice(N_MARKOV, None)  # its Gauss-Markov range errors [c_r, e_1..e_M]
 
@@ -595,11 +596,23 @@ class CalibratedLocalizer:
         F = partitioned.predict(
             x, P, _COMMAND, CalibratedStep(self.command, dt), (ds, dtheta), np.diag(U), self.command.Q(dt)
         )
-        m = x.shape[0] - N_FIXED
+        self._decay(F, _COMMAND, dt)
+
+    def predict_drive(self, model, u, u_cov, dt: float) -> None:
+        """Move the pose by a drive's odometry over ``dt`` [s]: ``model`` a MotionModel of the pose (a drive
+        of ``locmap.models.drives``) with input ``u`` and its covariance ``u_cov``; the command calibration
+        states stay as they are (they describe velocity commands), the range errors decay."""
+        F = partitioned.predict(self.x, self.P, _POSE, model, u, u_cov)
+        self._decay(F, _POSE, dt)
+
+    def _decay(self, F, moved: slice, dt: float) -> None:
+        """The Gauss-Markov range errors' step over ``dt``, and the tracked Jacobian of a step that moved
+        the states ``moved`` by F."""
+        m = self.x.shape[0] - N_FIXED
         d = self.sensor.decay(dt, m)
-        partitioned.predict_diagonal(x, P, _MARKOV, d, self.sensor.q(dt, m))
+        partitioned.predict_diagonal(self.x, self.P, _MARKOV, d, self.sensor.q(dt, m))
         if self._track:
-            self._F[_COMMAND] = F @ self._F[_COMMAND]
+            self._F[moved] = F @ self._F[moved]
             self._F[_MARKOV] *= d[:, None]
 
     def observe(self, landmark_id: int, z) -> bool | None:

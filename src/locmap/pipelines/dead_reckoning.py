@@ -22,7 +22,7 @@ import numpy as np
 
 from ..data.recording import INPUT_STREAMS, Recording
 from ..errors import SettingsError
-from ..models.drives import Ackermann, DifferentialDrive
+from ..models.drives import Ackermann, DifferentialDrive, Tricycle
 from ..models.motion import Unicycle, velocity_increment
 from ..odometry.dead_reckoning import dead_reckon
 from .base import Pipeline, Result, Setting
@@ -38,7 +38,7 @@ def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> R
     if dt[0] == 0.0:  # an increment stream's first reading: its travel began before the clock's first event
         t, raw, dt = t[1:], raw[1:], dt[1:]
     t, raw, dt = _subdivide(t, raw, dt, stream in HELD, settings["max_dt"])
-    model, u, U, drive = _model_inputs(rec, stream, raw, dt, settings)
+    model, u, U, drive = drive_inputs(rec, stream, raw, dt, settings)
     x0 = _initial_pose(rec, settings["init"], t0)
     P0 = np.diag(np.square(np.asarray(settings["init_std"], dtype=float)))
     dr = dead_reckon(model, x0, P0, u, U)
@@ -85,8 +85,8 @@ PIPELINE = Pipeline(
             "drive",
             "auto",
             "",
-            '"auto" (from the stream), "unicycle", "differential" or "ackermann"',
-            Choice("auto", "unicycle", "differential", "ackermann"),
+            '"auto" (from the stream), "unicycle", "differential", "ackermann" or "tricycle"',
+            Choice("auto", "unicycle", "differential", "ackermann", "tricycle"),
         ),
         Setting("exact", True, "", "integrate along the arc (True) or by the midpoint rule (False)", FLAG),
         Setting(
@@ -162,8 +162,13 @@ def _subdivide(t, raw, dt, held: bool, max_dt: float):
     return t_new, u, part
 
 
-def _model_inputs(rec: Recording, stream: str, raw, dt, settings):
-    """(model, inputs (N, m), input covariances (N, m, m), drive name) for the stream and settings."""
+def drive_inputs(rec: Recording, stream: str, raw, dt, settings):
+    """(model, inputs (N, m), input covariances (N, m, m), drive name) for the stream and settings.
+
+    ``raw`` (N, 2) are the stream's values over steps of ``dt`` (N,) [s] (``walk``); ``settings`` holds the
+    keys of this pipeline's drive settings. A ``speed_steering`` stream drives the Ackermann car, or the
+    tricycle (``metadata["car"]["L"]`` its wheelbase) where ``drive`` or ``metadata["drive"]`` says so.
+    """
     drive = settings["drive"]
     auto = {
         "velocity": "unicycle",
@@ -171,7 +176,8 @@ def _model_inputs(rec: Recording, stream: str, raw, dt, settings):
         "wheels": "differential",
         "ticks": "differential",
     }
-    auto["speed_steering"] = "ackermann"
+    steered = "tricycle" if "tricycle" in (drive, rec.metadata.get("drive")) else "ackermann"
+    auto["speed_steering"] = steered
     if drive == "auto":
         drive = auto[stream]
     if drive != auto[stream]:
@@ -205,8 +211,11 @@ def _model_inputs(rec: Recording, stream: str, raw, dt, settings):
         return model, u, model.input_noise(u, settings["k_wheel"], floor=1e-12), drive
     car = settings["car"] if settings["car"] is not None else rec.metadata.get("car")
     if not isinstance(car, dict) or "L" not in car:
-        raise SettingsError("the Ackermann drive needs car = {L: wheelbase, H: encoder offset} [m]")
-    model = Ackermann(float(car["L"]), float(car.get("H", 0.0)), exact=exact)
+        raise SettingsError(f"the {drive} drive needs car = {{L: wheelbase, H: encoder offset}} [m]")
+    if drive == "tricycle":
+        model = Tricycle(float(car["L"]), exact=exact)
+    else:
+        model = Ackermann(float(car["L"]), float(car.get("H", 0.0)), exact=exact)
     s_v = cal[0] if cal is not None else 1.0
     u = model.from_velocity(s_v * raw[:, 0], raw[:, 1], dt)
     U = model.input_noise(u, settings["k_speed"], settings["steering_std"])

@@ -11,6 +11,7 @@ defaults of ``graph-slam`` on recordings).
 
 from __future__ import annotations
 
+from ..data.recording import INPUT_STREAMS
 from .base import Setting
 from .kinds import FLAG, NON_NEGATIVE, POSITIVE, Choice, Integer, Number, Vector
 
@@ -126,6 +127,23 @@ LOCALIZATION = (
     ),
     Setting("iterations", 1, "", "EKF update iterations (more than 1: iterated EKF)", Integer(ge=1)),
     Setting("epoch", 0.1, "s", "longest time between estimate epochs", POSITIVE),
+    Setting(
+        "odometry",
+        None,
+        "",
+        "odometry stream (None: the recording's first; velocity commands are calibrated)",
+        Choice(*INPUT_STREAMS),
+    ),
+    Setting(
+        "drive",
+        "auto",
+        "",
+        '"auto" (from the stream and metadata) or the drive of a non-velocity stream',
+        Choice("auto", "unicycle", "differential", "ackermann", "tricycle"),
+    ),
+    Setting("k_wheel", 1e-4, "m^2/m", "wheel travel variance per metre (wheels, ticks)", NON_NEGATIVE),
+    Setting("k_speed", 1e-3, "m^2/m", "encoder travel variance per metre (speed and steering)", NON_NEGATIVE),
+    Setting("steering_std", 0.01, "rad", "steering noise per step (speed and steering)", NON_NEGATIVE),
     Setting("smooth", False, "", "Rauch-Tung-Striebel smoothing of the filtered run", FLAG),
     Setting(
         "outliers",
@@ -137,7 +155,7 @@ LOCALIZATION = (
 )
 
 # the settings of LOCALIZATION that only the single-robot filters take
-SINGLE_ROBOT = ("iterations", "smooth", "outliers")
+SINGLE_ROBOT = ("iterations", "smooth", "outliers", "odometry", "drive", "k_wheel", "k_speed", "steering_std")
 
 SLAM_PROFILES = {
     "landmarks": {

@@ -1,13 +1,17 @@
-"""ekf-localization: EKF against a known landmark map from velocity commands and range-bearing readings.
+"""ekf-localization: EKF against a known landmark map from odometry and range-bearing readings.
 
-The recording needs a held ``velocity`` stream (v, omega) and a ``landmarks`` stream (id, range, bearing, one
-reading per event or ragged) with the map in ``rec.landmarks``. The filter (``CalibratedLocalizer``) moves at
-every reading event and at fill-in epochs at most ``epoch`` apart, by the integrals of the held commands
-delayed by ``lag`` over each interval. With ``calibrate`` its state carries, estimated online without ground
-truth, the command calibration (speed and turn-rate scales, the speed lost while turning, the turn scale in
-place, a correlated turn-rate error) and the range-bearing sensor's (range scale, distortion across the field
-of view and offset, bearing bias, a range error common to all landmarks and one per landmark, Gauss-Markov):
-``locmap.localization.calibration``, whose docstrings give the MR.CLAM measurements behind each term.
+The recording needs an odometry stream and a ``landmarks`` stream (id, range, bearing, one reading per event
+or ragged) with the map in ``rec.landmarks``. The filter (``CalibratedLocalizer``) moves at every reading
+event and at fill-in epochs at most ``epoch`` apart. Held ``velocity`` commands (v, omega) move it by their
+integrals, delayed by ``lag``, over each interval (``Commands``); any other stream (``odometry``: wheel
+travels, encoder ticks, speed and steering, increments) through its drive model, as dead reckoning picks it,
+with the drive's input noise (``k_wheel``, ``k_speed``, ``steering_std``, ``alpha``; ``DriveOdometry``).
+With ``calibrate`` its state carries, estimated online without ground truth, the command calibration (speed
+and turn-rate scales, the speed lost while turning, the turn scale in place, a correlated turn-rate error)
+and the range-bearing sensor's (range scale, distortion across the field of view and offset, bearing bias, a
+range error common to all landmarks and one per landmark, Gauss-Markov):
+``locmap.localization.calibration``, whose docstrings give the MR.CLAM measurements behind each term (the
+command calibration applies to velocity commands only).
 Readings pass the NIS gate; after ``relocalize_after`` readings gated out in a row the pose is reset to a
 closed-form fix of the last ``relocalize_window`` seconds if it determines the position to
 ``relocalize_std``. The filter starts
@@ -40,8 +44,11 @@ from ..localization.ekf import (
     smooth,
     start_pose,
 )
+from ..odometry.dead_reckoning import dead_reckon
 from .base import Pipeline, Result
+from .dead_reckoning import drive_inputs
 from .defaults import LOCALIZATION
+from .odometry import HELD, odometry_stream, walk
 
 
 def run_localization(estimator: str):
@@ -59,8 +66,9 @@ def _run(rec, settings, rng, progress, estimator) -> Result:
         raise SettingsError("smooth=true needs the EKF's Jacobians: use ekf-localization")
     if rec.landmarks is None or "landmarks" not in rec:
         raise SettingsError(f"recording {rec.name!r} has no landmark map and landmark readings")
-    if "velocity" not in rec:
-        raise SettingsError(f"recording {rec.name!r} has no velocity commands (a 'velocity' stream)")
+    stream = odometry_stream(rec, s["odometry"])
+    if stream != "velocity" and estimator != "ekf":
+        raise SettingsError(f"{estimator}-localization takes velocity commands, not a {stream} stream")
     t_obs, ids, z = _flat_readings(rec["landmarks"])
     z = _with_outliers(z, s["outliers"], rng)
     R = np.diag([s["range_std"] ** 2, s["bearing_std"] ** 2])
@@ -69,12 +77,12 @@ def _run(rec, settings, rng, progress, estimator) -> Result:
         sensor = sensor_calibration(s)
     else:  # the extra states stay at their nominal values: a plain pose EKF
         command, sensor = CommandCalibration((0.0, 0.0), 0.0), SensorCalibration(0.0, 0.0, 0.0, 0.0, 0.0)
-    cmd = rec["velocity"]
-    dr = command_odometry(cmd.t, cmd["v"], cmd["omega"], t_obs)
+    odometry = Commands(rec, s) if stream == "velocity" else DriveOdometry(rec, stream, s)
+    dr = odometry.poses(t_obs)
     R_fix = fix_noise(
         s["range_std"] ** 2 + s["range_error_std"] ** 2 + s["range_common_std"] ** 2, s["bearing_std"] ** 2
     )
-    t0, belief = _initial_belief(rec, s, t_obs, ids, z, dr, R_fix, sensor)
+    t0, belief = _initial_belief(rec, s, t_obs, ids, z, dr, R_fix, sensor, stream == "velocity")
     filt = CalibratedLocalizer(
         belief,
         rec.landmarks.ids,
@@ -90,16 +98,15 @@ def _run(rec, settings, rng, progress, estimator) -> Result:
     )
     events = rec["landmarks"].t
     flat_index = _flat_index(rec["landmarks"])
-    t_end = max(float(cmd.t[-1]), float(events[-1]) if len(events) else -np.inf)
-    times, event = _epochs(t0, t_end, events, s["epoch"])
-    ds, dth = _held_increments(cmd.t + s["lag"], cmd["v"], cmd["omega"], times)
-    dt = np.diff(times)
+    t_end = max(odometry.t_end, float(events[-1]) if len(events) else -np.inf)
+    times, event = odometry.grid(*_epochs(t0, t_end, events, s["epoch"]))
+    move = odometry.mover(filt, times)
     filt.record(t0)
     streak = 0
     reloc = (rec.landmarks.ids, rec.landmarks.xy[:, :2], R_fix, s["relocalize_window"], s["init_landmarks"])
     scales = fix_scales(s)
     for k in progress(range(1, len(times)), total=len(times) - 1, desc=rec.name):
-        filt.predict(ds[k - 1], dth[k - 1], dt[k - 1])
+        move(k)
         if event[k] >= 0:
             for j in flat_index[event[k]]:
                 used = filt.observe(ids[j], z[j])
@@ -114,13 +121,91 @@ def _run(rec, settings, rng, progress, estimator) -> Result:
     out = filt.run()
     means, covs = smooth(out) if s["smooth"] else (out.means, out.covs)
     counters = {**out.counters, "before_fix": int(np.sum(t_obs <= t0)), "skipped_barcodes": _skipped(rec)}
+    counters.update(odometry.counters)
     extra = {"start_time": t0, **_nis_summary(out.nis, s["gate"])}
     if s["calibrate"]:
         labels = STATE_LABELS + SENSOR_LABELS
-        extra.update({f"final_{k}": float(out.means[-1, i]) for i, k in enumerate(labels) if i >= 3})
+        first = 3 if stream == "velocity" else len(STATE_LABELS)  # a drive's odometry leaves k_v..k_s alone
+        extra.update({f"final_{k}": float(out.means[-1, i]) for i, k in enumerate(labels) if i >= first})
     return Result(
         out.t, means[:, :3], covs[:, :3, :3], nis=np.asarray(out.nis), counters=counters, extra_metrics=extra
     )
+
+
+class Commands:
+    """Velocity commands (v, omega) held until the next, acting ``lag`` late: the calibrated command model's
+    increments over any time grid (``CalibratedLocalizer.predict``)."""
+
+    counters = {"odometry": "velocity"}
+
+    def __init__(self, rec: Recording, s: dict):
+        if "velocity" not in rec:
+            raise SettingsError(f"recording {rec.name!r} has no velocity commands (a 'velocity' stream)")
+        self.cmd, self.lag = rec["velocity"], s["lag"]
+        self.t_end = float(self.cmd.t[-1])
+
+    def poses(self, t) -> np.ndarray:
+        """Dead-reckoned poses (K, 3) at times ``t`` (``command_odometry``)."""
+        return command_odometry(self.cmd.t, self.cmd["v"], self.cmd["omega"], t)
+
+    def grid(self, times, event):
+        return times, event
+
+    def mover(self, filt: CalibratedLocalizer, times):
+        """The step into epoch k of ``times``: the held commands' increments over it."""
+        cmd = self.cmd
+        ds, dth = _held_increments(cmd.t + self.lag, cmd["v"], cmd["omega"], times)
+        dt = np.diff(times)
+        return lambda k: filt.predict(ds[k - 1], dth[k - 1], dt[k - 1])
+
+
+class DriveOdometry:
+    """Any other odometry stream through its drive model (``dead_reckoning.drive_inputs``: wheels and ticks
+    the differential drive, speed and steering the Ackermann car or the tricycle, increments the unicycle),
+    over any time grid: the grid is split at the stream's steps (``walk``), a held input keeps its value over
+    each part of its step and an increment is shared in proportion to time; outside the steps the robot
+    stands still."""
+
+    def __init__(self, rec: Recording, stream: str, s: dict):
+        steps = [st for st in walk(rec, stream) if st.u is not None and st.dt > 0]
+        if not steps:
+            raise SettingsError(f"recording {rec.name!r}: the {stream} stream holds no motion")
+        self.rec, self.stream = rec, stream
+        self.end = np.array([st.t for st in steps])
+        self.dt = np.array([st.dt for st in steps])
+        self.raw = np.array([st.u for st in steps], dtype=float)
+        self.t_end = float(self.end[-1])
+        self.settings = {
+            **{k: s[k] for k in ("drive", "alpha", "k_wheel", "k_speed", "steering_std")},
+            **dict.fromkeys(("calibrated", "wheel_base", "wheel_radius", "ticks_per_rev", "car")),
+            "exact": True,
+        }
+        self.drive = drive_inputs(rec, stream, self.raw[:1], self.dt[:1], self.settings)[3]
+        self.counters = {"odometry": stream, "drive": self.drive}
+
+    def poses(self, t) -> np.ndarray:
+        """Dead-reckoned poses (K, 3) at times ``t`` from the origin, heading continuous (``first_fix``)."""
+        model, u, _, _ = drive_inputs(self.rec, self.stream, self.raw, self.dt, self.settings)
+        path = dead_reckon(model, np.zeros(3), np.zeros((3, 3)), u).poses
+        path[:, 2] = np.unwrap(path[:, 2])
+        tt = np.concatenate([[self.end[0] - self.dt[0]], self.end])
+        return np.column_stack([np.interp(t, tt, path[:, i]) for i in range(3)])
+
+    def grid(self, times, event):
+        """``times`` and their ``event`` indices with the steps' ends inside them added (event -1)."""
+        ends = self.end[(self.end > times[0]) & (self.end < times[-1])]
+        ends = ends[~np.isin(ends, times)]
+        order = np.argsort(np.concatenate([times, ends]), kind="stable")
+        return np.concatenate([times, ends])[order], np.concatenate([event, np.full(len(ends), -1)])[order]
+
+    def mover(self, filt: CalibratedLocalizer, times):
+        """The step into epoch k of ``times``: the part of the odometry step that covers it."""
+        dt = np.diff(times)
+        i = np.minimum(np.searchsorted(self.end, times[1:] - 1e-9), len(self.end) - 1)
+        inside = (self.end[i] - self.dt[i] <= times[:-1] + 1e-9) & (times[1:] <= self.end[i] + 1e-9)
+        share = np.where(inside, 1.0 if self.stream in HELD else dt / self.dt[i], 0.0)
+        model, u, U, _ = drive_inputs(self.rec, self.stream, self.raw[i] * share[:, None], dt, self.settings)
+        return lambda k: filt.predict_drive(model, u[k - 1], U[k - 1], dt[k - 1])
 
 
 def _epochs(t0: float, t_end: float, events: np.ndarray, epoch: float) -> tuple[np.ndarray, np.ndarray]:
@@ -200,10 +285,11 @@ def sensor_calibration(s: dict) -> SensorCalibration:
     )
 
 
-def _initial_belief(rec, s, t_obs, ids, z, odometry, R_fix, sensor) -> tuple[float, Gaussian]:
-    """(start time, initial belief over the filter's state) from the first fix or the truth."""
+def _initial_belief(rec, s, t_obs, ids, z, odometry, R_fix, sensor, commands) -> tuple[float, Gaussian]:
+    """(start time, initial belief over the filter's state) from the first fix or the truth; the command
+    calibration is estimated for velocity ``commands`` only."""
     t0, pose = first_pose(rec, s, t_obs, ids, z, odometry, R_fix)
-    if not s["calibrate"]:
+    if not s["calibrate"] or not commands:
         return t0, calibration_prior(
             pose, sensor, len(rec.landmarks.ids), (0.0, 0.0), 0.0, (0.0, 0.0), (1.0, 0.0)
         )
