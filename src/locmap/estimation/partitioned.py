@@ -34,6 +34,7 @@ from .interfaces import residual
 from .jacobians import numerical_jacobian
 
 _LOG_2PI = math.log(2.0 * math.pi)
+_ndarray = np.ndarray
 
 
 def predict(x, P, idx, model, u=None, u_cov=None, Q=None) -> np.ndarray:
@@ -61,8 +62,10 @@ def predict(x, P, idx, model, u=None, u_cov=None, Q=None) -> np.ndarray:
             F = numerical_jacobian(lambda s: model.f(s, u), xs, diff=diff)
             G = None if u_cov is None else numerical_jacobian(lambda v: model.f(xs, v), u, diff=diff)
     k = xs.shape[0]
-    new = np.asarray(new, dtype=float)
-    F = np.asarray(F, dtype=float)
+    if new.__class__ is not _ndarray:
+        new = np.asarray(new, dtype=float)
+    if F.__class__ is not _ndarray:
+        F = np.asarray(F, dtype=float)
     if new.shape != (k,) or F.shape != (k, k):
         raise InputError(f"the model returned f {new.shape} and F {F.shape}, expected ({k},) and ({k}, {k})")
     rows = F.dot(P[idx])
@@ -74,16 +77,19 @@ def predict(x, P, idx, model, u=None, u_cov=None, Q=None) -> np.ndarray:
             raise InputError(f"u_cov must be ({m}, {m}) and G ({k}, {m}), got {U.shape} and {G.shape}")
         block += G.dot(U).dot(G.T)
     if Q is not None:
-        Q = np.asarray(Q, dtype=float)
+        if Q.__class__ is not _ndarray:
+            Q = np.asarray(Q, dtype=float)
         if Q.shape != (k, k):
             raise InputError(f"Q must have shape ({k}, {k}), got {Q.shape}")
         block += Q
+    block += block.T
+    block *= 0.5
     P[idx] = rows
     P[:, idx] = rows.T
-    if isinstance(idx, slice):
-        P[idx, idx] = 0.5 * (block + block.T)
+    if idx.__class__ is slice:
+        P[idx, idx] = block
     else:
-        P[np.ix_(idx, idx)] = 0.5 * (block + block.T)
+        P[np.ix_(idx, idx)] = block
     x[idx] = new
     return F
 
@@ -91,13 +97,11 @@ def predict(x, P, idx, model, u=None, u_cov=None, Q=None) -> np.ndarray:
 def predict_diagonal(x, P, idx, d, q=None) -> None:
     """The linear step x_i' = d_i x_i + w_i of the states ``idx`` (F diagonal, e.g. Gauss-Markov decays):
     P[idx, :] and P[:, idx] scaled by ``d`` (k,), the variances raised by ``q`` (k,) [var(w_i)], O(n k)."""
-    d = np.asarray(d, dtype=float)
     x[idx] *= d
     P[idx] *= d[:, None]
     P[:, idx] *= d
     if q is not None:
-        diag = np.arange(P.shape[0])[idx]
-        P[diag, diag] += q
+        np.einsum("ii->i", P)[idx] += q  # a writeable view of the diagonal
 
 
 def update(
@@ -106,11 +110,12 @@ def update(
     """Correct with ``z ~ N(h(x[idx]), R)``, (12.26)-(12.30) with H nonzero on the states ``idx`` only.
 
     ``model`` is a MeasurementModel of the sub-state x[idx] (its H is (m, k)); the innovation is its
-    ``residual`` (angles wrapped). ``normalize(x)`` (e.g. ``wrap_heading``) returns the whole corrected state
-    with its angles wrapped. With ``gate`` (a chi-square probability) a reading whose NIS exceeds the gate's
-    quantile is rejected and x, P stay as they were. ``iterations`` > 1 iterates the update (IEKF,
-    Gauss-Newton on the prior and the reading: relinearize at x_i, nu_i = z - h(x_i) - H_i (x - x_i), stop
-    once an iterate moves less than 1e-6); the gate and the returned diagnostics are those at the prior.
+    ``residual`` (angles wrapped). ``normalize(x)`` (e.g. ``wrap_heading``) returns the whole corrected
+    state with its angles wrapped (it may wrap in place: x is a fresh array). With ``gate`` (a chi-square
+    probability) a reading whose NIS exceeds the gate's quantile is rejected and x, P stay as they were.
+    ``iterations`` > 1 iterates the update (IEKF, Gauss-Newton on the prior and the reading: relinearize
+    at x_i, nu_i = z - h(x_i) - H_i (x - x_i), stop once an iterate moves less than 1e-6); the gate and
+    the returned diagnostics are those at the prior.
     """
     if iterations < 1:
         raise InputError(f"iterations must be at least 1, got {iterations!r}")

@@ -110,10 +110,9 @@ class CalibratedStep:
         (series below 1e-4); F and G follow by the chain rule through a, whose derivatives are
         d ds_a = ds d k_v - rate ds d c_v + (k_v - c_v rate) d ds - c_v sign(dtheta) speed d dtheta and
         d dtheta_a = dtheta d k + m dt d b_w + k d dtheta."""
-        x = _state(x)
+        x0, x1, theta, kv, kw, bw, cv, ks = _state(x).tolist()
         ds, dtheta = np.asarray(u, dtype=float).tolist()
         dt = self.dt
-        theta, kv, kw, bw, cv, ks = x[2:8].tolist()
         rate, speed = (abs(dtheta) / dt, ds / dt) if dt > 0 else (0.0, 0.0)
         nds, ndth = (ds, dtheta) if self.nominal is None else self.nominal
         moving = abs(nds) > SPIN_SPEED * dt
@@ -132,7 +131,7 @@ class CalibratedStep:
         g01, g11 = 0.5 * a_ds * (dc * cm - c * sm), 0.5 * a_ds * (dc * sm + c * cm)  # d pose / d dtheta_a
         w, ws = (dtheta, 0.0) if moving else (0.0, dtheta)
         decay = self._decay
-        F = np.eye(8)
+        F = _EYE8.copy()
         F[:3, 2:] = (
             (-a_ds * sm * c, g00 * ds, g01 * w, g01 * drift, -g00 * rate * ds, g01 * ws),
             (a_ds * cm * c, g10 * ds, g11 * w, g11 * drift, -g10 * rate * ds, g11 * ws),
@@ -142,10 +141,8 @@ class CalibratedStep:
         dv, dw = kv - cv * rate, -cv * math.copysign(1.0, dtheta) * speed
         G = np.zeros((8, 2))
         G[:3] = ((g00 * dv, g00 * dw + g01 * k), (g10 * dv, g10 * dw + g11 * k), (0.0, k))
-        new = x.copy()
-        new[:3] = x[0] + a_ds * c * cm, x[1] + a_ds * c * sm, _wrap(theta + a_dth)
-        new[5] = bw * decay
-        return new, F, G
+        pose = (x0 + a_ds * c * cm, x1 + a_ds * c * sm, _wrap(theta + a_dth))
+        return np.array((*pose, kv, kw, bw * decay, cv, ks)), F, G
 
     def normalize(self, x) -> np.ndarray:
         """The state(s) with the heading wrapped."""
@@ -174,6 +171,13 @@ class CalibratedStep:
 
 
 _UNICYCLE = Unicycle()
+_EYE8 = np.eye(8)
+
+
+def wrap_in_place(x: np.ndarray) -> np.ndarray:
+    """The state ``x`` (n,) with its heading x[2] wrapped, in place (a normalize for a fresh array)."""
+    x[2] = _wrap(float(x[2]))
+    return x
 
 
 def _wrap(a: float) -> float:

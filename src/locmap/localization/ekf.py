@@ -34,6 +34,7 @@ from .calibration import (
     AugmentedStep,
     CalibratedReading,
     CalibratedStep,
+    wrap_in_place,
 )
 
 ESTIMATORS = {"ekf": _ekf, "ukf": _ukf}
@@ -564,6 +565,10 @@ class CalibratedLocalizer:
         self._moving = self._active[self._active < N_COMMAND]  # moved by the nonlinear command step
         self._still = self._active[self._active >= N_COMMAND]  # sensor constants and decaying range errors
         self._columns = [CalibratedReading(xy[row], row).states for row in range(n - N_FIXED)]
+        m = n - N_FIXED
+        self._tau = np.full(m + 1, sensor.range_error_tau)  # the range errors' correlation times [s]
+        self._tau[0] = sensor.common_tau
+        self._stationary = sensor.q(math.inf, m)  # their stationary variances
         self._keep = n if track_jacobians else 3  # covariances recorded: all, or the pose block
         self._prior = None
         self._record: list[tuple] = []
@@ -593,8 +598,9 @@ class CalibratedLocalizer:
         # the command block moves by CalibratedStep, the Gauss-Markov range errors decay and the sensor
         # constants stay: (12.39) on the rows and columns that move (locmap.estimation.partitioned)
         x, P = self.x, self.P
+        U = np.array(((U[0], 0.0), (0.0, U[1])))
         F = partitioned.predict(
-            x, P, _COMMAND, CalibratedStep(self.command, dt), (ds, dtheta), np.diag(U), self.command.Q(dt)
+            x, P, _COMMAND, CalibratedStep(self.command, dt), (ds, dtheta), U, self.command.Q(dt)
         )
         self._decay(F, _COMMAND, dt)
 
@@ -608,9 +614,8 @@ class CalibratedLocalizer:
     def _decay(self, F, moved: slice, dt: float) -> None:
         """The Gauss-Markov range errors' step over ``dt``, and the tracked Jacobian of a step that moved
         the states ``moved`` by F."""
-        m = self.x.shape[0] - N_FIXED
-        d = self.sensor.decay(dt, m)
-        partitioned.predict_diagonal(self.x, self.P, _MARKOV, d, self.sensor.q(dt, m))
+        d = np.exp(-dt / self._tau)  # SensorCalibration.decay and .q, without their per-call set-up
+        partitioned.predict_diagonal(self.x, self.P, _MARKOV, d, self._stationary * (1.0 - d * d))
         if self._track:
             self._F[moved] = F @ self._F[moved]
             self._F[_MARKOV] *= d[:, None]
@@ -712,7 +717,7 @@ class CalibratedLocalizer:
             model.local,
             self.R,
             gate=self.gate,
-            normalize=wrap_heading,
+            normalize=wrap_in_place,
             iterations=self.iterations,
         )
         return info.nis, info.accepted
