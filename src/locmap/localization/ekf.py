@@ -508,7 +508,9 @@ class CalibratedLocalizer:
     the pose, the command calibration (``CommandCalibration``), the range-bearing sensor's scale, distortion,
     offset and bearing bias, and the range errors common to all landmarks and of each landmark
     (``SensorCalibration``). ``estimator="ekf"`` runs the EKF (12.24)-(12.30) in place with the Jacobians'
-    sparsity (only the first eight states move with the robot, a reading touches nine states); ``"ukf"`` an
+    sparsity (only the first eight states move with the robot, a reading touches nine states:
+    ``locmap.estimation.partitioned``); ``predict`` moves it by velocity commands, ``predict_drive`` by a
+    drive's odometry; ``"ukf"`` an
     unscented filter on the same models (``AugmentedStep``, ``CalibratedReading``) whose sigma points
     (``locmap.estimation.ukf.sigma_points``) span only the states a step or a reading depends on nonlinearly,
     at sqrt(3) standard deviations, the others following by regression (``_ukf_predict``, ``_ukf_update``).
