@@ -15,6 +15,8 @@ from pathlib import Path
 from . import __version__
 from .errors import LocmapError, SettingsError
 
+__all__ = ["main"]
+
 
 def main(argv: list[str] | None = None) -> int:
     parser = _parser()
@@ -146,8 +148,8 @@ def _run(args) -> int:
 
     if args.list:
         width = max(map(len, PIPELINES))
-        for name, p in PIPELINES.items():
-            print(f"{name:<{width}}  {p.summary}")
+        for name, entry in PIPELINES.items():
+            print(f"{name:<{width}}  {entry.summary}")
         return 0
     if not args.pipeline:
         raise SettingsError("name a pipeline (locmap run --list shows them)")

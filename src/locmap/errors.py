@@ -6,6 +6,8 @@ the CLI prints it on one line and exits with status 2. Anything else escaping lo
 
 from __future__ import annotations
 
+__all__ = ["FormatError", "GeometryError", "InputError", "LocmapError", "SettingsError"]
+
 
 class LocmapError(Exception):
     """Base class of every error caused by the user's input."""

@@ -24,6 +24,25 @@ from .loaders.victoria_park import is_victoria_park_folder, load_victoria_park
 from .paths import data_dirs
 from .recording import Recording
 
+__all__ = [
+    "CARMEN_TAGS",
+    "DATASETS",
+    "Dataset",
+    "DatasetRow",
+    "FORMATS",
+    "GRAPH_TAGS",
+    "KINDS",
+    "LOADABLE_KINDS",
+    "MINES_MIN_COLUMNS",
+    "detect_format",
+    "find",
+    "info",
+    "list_datasets",
+    "load_graph",
+    "load_recording",
+    "resolve",
+]
+
 KINDS = ("recording", "graph", "gnss", "imu", "pointcloud")
 LOADABLE_KINDS = ("recording", "graph")
 

@@ -57,6 +57,26 @@ from ..errors import FormatError, InputError, LocmapError, SettingsError
 from .recording import LandmarkMap, Recording, Stream
 from .trajectory import Trajectory
 
+__all__ = [
+    "FORMAT",
+    "GROUNDTRUTH_COLUMNS",
+    "INDEX",
+    "VERSION",
+    "check_finite",
+    "check_integers",
+    "check_rows",
+    "check_times",
+    "data_line",
+    "is_recording_folder",
+    "jsonable",
+    "read_recording",
+    "read_recordings",
+    "read_table",
+    "recording_subfolders",
+    "write_recording",
+    "write_recordings",
+]
+
 FORMAT = "locmap-recording"
 VERSION = 1
 INDEX = "recording.json"

@@ -6,6 +6,8 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
+__all__ = ["data_dir", "data_dirs"]
+
 
 def data_dirs(explicit: str | os.PathLike | None = None) -> list[Path]:
     """The candidate data directories in search order (existing or not)."""

@@ -40,6 +40,8 @@ from .._checks import as_vector
 from ..errors import InputError
 from .trajectory import Trajectory
 
+__all__ = ["INPUT_STREAMS", "LandmarkMap", "Recording", "Stream"]
+
 INPUT_STREAMS = ("velocity", "wheels", "ticks", "speed_steering", "increments")
 
 

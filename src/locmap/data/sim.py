@@ -38,6 +38,18 @@ from ..models.sensors import Position, RangeBearing
 from .recording import LandmarkMap, Recording, Stream
 from .trajectory import Trajectory
 
+__all__ = [
+    "BeaconSensorConfig",
+    "GnssConfig",
+    "LandmarkSensorConfig",
+    "RobotConfig",
+    "SensorConfig",
+    "World",
+    "default_world",
+    "demo_scenario",
+    "simulate",
+]
+
 
 @dataclass(frozen=True)
 class World:

@@ -10,6 +10,8 @@ from scipy.spatial.transform import Rotation
 from .._checks import as_matrix, as_vector
 from ..errors import InputError
 
+__all__ = ["Trajectory", "associate", "rotation_defect"]
+
 
 @dataclass(frozen=True)
 class Trajectory:

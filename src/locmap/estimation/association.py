@@ -28,6 +28,8 @@ import numpy as np
 from ..errors import InputError
 from .gating import chi2_threshold
 
+__all__ = ["JointInnovation", "Pairs", "jcbb", "nearest_neighbour"]
+
 Pairs = Sequence[tuple[int, int]]
 
 

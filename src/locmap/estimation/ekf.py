@@ -30,6 +30,8 @@ from .gaussian import Gaussian, UpdateInfo
 from .interfaces import normalize, residual
 from .jacobians import numerical_jacobian
 
+__all__ = ["FunctionModel", "predict", "update", "update_batch"]
+
 _LOG_2PI = math.log(2.0 * math.pi)
 _ndarray = np.ndarray
 

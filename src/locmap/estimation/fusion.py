@@ -31,6 +31,15 @@ from ..geometry.angles import wrap
 from . import kalman
 from .gaussian import Gaussian, UpdateInfo
 
+__all__ = [
+    "CRITERIA",
+    "IntersectionResult",
+    "centralized",
+    "covariance_intersection",
+    "decentralized",
+    "independent",
+]
+
 CRITERIA = ("trace", "det")
 
 

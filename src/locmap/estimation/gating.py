@@ -9,6 +9,8 @@ from scipy.stats import chi2
 
 from ..errors import InputError
 
+__all__ = ["chi2_threshold", "gate", "mahalanobis2", "nees", "nis"]
+
 
 def mahalanobis2(e: np.ndarray, S: np.ndarray) -> np.ndarray:
     """Squared Mahalanobis distance e^T S^-1 e, vectorized over leading axes of ``e`` (``(..., k)``)."""

@@ -9,6 +9,8 @@ import numpy as np
 from .._checks import as_covariance, as_vector
 from ..errors import InputError
 
+__all__ = ["Gaussian", "UpdateInfo"]
+
 
 @dataclass(frozen=True)
 class Gaussian:

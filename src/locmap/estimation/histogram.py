@@ -18,6 +18,8 @@ from scipy import ndimage
 from .._checks import as_vector
 from ..errors import InputError
 
+__all__ = ["Grid", "HistogramFilter", "bayes_update", "gaussian_kernel"]
+
 
 def bayes_update(prior, likelihood) -> np.ndarray:
     """Posterior P(H_i | e) = P(e | H_i) P(H_i) / sum_j P(e | H_j) P(H_j), the Bayes updating rule (12.15b).

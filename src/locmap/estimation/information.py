@@ -16,6 +16,8 @@ from .._checks import as_covariance, as_matrix, as_vector
 from ..errors import InputError
 from .gaussian import Gaussian
 
+__all__ = ["InformationBelief", "predict", "to_gaussian", "to_information", "update"]
+
 
 @dataclass(frozen=True)
 class InformationBelief:

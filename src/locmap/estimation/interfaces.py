@@ -10,6 +10,8 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
+__all__ = ["MeasurementModel", "MotionModel", "normalize", "residual"]
+
 
 @runtime_checkable
 class MotionModel(Protocol):

@@ -13,6 +13,8 @@ import numpy as np
 from ..errors import InputError
 from .interfaces import normalize, residual
 
+__all__ = ["JacobianCheck", "check_jacobians", "numerical_jacobian"]
+
 _EPS_SCALE = np.finfo(float).eps ** (1.0 / 3.0)  # optimal step of central differences, relative to |x|
 
 

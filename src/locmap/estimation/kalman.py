@@ -27,6 +27,8 @@ from ..errors import InputError
 from .gating import gate as _inside_gate
 from .gaussian import Gaussian, UpdateInfo
 
+__all__ = ["FORMS", "KalmanFilter", "predict", "predict_ahead", "steady_state_covariance", "update"]
+
 FORMS = ("standard", "joseph", "alternative")
 _LOG_2PI = float(np.log(2.0 * np.pi))
 # KalmanFilter re-symmetrizes P every this many updates: F P F^T leaves a rounding asymmetry that an unstable

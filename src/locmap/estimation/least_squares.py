@@ -17,6 +17,8 @@ from .._checks import as_covariance, as_vector
 from ..errors import GeometryError, InputError
 from .jacobians import numerical_jacobian
 
+__all__ = ["LOSSES", "LeastSquaresResult", "METHODS", "solve"]
+
 METHODS = ("gauss-newton", "levenberg-marquardt")
 LOSSES = (None, "huber", "cauchy")
 # the scales giving 95 % asymptotic efficiency at the Gaussian, in standard deviations

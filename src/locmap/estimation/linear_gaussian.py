@@ -15,6 +15,8 @@ from .._checks import as_covariance, as_matrix
 from ..errors import InputError
 from .gaussian import Gaussian
 
+__all__ = ["LinearGaussianModel", "constant_velocity", "simulate"]
+
 
 @dataclass(frozen=True)
 class LinearGaussianModel:

@@ -22,6 +22,8 @@ from .._checks import as_matrix
 from ..errors import InputError
 from ..geometry.angles import wrap
 
+__all__ = ["ParticleSet", "RESAMPLERS", "multinomial", "resample", "residual", "stratified", "systematic"]
+
 
 @dataclass(frozen=True)
 class ParticleSet:

@@ -17,6 +17,8 @@ from ..errors import InputError
 from .gaussian import Gaussian
 from .kalman import FORMS, _predict_arrays, _update_arrays
 
+__all__ = ["KalmanRun", "rts_smooth", "run_kalman"]
+
 
 @dataclass(frozen=True)
 class KalmanRun:

@@ -24,6 +24,8 @@ from .gating import chi2_threshold
 from .gaussian import Gaussian, UpdateInfo
 from .interfaces import normalize, residual
 
+__all__ = ["SigmaParams", "predict", "sigma_points", "update"]
+
 _LOG_2PI = math.log(2.0 * math.pi)
 
 

@@ -11,6 +11,8 @@ from .._checks import as_points
 from ..data.trajectory import Trajectory
 from ..errors import GeometryError, InputError
 
+__all__ = ["Alignment", "METHODS", "align", "se2_alignment", "umeyama"]
+
 METHODS = ("none", "se2", "se3", "sim3")
 
 

@@ -17,6 +17,16 @@ from scipy.stats import binom, chi2
 from ..errors import InputError
 from ..geometry.angles import wrap
 
+__all__ = [
+    "ConsistencyReport",
+    "average_over_runs",
+    "chi2_interval",
+    "consistency",
+    "fraction_within",
+    "nees_series",
+    "nis_series",
+]
+
 
 def nees_series(errors, covs, angle_dims=()) -> np.ndarray:
     """NEES e_k^T P_k^-1 e_k per epoch of ``errors (..., N, n)`` (estimate - truth), ``covs (..., N, n, n)``.

@@ -22,6 +22,20 @@ from ..geometry.angles import wrap
 from .align import METHODS, Alignment
 from .align import align as align_trajectories
 
+__all__ = [
+    "DELTA_UNITS",
+    "ErrorResult",
+    "FORMATS",
+    "KINDS",
+    "ape",
+    "evaluate",
+    "heading_errors",
+    "pairs_by_frames",
+    "pairs_by_path",
+    "rpe",
+    "statistics",
+]
+
 DELTA_UNITS = ("frames", "m")
 KINDS = ("ape", "rpe")
 FORMATS = ("tum", "kitti")

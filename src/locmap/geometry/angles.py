@@ -7,6 +7,8 @@ import numpy as np
 from ..errors import InputError
 from ._arrays import batch_shape, scalars
 
+__all__ = ["TWO_PI", "angle_diff", "circular_mean", "circular_std", "wrap"]
+
 TWO_PI = 2.0 * np.pi
 
 

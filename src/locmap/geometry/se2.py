@@ -12,6 +12,18 @@ import numpy as np
 from ._arrays import batch_shape, last_axis, last_two_axes
 from .angles import wrap
 
+__all__ = [
+    "compose",
+    "compose_jacobians",
+    "exp",
+    "from_matrix",
+    "inverse",
+    "log",
+    "relative",
+    "to_matrix",
+    "transform_points",
+]
+
 # Below this |theta| the exp/log coefficients use their Taylor series (the closed forms lose digits there).
 _SMALL = 1e-4
 

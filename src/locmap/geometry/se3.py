@@ -12,6 +12,8 @@ import numpy as np
 from . import so3
 from ._arrays import batch_shape, last_axis, last_two_axes
 
+__all__ = ["compose", "exp", "from_xyz_quat", "inverse", "log", "relative", "to_xyz_quat", "transform_points"]
+
 _SMALL = 1e-4
 
 

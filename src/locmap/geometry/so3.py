@@ -16,6 +16,27 @@ from ..errors import InputError
 from ._arrays import batch_shape, last_axis, last_two_axes, scalars
 from .angles import wrap
 
+__all__ = [
+    "PITCH_SINGULARITY_TOL",
+    "euler_rate_matrix",
+    "euler_to_matrix",
+    "euler_to_quat",
+    "exp",
+    "from_scipy",
+    "hat",
+    "lever_arm",
+    "log",
+    "matrix_to_euler",
+    "matrix_to_quat",
+    "quat_conjugate",
+    "quat_multiply",
+    "quat_normalize",
+    "quat_to_euler",
+    "quat_to_matrix",
+    "to_scipy",
+    "vee",
+]
+
 # Below this angle [rad] the exp/log coefficients use their Taylor series.
 _SMALL = 1e-4
 # |cos(pitch)| below this is treated as the Euler-angle singularity (gimbal lock).

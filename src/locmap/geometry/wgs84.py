@@ -11,6 +11,25 @@ import numpy as np
 
 from ._arrays import batch_shape, last_axis, scalars
 
+__all__ = [
+    "A",
+    "B",
+    "E2",
+    "EP2",
+    "F",
+    "GM",
+    "OMEGA_E",
+    "R_enu_ecef",
+    "R_ned_ecef",
+    "ecef_to_enu",
+    "ecef_to_geodetic",
+    "ecef_to_ned",
+    "enu_to_ecef",
+    "geodetic_to_ecef",
+    "ned_to_ecef",
+    "radii_of_curvature",
+]
+
 A = 6378137.0  # semi-major axis [m]
 F = 1.0 / 298.257223563  # flattening
 B = A * (1.0 - F)  # semi-minor axis [m]

@@ -35,6 +35,22 @@ from ..estimation.gaussian import Gaussian
 from ..geometry.angles import wrap
 from ..models.motion import Unicycle, wrap_heading
 
+__all__ = [
+    "AugmentedStep",
+    "CalibratedReading",
+    "CalibratedStep",
+    "CommandCalibration",
+    "N_COMMAND",
+    "N_FIXED",
+    "N_MARKOV",
+    "SENSOR_LABELS",
+    "SPIN_SPEED",
+    "STATE_LABELS",
+    "STILL_RATE",
+    "SensorCalibration",
+    "calibration_prior",
+]
+
 STATE_LABELS = ("x", "y", "theta", "k_v", "k_w", "b_w", "c_v", "k_s")
 SPIN_SPEED = 0.005  # m/s: a command slower than this turns in place
 STILL_RATE = 0.005  # rad/s: a command slower than this and than SPIN_SPEED keeps the robot still

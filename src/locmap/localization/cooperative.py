@@ -19,6 +19,8 @@ from ..models.motion import Unicycle, velocity_increment
 from ..models.sensors import RangeBearing
 from .calibration import AugmentedStep, CalibratedReading, CommandCalibration, SensorCalibration
 
+__all__ = ["JointFilter", "PointReading", "RobotModels", "RobotReading"]
+
 _SENSOR = RangeBearing()
 _UNICYCLE = Unicycle()
 

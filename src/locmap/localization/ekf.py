@@ -37,6 +37,21 @@ from .calibration import (
     CalibratedStep,
 )
 
+__all__ = [
+    "CalibratedLocalizer",
+    "ESTIMATORS",
+    "LandmarkLocalizer",
+    "LocalizationRun",
+    "PoseMeasurement",
+    "command_odometry",
+    "first_fix",
+    "fix_noise",
+    "pose_from_landmarks",
+    "relocalization",
+    "smooth",
+    "start_pose",
+]
+
 ESTIMATORS = {"ekf": _ekf, "ukf": _ukf}
 
 

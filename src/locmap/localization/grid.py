@@ -15,6 +15,8 @@ import numpy as np
 from ..errors import InputError
 from ..estimation.histogram import Grid, HistogramFilter, gaussian_kernel
 
+__all__ = ["cell_poses", "pose_grid", "predict_motion"]
+
 
 def pose_grid(extent, resolution: float, headings: int) -> Grid:
     """The (x, y, theta) grid over ``extent`` (xmin, xmax, ymin, ymax) [m] with square cells of

@@ -49,6 +49,23 @@ from ..models.motion import Unicycle
 from ..models.sensors import RangeBearing
 from .calibration import SPIN_SPEED, STILL_RATE, SensorCalibration
 
+__all__ = [
+    "CalibratedUnicycle",
+    "CommandStep",
+    "MCL",
+    "MCLBelief",
+    "ReadingUpdate",
+    "UpdateStats",
+    "calibrated_update",
+    "kernel_jitter",
+    "kld_size",
+    "point_log_likelihood",
+    "propagate_calibration",
+    "reading_states",
+    "sample_motion",
+    "uniform_states",
+]
+
 _LOG_2PI = math.log(2.0 * math.pi)
 
 

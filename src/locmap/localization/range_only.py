@@ -29,6 +29,16 @@ from ..estimation.gaussian import Gaussian
 from ..geometry.angles import wrap
 from ..models.motion import Unicycle
 
+__all__ = [
+    "CalibratedRange",
+    "CalibratedRangeDrive",
+    "STATE_LABELS",
+    "WindowFix",
+    "initial_belief",
+    "range_log_likelihood",
+    "window_fix",
+]
+
 STATE_LABELS = ("x", "y", "theta", "scale", "offset")
 _LOG_2PI = math.log(2.0 * math.pi)
 

@@ -23,6 +23,8 @@ import numpy as np
 
 from ..errors import InputError
 
+__all__ = ["FeedbackLinearizing", "StraightLine", "cross_track_error"]
+
 
 @dataclass(frozen=True)
 class StraightLine:

@@ -17,6 +17,18 @@ from ..errors import InputError
 from ..geometry.angles import wrap
 from .motion import Unicycle, _batch, wrap_heading
 
+__all__ = [
+    "Ackermann",
+    "AckermannRedundant",
+    "DifferentialDrive",
+    "Mecanum",
+    "OmniThree",
+    "Synchro",
+    "Tricycle",
+    "holonomic_jacobians",
+    "holonomic_update",
+]
+
 
 class _IncrementDrive:
     """The pose update shared by every drive whose input maps to a body increment [ds, dtheta]."""

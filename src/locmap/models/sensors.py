@@ -26,6 +26,8 @@ from ..errors import GeometryError, InputError
 from ..geometry.angles import wrap
 from .motion import _batch, wrap_heading
 
+__all__ = ["Bearing", "Position", "Range", "RangeBearing", "Toward"]
+
 
 @dataclass(frozen=True)
 class _PointSensor:

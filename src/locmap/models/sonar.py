@@ -23,6 +23,8 @@ from ..errors import InputError
 from ..geometry.angles import wrap
 from .motion import _batch, wrap_heading
 
+__all__ = ["SonarToPlane", "distance_jacobians", "distances", "visibility"]
+
 
 @dataclass(frozen=True)
 class SonarToPlane:

@@ -23,6 +23,8 @@ from ..estimation.gaussian import Gaussian
 from ..geometry import se2
 from ..geometry.angles import wrap
 
+__all__ = ["VelocityCalibration", "apply_velocity_calibration", "calibrate_velocity", "integrate_held"]
+
 
 @dataclass(frozen=True)
 class VelocityCalibration:

@@ -13,6 +13,8 @@ import numpy as np
 from .._checks import as_matrix
 from ..errors import InputError
 
+__all__ = ["DeadReckoning", "dead_reckon"]
+
 
 @dataclass(frozen=True)
 class DeadReckoning:

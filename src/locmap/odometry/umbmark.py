@@ -24,6 +24,8 @@ import numpy as np
 from ..errors import InputError
 from ..models.drives import DifferentialDrive
 
+__all__ = ["SquareRun", "UMBmark", "calibrate", "estimate", "square_run"]
+
 
 @dataclass(frozen=True)
 class SquareRun:

@@ -1,44 +1,94 @@
-"""The one place pipelines register: each module below defines ``PIPELINE``, a ``base.Pipeline``."""
+"""The one place pipelines register: a static table of name -> (module, summary).
+
+Listing the pipelines (``locmap run --list``) reads the table and imports none of them; ``get`` imports a
+pipeline's module, which defines ``PIPELINE`` (a ``base.Pipeline`` of the same name and summary; a test
+checks that the two agree and that every pipeline module is listed here).
+"""
 
 from __future__ import annotations
 
 import importlib
+from typing import TYPE_CHECKING, NamedTuple
 
 from ..errors import SettingsError
-from .base import Pipeline
 
-_MODULES: tuple[str, ...] = (
-    "pf_localization",
-    "range_only",
-    "grid_localization",
-    "dead_reckoning",
-    "graph_slam",
-    "gnss_wls",
-    "trilateration",
-    "beacon_pose",
-    "triangulation",
-    "ekf_localization",
-    "ukf_localization",
-    "ekf_slam",
-    "fastslam",
-    "cooperative",
-)
+if TYPE_CHECKING:
+    from .base import Pipeline
+
+__all__ = ["PIPELINES", "Entry", "get"]
 
 
-def _load() -> dict[str, Pipeline]:
-    found = {}
-    for name in _MODULES:
-        p = importlib.import_module(f"{__package__}.{name}").PIPELINE
-        found[p.name] = p
-    return found
+class Entry(NamedTuple):
+    """A registered pipeline: its ``module`` in this package and its one-line ``summary``."""
+
+    module: str
+    summary: str
 
 
-PIPELINES: dict[str, Pipeline] = _load()
+PIPELINES: dict[str, Entry] = {
+    "pf-localization": Entry(
+        "pf_localization",
+        "Monte Carlo localization (particle filter, KLD-adaptive, kidnapping recovery) on a landmark map",
+    ),
+    "range-only": Entry(
+        "range_only",
+        "Range-only localization on beacons (EKF or particle filter), "
+        "range scale and offset calibrated online",
+    ),
+    "grid-localization": Entry(
+        "grid_localization",
+        "Grid (histogram) localization over (x, y, theta) cells on a landmark map, from a uniform belief",
+    ),
+    "dead-reckoning": Entry(
+        "dead_reckoning",
+        "dead reckoning of the odometry through the drive model, with the propagated covariance",
+    ),
+    "graph-slam": Entry(
+        "graph_slam",
+        "Pose(-landmark) graph SLAM of a g2o/TORO/GTSAM file or a recording: sparse Gauss-Newton / LM",
+    ),
+    "gnss-wls": Entry(
+        "gnss_wls",
+        "GNSS position and clock bias per epoch by weighted least squares on corrected pseudoranges",
+    ),
+    "trilateration": Entry(
+        "trilateration",
+        "snapshot trilateration from beacon ranges with virtual beacons and a self-calibrated range model",
+    ),
+    "beacon-pose": Entry(
+        "beacon_pose", "snapshot pose from range-bearing observations of two or more known landmarks"
+    ),
+    "triangulation": Entry(
+        "triangulation", "snapshot pose from bearings alone to three or more known landmarks"
+    ),
+    "ekf-localization": Entry(
+        "ekf_localization",
+        "EKF against the known landmark map, commands calibrated online, NIS-gated range-bearing updates",
+    ),
+    "ukf-localization": Entry(
+        "ukf_localization",
+        "UKF against the known landmark map, commands calibrated online, NIS-gated range-bearing updates",
+    ),
+    "ekf-slam": Entry(
+        "ekf_slam",
+        "EKF-SLAM: pose and landmarks in one Gaussian, known or gated nearest-neighbour association",
+    ),
+    "fastslam": Entry(
+        "fastslam",
+        "FastSLAM 1.0/2.0: particles of paths with per-particle landmark EKFs shared copy-on-write",
+    ),
+    "cooperative-localization": Entry(
+        "cooperative",
+        "One EKF over all robots' poses: own commands, landmark readings "
+        "and the robots' readings of each other",
+    ),
+}
 
 
 def get(name: str) -> Pipeline:
-    """The pipeline called ``name``; a SettingsError listing the valid names otherwise."""
+    """The pipeline called ``name`` (its module imported now); a SettingsError listing the valid names."""
     try:
-        return PIPELINES[name]
+        entry = PIPELINES[name]
     except KeyError:
         raise SettingsError(f"unknown pipeline {name!r}; valid: {', '.join(PIPELINES) or '(none)'}") from None
+    return importlib.import_module(f"{__package__}.{entry.module}").PIPELINE

@@ -1,1 +1,3 @@
 """Figures: trajectories with covariance ellipses, errors with sigma bounds, consistency bands."""
+
+__all__: list[str] = []

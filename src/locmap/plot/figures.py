@@ -1,10 +1,20 @@
-"""Figures for reports. Each function returns a matplotlib Figure (no pyplot state, no display)."""
+"""Figures for reports. Each function returns a matplotlib Figure (no pyplot state, no display).
+
+matplotlib is imported when the first figure is drawn, so importing this module (as the run folder writer
+does, with or without a report) costs nothing.
+"""
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
-from matplotlib.figure import Figure
-from matplotlib.patches import Ellipse
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
+    from matplotlib.patches import Ellipse
+
+__all__ = ["consistency", "errors_with_bounds", "trajectory"]
 
 
 def trajectory(
@@ -20,7 +30,7 @@ def trajectory(
 
     ``covs`` is ``(N, >=2, >=2)`` for the first estimate; ``ellipses`` of them are drawn, evenly spaced.
     """
-    fig = Figure(figsize=(7.5, 6.5))
+    fig = _figure((7.5, 6.5))
     ax = fig.add_subplot()
     if landmarks is not None and len(landmarks):
         ax.plot(landmarks[:, 0], landmarks[:, 1], "k^", ms=6, label="landmarks")
@@ -53,7 +63,7 @@ def errors_with_bounds(
 ) -> Figure:
     """One panel per state component: the error against time and the +-``sigma`` standard-deviation band."""
     k = errors.shape[1]
-    fig = Figure(figsize=(8, 2.2 * k))
+    fig = _figure((8, 2.2 * k))
     axes = fig.subplots(k, 1, sharex=True, squeeze=False)[:, 0]
     for i, ax in enumerate(axes):
         ax.fill_between(t, -sigma * sigmas[:, i], sigma * sigmas[:, i], color="C0", alpha=0.2, lw=0)
@@ -69,7 +79,7 @@ def consistency(
     t: np.ndarray, values: np.ndarray, lower: float, upper: float, name: str, dof: int, mean_of: int = 1
 ) -> Figure:
     """A NEES or NIS series against its chi-square band [lower, upper] (``mean_of`` runs averaged)."""
-    fig = Figure(figsize=(8, 3))
+    fig = _figure((8, 3))
     ax = fig.add_subplot()
     ax.axhspan(lower, upper, color="C2", alpha=0.2, lw=0, label="95% chi-square band")
     ax.plot(t, values, ".", ms=2, color="C0", label=name)
@@ -83,7 +93,15 @@ def consistency(
     return fig
 
 
+def _figure(figsize: tuple[float, float]) -> Figure:
+    from matplotlib.figure import Figure
+
+    return Figure(figsize=figsize)
+
+
 def _ellipse(center, cov, sigma, color) -> Ellipse:
+    from matplotlib.patches import Ellipse
+
     vals, vecs = np.linalg.eigh(cov)
     vals = np.clip(vals, 0.0, None)
     angle = np.degrees(np.arctan2(vecs[1, 1], vecs[0, 1]))

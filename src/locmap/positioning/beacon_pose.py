@@ -17,6 +17,8 @@ from ..errors import GeometryError, InputError
 from ..geometry.angles import wrap
 from .fix import Fix, check_beacons, check_distinct, initial_guess, sigmas, weighted_fix
 
+__all__ = ["Alignment", "align_points", "beacon_pose", "range_bearing", "range_bearing_jacobian"]
+
 
 @dataclass(frozen=True)
 class Alignment:

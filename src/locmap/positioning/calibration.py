@@ -16,6 +16,8 @@ import numpy as np
 
 from ..errors import GeometryError, InputError
 
+__all__ = ["PARAMETERS", "RangeCalibration", "calibrate_ranges"]
+
 PARAMETERS = ("scale", "offset", "heading")
 _HUBER = 1.345
 

@@ -10,6 +10,8 @@ from .._checks import as_points, as_vector
 from ..errors import GeometryError, InputError
 from ..geometry.wgs84 import R_enu_ecef, ecef_to_geodetic
 
+__all__ = ["DOP", "dop", "dop_from_geometry"]
+
 
 @dataclass(frozen=True)
 class DOP:

@@ -12,6 +12,17 @@ from ..errors import GeometryError, InputError
 from ..estimation.least_squares import solve
 from ..geometry.angles import wrap
 
+__all__ = [
+    "Fix",
+    "check_beacons",
+    "check_distinct",
+    "check_spread",
+    "condition_number",
+    "initial_guess",
+    "sigmas",
+    "weighted_fix",
+]
+
 
 @dataclass(frozen=True)
 class Fix:

@@ -24,6 +24,8 @@ import numpy as np
 from ..errors import GeometryError
 from .fix import Fix, check_beacons, initial_guess, sigmas, weighted_fix
 
+__all__ = ["C_LIGHT", "OMEGA_EARTH", "multilaterate", "pseudorange_jacobian", "residual_scale"]
+
 OMEGA_EARTH = 7.2921151467e-5  # WGS-84 Earth rotation rate [rad/s]
 C_LIGHT = 299792458.0  # [m/s]
 _MAD_TO_SIGMA = 1.482602218505602  # 1 / Phi^-1(3/4): the median absolute deviation of N(0, 1) is 1 / this

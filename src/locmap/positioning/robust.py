@@ -12,6 +12,8 @@ from ..errors import GeometryError, InputError
 from .fix import Fix, check_beacons, sigmas
 from .trilateration import trilaterate, trilaterate_linear
 
+__all__ = ["ransac_trilaterate"]
+
 
 def ransac_trilaterate(
     beacons,

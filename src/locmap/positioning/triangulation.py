@@ -14,6 +14,8 @@ from ..errors import GeometryError, InputError
 from ..geometry.angles import circular_mean, wrap
 from .fix import Fix, check_beacons, check_distinct, initial_guess, sigmas, weighted_fix
 
+__all__ = ["MAX_CONDITION", "bearing_jacobian", "bearings_from", "triangulate", "triangulate_three"]
+
 MAX_CONDITION = 1e6
 
 

@@ -22,6 +22,14 @@ from .fix import (
     weighted_fix,
 )
 
+__all__ = [
+    "circle_intersection",
+    "range_jacobian",
+    "trilaterate",
+    "trilaterate_circles",
+    "trilaterate_linear",
+]
+
 
 def trilaterate(
     beacons,

@@ -16,6 +16,8 @@ from ..errors import InputError
 from ..geometry import se2
 from ..geometry.angles import wrap
 
+__all__ = ["earlier_in_current", "virtual_beacons", "virtual_bearings"]
+
 
 def earlier_in_current(poses_then, pose_now) -> np.ndarray:
     """The earlier odometry poses ``(M, 3)`` expressed in the body frame of the current one ``(3,)``."""

@@ -1,4 +1,9 @@
-"""A self-contained HTML report: text, tables and figures inlined as base64 PNG (also saved beside it)."""
+"""A self-contained HTML report: text, tables and figures inlined as base64 PNG (also saved beside it).
+
+Figures are matplotlib ``Figure`` objects saved with ``Figure.savefig`` (matplotlib picks its Agg canvas for
+PNG itself), so writing a report neither uses pyplot nor switches the user's backend; this module does not
+import matplotlib at all.
+"""
 
 from __future__ import annotations
 
@@ -7,12 +12,12 @@ import html
 import io
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-import matplotlib
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
-matplotlib.use("Agg")
-
-from matplotlib.figure import Figure  # noqa: E402
+__all__ = ["Section", "write_report"]
 
 _STYLE = """
 body { font-family: system-ui, sans-serif; max-width: 980px; margin: 2em auto; color: #222; }

@@ -35,6 +35,8 @@ from ..estimation.gating import chi2_threshold
 from ..estimation.gaussian import Gaussian, UpdateInfo
 from ..geometry.angles import wrap
 
+__all__ = ["Association", "EkfSlam", "POSE"]
+
 _LOG_2PI = math.log(2.0 * math.pi)
 POSE = 3
 

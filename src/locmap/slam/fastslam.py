@@ -38,6 +38,8 @@ from ..estimation.gating import chi2_threshold
 from ..estimation.particles import systematic
 from ..geometry.angles import wrap
 
+__all__ = ["FastSlam", "LandmarkPool"]
+
 _LOG_2PI = math.log(2.0 * math.pi)
 
 

@@ -36,6 +36,8 @@ from .posegraph import (
     upper_entries,
 )
 
+__all__ = ["format_g2o", "parse_g2o", "read_g2o"]
+
 _COUNTS = {
     "VERTEX_SE2": 5,
     "EDGE_SE2": 12,

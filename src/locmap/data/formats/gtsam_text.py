@@ -26,6 +26,8 @@ import numpy as np
 from ...errors import FormatError
 from .posegraph import PoseGraph, group_rows, make_graph, overflow_quietly, parse_rows, read_lines, unique_ids
 
+__all__ = ["parse_gtsam", "read_gtsam"]
+
 _POSE_TAGS = ("VERTEX", "VERTEX2", "VERTEX_SE2")
 _EDGE_TAGS = ("EDGE", "EDGE2", "EDGE_SE2", "ODOMETRY")
 _COUNTS = {

@@ -14,6 +14,8 @@ from ...errors import FormatError, InputError
 from ..trajectory import Trajectory, rotation_defect
 from ._text import format_rows, read_rows, write_atomic
 
+__all__ = ["LAYOUT", "ROTATION_TOL", "read_kitti", "write_kitti"]
+
 LAYOUT = "r11 r12 r13 tx r21 r22 r23 ty r31 r32 r33 tz"
 ROTATION_TOL = 1e-3
 

@@ -35,6 +35,15 @@ from .posegraph import (
     upper_entries,
 )
 
+__all__ = [
+    "INFO2_ORDER",
+    "format_toro",
+    "parse_toro",
+    "quaternions_from_rpy",
+    "read_toro",
+    "rpy_from_quaternions",
+]
+
 _COUNTS = {"VERTEX2": 5, "EDGE2": 12, "VERTEX3": 8, "EDGE3": 30, "EQUIV": 3}
 INFO2_ORDER = ((0, 0), (0, 1), (1, 1), (2, 2), (0, 2), (1, 2))
 _D = np.array([1.0, 1.0, 1.0, 2.0, 2.0, 2.0])

@@ -12,6 +12,8 @@ from ...errors import FormatError
 from ..trajectory import Trajectory
 from ._text import format_rows, read_rows, write_atomic
 
+__all__ = ["LAYOUT", "QUAT_NORM_TOL", "read_tum", "write_tum"]
+
 LAYOUT = "t tx ty tz qx qy qz qw"
 QUAT_NORM_TOL = 1e-2
 

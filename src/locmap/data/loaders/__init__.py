@@ -1,1 +1,3 @@
 """Dataset loaders: real dataset folders into Recordings."""
+
+__all__: list[str] = []

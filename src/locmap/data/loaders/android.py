@@ -31,6 +31,8 @@ from ..recording import Recording, Stream
 from ..trajectory import Trajectory
 from ._choice import choose
 
+__all__ = ["DERIVED_SUFFIX", "TRUTH_SUFFIX", "android_names", "load_android"]
+
 DERIVED_SUFFIX = "_derived.csv"
 TRUTH_SUFFIX = "_ground_truth.csv"
 _DERIVED = (

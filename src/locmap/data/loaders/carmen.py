@@ -45,6 +45,8 @@ from ..formats.posegraph import check_tag, floats, ints, read_lines
 from ..recording import Recording, Stream
 from ..trajectory import Trajectory
 
+__all__ = ["carmen_angle_increment", "load_carmen"]
+
 
 def load_carmen(path) -> Recording:
     """Read a CARMEN log (plain or gzip) into a Recording (see the module docstring)."""

@@ -25,6 +25,16 @@ from ...errors import FormatError
 from ..formats.posegraph import floats, read_lines
 from ..recording import Recording, Stream
 
+__all__ = [
+    "BEAMS",
+    "COLUMNS",
+    "FIELD_OF_VIEW",
+    "HALF_AXLE",
+    "TICKS_PER_REVOLUTION",
+    "WHEEL_RADIUS",
+    "load_mines",
+]
+
 COLUMNS = 707
 BEAMS = 683
 FIELD_OF_VIEW = np.deg2rad(240.0)

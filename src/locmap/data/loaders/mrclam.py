@@ -29,6 +29,8 @@ from ..disk import check_finite, check_integers, check_times, read_table
 from ..recording import LandmarkMap, Recording, Stream
 from ..trajectory import Trajectory
 
+__all__ = ["ROBOT_SUBJECTS", "is_mrclam_folder", "load_mrclam", "load_mrclam_robot", "mrclam_robots"]
+
 ROBOT_SUBJECTS = range(1, 6)
 _ROBOT_FILE = re.compile(r"Robot(\d+)_Odometry\.dat\Z")
 

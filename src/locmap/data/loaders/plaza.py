@@ -27,6 +27,8 @@ from ..recording import LandmarkMap, Recording, Stream
 from ..trajectory import Trajectory
 from ._choice import choose
 
+__all__ = ["load_plaza", "plaza_runs"]
+
 _RUN_FILE = re.compile(r"(.+)_DR\.txt\Z")
 
 

@@ -35,6 +35,16 @@ import scipy.io
 from ...errors import FormatError, SettingsError
 from ..recording import Recording, Stream
 
+__all__ = [
+    "CAR_CONSTANTS",
+    "DEAD_RECKONING",
+    "DETECTIONS",
+    "GPS",
+    "INFO",
+    "is_victoria_park_folder",
+    "load_victoria_park",
+]
+
 DEAD_RECKONING = "aa3_dr.mat"
 GPS = "aa3_gpsx.mat"
 DETECTIONS = "VictoriaParkSinSincronizar.mat"

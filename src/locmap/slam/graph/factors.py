@@ -18,6 +18,18 @@ from ...errors import InputError
 from ...geometry import so3
 from ...geometry.angles import wrap
 
+__all__ = [
+    "BearingRange2D",
+    "Between2D",
+    "Between3D",
+    "PointInPose2D",
+    "Position2D",
+    "Prior2D",
+    "Values",
+    "batch",
+    "chi2",
+]
+
 POSE, POINT = "pose", "point"
 
 

@@ -21,6 +21,8 @@ from ...geometry.angles import wrap
 from . import factors as fx
 from .solver import Solution, optimize
 
+__all__ = ["GraphBuilder", "ODOMETRY_FLOOR", "solve_all", "solve_window"]
+
 # floor on the odometry covariance's diagonal [m^2, rad^2]: a robot at rest still gives a finite information
 ODOMETRY_FLOOR = 1e-8
 

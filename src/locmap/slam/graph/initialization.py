@@ -25,6 +25,8 @@ from ...errors import InputError
 from ...geometry.angles import wrap
 from .linear import spd_solve
 
+__all__ = ["chordal", "lago", "spanning_tree"]
+
 
 def spanning_tree(n: int, edges: np.ndarray, measurements: np.ndarray, root: int = 0) -> np.ndarray:
     """Poses (n, 3) or (n, 4, 4) composed along a breadth-first spanning tree from ``root``."""

@@ -13,6 +13,8 @@ import numpy as np
 
 from ...errors import InputError
 
+__all__ = ["KERNELS", "Kernel"]
+
 KERNELS = ("huber", "cauchy")
 
 

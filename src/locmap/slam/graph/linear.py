@@ -14,6 +14,8 @@ import numpy as np
 import scipy.sparse as sp
 from cvxopt import cholmod
 
+__all__ = ["lower_matrix", "solve_factor", "spd_solve"]
+
 
 def lower_matrix(A) -> cvxopt.spmatrix:
     """The lower triangle of the symmetric scipy sparse matrix ``A`` as a cvxopt matrix."""

@@ -23,6 +23,8 @@ from .factors import POSE, Values, chi2
 from .kernels import Kernel
 from .linear import solve_factor
 
+__all__ = ["METHODS", "Marginals", "Solution", "marginals", "optimize", "total_cost"]
+
 METHODS = ("lm", "gn", "gn-lm")
 # a Gauss-Newton phase whose cost climbs past this multiple of its cheapest iterate has diverged
 _DIVERGED = 1e3
