@@ -3,8 +3,13 @@
 Quaternions are stored scalar first, ``[w, x, y, z]`` = the lecture's ``[e0, e1, e2, e3]`` (Hamilton product;
 ``quat_to_matrix(q)`` rotates body vectors into the navigation frame: it is C_b^n). Euler angles are
 ``[roll, pitch, yaw]`` [rad] in the ZYX convention, R = Rz(yaw) Ry(pitch) Rx(roll). Rotation vectors
-``phi`` [rad] are axis times angle. Every function is vectorized over leading axes; the conversion to and from
-scipy's ``Rotation`` lives in ``to_scipy`` / ``from_scipy`` only.
+``phi`` [rad] are axis times angle. Every function is vectorized over leading axes.
+
+The conversions go through scipy's ``Rotation`` (``to_scipy`` / ``from_scipy`` pass ``scalar_first=True``).
+Written out here is only what scipy lacks or what a test compares with it: the lecture's C_b^n from e0..e3
+and its E_b^n and lever arm, ``hat`` / ``vee``, and ``matrix_to_euler``, which stays exact at gimbal lock
+(scipy's ``as_euler`` zeroes the third angle within about 1e-7 rad of it and then misses the matrix by up to
+1e-9).
 """
 
 from __future__ import annotations
@@ -63,54 +68,23 @@ def quat_to_matrix(quat):
 
 
 def matrix_to_quat(matrix):
-    """Unit quaternions ``(..., 4)``, w >= 0, of rotation matrices ``(..., 3, 3)`` (Shepperd's method).
-
-    Of the four expressions 4 w^2 = 1 + tr, 4 x^2 = 1 + 2 R00 - tr, ... the largest is used to take the square
-    root, and the other components follow from sums and differences of off-diagonal pairs, so no component is
-    found by dividing by a small number.
-    """
+    """Unit quaternions ``(..., 4)``, w >= 0, of the rotations nearest to matrices ``(..., 3, 3)`` (scipy)."""
     m = last_two_axes(matrix, "matrix", 3, 3)
-    r00, r11, r22 = m[..., 0, 0], m[..., 1, 1], m[..., 2, 2]
-    tr = r00 + r11 + r22
-    d21, d02, d10 = m[..., 2, 1] - m[..., 1, 2], m[..., 0, 2] - m[..., 2, 0], m[..., 1, 0] - m[..., 0, 1]
-    s10, s02, s21 = m[..., 1, 0] + m[..., 0, 1], m[..., 0, 2] + m[..., 2, 0], m[..., 2, 1] + m[..., 1, 2]
-    # Each candidate is 4 q_k times q (unnormalized); row k is best conditioned when q_k is the largest.
-    candidates = np.stack(
-        [
-            np.stack([1 + tr, d21, d02, d10], -1),
-            np.stack([d21, 1 + 2 * r00 - tr, s10, s02], -1),
-            np.stack([d02, s10, 1 + 2 * r11 - tr, s21], -1),
-            np.stack([d10, s02, s21, 1 + 2 * r22 - tr], -1),
-        ],
-        axis=-2,
-    )
-    best = np.argmax(np.stack([tr, r00, r11, r22], -1), axis=-1)
-    q = np.take_along_axis(candidates, best[..., None, None], axis=-2)[..., 0, :]
-    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
-    return np.where(q[..., :1] < 0, -q, q)
+    if np.any(np.linalg.det(m) <= 0.0):
+        raise InputError("matrix must hold rotation matrices (determinant +1)")
+    return from_scipy(Rotation.from_matrix(m))
 
 
 def quat_multiply(p, q):
-    """Hamilton products p (x) q ``(..., 4)``, so that quat_to_matrix(p (x) q) = C(p) C(q)."""
+    """Hamilton products p (x) q ``(..., 4)`` of the unit quaternions, w >= 0: the rotation C(p) C(q)."""
     p, q = last_axis(p, "p", 4), last_axis(q, "q", 4)
     batch_shape("quat_multiply", p.shape[:-1], q.shape[:-1])
-    pw, px, py, pz = np.moveaxis(p, -1, 0)
-    qw, qx, qy, qz = np.moveaxis(q, -1, 0)
-    return np.stack(
-        [
-            pw * qw - px * qx - py * qy - pz * qz,
-            pw * qx + px * qw + py * qz - pz * qy,
-            pw * qy - px * qz + py * qw + pz * qx,
-            pw * qz + px * qy - py * qx + pz * qw,
-        ],
-        axis=-1,
-    )
+    return from_scipy(to_scipy(p) * to_scipy(q))
 
 
 def quat_conjugate(quat):
-    """Conjugates [w, -x, -y, -z] ``(..., 4)``; for unit quaternions, the inverse rotation."""
-    q = last_axis(quat, "quat", 4)
-    return q * np.array([1.0, -1.0, -1.0, -1.0])
+    """The inverse rotations ``(..., 4)``, w >= 0: the conjugates [w, -x, -y, -z] of the unit quaternions."""
+    return from_scipy(to_scipy(quat).inv())
 
 
 def quat_normalize(quat):
@@ -124,17 +98,7 @@ def quat_normalize(quat):
 
 def euler_to_matrix(rpy):
     """Rotation matrices Rz(yaw) Ry(pitch) Rx(roll) ``(..., 3, 3)`` of Euler angles ``[roll, pitch, yaw]``."""
-    rpy = last_axis(rpy, "rpy", 3)
-    cr, cp, cy = np.moveaxis(np.cos(rpy), -1, 0)
-    sr, sp, sy = np.moveaxis(np.sin(rpy), -1, 0)
-    return np.stack(
-        [
-            np.stack([cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr], -1),
-            np.stack([sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr], -1),
-            np.stack([-sp, cp * sr, cp * cr], -1),
-        ],
-        axis=-2,
-    )
+    return _from_euler(rpy).as_matrix()
 
 
 def matrix_to_euler(matrix):
@@ -156,19 +120,7 @@ def matrix_to_euler(matrix):
 
 def euler_to_quat(rpy):
     """Unit quaternions ``(..., 4)``, w >= 0, of Euler angles ``[roll, pitch, yaw]``: q_z q_y q_x."""
-    rpy = last_axis(rpy, "rpy", 3)
-    cr, cp, cy = np.moveaxis(np.cos(0.5 * rpy), -1, 0)
-    sr, sp, sy = np.moveaxis(np.sin(0.5 * rpy), -1, 0)
-    q = np.stack(
-        [
-            cr * cp * cy + sr * sp * sy,
-            sr * cp * cy - cr * sp * sy,
-            cr * sp * cy + sr * cp * sy,
-            cr * cp * sy - sr * sp * cy,
-        ],
-        axis=-1,
-    )
-    return np.where(q[..., :1] < 0, -q, q)
+    return from_scipy(_from_euler(rpy))
 
 
 def quat_to_euler(quat):
@@ -220,41 +172,19 @@ def vee(matrix):
 
 
 def exp(phi):
-    """Rotation matrices ``(..., 3, 3)`` of rotation vectors ``phi`` (Rodrigues): I + A K + B K^2.
-
-    K = hat(phi), A = sin(t) / t, B = (1 - cos t) / t^2, t = |phi|, with their series near t = 0.
-    """
-    phi = last_axis(phi, "phi", 3)
-    t = np.linalg.norm(phi, axis=-1)
-    a, b = _rodrigues_ab(t)
-    k = hat(phi)
-    return np.eye(3) + a[..., None, None] * k + b[..., None, None] * (k @ k)
+    """Rotation matrices ``(..., 3, 3)`` of rotation vectors ``phi`` (Rodrigues: I + sin t K + (1 - cos t) K^2
+    with K = hat(phi / t), t = |phi|), by scipy's ``Rotation.from_rotvec``."""
+    return Rotation.from_rotvec(last_axis(phi, "phi", 3)).as_matrix()
 
 
 def log(matrix):
-    """Rotation vectors ``(..., 3)``, angle in [0, pi], of rotation matrices ``(..., 3, 3)``.
+    """Rotation vectors ``(..., 3)``, angle in [0, pi], of rotation matrices ``(..., 3, 3)`` (scipy).
 
-    The angle is atan2(|s|, (tr R - 1) / 2) with s = vee(R - R^T) / 2 = sin(t) n; away from pi the axis is
-    s / |s|; near pi (where s vanishes) it is the dominant column of
-    (R + R^T) / 2 - cos(t) I = (1 - cos t) n n^T, signed to agree with s.
+    The matrices must be rotations (orthonormal, determinant +1, as products of rotations are to rounding):
+    they are not projected onto the nearest one first.
     """
     m = last_two_axes(matrix, "matrix", 3, 3)
-    s = 0.5 * vee(m - np.swapaxes(m, -1, -2))
-    c = 0.5 * (np.trace(m, axis1=-2, axis2=-1) - 1.0)
-    sn = np.linalg.norm(s, axis=-1)
-    t = np.arctan2(sn, c)
-    small = t < _SMALL
-    scale = np.where(small, 1.0 + t**2 / 6.0 + 7.0 * t**4 / 360.0, t / np.where(small, 1.0, sn))
-    phi = scale[..., None] * s
-    near_pi = c < -0.9
-    if np.any(near_pi):
-        sym = 0.5 * (m + np.swapaxes(m, -1, -2)) - c[..., None, None] * np.eye(3)
-        k = np.argmax(np.diagonal(sym, axis1=-2, axis2=-1), axis=-1)
-        n = np.take_along_axis(sym, k[..., None, None], axis=-1)[..., 0]
-        n = n / np.linalg.norm(n, axis=-1, keepdims=True)
-        n = np.where(np.sum(n * s, axis=-1, keepdims=True) < 0, -n, n)
-        phi = np.where(near_pi[..., None], t[..., None] * n, phi)
-    return phi
+    return Rotation.from_matrix(m, assume_valid=True).as_rotvec()
 
 
 def lever_arm(p_nav, R_nav_body, p_lever_body):
@@ -278,10 +208,6 @@ def from_scipy(rotation: Rotation) -> np.ndarray:
     return rotation.as_quat(canonical=True, scalar_first=True)
 
 
-def _rodrigues_ab(t):
-    """sin(t) / t and (1 - cos t) / t^2, with their series near t = 0."""
-    small = t < _SMALL
-    safe = np.where(small, 1.0, t)
-    a = np.where(small, 1.0 - t**2 / 6.0 + t**4 / 120.0, np.sin(safe) / safe)
-    b = np.where(small, 0.5 - t**2 / 24.0 + t**4 / 720.0, (1.0 - np.cos(safe)) / safe**2)
-    return a, b
+def _from_euler(rpy) -> Rotation:
+    rpy = last_axis(rpy, "rpy", 3)
+    return Rotation.from_euler("ZYX", rpy[..., ::-1])
