@@ -95,8 +95,8 @@ print(json.dumps([after_import, after_version, loaded()]))
     lines = out.splitlines()
     after_import, after_version, after_list = json.loads(lines[-1])
     assert lines[0] == f"locmap {locmap.__version__}"
-    assert after_import == ["locmap", "locmap.errors"]
-    assert after_version == ["locmap", "locmap.cli", "locmap.errors"]
+    assert after_import == ["locmap", "locmap._lazy", "locmap.errors"]
+    assert after_version == ["locmap", "locmap._lazy", "locmap.cli", "locmap.errors"]
     assert after_list == after_version + ["locmap.pipelines", "locmap.pipelines.registry"]
     listed = [line.split()[0] for line in lines[1:-1]]
     assert listed == list(registry.PIPELINES)
@@ -138,6 +138,28 @@ print(sorted(n for n in lm.__all__ if getattr(lm, n) is None))
     assert out.strip() == "[]"
     with pytest.raises(AttributeError, match="no attribute 'nope'"):
         locmap.nope  # noqa: B018
+
+
+def test_lazy_package_names_are_the_same_before_and_after_their_submodules_are_imported():
+    """Importing a submodule binds its name in the package: a lazily offered function of the same name
+    (``consistency`` from ``consistency.py``) would then turn into the module. Checked by comparing, for
+    every name of every package, what a fresh interpreter gets first with what it gets after importing all."""
+    packages = [n for n in public_modules() if hasattr(importlib.import_module(n), "__path__")]
+    out = fresh(
+        f"""
+import importlib, json, pkgutil
+def kinds():
+    mods = [importlib.import_module(p) for p in {packages!r}]
+    return {{m.__name__: {{n: type(getattr(m, n)).__name__ for n in m.__all__}} for m in mods}}
+first = kinds()
+import locmap
+for m in pkgutil.walk_packages(locmap.__path__, 'locmap.'):
+    importlib.import_module(m.name)
+print(json.dumps([first, kinds()]))
+"""
+    )
+    first, after = json.loads(out)
+    assert first == after
 
 
 @pytest.mark.parametrize("name", public_modules())

@@ -19,8 +19,6 @@ from ..errors import SettingsError
 from .disk import is_recording_folder, jsonable, read_recording, recording_subfolders
 from .loaders.android import android_names, load_android
 from .loaders.mrclam import is_mrclam_folder, load_mrclam, load_mrclam_robot
-from .loaders.plaza import load_plaza, plaza_runs
-from .loaders.victoria_park import is_victoria_park_folder, load_victoria_park
 from .paths import data_dirs
 from .recording import Recording
 
@@ -190,6 +188,9 @@ def detect_format(path) -> str:
             return "recording"
         if is_mrclam_folder(path):
             return "mrclam"
+        from .loaders.plaza import plaza_runs  # these two import scipy.io: only when they are needed
+        from .loaders.victoria_park import is_victoria_park_folder
+
         if is_victoria_park_folder(path):
             return "victoria-park"
         if plaza_runs(path):
@@ -237,8 +238,12 @@ def load_recording(
     if fmt == "recordings":
         return _pick_robot(path, [read_recording(p) for p in recording_subfolders(path)], robot)
     if fmt == "plaza":
+        from .loaders.plaza import load_plaza
+
         rec = load_plaza(path, run if run is not None else (entry.run if entry else None))
     elif fmt == "victoria-park":
+        from .loaders.victoria_park import load_victoria_park
+
         rec = load_victoria_park(path)
     elif fmt == "android":
         rec = load_android(path)

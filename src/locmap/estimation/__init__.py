@@ -5,63 +5,24 @@ The step functions live in their modules (``kalman.update``, ``ekf.update``, ``u
 names; the types are exported here.
 """
 
-from . import (
-    association,
-    ekf,
-    fusion,
-    gating,
-    histogram,
-    information,
-    kalman,
-    least_squares,
-    particles,
-    smoother,
-    ukf,
-)
-from .ekf import FunctionModel
-from .gaussian import Gaussian, UpdateInfo
-from .histogram import Grid as HistogramGrid
-from .histogram import HistogramFilter, bayes_update
-from .information import InformationBelief
-from .jacobians import JacobianCheck, check_jacobians, numerical_jacobian
-from .kalman import KalmanFilter
-from .least_squares import LeastSquaresResult
-from .linear_gaussian import LinearGaussianModel, constant_velocity, simulate
-from .particles import ParticleSet, resample
-from .smoother import KalmanRun, rts_smooth, run_kalman
-from .ukf import SigmaParams
+from .._lazy import exports
 
-__all__ = [
-    "association",
-    "FunctionModel",
-    "Gaussian",
-    "HistogramFilter",
-    "HistogramGrid",
-    "InformationBelief",
-    "JacobianCheck",
-    "KalmanFilter",
-    "KalmanRun",
-    "LeastSquaresResult",
-    "LinearGaussianModel",
-    "ParticleSet",
-    "SigmaParams",
-    "UpdateInfo",
-    "bayes_update",
-    "check_jacobians",
-    "constant_velocity",
-    "ekf",
-    "fusion",
-    "gating",
-    "histogram",
-    "information",
-    "kalman",
-    "least_squares",
-    "numerical_jacobian",
-    "particles",
-    "resample",
-    "rts_smooth",
-    "run_kalman",
-    "simulate",
-    "smoother",
-    "ukf",
-]
+__all__, __getattr__, __dir__ = exports(
+    __name__,
+    {
+        "association": ("association",),
+        "ekf": ("ekf", "FunctionModel"),
+        "fusion": ("fusion",),
+        "gating": ("gating",),
+        "histogram": ("histogram", "Grid as HistogramGrid", "HistogramFilter", "bayes_update"),
+        "information": ("information", "InformationBelief"),
+        "kalman": ("kalman", "KalmanFilter"),
+        "least_squares": ("least_squares", "LeastSquaresResult"),
+        "particles": ("particles", "ParticleSet", "resample"),
+        "smoother": ("smoother", "KalmanRun", "rts_smooth", "run_kalman"),
+        "ukf": ("ukf", "SigmaParams"),
+        "gaussian": ("Gaussian", "UpdateInfo"),
+        "jacobians": ("JacobianCheck", "check_jacobians", "numerical_jacobian"),
+        "linear_gaussian": ("LinearGaussianModel", "constant_velocity", "simulate"),
+    },
+)

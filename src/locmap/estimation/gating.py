@@ -5,7 +5,7 @@ from __future__ import annotations
 from functools import lru_cache
 
 import numpy as np
-from scipy.stats import chi2
+from scipy.special import gammaincinv
 
 from ..errors import InputError
 
@@ -37,7 +37,7 @@ def chi2_threshold(probability: float, dof: int) -> float:
         raise InputError(f"gate probability must lie in (0, 1), got {probability}")
     if dof < 1:
         raise InputError(f"degrees of freedom must be at least 1, got {dof}")
-    return float(chi2.ppf(probability, dof))
+    return float(2.0 * gammaincinv(0.5 * dof, probability))  # chi2.ppf, without importing scipy.stats
 
 
 def gate(d2: float | np.ndarray, dof: int, probability: float) -> bool | np.ndarray:

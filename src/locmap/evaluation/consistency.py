@@ -12,7 +12,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.stats import binom, chi2
+from scipy.special import gammaincinv
 
 from ..errors import InputError
 from ..geometry.angles import wrap
@@ -68,7 +68,7 @@ def chi2_interval(dof: int, runs: int = 1, probability: float = 0.95) -> tuple[f
     """
     _check(dof, runs, probability)
     tail = 0.5 * (1.0 - probability)
-    lo, hi = chi2.ppf([tail, 1.0 - tail], dof * runs) / runs
+    lo, hi = 2.0 * gammaincinv(0.5 * dof * runs, [tail, 1.0 - tail]) / runs  # chi2.ppf, without scipy.stats
     return float(lo), float(hi)
 
 
@@ -123,6 +123,8 @@ def consistency(values, dof: int, runs: int = 1, probability: float = 0.95) -> C
     lo, hi = chi2_interval(dof, runs, probability)
     inside = fraction_within(v, dof, probability, runs)
     mean = float(np.mean(v))
+    from scipy.stats import binom  # here: scipy.stats takes longer to import than a filter run needs
+
     needed = binom.ppf(1.0 - probability, v.shape[0], probability)
     ok = bool(lo <= mean <= hi and inside * v.shape[0] >= needed)
     return ConsistencyReport(mean, lo, hi, inside, ok)

@@ -4,7 +4,15 @@ The modules are namespaces (``se2.compose``, ``se3.compose``, ``so3.exp`` ...) b
 share names.
 """
 
-from . import angles, se2, se3, so3, wgs84
-from .angles import angle_diff, circular_mean, circular_std, wrap
+from .._lazy import exports
 
-__all__ = ["angle_diff", "angles", "circular_mean", "circular_std", "se2", "se3", "so3", "wgs84", "wrap"]
+__all__, __getattr__, __dir__ = exports(
+    __name__,
+    {
+        "angles": ("angles", "angle_diff", "circular_mean", "circular_std", "wrap"),
+        "se2": ("se2",),
+        "se3": ("se3",),
+        "so3": ("so3",),
+        "wgs84": ("wgs84",),
+    },
+)

@@ -1,14 +1,12 @@
 """Relative localization: dead reckoning with its covariance, odometry error models and their calibration."""
 
-from . import umbmark
-from .calibration import VelocityCalibration, apply_velocity_calibration, calibrate_velocity
-from .dead_reckoning import DeadReckoning, dead_reckon
+from .._lazy import exports
 
-__all__ = [
-    "DeadReckoning",
-    "VelocityCalibration",
-    "apply_velocity_calibration",
-    "calibrate_velocity",
-    "dead_reckon",
-    "umbmark",
-]
+__all__, __getattr__, __dir__ = exports(
+    __name__,
+    {
+        "umbmark": ("umbmark",),
+        "calibration": ("VelocityCalibration", "apply_velocity_calibration", "calibrate_velocity"),
+        "dead_reckoning": ("DeadReckoning", "dead_reckon"),
+    },
+)

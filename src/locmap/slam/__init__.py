@@ -1,6 +1,11 @@
 """SLAM: EKF-SLAM, FastSLAM and graph SLAM."""
 
-from .ekf_slam import Association, EkfSlam
-from .fastslam import FastSlam, LandmarkPool
+from .._lazy import exports
 
-__all__ = ["Association", "EkfSlam", "FastSlam", "LandmarkPool"]
+__all__, __getattr__, __dir__ = exports(
+    __name__,
+    {
+        "ekf_slam": ("Association", "EkfSlam"),
+        "fastslam": ("FastSlam", "LandmarkPool"),
+    },
+)
