@@ -12,7 +12,8 @@ The parent times the process from spawn to exit. Printed per phase, the median o
 and the real-time factor over the estimates' span (goal: at least 500x). Recordings are cached in a user
 cache folder (``locmap.data.cache``): the first repeat runs with an empty cache (``cold``), the rest with it
 filled (``warm``); ``--no-cache`` sets ``LOCMAP_CACHE=off`` for all of them.
-Run: ``python benchmarks/bench_run_split.py [--repeats 5] [--no-cache]``.
+``--src`` measures another checkout's ``src`` (for a before/after on one machine).
+Run: ``python benchmarks/bench_run_split.py [--repeats 5] [--no-cache] [--src ../main/src]``.
 """
 
 from __future__ import annotations
@@ -77,9 +78,11 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--no-cache", action="store_true", help="run with LOCMAP_CACHE=off")
+    ap.add_argument("--src", type=Path, default=SRC, help="the locmap source tree to run")
     args = ap.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
-        env = dict(os.environ, PYTHONPATH=str(SRC), XDG_CACHE_HOME=str(Path(tmp) / "cache"))
+        env = dict(os.environ, PYTHONPATH=str(args.src), XDG_CACHE_HOME=str(Path(tmp) / "cache"))
+        env.pop("LOCMAP_CACHE", None)
         if args.no_cache:
             env["LOCMAP_CACHE"] = "off"
         runs = [run_once(Path(tmp) / "run", env) for _ in range(args.repeats)]

@@ -179,7 +179,9 @@ def _run(args) -> int:
     if detect_format(path) == "graph":  # graph pipelines read the file named in the metadata
         recordings = Recording(path.name, {}, metadata={"graph": str(path)})
     else:
-        recordings = load_recording(args.dataset, robot=robot, run=args.run_name, data_dir=args.data_dir)
+        recordings = load_recording(
+            args.dataset, robot=robot, run=args.run_name, data_dir=args.data_dir, cache=True
+        )
     if isinstance(recordings, list) and robot is None:
         if len(recordings) != 1:
             raise SettingsError(

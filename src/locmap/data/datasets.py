@@ -212,13 +212,15 @@ def detect_format(path) -> str:
 
 
 def load_recording(
-    name_or_path, robot: int | str | None = None, run: str | None = None, data_dir=None
+    name_or_path, robot: int | str | None = None, run: str | None = None, data_dir=None, cache: bool = False
 ) -> Recording | list[Recording]:
     """Load a dataset (registered name or path) as a Recording, or a list of them for a multi-robot one.
 
     ``robot``: for a multi-robot dataset None or ``"all"`` gives the list of every robot, N (1-based) robot N;
     for a single-robot one None or 1 gives the Recording and ``"all"`` a list of one. ``run`` picks a run of a
-    folder holding several (Plaza); the name ``plaza1`` picks ``Plaza1``.
+    folder holding several (Plaza); the name ``plaza1`` picks ``Plaza1``. ``cache``: keep the parsed result
+    in the user cache folder and read it from there while the dataset's files are unchanged
+    (``locmap.data.cache``; ``locmap run`` does).
     """
     entry = DATASETS.get(str(name_or_path))
     if entry is not None and entry.kind not in LOADABLE_KINDS:
@@ -231,29 +233,14 @@ def load_recording(
         raise SettingsError(f"{name_or_path}: run {run!r} given, but only Plaza folders hold several runs")
     if fmt == "graph":
         raise SettingsError(f"{path} is a pose graph, not a recording: use load_graph")
-    if fmt == "mrclam":
-        if robot is None or robot == "all":
-            return load_mrclam(path)
-        return load_mrclam_robot(path, _robot_number(robot))
-    if fmt == "recordings":
-        return _pick_robot(path, [read_recording(p) for p in recording_subfolders(path)], robot)
-    if fmt == "plaza":
-        from .loaders.plaza import load_plaza
+    if fmt == "plaza" and run is None and entry is not None:
+        run = entry.run
+    if not cache:
+        return _load(path, fmt, robot, run)
+    from .cache import cached
 
-        rec = load_plaza(path, run if run is not None else (entry.run if entry else None))
-    elif fmt == "victoria-park":
-        from .loaders.victoria_park import load_victoria_park
-
-        rec = load_victoria_park(path)
-    elif fmt == "android":
-        rec = load_android(path)
-    elif fmt == "recording":
-        rec = read_recording(path)
-    elif fmt == "carmen":
-        rec = _external("locmap.data.loaders.carmen", "load_carmen", "CARMEN")(path)
-    else:
-        rec = _external("locmap.data.loaders.mines", "load_mines", "MINES")(path)
-    return rec if robot is None else _pick_robot(path, [rec], robot)
+    key = {"format": fmt, "path": str(path.resolve()), "robot": robot, "run": run}
+    return cached(key, path, lambda: _load(path, fmt, robot, run))
 
 
 def load_graph(name_or_path, data_dir=None):
@@ -294,6 +281,33 @@ def info(name_or_path, data_dir=None, robot: int | str | None = None, run: str |
     else:
         out.update(_summary(loaded))
     return out
+
+
+def _load(path: Path, fmt: str, robot, run: str | None) -> Recording | list[Recording]:
+    """The dataset at ``path`` in format ``fmt`` (``load_recording``'s arguments checked)."""
+    if fmt == "mrclam":
+        if robot is None or robot == "all":
+            return load_mrclam(path)
+        return load_mrclam_robot(path, _robot_number(robot))
+    if fmt == "recordings":
+        return _pick_robot(path, [read_recording(p) for p in recording_subfolders(path)], robot)
+    if fmt == "plaza":
+        from .loaders.plaza import load_plaza
+
+        rec = load_plaza(path, run)
+    elif fmt == "victoria-park":
+        from .loaders.victoria_park import load_victoria_park
+
+        rec = load_victoria_park(path)
+    elif fmt == "android":
+        rec = load_android(path)
+    elif fmt == "recording":
+        rec = read_recording(path)
+    elif fmt == "carmen":
+        rec = _external("locmap.data.loaders.carmen", "load_carmen", "CARMEN")(path)
+    else:
+        rec = _external("locmap.data.loaders.mines", "load_mines", "MINES")(path)
+    return rec if robot is None else _pick_robot(path, [rec], robot)
 
 
 def _entry(name: str) -> Dataset:
