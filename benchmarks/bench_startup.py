@@ -4,7 +4,8 @@ Each command runs in a fresh interpreter, as the ``locmap`` script runs it (``fr
 against this checkout's ``src``; the three commands are interleaved round by round so a busy machine slows
 them alike, and the median of the rounds is taken. Goals (issue 12): ``locmap --version`` at most 1.5x,
 ``locmap run --list`` at most 3x the numpy import; ``import locmap`` is shown too.
-Run: ``python benchmarks/bench_startup.py [--rounds 15]``.
+``--src`` measures another checkout's ``src`` (a before/after on one machine).
+Run: ``python benchmarks/bench_startup.py [--rounds 15] [--src ../main/src]``.
 """
 
 from __future__ import annotations
@@ -37,8 +38,9 @@ def wall(args: list[str], env: dict) -> float:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--rounds", type=int, default=15)
+    ap.add_argument("--src", type=Path, default=SRC, help="the locmap source tree to run")
     args = ap.parse_args()
-    env = dict(os.environ, PYTHONPATH=str(SRC))
+    env = dict(os.environ, PYTHONPATH=str(args.src))
     for cmd in COMMANDS.values():  # warm the file cache and the .pyc files
         wall(cmd, env)
     times = {name: [] for name in COMMANDS}
