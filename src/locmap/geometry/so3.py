@@ -42,8 +42,6 @@ __all__ = [
     "vee",
 ]
 
-# Below this angle [rad] the exp/log coefficients use their Taylor series.
-_SMALL = 1e-4
 # |cos(pitch)| below this is treated as the Euler-angle singularity (gimbal lock).
 PITCH_SINGULARITY_TOL = 1e-9
 
