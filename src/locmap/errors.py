@@ -6,7 +6,7 @@ the CLI prints it on one line and exits with status 2. Anything else escaping lo
 
 from __future__ import annotations
 
-__all__ = ["FormatError", "GeometryError", "InputError", "LocmapError", "SettingsError"]
+__all__ = ["DivergenceError", "FormatError", "GeometryError", "InputError", "LocmapError", "SettingsError"]
 
 
 class LocmapError(Exception):

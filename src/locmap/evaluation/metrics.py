@@ -32,6 +32,8 @@ __all__ = [
     "heading_errors",
     "pairs_by_frames",
     "pairs_by_path",
+    "rotation_angles",
+    "rotation_errors",
     "rpe",
     "statistics",
 ]

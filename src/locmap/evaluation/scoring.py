@@ -37,6 +37,23 @@ from .align import align as align_trajectories
 from .consistency import chi2_interval, fraction_within
 from .metrics import pairs_by_path, rotation_angles
 
+__all__ = [
+    "CONVERGED_HOLD_S",
+    "CONVERGED_RADIUS_M",
+    "KINDS",
+    "RPE_DELTA_M",
+    "Scores",
+    "convergence",
+    "drift",
+    "error_labels",
+    "relative_error",
+    "score",
+    "score_against_fixes",
+    "score_landmarks",
+    "to_dimension",
+    "verdicts",
+]
+
 KINDS = ("pose2", "pose3", "position2", "position3")
 RPE_DELTA_M = 1.0  # m of travel between the poses of an RPE pair
 CONVERGED_RADIUS_M = 0.5  # m: "localized" means within this distance of the truth ...

@@ -8,6 +8,8 @@ import numpy as np
 
 from ..recording import LandmarkMap
 
+__all__ = ["format_landmarks"]
+
 
 def format_landmarks(landmarks: LandmarkMap) -> str:
     """The CSV text of a landmark map: ``id,x,y,var_x,cov_xy,var_y`` (2-D) or ``id,x,y,z`` plus the six

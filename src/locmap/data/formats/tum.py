@@ -12,7 +12,7 @@ from ...errors import FormatError
 from ..trajectory import Trajectory
 from ._text import format_rows, read_rows, write_atomic
 
-__all__ = ["LAYOUT", "QUAT_NORM_TOL", "read_tum", "write_tum"]
+__all__ = ["LAYOUT", "QUAT_NORM_TOL", "format_tum", "read_tum", "write_tum"]
 
 LAYOUT = "t tx ty tz qx qy qz qw"
 QUAT_NORM_TOL = 1e-2
