@@ -26,7 +26,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.spatial.transform import Rotation
-from scipy.stats import chi2
+from scipy.special import gammaincinv
 
 from ..data.recording import LandmarkMap
 from ..data.trajectory import Trajectory
@@ -297,7 +297,7 @@ def verdicts(metrics: dict, nis: np.ndarray | None = None, nis_dof: int = 2) -> 
     if nis is not None and len(nis):
         n = len(nis)
         q = 1.96 * 0.5 / np.sqrt(n)
-        lo, hi = chi2.ppf([max(0.5 - q, 0.0), min(0.5 + q, 1.0)], nis_dof)
+        lo, hi = 2.0 * gammaincinv(0.5 * nis_dof, [max(0.5 - q, 0.0), min(0.5 + q, 1.0)])  # chi2.ppf
         med = float(np.median(nis))
         word = (
             "consistent"
