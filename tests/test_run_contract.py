@@ -51,7 +51,7 @@ def test_eval_on_the_run_folder_reproduces_metrics(
     out = tmp_path / "run"
     m = runner.run(get(name), rec, settings, out, dataset=dataset, report=False)
     assert m["ate_alignment"] in ("none", "origin", "se2", "se3", "sim3")
-    stats = evaluate("ape", out / "groundtruth.tum", out / "estimate.tum", align=m["ate_alignment"])
+    stats, _ = evaluate("ape", out / "groundtruth.tum", out / "estimate.tum", align=m["ate_alignment"])
     assert stats["rmse"] == pytest.approx(m["ate_rmse_m"], abs=1e-6)
     assert stats["max"] == pytest.approx(m["ate_max_m"], abs=1e-6)
     assert stats["matched"] == m["matched"]
@@ -157,6 +157,7 @@ def test_a_non_finite_estimate_is_a_failed_run_that_leaves_the_folder(tmp_path):
 
     out = tmp_path / "out"
     out.mkdir()
+    (out / "metrics.json").write_text("{}")  # a previous run, which --force may replace
     (out / "keep.txt").write_text("old")
     with pytest.raises(DivergenceError, match="not finite"):
         runner.run(
@@ -179,3 +180,28 @@ def test_excerpt_is_seconds_from_the_start_and_checks_its_arguments(data):
     for start, duration in ((-1.0, None), (0.0, 0.0), (1e6, None)):
         with pytest.raises(InputError):
             rec.excerpt(start, duration)
+
+
+def test_point_cloud_maps_are_written_as_ply(tmp_path):
+    from locmap.data.formats.ply import read_ply
+    from locmap.data.recording import Recording
+    from locmap.pipelines.base import Pipeline
+
+    points = np.random.default_rng(0).normal(size=(50, 3))
+
+    def mapping(rec, settings, rng, progress):
+        t = np.arange(3.0)
+        return Result(t, np.zeros((3, 3)), np.tile(np.eye(3), (3, 1, 1)), point_clouds={"map": points})
+
+    runner.run(
+        Pipeline("m", "maps", (), mapping), Recording("r", {}), {}, tmp_path / "o", dataset="x", report=False
+    )
+    np.testing.assert_array_equal(read_ply(tmp_path / "o" / "map.ply").xyz, points)
+    with pytest.raises(ValueError, match="collide"):
+        Result(
+            np.zeros(1),
+            np.zeros((1, 3)),
+            np.zeros((1, 3, 3)),
+            point_clouds={"map": points},
+            files={"map.ply": b""},
+        )

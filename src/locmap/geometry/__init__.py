@@ -10,6 +10,7 @@ __all__, __getattr__, __dir__ = exports(
     __name__,
     {
         "angles": ("angles", "angle_diff", "circular_mean", "circular_std", "wrap"),
+        "kabsch": ("kabsch",),
         "se2": ("se2",),
         "se3": ("se3",),
         "so3": ("so3",),
