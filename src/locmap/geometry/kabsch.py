@@ -13,6 +13,8 @@ import numpy as np
 from .._checks import as_points, as_vector
 from ..errors import GeometryError, InputError
 
+__all__ = ["Alignment", "align_points"]
+
 
 @dataclass(frozen=True)
 class Alignment:

@@ -15,6 +15,8 @@ from .._checks import as_points, as_vector
 from ..errors import InputError
 from ..registration.preprocess import voxel_keys
 
+__all__ = ["VoxelHashMap"]
+
 
 class VoxelHashMap:
     """A voxel-hash point map of dimension ``dim`` (2 or 3); see the module docstring."""

@@ -16,7 +16,7 @@ from ..geometry.angles import wrap
 from ..geometry.kabsch import align_points
 from .fix import Fix, check_beacons, check_distinct, initial_guess, sigmas, weighted_fix
 
-__all__ = ["Alignment", "align_points", "beacon_pose", "range_bearing", "range_bearing_jacobian"]
+__all__ = ["align_points", "beacon_pose", "range_bearing", "range_bearing_jacobian"]
 
 
 def beacon_pose(

@@ -9,6 +9,16 @@ from scipy.spatial import cKDTree
 from .._checks import as_points, as_vector
 from ..errors import InputError
 
+__all__ = [
+    "crop_range",
+    "estimate_normals",
+    "local_covariances",
+    "plane_covariances",
+    "scan_points",
+    "voxel_downsample",
+    "voxel_keys",
+]
+
 
 def voxel_downsample(points, voxel: float) -> np.ndarray:
     """The centroid of the points in each occupied cube (square in 2-D) of side ``voxel`` [m].

@@ -19,6 +19,8 @@ import numpy as np
 
 from ..errors import InputError
 
+__all__ = ["DEFAULT_SCALE", "LOSSES", "check_robust", "pair_weights"]
+
 LOSSES = (None, "huber", "cauchy", "geman_mcclure")
 DEFAULT_SCALE = {"huber": 1.345, "cauchy": 2.3849, "geman_mcclure": 2.3849}
 

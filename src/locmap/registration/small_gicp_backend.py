@@ -11,6 +11,8 @@ import numpy as np
 
 from ..errors import InputError
 
+__all__ = ["align_small_gicp"]
+
 _TYPES = {"p2p": "ICP", "p2plane": "PLANE_ICP", "gicp": "GICP"}
 
 

@@ -15,6 +15,8 @@ import numpy as np
 from ...errors import FormatError
 from .pointcloud import PointCloud, ascii_rows, check_cloud, data_lines, read_bytes, write_atomic_bytes
 
+__all__ = ["read_pcd", "write_pcd"]
+
 _KINDS = {"I": ("i", (1, 2, 4, 8)), "U": ("u", (1, 2, 4, 8)), "F": ("f", (4, 8))}
 _ENTRIES = ("VERSION", "FIELDS", "SIZE", "TYPE", "COUNT", "WIDTH", "HEIGHT", "VIEWPOINT", "POINTS", "DATA")
 

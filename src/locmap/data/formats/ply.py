@@ -15,6 +15,8 @@ import numpy as np
 from ...errors import FormatError
 from .pointcloud import PointCloud, ascii_rows, check_cloud, data_lines, read_bytes, write_atomic_bytes
 
+__all__ = ["read_ply", "write_ply"]
+
 _TYPES = {
     "char": "i1", "int8": "i1", "uchar": "u1", "uint8": "u1", "short": "i2", "int16": "i2",
     "ushort": "u2", "uint16": "u2", "int": "i4", "int32": "i4", "uint": "u4", "uint32": "u4",

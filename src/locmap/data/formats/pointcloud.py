@@ -12,6 +12,8 @@ import numpy as np
 
 from ...errors import FormatError, InputError
 
+__all__ = ["PointCloud", "ascii_rows", "check_cloud", "data_lines", "read_bytes", "write_atomic_bytes"]
+
 
 @dataclass(frozen=True)
 class PointCloud:
