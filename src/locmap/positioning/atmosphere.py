@@ -7,6 +7,8 @@ from __future__ import annotations
 
 import numpy as np
 
+__all__ = ["C_LIGHT", "klobuchar", "saastamoinen_zenith", "tropo_mapping", "troposphere"]
+
 C_LIGHT = 299792458.0  # [m/s]
 _SEMI = np.pi  # radians per semicircle
 

@@ -20,6 +20,22 @@ import numpy as np
 from .._checks import as_vector
 from ..errors import InputError
 
+__all__ = [
+    "C_LIGHT",
+    "DEFAULT_MAX_AGE",
+    "Ephemerides",
+    "F_REL",
+    "GAMMA_L2",
+    "MU_GPS",
+    "OMEGA_E_GPS",
+    "SECONDS_PER_WEEK",
+    "SatelliteStates",
+    "eccentric_anomaly",
+    "satellite_clock",
+    "satellite_position",
+    "transmit_states",
+]
+
 MU_GPS = 3.986005e14  # IS-GPS-200 Earth gravitational constant [m^3/s^2]
 OMEGA_E_GPS = 7.2921151467e-5  # IS-GPS-200 Earth rotation rate [rad/s]
 C_LIGHT = 299792458.0  # [m/s]

@@ -24,6 +24,8 @@ from ..estimation.gaussian import Gaussian
 from .multilateration import multilaterate
 from .spp import earth_rotated
 
+__all__ = ["FilterRun", "PseudorangeRates", "STATE_LABELS", "gnss_ekf", "transition"]
+
 STATE_LABELS = ("x", "y", "z", "vx", "vy", "vz", "clock_bias", "clock_drift")
 
 

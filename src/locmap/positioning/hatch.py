@@ -17,6 +17,8 @@ import numpy as np
 
 from ..errors import InputError
 
+__all__ = ["hatch_smooth"]
+
 
 def hatch_smooth(code, phase, wavelength, *, window: int = 10, slip=None, max_jump: float = 30.0):
     """Smoothed code ``(N, K)`` [m] and the number of epochs averaged ``(N, K)`` (0 where no code) of

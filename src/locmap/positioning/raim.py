@@ -19,6 +19,8 @@ from ..errors import InputError
 from .fix import Fix, sigmas
 from .multilateration import multilaterate
 
+__all__ = ["RaimFix", "raim_fix"]
+
 
 @dataclass(frozen=True)
 class RaimFix:

@@ -31,6 +31,8 @@ from .fix import Fix
 from .multilateration import multilaterate
 from .raim import raim_fix
 
+__all__ = ["IONOSPHERE", "SppFix", "WEIGHTING", "earth_rotated", "elevation_azimuth", "spp"]
+
 IONOSPHERE = ("klobuchar", "iono-free", "none")
 WEIGHTING = ("elevation", "equal")
 _MAX_PASSES = 8

@@ -15,6 +15,8 @@ import numpy as np
 
 from ...errors import FormatError
 
+__all__ = ["GnssLog", "RECORDS", "TEXT_COLUMNS", "read_gnss_log"]
+
 RECORDS = ("Raw", "Fix")
 TEXT_COLUMNS = frozenset({"Provider", "CodeType", "SignalType"})
 

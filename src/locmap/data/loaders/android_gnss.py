@@ -39,6 +39,8 @@ from ..recording import Recording, Stream
 from ..trajectory import Trajectory
 from ._choice import choose
 
+__all__ = ["GNSS_FILE", "TRUTH_FILE", "android_gnss_names", "load_android_gnss"]
+
 GNSS_FILE = "device_gnss.csv"
 TRUTH_FILE = "ground_truth.csv"
 _XYZ = ("X", "Y", "Z")
