@@ -89,6 +89,8 @@ except SystemExit as e:
     assert e.code == 0
 after_version = loaded()
 assert main(['run', '--list']) == 0
+from locmap.pipelines.registry import PIPELINES
+assert list(PIPELINES) and len(PIPELINES) and 'ekf-localization' in PIPELINES  # names only: no imports
 print(json.dumps([after_import, after_version, loaded()]))
 """
     )
@@ -99,7 +101,7 @@ print(json.dumps([after_import, after_version, loaded()]))
     assert after_version == ["locmap", "locmap._lazy", "locmap.cli", "locmap.errors"]
     assert after_list == after_version + ["locmap.pipelines", "locmap.pipelines.registry"]
     listed = [line.split()[0] for line in lines[1:-1]]
-    assert listed == list(registry.PIPELINES)
+    assert listed == list(registry.TABLE)
 
 
 def test_the_registry_table_matches_every_pipeline_module():
@@ -108,8 +110,8 @@ def test_the_registry_table_matches_every_pipeline_module():
         module = importlib.import_module(f"locmap.pipelines.{m.name}")
         if isinstance(getattr(module, "PIPELINE", None), base.Pipeline):
             modules[m.name] = module.PIPELINE
-    assert sorted(e.module for e in registry.PIPELINES.values()) == sorted(modules)
-    for name, entry in registry.PIPELINES.items():
+    assert sorted(e.module for e in registry.TABLE.values()) == sorted(modules)
+    for name, entry in registry.TABLE.items():
         pipeline = registry.get(name)
         assert pipeline is modules[entry.module]
         assert (pipeline.name, pipeline.summary) == (name, entry.summary)

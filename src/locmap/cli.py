@@ -262,11 +262,11 @@ def _cell(v) -> str:
 
 
 def _run(args) -> int:
-    from .pipelines.registry import PIPELINES, get
+    from .pipelines.registry import TABLE, get
 
     if args.list:
-        width = max(map(len, PIPELINES))
-        for name, entry in PIPELINES.items():
+        width = max(map(len, TABLE))
+        for name, entry in TABLE.items():
             print(f"{name:<{width}}  {entry.summary}")
         return 0
     if not args.pipeline:

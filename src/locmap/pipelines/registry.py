@@ -1,13 +1,15 @@
-"""The one place pipelines register: a static table of name -> (module, summary).
+"""The one place pipelines register: ``TABLE``, a static table of name -> (module, summary).
 
-Listing the pipelines (``locmap run --list``) reads the table and imports none of them; ``get`` imports a
-pipeline's module, which defines ``PIPELINE`` (a ``base.Pipeline`` of the same name and summary; a test
-checks that the two agree and that every pipeline module is listed here).
+Listing the pipelines (``locmap run --list``) reads the table and imports none of them. ``PIPELINES``
+(name -> ``base.Pipeline``) and ``get`` import a pipeline's module when that pipeline is looked up; the
+module defines ``PIPELINE``, of the same name and summary (a test checks that the two agree and that every
+pipeline module is listed here).
 """
 
 from __future__ import annotations
 
 import importlib
+from collections.abc import Iterator, Mapping
 from typing import TYPE_CHECKING, NamedTuple
 
 from ..errors import SettingsError
@@ -15,7 +17,7 @@ from ..errors import SettingsError
 if TYPE_CHECKING:
     from .base import Pipeline
 
-__all__ = ["PIPELINES", "Entry", "get"]
+__all__ = ["PIPELINES", "TABLE", "Entry", "Pipelines", "get"]
 
 
 class Entry(NamedTuple):
@@ -25,7 +27,7 @@ class Entry(NamedTuple):
     summary: str
 
 
-PIPELINES: dict[str, Entry] = {
+TABLE: dict[str, Entry] = {
     "pf-localization": Entry(
         "pf_localization",
         "Monte Carlo localization (particle filter, KLD-adaptive, kidnapping recovery) on a landmark map",
@@ -85,10 +87,27 @@ PIPELINES: dict[str, Entry] = {
 }
 
 
+class Pipelines(Mapping):
+    """The pipelines by name, in ``TABLE``'s order; looking one up imports its module."""
+
+    def __getitem__(self, name: str) -> Pipeline:
+        return importlib.import_module(f"{__package__}.{TABLE[name].module}").PIPELINE
+
+    def __contains__(self, name: object) -> bool:
+        return name in TABLE
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(TABLE)
+
+    def __len__(self) -> int:
+        return len(TABLE)
+
+
+PIPELINES: Mapping[str, Pipeline] = Pipelines()
+
+
 def get(name: str) -> Pipeline:
     """The pipeline called ``name`` (its module imported now); a SettingsError listing the valid names."""
-    try:
-        entry = PIPELINES[name]
-    except KeyError:
-        raise SettingsError(f"unknown pipeline {name!r}; valid: {', '.join(PIPELINES) or '(none)'}") from None
-    return importlib.import_module(f"{__package__}.{entry.module}").PIPELINE
+    if name not in TABLE:
+        raise SettingsError(f"unknown pipeline {name!r}; valid: {', '.join(TABLE) or '(none)'}")
+    return PIPELINES[name]
