@@ -1,7 +1,9 @@
-"""The exceptions a user of locmap can cause, and only those.
+"""The exceptions a user of locmap can cause, and the one for a run that failed.
 
 Every error a user can provoke (a malformed file, a wrong shape, an unknown option) is a ``LocmapError``;
-the CLI prints it on one line and exits with status 2. Anything else escaping locmap is a bug.
+the CLI prints it on one line and exits with status 2. A ``DivergenceError`` is not a user's mistake but a
+failed run (an estimate that became non-finite or a cost without bound): the CLI prints it on one line and
+exits with status 3, and leaves any existing output folder as it was. Anything else escaping locmap is a bug.
 """
 
 from __future__ import annotations
@@ -36,8 +38,9 @@ class GeometryError(LocmapError):
 
 
 class DivergenceError(Exception):
-    """A run that failed: a solve or filter diverged (a non-finite state, a cost growing without bound).
+    """A run that failed: a solve or filter diverged (a non-finite state or cost, a cost growing without bound
+    or falling below zero, as an indefinite information matrix makes it).
 
     Not a user's mistake and not a bug in the input: the CLI prints it on one line and exits with status 3,
-    leaving an existing output folder as it was.
+    leaving an existing output folder as it was. The message says what diverged and where.
     """

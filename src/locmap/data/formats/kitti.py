@@ -10,9 +10,10 @@ import os
 import numpy as np
 
 from ..._checks import as_vector
+from ...atomic import write_text
 from ...errors import FormatError, InputError
 from ..trajectory import Trajectory, rotation_defect
-from ._text import format_rows, read_rows, write_atomic
+from ._text import format_rows, read_rows
 
 __all__ = ["LAYOUT", "ROTATION_TOL", "read_kitti", "write_kitti"]
 
@@ -40,9 +41,9 @@ def read_kitti(path, times=None) -> Trajectory:
 
 def write_kitti(path, traj: Trajectory, times_path=None) -> None:
     """Write ``traj``'s poses as a KITTI file, and its times to ``times_path`` if given; both atomically."""
-    write_atomic(path, format_rows(traj.matrices[:, :3, :].reshape(-1, 12)))
+    write_text(path, format_rows(traj.matrices[:, :3, :].reshape(-1, 12)))
     if times_path is not None:
-        write_atomic(times_path, format_rows(traj.t[:, None]))
+        write_text(times_path, format_rows(traj.t[:, None]))
 
 
 def _times(times, n: int, path) -> np.ndarray:

@@ -11,6 +11,7 @@ __all__, __getattr__, __dir__ = exports(
             "Between2D",
             "Between3D",
             "PointInPose2D",
+            "PointInPose3D",
             "Position2D",
             "Prior2D",
             "Values",

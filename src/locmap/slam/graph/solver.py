@@ -7,6 +7,13 @@ fixed poses (the gauge) are left out of the system. Levenberg-Marquardt damps wi
 (Marquardt's scaling) and adapts lambda by the gain ratio (Nielsen's rule); ``gn-lm`` runs undamped
 Gauss-Newton steps first and Levenberg-Marquardt from the cheapest of them. The cost is the chi-square sum
 sum rho(e^T Omega e) (GTSAM's ``error`` is half of it without a kernel).
+
+A solve that diverges raises ``DivergenceError`` (a failed run, not a user's mistake): a factor whose
+chi-square is negative or a Hessian with a negative diagonal entry (below -1e-9 |Omega|_F |e|^2, or -1e-9
+times the largest diagonal entry, past rounding: an information matrix is indefinite, so the cost is
+unbounded below and every "optimum" is garbage), a cost that is not finite at the start or at an
+accepted iterate, or an undamped Gauss-Newton run (``method="gn"``) whose cost climbs past ``_DIVERGED``
+times its cheapest iterate. Levenberg-Marquardt rejects a trial step of non-finite cost and damps more.
 """
 
 from __future__ import annotations
@@ -18,7 +25,7 @@ import cvxopt
 import numpy as np
 from cvxopt import cholmod
 
-from ...errors import InputError
+from ...errors import DivergenceError, InputError
 from .factors import POSE, Values, chi2
 from .kernels import Kernel
 from .linear import solve_factor
@@ -77,6 +84,7 @@ def optimize(
         raise InputError(f"max_iterations must be at least 1, got {max_iterations!r}")
     system = _System(factors, values, fixed)
     initial = system.linearize(values, kernel)[0]
+    _check_cost(initial, "at the initial values")
     iterations, history = 0, []
     if warm_kernel is not None:
         values, _, iterations, _, history = _run(
@@ -129,6 +137,13 @@ def _gauss_newton(system, values, cost, lin, kernel, max_iterations, rel_tol, *,
         if not strict and not new_cost < _DIVERGED * best[1]:  # diverging (or not finite): stop here
             history.append(best[1])
             break
+        if strict:
+            where = f"after Gauss-Newton iteration {iterations}"
+            _check_cost(new_cost, where)
+            if new_cost > _DIVERGED * best[1]:
+                raise DivergenceError(
+                    f"Gauss-Newton diverged: the cost grew from {best[1]:.6g} to {new_cost:.6g} {where}"
+                )
         converged = abs(cost - new_cost) <= rel_tol * max(cost, 1e-300)
         values, cost = new_values, new_cost
         if strict or cost < best[1]:
@@ -157,6 +172,7 @@ def _levenberg_marquardt(system, values, cost, lin, kernel, max_iterations, rel_
                 # the model's decrease -(2 g.dx + dx.H dx), with (H + lam D) dx = -g
                 predicted = lam * dx @ (diag * dx) - g @ dx
                 if new_cost < cost and predicted > 0:
+                    _check_cost(new_cost, f"after Levenberg-Marquardt iteration {iterations}")
                     rho = (cost - new_cost) / predicted
                     lam *= max(1.0 / 3.0, 1.0 - (2.0 * rho - 1.0) ** 3)
                     nu = 2.0
@@ -172,12 +188,18 @@ def _levenberg_marquardt(system, values, cost, lin, kernel, max_iterations, rel_
     return values, cost, iterations, converged, history
 
 
+def _check_cost(cost: float, where: str) -> None:
+    """Raise DivergenceError unless ``cost`` is finite."""
+    if not np.isfinite(cost):
+        raise DivergenceError(f"the cost is not finite ({cost}) {where}: the solve diverged")
+
+
 @dataclass(frozen=True)
 class Marginals:
     """Marginal covariances at a solution, H^-1's diagonal blocks (the cost being the chi-square, H is the
     Hessian of the negative log-likelihood): ``poses`` (k, d, d) in the poses' tangent (``factors``
     module: world-frame [x, y, theta] in 2-D, body-frame [rho, phi] in 3-D) [m^2, m rad, rad^2], zero for a
-    fixed pose; ``points`` (m, 2, 2) [m^2]."""
+    fixed pose; ``points`` (m, 2, 2) or (m, 3, 3) [m^2]."""
 
     poses: np.ndarray
     points: np.ndarray
@@ -204,8 +226,9 @@ def marginals(
         raise InputError(f"point indices must lie in [0, {len(values.points)}), got {points.tolist()}")
     d = system.d
     free = system.free[poses]
-    starts = np.concatenate([system.pose_col[poses[free]], system.n_pose_cols + 2 * points])
-    sizes = np.concatenate([np.full(int(free.sum()), d), np.full(len(points), 2)])
+    p = system.point_dof
+    starts = np.concatenate([system.pose_col[poses[free]], system.n_pose_cols + p * points])
+    sizes = np.concatenate([np.full(int(free.sum()), d), np.full(len(points), p)])
     cols = np.concatenate([s + np.arange(k) for s, k in zip(starts, sizes, strict=True)]).astype(np.int64)
     F = system.factorize(system.normal_equations(system.linearize(values, kernel)[1], kernel)[0])
     if F is None:
@@ -216,7 +239,7 @@ def marginals(
     nf, m, k = int(free.sum()), len(points), int(free.sum()) * d
     pose_cov = np.zeros((len(poses), d, d))
     pose_cov[free] = X[:k, :k].reshape(nf, d, nf, d)[np.arange(nf), :, np.arange(nf), :]
-    point_cov = X[k:, k:].reshape(m, 2, m, 2)[np.arange(m), :, np.arange(m), :]
+    point_cov = X[k:, k:].reshape(m, p, m, p)[np.arange(m), :, np.arange(m), :]
     return Marginals(pose_cov, point_cov)
 
 
@@ -236,6 +259,7 @@ class _System:
 
     def __init__(self, factors, values: Values, fixed):
         self.factors = [f for f in factors if len(f.keys)]
+        self.information_norms = [np.linalg.norm(f.information, axis=(1, 2)) for f in self.factors]
         n_poses, n_points = len(values.poses), len(values.points)
         d = values.pose_dof
         fixed = np.asarray(fixed, dtype=np.int64).ravel()
@@ -246,8 +270,9 @@ class _System:
         pose_col = np.full(n_poses, -1, dtype=np.int64)
         pose_col[free] = np.arange(int(free.sum())) * d
         self.n_pose_cols = int(free.sum()) * d
-        point_col = self.n_pose_cols + np.arange(n_points, dtype=np.int64) * 2
-        self.n = self.n_pose_cols + 2 * n_points
+        self.point_dof = k = values.points.shape[1]
+        point_col = self.n_pose_cols + np.arange(n_points, dtype=np.int64) * k
+        self.n = self.n_pose_cols + k * n_points
         self.pose_col, self.d, self.free = pose_col, d, free
         for f in self.factors:
             for a, kind in enumerate(f.kinds):
@@ -263,7 +288,7 @@ class _System:
             cols = []
             for a, kind in enumerate(f.kinds):
                 start = (pose_col if kind == POSE else point_col)[f.keys[:, a], None]
-                cols.append(np.where(start >= 0, start + np.arange(d if kind == POSE else 2), -1))
+                cols.append(np.where(start >= 0, start + np.arange(d if kind == POSE else k), -1))
             idx = np.concatenate(cols, axis=1)
             rr, cc = idx[:, :, None], idx[:, None, :]
             keep = ((rr >= cc) & (cc >= 0)).ravel()
@@ -285,9 +310,16 @@ class _System:
     def linearize(self, values: Values, kernel: Kernel | None):
         """The cost sum rho(e^T Omega e) at ``values`` and every factor's (e, Jacobians, chi-squares)."""
         total, lin = 0.0, []
-        for f in self.factors:
+        for f, norm in zip(self.factors, self.information_norms, strict=True):
             e, J = f.linearize(values)
             s = np.einsum("ni,nij,nj->n", e, f.information, e)
+            negative = s < -1e-9 * norm * np.einsum("ni,ni->n", e, e)
+            if np.any(negative):
+                k = int(np.argmax(negative))
+                raise DivergenceError(
+                    f"{type(f).__name__} factor {k} (keys {f.keys[k].tolist()}) has a negative chi-square "
+                    f"{s[k]:.6g}: its information matrix is indefinite, so the cost has no lower bound"
+                )
             total += float(np.sum(s if kernel is None else kernel.rho(s)))
             lin.append((e, J, s))
         return total, lin
@@ -304,6 +336,12 @@ class _System:
             grad.append((JtO @ e[:, :, None]).reshape(-1)[gkeep])
         H = np.bincount(self.inverse, weights=np.concatenate(data), minlength=self.n_entries)
         g = np.bincount(self.gidx, weights=np.concatenate(grad), minlength=self.n)
+        d = H[self.diag]
+        if np.any(d < -1e-9 * np.max(np.abs(d))):
+            raise DivergenceError(
+                f"the Hessian has a negative diagonal entry ({d.min():.6g}, column {int(np.argmin(d))}): an "
+                "information matrix is indefinite, so the cost has no lower bound"
+            )
         return H, g
 
     def factorize(self, H: np.ndarray):
@@ -320,4 +358,4 @@ class _System:
     def retract(self, values: Values, dx: np.ndarray) -> Values:
         dp = np.zeros((len(values.poses), self.d))
         dp[self.free] = dx[: self.n_pose_cols].reshape(-1, self.d)
-        return values.retract(dp, dx[self.n_pose_cols :].reshape(-1, 2))
+        return values.retract(dp, dx[self.n_pose_cols :].reshape(-1, self.point_dof))
