@@ -24,6 +24,24 @@ import numpy as np
 from ...errors import FormatError, InputError
 from ._text import check_tag, floats, ints
 
+__all__ = [
+    "INFORMATION_MODES",
+    "LANDMARK_KINDS",
+    "PSD_TOL",
+    "PoseGraph",
+    "format_tagged",
+    "group_rows",
+    "make_graph",
+    "nearest_psd",
+    "overflow_quietly",
+    "parse_rows",
+    "positive_semidefinite",
+    "symmetric_from_upper",
+    "unique_ids",
+    "unit_quaternions",
+    "upper_entries",
+]
+
 LANDMARK_KINDS = ("xy", "bearing_range", "xyz")
 INFORMATION_MODES = ("check", "nearest-psd")
 # an eigenvalue below -PSD_TOL times the matrix's largest |eigenvalue| makes it indefinite

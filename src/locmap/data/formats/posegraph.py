@@ -15,30 +15,6 @@ from .graph import LANDMARK_KINDS, PoseGraph
 
 __all__ = ["FORMATS", "LANDMARK_KINDS", "WRITABLE", "PoseGraph", "detect_format", "read_graph", "write_graph"]
 
-__all__ = [
-    "FORMATS",
-    "LANDMARK_KINDS",
-    "PoseGraph",
-    "WRITABLE",
-    "check_tag",
-    "detect_format",
-    "floats",
-    "format_rows",
-    "group_rows",
-    "ints",
-    "make_graph",
-    "overflow_quietly",
-    "parse_rows",
-    "read_graph",
-    "read_lines",
-    "symmetric_from_upper",
-    "unique_ids",
-    "unit_quaternions",
-    "upper_entries",
-    "write_graph",
-    "write_text_atomic",
-]
-
 FORMATS = ("g2o", "toro", "gtsam")
 WRITABLE = ("g2o", "toro")
 

@@ -10,6 +10,8 @@ import scipy.io
 
 from ...errors import FormatError
 
+__all__ = ["check_finite", "load_mat"]
+
 
 def load_mat(path: Path, names: tuple[str, ...]) -> dict:
     """The variables ``names`` of a .mat file; a FormatError if it cannot be read or lacks one."""

@@ -23,6 +23,7 @@ __all__ = [
     "Between2D",
     "Between3D",
     "PointInPose2D",
+    "PointInPose3D",
     "Position2D",
     "Prior2D",
     "Values",
