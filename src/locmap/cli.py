@@ -16,6 +16,8 @@ from pathlib import Path
 from . import __version__
 from .errors import DivergenceError, LocmapError, SettingsError
 
+__all__ = ["main"]
+
 
 def main(argv: list[str] | None = None) -> int:
     parser = _parser()
@@ -264,12 +266,12 @@ def _cell(v) -> str:
 
 
 def _run(args) -> int:
-    from .pipelines.registry import PIPELINES, get
+    from .pipelines.registry import TABLE, get
 
     if args.list:
-        width = max(map(len, PIPELINES))
-        for name, p in PIPELINES.items():
-            print(f"{name:<{width}}  {p.summary}")
+        width = max(map(len, TABLE))
+        for name, entry in TABLE.items():
+            print(f"{name:<{width}}  {entry.summary}")
         return 0
     if not args.pipeline:
         raise SettingsError("name a pipeline (locmap run --list shows them)")
@@ -297,7 +299,9 @@ def _run(args) -> int:
     if detect_format(path) == "graph":  # graph pipelines read the file named in the metadata
         recordings = Recording(path.name, {}, metadata={"graph": str(path)})
     else:
-        recordings = load_recording(args.dataset, robot=robot, run=args.run_name, data_dir=args.data_dir)
+        recordings = load_recording(
+            args.dataset, robot=robot, run=args.run_name, data_dir=args.data_dir, cache=True
+        )
     if isinstance(recordings, list) and robot is None:
         if len(recordings) != 1:
             raise SettingsError(

@@ -21,6 +21,22 @@ from ..geometry.angles import wrap
 from .align import METHODS, Alignment
 from .align import align as align_trajectories
 
+__all__ = [
+    "DELTA_UNITS",
+    "ErrorResult",
+    "FORMATS",
+    "KINDS",
+    "ape",
+    "evaluate",
+    "heading_errors",
+    "pairs_by_frames",
+    "pairs_by_path",
+    "rotation_angles",
+    "rotation_errors",
+    "rpe",
+    "statistics",
+]
+
 DELTA_UNITS = ("frames", "m")
 KINDS = ("ape", "rpe")
 FORMATS = ("auto", "tum", "kitti")

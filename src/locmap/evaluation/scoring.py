@@ -26,7 +26,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.spatial.transform import Rotation
-from scipy.stats import chi2
+from scipy.special import gammaincinv
 
 from ..data.recording import LandmarkMap
 from ..data.trajectory import Trajectory
@@ -36,6 +36,23 @@ from .align import METHODS, Alignment, se2_alignment
 from .align import align as align_trajectories
 from .consistency import chi2_interval, fraction_within
 from .metrics import pairs_by_path, rotation_angles
+
+__all__ = [
+    "CONVERGED_HOLD_S",
+    "CONVERGED_RADIUS_M",
+    "KINDS",
+    "RPE_DELTA_M",
+    "Scores",
+    "convergence",
+    "drift",
+    "error_labels",
+    "relative_error",
+    "score",
+    "score_against_fixes",
+    "score_landmarks",
+    "to_dimension",
+    "verdicts",
+]
 
 KINDS = ("pose2", "pose3", "position2", "position3")
 RPE_DELTA_M = 1.0  # m of travel between the poses of an RPE pair
@@ -280,7 +297,7 @@ def verdicts(metrics: dict, nis: np.ndarray | None = None, nis_dof: int = 2) -> 
     if nis is not None and len(nis):
         n = len(nis)
         q = 1.96 * 0.5 / np.sqrt(n)
-        lo, hi = chi2.ppf([max(0.5 - q, 0.0), min(0.5 + q, 1.0)], nis_dof)
+        lo, hi = 2.0 * gammaincinv(0.5 * nis_dof, [max(0.5 - q, 0.0), min(0.5 + q, 1.0)])  # chi2.ppf
         med = float(np.median(nis))
         word = (
             "consistent"

@@ -15,6 +15,8 @@ from .._checks import as_matrix, as_vector
 from ..errors import InputError
 from .ekf import GnssIns, Track
 
+__all__ = ["AidedRun", "run_aided"]
+
 
 @dataclass(frozen=True)
 class AidedRun:

@@ -20,6 +20,8 @@ import numpy as np
 from .._checks import as_matrix, as_vector
 from ..errors import InputError
 
+__all__ = ["ClockFit", "clock_offset", "course_rate", "horizontal_candidates", "up_axis", "vehicle_axes"]
+
 
 @dataclass(frozen=True)
 class ClockFit:

@@ -23,6 +23,19 @@ import numpy as np
 from ..geometry import so3
 from .mechanization import NavState
 
+__all__ = [
+    "body_velocity",
+    "discretize",
+    "error_dynamics",
+    "inject",
+    "inject_all",
+    "noise_input",
+    "position",
+    "rotation",
+    "skew",
+    "velocity",
+]
+
 N_STATES = 15
 P, V, PHI, BA, BG = (slice(0, 3), slice(3, 6), slice(6, 9), slice(9, 12), slice(12, 15))
 LABELS = tuple(

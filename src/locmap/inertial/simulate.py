@@ -18,6 +18,8 @@ from ..errors import InputError
 from ..geometry import so3
 from .navframe import NavFrame
 
+__all__ = ["FigureEight", "SimulatedRun", "simulate_run"]
+
 
 @dataclass(frozen=True)
 class FigureEight:

@@ -27,6 +27,8 @@ from ...errors import FormatError
 from ._text import read_lines
 from .graph import PoseGraph, group_rows, make_graph, overflow_quietly, parse_rows, unique_ids
 
+__all__ = ["parse_gtsam", "read_gtsam"]
+
 _POSE_TAGS = ("VERTEX", "VERTEX2", "VERTEX_SE2")
 _EDGE_TAGS = ("EDGE", "EDGE2", "EDGE_SE2", "ODOMETRY")
 _COUNTS = {
