@@ -10,6 +10,9 @@ import pytest
 from locmap.data.paths import data_dir
 
 IN_CI = os.environ.get("CI", "").lower() == "true"
+# Tests that run the CLI neither read nor fill the user's cache of parsed recordings (test_data_cache sets
+# its own).
+os.environ["LOCMAP_CACHE"] = "off"
 
 
 def reference(module: str):
