@@ -74,7 +74,8 @@ def test_backward_times_are_raised_and_counted(log):
     raw = np.array([float(t[int(t[1]) + 8]) for t in flaser])
     late = int(np.sum(raw[1:] < np.maximum.accumulate(raw)[:-1]))
     assert rec.metadata["retimed"]["scans"] == late
-    np.testing.assert_array_equal(rec["scans"].t, np.maximum.accumulate(raw))
+    np.testing.assert_allclose(rec["scans"].t, np.maximum.accumulate(raw), rtol=0, atol=1e-4)
+    assert np.all(np.diff(rec["scans"].t) > 0)
 
 
 def test_intel_log_goes_back_in_time(data):

@@ -30,7 +30,11 @@ a SLAM run (scan matching), not an independent measurement: use them as a refere
 
 Times are the messages' ipc timestamps [s]. These are logging times, and the Intel log's go backwards now and
 then (by up to a second); the file order is the order of events, so a time earlier than its predecessor's in
-the same stream is raised to it, counted per stream in ``metadata["retimed"]``.
+the same stream is raised to it (for scans, to 1 us after it, so that the ground truth's times strictly
+increase), counted per stream in ``metadata["retimed"]``.
+
+Each scan also carries ``odometry_increment`` (N, 3): the raw odometry motion into it from the previous
+scan (``odometry_increments``), the input for laser odometry; the poses themselves are the answer.
 """
 
 from __future__ import annotations
@@ -41,6 +45,7 @@ from pathlib import Path
 import numpy as np
 
 from ...errors import FormatError
+from ...geometry import se2
 from ..formats.posegraph import check_tag, floats, ints, read_lines
 from ..recording import Recording, Stream
 from ..trajectory import Trajectory
@@ -48,14 +53,18 @@ from ..trajectory import Trajectory
 
 def load_carmen(path) -> Recording:
     """Read a CARMEN log (plain or gzip) into a Recording (see the module docstring)."""
-    lasers, odoms, echo_of, params, skipped = _scan_lines(path, read_lines(path))
+    lasers, odoms, echo_of, after, params, skipped = _scan_lines(path, read_lines(path))
     if not lasers and not odoms:
         raise FormatError(path, None, "no FLASER, ROBOTLASER1 or ODOM message")
     scans, poses, odom_fields, raw_t = _laser_stream(path, lasers)
-    odometry, dropped, raw_odom_t = _odometry_stream(path, odoms, echo_of, poses)
+    values = floats(path, odoms, "ODOM").reshape(len(odoms), 4)
+    echo = _echoes(values, echo_of, poses)
+    odometry, raw_odom_t = _planar_stream(values[~echo, 3], values[~echo, :3]), values[~echo, 3]
     if not odoms:
         odometry = _planar_stream(raw_t, odom_fields)
         raw_odom_t = raw_t
+    increments = odometry_increments(values[:, :3], after, echo, odom_fields)
+    scans = Stream(scans.t, {**scans.fields, "odometry_increment": increments}, scans.ragged, scans.offsets)
     retimed = {"scans": _retimed(raw_t), "odometry_pose": _retimed(raw_odom_t)}
     streams = {"scans": scans, "odometry_pose": odometry}
     groundtruth = Trajectory.from_planar(scans.t, poses) if len(scans) else None
@@ -69,7 +78,7 @@ def load_carmen(path) -> Recording:
         "groundtruth": "the logged laser poses; in corrected logs a SLAM estimate, not an independent truth",
         "params": params,
         "skipped_messages": dict(skipped),
-        "odometry_echoes_dropped": dropped,
+        "odometry_echoes_dropped": int(echo.sum()),
         "retimed": retimed,
     }
     return Recording(name, streams, groundtruth=groundtruth, metadata=metadata)
@@ -88,7 +97,7 @@ def carmen_angle_increment(n: int) -> float:
 
 def _scan_lines(path, lines):
     """Sort the lines into laser and odometry records; note which ODOM directly follows a laser message."""
-    lasers, odoms, echo_of = [], [], []
+    lasers, odoms, echo_of, after = [], [], [], []
     params: dict[str, str] = {}
     skipped: Counter = Counter()
     previous_laser = -1
@@ -104,6 +113,7 @@ def _scan_lines(path, lines):
                 raise FormatError(path, number, f"ODOM needs 9 fields after the tag, got {len(tokens) - 1}")
             odoms.append((number, tokens[1:4] + tokens[7:8]))
             echo_of.append(previous_laser)
+            after.append(len(lasers))
         elif tag == "PARAM":
             if len(tokens) < 3:
                 raise FormatError(path, number, "PARAM needs a name and a value")
@@ -111,7 +121,14 @@ def _scan_lines(path, lines):
         else:
             skipped[tag] += 1
         previous_laser = len(lasers) - 1 if tag in ("FLASER", "ROBOTLASER1") else -1
-    return lasers, odoms, echo_of, params, skipped
+    return (
+        lasers,
+        odoms,
+        np.asarray(echo_of, dtype=np.int64),
+        np.asarray(after, dtype=np.int64),
+        params,
+        skipped,
+    )
 
 
 def _flaser(path, number, tokens):
@@ -165,18 +182,45 @@ def _laser_stream(path, lasers):
         "odom": numeric[:, 3:6],
     }
     offsets = np.concatenate([[0], np.cumsum(counts)])
-    scans = Stream(np.maximum.accumulate(raw_t) if len(raw_t) else raw_t, fields, {"ranges": ranges}, offsets)
+    scans = Stream(strictly_increasing(raw_t), fields, {"ranges": ranges}, offsets)
     return scans, numeric[:, 0:3], numeric[:, 3:6], raw_t
 
 
-def _odometry_stream(path, odoms, echo_of, laser_poses):
-    """The odometry_pose Stream from ODOM records without the echoes of laser poses; echo count; raw times."""
-    values = floats(path, odoms, "ODOM").reshape(len(odoms), 4)
-    echo_of = np.asarray(echo_of, dtype=np.int64)
+def odometry_increments(values, after, echo, odom_fields) -> np.ndarray:
+    """The raw odometry motion (N, 3) [m, m, rad] into each scan from the one before (row 0: zero).
+
+    ``values`` (M, 3) are the ODOM poses in file order, ``after`` (M,) the number of scans before each,
+    ``echo`` (M,) which are resets to a scan's pose, ``odom_fields`` (N, 3) the scans' odometry poses. Where
+    scan k - 1 is followed by a reset, the increment is the last ODOM before scan k relative to that reset
+    (zero when none follows the reset); otherwise scan k's odometry field relative to scan k - 1's."""
+    n = len(odom_fields)
+    ref, last = odom_fields.copy(), odom_fields.copy()
+    reset = after[echo] - 1
+    ref[reset] = values[echo]
+    inside = reset + 1 < n
+    last[reset[inside] + 1] = values[echo][inside]  # no ODOM after the reset: no motion
+    later = ~echo & np.isin(after - 1, reset) & (after < n)
+    last[after[later]] = values[later]  # in file order, so the last one before scan k stays
+    out = np.zeros((n, 3))
+    if n > 1:
+        out[1:] = se2.relative(ref[:-1], last[1:])
+    return out
+
+
+def _echoes(values, echo_of, laser_poses) -> np.ndarray:
+    """Which ODOM records (M,) directly follow a laser message and repeat its pose."""
     echo = echo_of >= 0
     echo[echo] = np.all(values[echo, :3] == laser_poses[echo_of[echo]], axis=1)
-    keep = values[~echo]
-    return _planar_stream(keep[:, 3], keep[:, :3]), int(echo.sum()), keep[:, 3]
+    return echo
+
+
+def strictly_increasing(raw_t, step: float = 1e-6) -> np.ndarray:
+    """``raw_t`` with each time not later than its predecessor's raised to ``step`` [s] after it, so that
+    the scan times (and the ground truth at them) strictly increase."""
+    t = np.array(raw_t, dtype=float)
+    for i in np.flatnonzero(np.diff(t) <= 0) + 1:  # few: the raised times are a handful per log
+        t[i] = max(t[i], t[i - 1] + step)
+    return t
 
 
 def _planar_stream(raw_t, poses) -> Stream:
