@@ -13,7 +13,9 @@ computes from the two files the run writes:
 - ``rpe``: the relative position error over pose pairs ``RPE_DELTA_M`` metres of travel apart;
 - NEES (``nees_mean``, ``nees_within_95``) only where the estimate and the truth share a frame (``none``),
   over the error coordinates ``error_labels`` gives, with the 3-sigma coverage of each component;
-- ``final_position_error_m`` and ``error_per_100m`` (drift) for odometry (``origin``), and
+- ``final_position_error_m`` and ``error_per_100m`` (drift) for odometry (``origin``), with the relative
+  errors odometry is judged by: ``rpe_1_frame`` (consecutive poses, ``frame_error``) and ``kitti`` (KITTI's
+  segment errors over ``KITTI_LENGTHS_M``, ``kitti_error``); and
   ``converged_after_s`` / ``localized_after_s`` for estimates in the truth's frame.
 
 Landmark maps are scored after the SE(2) fit of the map onto the surveyed landmarks (``score_landmarks``), and
@@ -39,6 +41,7 @@ from .metrics import pairs_by_path, rotation_angles
 
 KINDS = ("pose2", "pose3", "position2", "position3")
 RPE_DELTA_M = 1.0  # m of travel between the poses of an RPE pair
+KITTI_LENGTHS_M = (10.0, 20.0, 30.0, 40.0, 50.0)  # segment lengths for indoor logs (KITTI's: 100..800 m)
 CONVERGED_RADIUS_M = 0.5  # m: "localized" means within this distance of the truth ...
 CONVERGED_HOLD_S = 10.0  # s: ... for at least this long
 
@@ -138,7 +141,71 @@ def score(
             metrics.update(_consistency(error, np.asarray(cov)[inside], series))
     if align == "origin" if drift_scores is None else drift_scores:
         metrics.update(drift(ref.xyz, dist))
+    if align == "origin":
+        metrics["rpe_1_frame"] = frame_error(ref, aligned)
+        metrics["kitti"] = kitti_error(ref, aligned)
     return Scores(metrics, ref, series)
+
+
+def frame_error(ref: Trajectory, est: Trajectory) -> dict | None:
+    """RPE at one frame: for consecutive poses (i, i + 1), E = (Q_i^-1 Q_i+1)^-1 (P_i^-1 P_i+1) with Q the
+    reference and P the estimate; the translation error |t_E| [m] and rotation error, the angle of R_E [rad],
+    as median and RMSE (``locmap eval rpe --delta 1 --delta-unit frames``). None for fewer than 2 poses."""
+    if len(est) < 2:
+        return None
+    i = np.arange(len(est) - 1)
+    t_err, r_err = _segment_errors(ref.matrices, est.matrices, i, i + 1)
+    return {
+        "pairs": len(i),
+        "translation_median_m": float(np.median(t_err)),
+        "translation_rmse_m": _rms(t_err),
+        "rotation_median_rad": float(np.median(r_err)),
+        "rotation_rmse_rad": _rms(r_err),
+    }
+
+
+def kitti_error(
+    ref: Trajectory, est: Trajectory, lengths: tuple[float, ...] = KITTI_LENGTHS_M, step: int = 1
+) -> dict | None:
+    """The KITTI odometry metric (Geiger, Lenz and Urtasun, CVPR 2012; the devkit's evaluate_odometry):
+    from every ``step``-th frame i and for each length L, j is the first frame whose reference path from i
+    exceeds L; with E as in ``frame_error`` the segment's translation error is |t_E| / L and its rotation
+    error angle(R_E) / L [rad/m], averaged over all segments (``translation_error``, a fraction of the
+    length) and per length (``by_length``). None when the path is shorter than every length."""
+    dist = ref.distances
+    Q, P = ref.matrices, est.matrices
+    by_length, t_all, r_all = {}, [], []
+    for length in lengths:
+        i = np.arange(0, len(ref), int(step))
+        j = np.searchsorted(dist, dist[i] + length, side="right")  # first frame beyond i's path + L
+        i, j = i[j < len(ref)], j[j < len(ref)]
+        if len(i) == 0:
+            continue
+        t_err, r_err = _segment_errors(Q, P, i, j)
+        t_all.append(t_err / length)
+        r_all.append(r_err / length)
+        by_length[f"{length:g}"] = {
+            "segments": len(i),
+            "translation_error": float(np.mean(t_err / length)),
+            "rotation_error_rad_per_m": float(np.mean(r_err / length)),
+        }
+    if not t_all:
+        return None
+    return {
+        "lengths_m": list(lengths),
+        "segments": int(sum(len(t) for t in t_all)),
+        "translation_error": float(np.mean(np.concatenate(t_all))),
+        "rotation_error_rad_per_m": float(np.mean(np.concatenate(r_all))),
+        "by_length": by_length,
+    }
+
+
+def _segment_errors(Q: np.ndarray, P: np.ndarray, i: np.ndarray, j: np.ndarray):
+    """|t_E| [m] and angle(R_E) [rad] of E = (Q_i^-1 Q_j)^-1 (P_i^-1 P_j) for 4x4 poses Q, P."""
+    inv = np.linalg.inv
+    E = inv(inv(Q[i]) @ Q[j]) @ (inv(P[i]) @ P[j])
+    cos = 0.5 * (np.trace(E[:, :3, :3], axis1=1, axis2=2) - 1.0)
+    return np.linalg.norm(E[:, :3, 3], axis=1), np.arccos(np.clip(cos, -1.0, 1.0))
 
 
 def relative_error(ref: Trajectory, est: Trajectory, delta_m: float = RPE_DELTA_M) -> dict | None:
