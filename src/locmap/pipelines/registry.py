@@ -22,6 +22,7 @@ _MODULES: tuple[str, ...] = (
     "ekf_slam",
     "fastslam",
     "cooperative",
+    "laser_odometry",
 )
 
 
