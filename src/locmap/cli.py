@@ -135,7 +135,53 @@ def _parser() -> argparse.ArgumentParser:
     dc.add_argument("--force", action="store_true")
     dc.set_defaults(func=_datasets_convert)
     ds.set_defaults(func=lambda a: ds.print_help() or 2)
+
+    g = sub.add_parser("register", help="3-D registration of two point clouds (PCD or PLY) by ICP")
+    g.add_argument("source", type=Path, help="point cloud to move (.pcd or .ply)")
+    g.add_argument("target", type=Path, help="point cloud to register onto (.pcd or .ply)")
+    g.add_argument("--init", type=Path, help="initial T_target_source: a text file of a 4x4 matrix")
+    g.add_argument("--method", choices=["p2p", "p2plane", "gicp"], default="gicp", help="default gicp")
+    g.add_argument("--voxel", type=float, help="voxel grid [m] (default: chosen from the size; 0: none)")
+    g.add_argument("--max-distance", type=float, help="correspondence gate [m] (default: from the grid)")
+    g.add_argument("--backend", choices=["auto", "numpy", "small_gicp"], default="auto", help="default auto")
+    g.add_argument("--json", action="store_true", help="print the result as one JSON object")
+    g.add_argument("--out", type=Path, help="folder for the overlay figure (overlay.png)")
+    g.set_defaults(func=_register)
     return p
+
+
+def _register(args) -> int:
+    """``locmap register``: T_target_source, its covariance and the fit (``registration.files``)."""
+    import numpy as np
+
+    from .registration.files import read_cloud, read_init, register_files
+
+    init = read_init(args.init) if args.init else None
+    out = register_files(args.source, args.target, init, method=args.method, voxel=args.voxel,
+                         max_distance=args.max_distance, backend=args.backend)  # fmt: skip
+    if args.out:
+        from .report.registration import overlay_figure
+
+        args.out.mkdir(parents=True, exist_ok=True)
+        fig = overlay_figure(
+            read_cloud(args.source), read_cloud(args.target), np.array(out["T_target_source"])
+        )
+        fig.savefig(args.out / "overlay.png", dpi=110, bbox_inches="tight")
+    if args.json:
+        print(json.dumps(out))
+        return 0
+    with np.printoptions(precision=6, suppress=True, linewidth=120):
+        print(f"T_target_source =\n{np.array(out['T_target_source'])}")
+    with np.printoptions(precision=3, linewidth=120):
+        print(f"covariance [x y z rx ry rz] [m^2, rad^2] =\n{np.array(out['covariance'])}")
+    print(f"fitness {out['fitness']:.4f}, inlier RMSE {out['inlier_rmse_m']:.6f} m, iterations "
+          f"{out['iterations']} ({'converged' if out['converged'] else 'not converged'})")  # fmt: skip
+    print(f"voxel {out['voxel']:g} m, max distance {out['max_distance']:.4g} m, method {out['method']}, "
+          f"backend {out['backend']}, points {out['points'][0]} -> {out['points'][1]}, "
+          f"solve_s {out['solve_s']:.4f} s")  # fmt: skip
+    if args.out:
+        print(f"wrote {args.out / 'overlay.png'}")
+    return 0
 
 
 def _demo(args) -> int:

@@ -1,0 +1,103 @@
+"""Register two point-cloud files (PCD or PLY): what ``locmap register`` prints.
+
+``voxel`` None chooses the grid: none for clouds of at most ``AUTO_POINTS`` points, else the smallest of
+0.05 m doubling that leaves the larger cloud at most ``AUTO_POINTS`` points. The gate ``max_distance`` None
+is 3 voxels, or 10 times the target's median nearest-neighbour spacing without a grid. The backend "auto"
+is small_gicp where it is installed and the method is not point-to-point, else the numpy implementation.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from .._checks import as_matrix
+from ..data.formats.pcd import read_pcd
+from ..data.formats.ply import read_ply
+from ..errors import FormatError, InputError
+from .icp import icp
+from .preprocess import voxel_downsample
+
+AUTO_POINTS = 20000
+
+
+def read_cloud(path) -> np.ndarray:
+    """The finite points ``(N, 3)`` of a .pcd or .ply file; FormatError for another suffix or no point."""
+    path = Path(path)
+    readers = {".pcd": read_pcd, ".ply": read_ply}
+    if path.suffix.lower() not in readers:
+        raise FormatError(path, None, "a point cloud must be a .pcd or .ply file")
+    xyz = readers[path.suffix.lower()](path).finite().xyz
+    if len(xyz) == 0:
+        raise FormatError(path, None, "no finite point")
+    return xyz
+
+
+def read_init(path) -> np.ndarray:
+    """A 4x4 text matrix (4 lines of 4 numbers) from ``path``; FormatError naming the file otherwise."""
+    try:
+        m = np.loadtxt(path, ndmin=2)
+        return as_matrix(m, "init", (4, 4))
+    except (ValueError, InputError) as e:
+        raise FormatError(path, None, f"--init needs a 4x4 matrix of numbers ({e})") from None
+
+
+def register_files(source, target, init=None, *, method="gicp", voxel=None, max_distance=None,
+                   backend="auto") -> dict:  # fmt: skip
+    """T_target_source of ``source`` onto ``target`` (paths) from ``init`` (4x4 or None) as a JSON-ready dict:
+    ``T_target_source``, ``covariance`` (6x6 over [x, y, z, rx, ry, rz]), ``fitness``, ``inlier_rmse_m``,
+    ``iterations``, ``converged``, ``voxel`` [m] (0: none), ``max_distance`` [m], ``method``, ``backend``,
+    ``points`` (source, target after the grid) and ``solve_s`` (preprocessing and solve, not reading)."""
+    src, tgt = read_cloud(source), read_cloud(target)
+    start = time.perf_counter()
+    v = auto_voxel(max(len(src), len(tgt)), src, tgt) if voxel is None else float(voxel)
+    if v < 0:
+        raise InputError(f"--voxel must be >= 0, got {voxel}")
+    if v > 0:
+        src, tgt = voxel_downsample(src, v), voxel_downsample(tgt, v)
+    gate = _gate(tgt, v) if max_distance is None else float(max_distance)
+    chosen = _backend(backend, method)
+    r = icp(src, tgt, init, method=method, max_distance=gate, backend=chosen)
+    solve_s = time.perf_counter() - start
+    return {
+        "T_target_source": r.T.tolist(),
+        "covariance": r.cov.tolist(),
+        "fitness": r.fitness,
+        "inlier_rmse_m": r.inlier_rmse,
+        "iterations": r.iterations,
+        "converged": r.converged,
+        "voxel": v,
+        "max_distance": gate,
+        "method": method,
+        "backend": chosen,
+        "points": [len(src), len(tgt)],
+        "solve_s": solve_s,
+    }
+
+
+def auto_voxel(n: int, *clouds) -> float:
+    """The grid ``register_files`` uses for clouds of at most ``n`` points (see the module docstring)."""
+    v = 0.0 if n <= AUTO_POINTS else 0.05
+    while v > 0 and max(len(voxel_downsample(c, v)) for c in clouds) > AUTO_POINTS:
+        v *= 2.0
+    return v
+
+
+def _gate(target: np.ndarray, voxel: float) -> float:
+    if voxel > 0:
+        return 3.0 * voxel
+    d, _ = cKDTree(target).query(target, k=2)
+    return 10.0 * float(np.median(d[:, 1]))
+
+
+def _backend(backend: str, method: str) -> str:
+    if backend != "auto":
+        return backend
+    try:
+        import small_gicp  # noqa: F401
+    except ImportError:
+        return "numpy"
+    return "numpy" if method == "p2p" else "small_gicp"
