@@ -3,6 +3,8 @@ poses never reaching the estimate, the MINES tick increments, and ICP odometry o
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 
@@ -97,3 +99,27 @@ def test_scan_to_map_beats_the_raw_odometry_on_intel(intel):
     assert heading_var[0] == 0 and np.all(np.diff(heading_var) > 0)
     cloud = result.point_clouds["map"]
     assert cloud.shape[1] == 3 and np.all(cloud[:, 2] == 0) and len(cloud) > 1000
+
+
+def test_locmap_run_writes_the_map_and_the_odometry_scores(data, tmp_path, capsys):
+    """``locmap run laser-odometry`` on 200 s of the Intel log: the run folder holds map.ply (the final map,
+    z = 0) and metrics.json the RPE at one scan over every consecutive pair of scans."""
+    from locmap.cli import main
+    from locmap.data.formats.ply import read_ply
+
+    out = tmp_path / "run"
+    args = ["run", "laser-odometry", "--dataset", "intel-log", "--data-dir", str(data), "--duration", "200"]
+    assert main([*args, "--out", str(out), "--no-report", "--json"]) == 0
+    metrics = json.loads(capsys.readouterr().out)
+    scans = int(
+        np.sum(load_carmen(data / "carmen" / "intel-corrected.log.gz")["scans"].t <= metrics_end(out))
+    )
+    assert metrics["rpe_1_frame"]["pairs"] == scans - 1
+    assert metrics["rpe_1_frame"]["translation_median_m"] < 0.05
+    cloud = read_ply(out / "map.ply").xyz
+    assert len(cloud) > 500 and np.all(cloud[:, 2] == 0)
+
+
+def metrics_end(folder) -> float:
+    """The last estimate time in a run folder's estimate.tum."""
+    return float(np.loadtxt(folder / "estimate.tum", ndmin=2)[-1, 0])

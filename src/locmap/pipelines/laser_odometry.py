@@ -100,7 +100,8 @@ def _register(clouds, guesses, settings, progress):
     if n and to_map:
         local.update(clouds[0], np.eye(3))
     failed = rejected = 0
-    for k in range(1, n):
+    steps = range(1, n) if progress is None else progress(range(1, n), total=n - 1, desc="laser-odometry")
+    for k in steps:
         guess = guesses[k]
         if to_map:
             target, init = local.points(), se2.compose(poses[k - 1], guess)
@@ -128,8 +129,6 @@ def _register(clouds, guesses, settings, progress):
         covs[k] = ja @ covs[k - 1] @ ja.T + jb @ cov_z @ jb.T
         if to_map:
             local.update(clouds[k], se2.to_matrix(poses[k]))
-        if progress is not None:
-            progress(k / max(n - 1, 1))
     return poses, covs, {"icp_failed": failed, "icp_rejected": rejected}
 
 
