@@ -1,7 +1,8 @@
 """Register two point-cloud files (PCD or PLY): what ``locmap register`` prints.
 
-``voxel`` None chooses the grid: none for clouds of at most ``AUTO_POINTS`` points, else the smallest of
-0.05 m doubling that leaves the larger cloud at most ``AUTO_POINTS`` points. The gate ``max_distance`` None
+``voxel`` None chooses the grid: none for clouds of at most ``AUTO_POINTS`` points (object scans such as
+the bunny), else ``AUTO_VOXEL`` (LiDAR scans: at 0.1 m GICP is far more accurate than at 0.25 m, for about
+twice the time). The gate ``max_distance`` None
 is 3 voxels, or 10 times the target's median nearest-neighbour spacing without a grid. The backend "auto"
 is small_gicp where it is installed and the method is not point-to-point, else the numpy implementation.
 """
@@ -22,6 +23,7 @@ from .icp import icp
 from .preprocess import voxel_downsample
 
 AUTO_POINTS = 20000
+AUTO_VOXEL = 0.1  # m
 
 
 def read_cloud(path) -> np.ndarray:
@@ -53,7 +55,7 @@ def register_files(source, target, init=None, *, method="gicp", voxel=None, max_
     ``points`` (source, target after the grid) and ``solve_s`` (preprocessing and solve, not reading)."""
     src, tgt = read_cloud(source), read_cloud(target)
     start = time.perf_counter()
-    v = auto_voxel(max(len(src), len(tgt)), src, tgt) if voxel is None else float(voxel)
+    v = (AUTO_VOXEL if max(len(src), len(tgt)) > AUTO_POINTS else 0.0) if voxel is None else float(voxel)
     if v < 0:
         raise InputError(f"--voxel must be >= 0, got {voxel}")
     if v > 0:
@@ -76,14 +78,6 @@ def register_files(source, target, init=None, *, method="gicp", voxel=None, max_
         "points": [len(src), len(tgt)],
         "solve_s": solve_s,
     }
-
-
-def auto_voxel(n: int, *clouds) -> float:
-    """The grid ``register_files`` uses for clouds of at most ``n`` points (see the module docstring)."""
-    v = 0.0 if n <= AUTO_POINTS else 0.05
-    while v > 0 and max(len(voxel_downsample(c, v)) for c in clouds) > AUTO_POINTS:
-        v *= 2.0
-    return v
 
 
 def _gate(target: np.ndarray, voxel: float) -> float:
