@@ -84,6 +84,10 @@ TABLE: dict[str, Entry] = {
         "One EKF over all robots' poses: own commands, landmark readings "
         "and the robots' readings of each other",
     ),
+    "laser-odometry": Entry(
+        "laser_odometry",
+        "2-D ICP laser odometry (scan-to-scan or scan-to-map) from the raw odometry's guess, with covariance",
+    ),
 }
 
 
