@@ -81,6 +81,8 @@ def bad_values(kind) -> list:
         good, n = _inside(kind)[0], max(_lengths(kind))
         out = [[good] * (n + 1), [good] * (min(_lengths(kind)) - 1), [good] * (n - 1) + [NAN], "abc", good]
         return out + [[good] * (n - 1) + [x] for x in _past_bounds(kind)] + [None]
+    if isinstance(kind, kinds.VectorList):
+        return [[v] for v in bad_values(kind.item) if v is not None] + ["abc", 1.0, None]
     if isinstance(kind, kinds.NumberMap):
         return [{}, {kind.required[0]: "x"}, {kind.required[0]: 1.0, "no_such_key": 1.0}, [1.0], None]
     if isinstance(kind, kinds.AnyOf):
@@ -165,7 +167,7 @@ def test_settings_json_lists_every_setting_with_its_type_and_bounds(pipeline, ca
     assert [e["name"] for e in listed] == [s.name for s in declared]
     for entry, s in zip(listed, declared, strict=True):
         assert entry["default"] == s.default and entry["unit"] == s.unit and entry["help"] == s.help
-        assert entry["type"] in ("bool", "int", "float", "choice", "vector", "object", "any_of")
+        assert entry["type"] in ("bool", "int", "float", "choice", "vector", "object", "any_of", "list")
         assert entry["nullable"] == (s.default is None)
         if entry["type"] == "choice":
             assert s.default is None or s.default in entry["choices"]

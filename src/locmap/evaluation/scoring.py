@@ -84,11 +84,13 @@ def score(
     align: str = "none",
     cov: np.ndarray | None = None,
     drift_scores: bool | None = None,
+    outages=None,
 ) -> Scores | None:
     """Score the estimate ``est`` (in its kind's dimension) against ``truth``; None when no estimate epoch
     falls inside the truth's span. ``cov`` (N, d, d) over ``error_labels(kind)`` gives the NEES (only with
     ``align="none"``); for ``pose3`` the rotation part is the right perturbation R = R_est Exp(phi).
-    ``drift_scores`` adds the drift figures (default: for ``origin`` alignment, odometry's)."""
+    ``drift_scores`` adds the drift figures (default: for ``origin`` alignment, odometry's); ``outages``
+    [[t0, t1], ...] [s] the errors through those aiding outages (``outage_errors``)."""
     if kind not in KINDS:
         raise InputError(f"kind must be one of {KINDS}, got {kind!r}")
     if align not in METHODS:
@@ -138,6 +140,8 @@ def score(
             metrics.update(_consistency(error, np.asarray(cov)[inside], series))
     if align == "origin" if drift_scores is None else drift_scores:
         metrics.update(drift(ref.xyz, dist))
+    if outages:
+        metrics["outages"] = outage_errors(est.t, delta, outages)
     return Scores(metrics, ref, series)
 
 
@@ -170,6 +174,33 @@ def drift(ref_xyz: np.ndarray, dist: np.ndarray) -> dict:
         "reference_path_length_m": length,
         "error_per_100m": float(100.0 * dist[-1] / length) if length > 0 else None,
     }
+
+
+def outage_errors(t: np.ndarray, delta: np.ndarray, windows) -> list[dict]:
+    """Per aiding outage [t0, t1] [s]: the horizontal error (of ``delta`` (N, 2+) estimate - truth at ``t``)
+    at the outage's end, interpolated at t1 (``end_error_m``), the worst at the epochs inside it
+    (``max_error_m``) and at its start, interpolated at t0 (``start_error_m``); None where the scored epochs
+    do not reach the window."""
+    horizontal = np.hypot(delta[:, 0], delta[:, 1])
+    out = []
+    for t0, t1 in windows:
+        t0, t1 = float(t0), float(t1)
+        if not t1 > t0:
+            raise InputError(f"outage windows must be [t0, t1] with t1 > t0, got {[t0, t1]}")
+        at = lambda s: float(np.interp(s, t, horizontal)) if t[0] <= s <= t[-1] else None  # noqa: E731
+        inside = (t >= t0) & (t <= t1)
+        worst = float(np.max(horizontal[inside])) if np.any(inside) else None
+        out.append(
+            {
+                "t0": t0,
+                "t1": t1,
+                "duration_s": t1 - t0,
+                "start_error_m": at(t0),
+                "end_error_m": at(t1),
+                "max_error_m": worst,
+            }
+        )
+    return out
 
 
 def convergence(

@@ -125,8 +125,9 @@ class Result:
     ``landmarks`` is an estimated map (written to landmarks.csv, scored against the surveyed map),
     ``states`` the non-pose states (states.npz), ``point_clouds`` point-cloud maps (name -> (N, 3) points [m]
     in the estimate's frame, written as ``name.ply``), ``nis`` the readings' NIS values of ``nis_dof`` for the
-    verdict, ``scoring`` options of the scorer (``drift``: report drift figures; ``gnss_outlier_m`` and
-    ``gnss_align_distance_m`` for scoring against GPS fixes).
+    verdict, ``scoring`` options of the scorer (``drift``: report drift figures; ``outages``: [[t0, t1], ...]
+    [s] aiding outages to report the errors through; ``gnss_outlier_m`` and ``gnss_align_distance_m`` for
+    scoring against GPS fixes).
     ``counters`` are the pipeline's own counts, ``sections`` extra report sections, ``files`` extra output
     files (name -> bytes; not a name of ``CONTRACT_FILES``), ``extra_metrics`` numbers for metrics.json;
     ``solver`` the solve's status ({final_cost, iterations, converged}) where there is one.

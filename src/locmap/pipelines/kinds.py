@@ -5,8 +5,9 @@ A setting's value comes from JSON (``--set``, ``--config``) or from Python (``es
 list of floats, a choice the declared choice) or raises ValueError; ``Setting.check`` turns that into the
 one-line SettingsError naming the setting, the value and ``describe()``, what is allowed. ``as_json`` is the
 machine-readable form ``locmap run P --settings --json`` prints: ``type`` (bool, int, float, choice, vector,
-object, any_of) and, where they apply, the bounds ``gt``, ``ge``, ``lt``, ``le`` (x > gt, x >= ge, x < lt,
-x <= le), ``choices``, ``length`` and ``keys``. Numbers must be finite: NaN and infinities are refused.
+object, any_of, list) and, where they apply, the bounds ``gt``, ``ge``, ``lt``, ``le`` (x > gt, x >= ge,
+x < lt, x <= le), ``choices``, ``length``, ``keys`` and ``item``. Numbers must be finite: NaN and
+infinities are refused.
 """
 
 from __future__ import annotations
@@ -135,6 +136,24 @@ class Vector:
 
     def _lengths(self) -> tuple[int, ...]:
         return (self.length,) if isinstance(self.length, int) else tuple(self.length)
+
+
+@dataclass(frozen=True)
+class VectorList:
+    """A list (possibly empty) of ``item`` vectors: ``[[166, 30], [250, 60]]`` for windows of two numbers."""
+
+    item: Vector
+
+    def convert(self, value) -> list[list[float]]:
+        if isinstance(value, str | bytes | dict) or not hasattr(value, "__len__"):
+            raise ValueError
+        return [self.item.convert(v) for v in value]
+
+    def describe(self) -> str:
+        return f"a list of items, each {self.item.describe()}"
+
+    def as_json(self) -> dict:
+        return {"type": "list", "item": self.item.as_json()}
 
 
 @dataclass(frozen=True)

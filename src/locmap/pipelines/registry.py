@@ -22,6 +22,8 @@ _MODULES: tuple[str, ...] = (
     "ekf_slam",
     "fastslam",
     "cooperative",
+    "strapdown",
+    "gnss_ins",
 )
 
 

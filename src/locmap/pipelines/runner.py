@@ -171,6 +171,7 @@ def score_result(result: Result, truth: Trajectory | None) -> scoring.Scores | N
         result.alignment,
         result.error_cov(),
         drift_scores=result.scoring.get("drift"),
+        outages=result.scoring.get("outages"),
     )
 
 

@@ -1,0 +1,138 @@
+"""Pipeline ``gnss-ins``: the loosely coupled 15-state error-state EKF (``locmap.inertial.ekf``) at the IMU
+rate with GNSS position updates, the non-holonomic constraint and zero-velocity updates, and the RTS smoother.
+
+Calibration and the initial alignment come from the IMU and the receiver alone (``inertial_setup``). The
+receiver's fixes are decimated to ``gnss_rate`` and fixes inside the ``outages`` windows ([start, duration]
+[s] from the recording's start) are withheld; the scorer then reports the horizontal error at the end of each
+window and the worst inside it (``scoring.outage_errors``).
+
+The antenna lever arm: ``lever_arm`` given [m, IMU axes], or ``select``: where the recording states one
+(``metadata["lever_arm_m"]``, else the synthetic GNSS's ``synthetic_lever_arm_m``) the sign convention of
+such a number is ambiguous (IMU-to-antenna or antenna-to-IMU), so both signs are run over the first
+``calibration_s`` seconds and the one with the smaller mean GNSS NIS is kept; with none stated, zero.
+
+Output: a ``pose3`` Result in ``enu`` about the recording's ENU origin, at the filter's covariance epochs
+(``cov_step``), the vehicle pose (``inertial_setup``: the rotation covariance converted to the right
+perturbation), filtered or, with ``smooth``, smoothed. States: the IMU biases with their sigmas, the clock
+offset and the mounting. The GNSS NIS values go to the NIS verdict (3 dof).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..data.recording import Recording
+from . import inertial_setup as setup
+from .base import Pipeline, Result, Setting
+from .kinds import FLAG, POSITIVE, AnyOf, Choice, Number, Vector, VectorList
+
+
+def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> Result:
+    _, gnss = setup.streams(rec)
+    cal = setup.calibrate(rec, settings)
+    frame = setup.nav_frame(rec)
+    fixes = setup.decimated(gnss.t, settings["gnss_rate"])
+    t_start = rec.span[0]
+    windows = [[t_start + a, t_start + a + d] for a, d in settings["outages"]]
+    for a, b in windows:
+        fixes &= (gnss.t < a) | (gnss.t > b)
+    opts = dict(settings)
+    forward_nis = None
+    if settings["forward_axis"] is None:
+        opts["lever"] = np.zeros(3)
+        forward, forward_nis = setup.choose_forward(rec, cal, frame, fixes, opts)
+    else:
+        forward = np.asarray(settings["forward_axis"], dtype=float)
+    lever, lever_nis = _lever(rec, cal, frame, fixes, forward, opts)
+    opts["lever"] = lever
+    out, R_bv = setup.aided(rec, cal, forward, frame, fixes, opts, smooth=settings["smooth"])
+    track = out.smoothed if settings["smooth"] else out.track
+    mean, cov = setup.pose_result_arrays(track, R_bv)
+    nis = out.gnss_nis[np.isfinite(out.gnss_nis)]
+    extra = setup.calibration_metrics(cal, R_bv, forward_nis)
+    extra.update(
+        lever_arm_m=lever.tolist(),
+        lever_arm_nis=lever_nis,
+        gnss_nis_mean=float(np.mean(nis)) if len(nis) else None,
+        gnss_accepted=float(np.mean(out.accepted)) if len(nis) else None,
+        estimate="smoothed" if settings["smooth"] else "filtered",
+    )
+    counters = {
+        "imu_samples": int(len(rec["imu"])),
+        "gnss_fixes_used": int(np.count_nonzero(fixes)),
+        "gnss_rejected": int(np.count_nonzero(~out.accepted)),
+        "nhc_updates": out.nhc_updates,
+        "zupt_updates": out.zupt_updates,
+    }
+    return Result(
+        track.t,
+        mean,
+        cov,
+        ("x", "y", "z", "qw", "qx", "qy", "qz"),
+        frame="enu",
+        origin=setup.origin_json(frame),
+        states=setup.bias_states(track, cal, R_bv),
+        nis=nis,
+        nis_dof=3,
+        scoring={"outages": windows} if windows else {},
+        counters=counters,
+        extra_metrics=extra,
+    )
+
+
+def _lever(rec, cal, frame, fixes, forward, opts) -> tuple[np.ndarray, dict | None]:
+    """The lever arm given, or selected by GNSS NIS between the signs of the one the recording states."""
+    given = opts["lever_arm"]
+    if given != "select":
+        return np.asarray(given, dtype=float), None
+    stated = rec.metadata.get("lever_arm_m", rec.metadata.get("synthetic_lever_arm_m"))
+    if stated is None:
+        return np.zeros(3), None
+    t0 = rec["imu"].t[0] + cal.offset
+    scores = {}
+    for sign in (1.0, -1.0):
+        run_opts = dict(opts, lever=sign * np.asarray(stated, dtype=float))
+        out, _ = setup.aided(rec, cal, forward, frame, fixes, run_opts, until=t0 + opts["calibration_s"])
+        scores["+stated" if sign > 0 else "-stated"] = float(np.nanmean(out.gnss_nis))
+    sign = 1.0 if scores["+stated"] <= scores["-stated"] else -1.0
+    return sign * np.asarray(stated, dtype=float), scores
+
+
+PIPELINE = Pipeline(
+    "gnss-ins",
+    "GNSS-aided inertial navigation: 15-state error-state EKF at the IMU rate, NHC, ZUPT, RTS smoother",
+    settings=(
+        *setup.CALIBRATION,
+        Setting("gnss_rate", 1.0, "Hz", "receiver fixes used at most this often", POSITIVE),
+        Setting("gnss_std", [0.25, 0.25, 0.5], "m", "receiver fix std east, north, up", Vector(3, gt=0.0)),
+        Setting(
+            "gate", 0.9999, "", "chi-square gate probability of the GNSS updates", Number(gt=0.0, lt=1.0)
+        ),
+        Setting(
+            "lever_arm",
+            "select",
+            "m",
+            "GNSS antenna in IMU axes; select: the sign of the recording's stated one by GNSS NIS (none: 0)",
+            AnyOf(Choice("select"), Vector(3)),
+        ),
+        Setting("nhc", True, "", "non-holonomic constraint: no lateral vehicle velocity", FLAG),
+        Setting("nhc_vertical", False, "", "the constraint also holds the vertical vehicle velocity", FLAG),
+        Setting("nhc_std", 0.05, "m/s", "the constraint's std", POSITIVE),
+        Setting("nhc_rate", 2.0, "Hz", "how often the constraint is applied", POSITIVE),
+        Setting("zupt", False, "", "zero-velocity updates where the IMU says the vehicle stands still", FLAG),
+        Setting("zupt_std", 0.02, "m/s", "zero-velocity update std", POSITIVE),
+        Setting("zupt_gyro", 0.03, "rad/s", "standing still: mean gyro norm below this over 0.5 s", POSITIVE),
+        Setting(
+            "zupt_accel", 0.05, "m/s^2", "standing still: specific-force std below this over 0.5 s", POSITIVE
+        ),
+        Setting("smooth", False, "", "report the RTS-smoothed run instead of the filtered one", FLAG),
+        Setting(
+            "outages",
+            [],
+            "s",
+            "GNSS outages simulated: [start, duration] pairs from the recording's start",
+            VectorList(Vector(2, ge=0.0)),
+        ),
+    ),
+    run=run,
+)
