@@ -32,6 +32,8 @@ REPORTS = [
     ("range-only", "plaza1", None, 0.0, 60.0, {}),
     ("trilateration", "plaza1", None, 0.0, 120.0, {}),
     ("gnss-wls", "android2021", None, 0.0, None, {}),
+    ("gnss-ins", "planetary3", None, 0.0, 40.0, {}),
+    ("strapdown", "planetary3", None, 0.0, 40.0, {"duration": 20.0}),
 ]
 
 # Counts script errors, failed loads (images included) and console.error calls before the page's own content.

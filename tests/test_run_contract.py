@@ -33,6 +33,8 @@ CASES = [
     ("range-only", "plaza1", None, 0.0, 120.0, {}),
     ("trilateration", "plaza1", None, 0.0, 300.0, {}),
     ("gnss-wls", "android2021", None, 0.0, None, {}),
+    ("gnss-ins", "planetary3", None, 0.0, 40.0, {"outages": [[20.0, 10.0]]}),
+    ("strapdown", "planetary3", None, 0.0, 40.0, {"duration": 20.0}),
 ]
 
 
