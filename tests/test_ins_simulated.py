@@ -118,4 +118,6 @@ def test_outage_errors_against_the_closed_form():
     est = Trajectory(t, delta, truth.quat)
     (s,) = score(est, truth, "pose3", outages=[[20.0, 50.0]]).metrics["outages"]
     assert s["end_error_m"] == pytest.approx(9.0)
-    assert outage_errors(t, delta, [[200.0, 230.0]])[0]["end_error_m"] is None
+    (late,) = outage_errors(t, delta, [[90.0, 130.0]])  # past the scored epochs: no end, the worst seen
+    assert late["end_error_m"] is None and late["max_error_m"] == pytest.approx(0.0)
+    assert outage_errors(t, delta, [[200.0, 230.0]])[0]["max_error_m"] is None

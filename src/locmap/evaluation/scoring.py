@@ -178,9 +178,9 @@ def drift(ref_xyz: np.ndarray, dist: np.ndarray) -> dict:
 
 def outage_errors(t: np.ndarray, delta: np.ndarray, windows) -> list[dict]:
     """Per aiding outage [t0, t1] [s]: the horizontal error (of ``delta`` (N, 2+) estimate - truth at ``t``)
-    at the outage's end, interpolated at t1 (``end_error_m``), the worst at the epochs inside it
-    (``max_error_m``) and at its start, interpolated at t0 (``start_error_m``); None where the scored epochs
-    do not reach the window."""
+    at the outage's end, interpolated at t1 (``end_error_m``), at its start, interpolated at t0
+    (``start_error_m``), and the worst of those and the epochs inside it (``max_error_m``); None where the
+    scored epochs do not reach the window."""
     horizontal = np.hypot(delta[:, 0], delta[:, 1])
     out = []
     for t0, t1 in windows:
@@ -188,15 +188,17 @@ def outage_errors(t: np.ndarray, delta: np.ndarray, windows) -> list[dict]:
         if not t1 > t0:
             raise InputError(f"outage windows must be [t0, t1] with t1 > t0, got {[t0, t1]}")
         at = lambda s: float(np.interp(s, t, horizontal)) if t[0] <= s <= t[-1] else None  # noqa: E731
-        inside = (t >= t0) & (t <= t1)
-        worst = float(np.max(horizontal[inside])) if np.any(inside) else None
+        start, end = at(t0), at(t1)
+        ends = [e for e in (start, end) if e is not None]
+        seen = np.concatenate([horizontal[(t >= t0) & (t <= t1)], ends])
+        worst = float(np.max(seen)) if len(seen) else None
         out.append(
             {
                 "t0": t0,
                 "t1": t1,
                 "duration_s": t1 - t0,
-                "start_error_m": at(t0),
-                "end_error_m": at(t1),
+                "start_error_m": start,
+                "end_error_m": end,
                 "max_error_m": worst,
             }
         )

@@ -76,6 +76,7 @@ def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> R
         nis_dof=3,
         scoring={"outages": windows} if windows else {},
         counters=counters,
+        sections=[setup.bias_section(track, t_start)],
         extra_metrics=extra,
     )
 

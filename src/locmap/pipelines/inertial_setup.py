@@ -26,6 +26,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from matplotlib.figure import Figure
 
 from ..data.recording import Recording
 from ..errors import InputError, SettingsError
@@ -43,6 +44,7 @@ from ..inertial import (
 )
 from ..inertial import errorstate as es
 from ..inertial.calibration import clock_offset, course_rate, horizontal_candidates, up_axis, vehicle_axes
+from ..report.html import Section
 from .base import Setting, States
 from .kinds import POSITIVE, Number, Vector
 
@@ -313,3 +315,22 @@ def calibration_metrics(cal: Calibration, R_bv, forward_nis: dict | None = None)
     if forward_nis is not None:
         out["forward_axis_nis"] = forward_nis
     return out
+
+
+def bias_section(track, t_start: float) -> Section:
+    """A report section: the estimated IMU biases over time (seconds from ``t_start``) with 3-sigma bands."""
+    fig = Figure(figsize=(8, 5))
+    axes = fig.subplots(2, 1, sharex=True)
+    sig = np.sqrt(np.einsum("nii->ni", track.P))
+    t = track.t - t_start
+    for ax, est, block, unit in ((axes[0], track.ba, es.BA, "m/s^2"), (axes[1], track.bg, es.BG, "rad/s")):
+        for i, axis in enumerate("xyz"):
+            s3 = 3.0 * sig[:, block][:, i]
+            ax.fill_between(t, est[:, i] - s3, est[:, i] + s3, color=f"C{i}", alpha=0.15, lw=0)
+            ax.plot(t, est[:, i], color=f"C{i}", lw=0.8, label=axis)
+        ax.set_ylabel(f"{'accel' if block == es.BA else 'gyro'} bias [{unit}]")
+        ax.grid(alpha=0.3)
+        ax.legend(loc="upper right", fontsize=8)
+    axes[-1].set_xlabel("time [s]")
+    caption = "IMU biases (IMU axes) estimated by the filter, with their 3-sigma bands"
+    return Section("IMU biases", figures=[("biases", fig, caption)])
