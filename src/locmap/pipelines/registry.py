@@ -88,6 +88,13 @@ TABLE: dict[str, Entry] = {
         "laser_odometry",
         "2-D ICP laser odometry (scan-to-scan or scan-to-map) from the raw odometry's guess, with covariance",
     ),
+    "strapdown": Entry(
+        "strapdown", "free strapdown inertial navigation from an initial alignment (no aiding): the drift"
+    ),
+    "gnss-ins": Entry(
+        "gnss_ins",
+        "GNSS-aided inertial navigation: 15-state error-state EKF at the IMU rate, NHC, ZUPT, RTS smoother",
+    ),
 }
 
 
