@@ -21,6 +21,7 @@ from .loaders.android import android_names, load_android
 from .loaders.android_gnss import android_gnss_names, load_android_gnss
 from .loaders.mrclam import is_mrclam_folder, load_mrclam, load_mrclam_robot
 from .loaders.plaza import load_plaza, plaza_runs
+from .loaders.rinex import is_rinex_observation, load_rinex, rinex_names
 from .loaders.victoria_park import is_victoria_park_folder, load_victoria_park
 from .paths import data_dirs
 from .recording import Recording
@@ -94,7 +95,9 @@ DATASETS: dict[str, Dataset] = {
         Dataset(
             "android2023", "gnss/android2023", "recording", "Smartphone Decimeter 2023 (device_gnss.csv)"
         ),
-        Dataset("rinex0759", "gnss/rinex", "gnss", "RINEX 2.10 observations + navigation, GEONET 0759, 1 h"),
+        Dataset(
+            "rinex0759", "gnss/rinex", "recording", "RINEX 2.10 observations + navigation, GEONET 0759, 1 h"
+        ),
         Dataset(
             "planetary3",
             "imu_gnss/canadian_planetary_run3",
@@ -111,6 +114,7 @@ FORMATS = {
     "plaza": "Plaza folder (<RUN>_DR.txt, <RUN>_TD.txt, <RUN>_.mat)",
     "android": "Android GNSS folder (<NAME>_derived.csv, <NAME>_ground_truth.csv)",
     "android-gnss": "Android GNSS folder (<PREFIX>device_gnss.csv, <PREFIX>ground_truth.csv)",
+    "rinex": "RINEX observation file with its navigation file (folder or observation file)",
     "carmen": "CARMEN log (.log or .log.gz)",
     "mines": "MINES log (.dat, one scan per line)",
     "graph": "pose graph text (g2o, TORO or GTSAM)",
@@ -184,9 +188,13 @@ def detect_format(path) -> str:
             return "android"
         if android_gnss_names(path):
             return "android-gnss"
+        if rinex_names(path):
+            return "rinex"
         if recording_subfolders(path):
             return "recordings"
     else:
+        if is_rinex_observation(path):
+            return "rinex"
         first = _first_tokens(path)
         name = path.name.lower()
         if name.endswith((".log", ".log.gz")) or (first and first[0] in CARMEN_TAGS):
@@ -214,8 +222,10 @@ def load_recording(
         raise SettingsError(f"dataset {entry.name!r} is a pose graph, not a recording: use load_graph")
     path = resolve(name_or_path, data_dir)
     fmt = detect_format(path)
-    if run is not None and fmt != "plaza":
-        raise SettingsError(f"{name_or_path}: run {run!r} given, but only Plaza folders hold several runs")
+    if run is not None and fmt not in ("plaza", "rinex"):
+        raise SettingsError(
+            f"{name_or_path}: run {run!r} given, but only Plaza and RINEX folders hold several runs"
+        )
     if fmt == "graph":
         raise SettingsError(f"{path} is a pose graph, not a recording: use load_graph")
     if fmt == "mrclam":
@@ -232,6 +242,8 @@ def load_recording(
         rec = load_android(path)
     elif fmt == "android-gnss":
         rec = load_android_gnss(path)
+    elif fmt == "rinex":
+        rec = load_rinex(path, run)
     elif fmt == "recording":
         rec = read_recording(path)
     elif fmt == "carmen":

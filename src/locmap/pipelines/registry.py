@@ -14,6 +14,8 @@ _MODULES: tuple[str, ...] = (
     "dead_reckoning",
     "graph_slam",
     "gnss_wls",
+    "gnss_spp",
+    "gnss_ekf",
     "trilateration",
     "beacon_pose",
     "triangulation",
