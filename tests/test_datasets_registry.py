@@ -58,12 +58,13 @@ FORMAT_OF = {
     "sphere2500": "graph",
     "garage": "graph",
     "android2023": "android-gnss",
+    "rinex0759": "rinex",
 }
 
 
 def test_names_and_kinds():
     assert list(DATASETS) == NAMES
-    assert {d.kind for d in DATASETS.values()} == {"recording", "graph", "gnss", "imu", "pointcloud"}
+    assert {d.kind for d in DATASETS.values()} == {"recording", "graph", "imu", "pointcloud"}
     assert DATASETS["m3500"].path.endswith("input_M3500_g2o.g2o")
     assert DATASETS["garage"].path.endswith("parking-garage.g2o")
     assert DATASETS["manhattan"].path.endswith("manhattan.g2o")
@@ -139,7 +140,7 @@ def test_load_mrclam_by_name(data):
         load_recording("mrclam7", robot=9, data_dir=data)
     with pytest.raises(SettingsError, match="robot must be a number"):
         load_recording("mrclam7", robot="two", data_dir=data)
-    with pytest.raises(SettingsError, match="only Plaza folders hold several runs"):
+    with pytest.raises(SettingsError, match="only Plaza and RINEX folders hold several runs"):
         load_recording("mrclam7", robot=1, run="Plaza1", data_dir=data)
 
 
@@ -168,7 +169,7 @@ def test_converted_folders_load_back(data, tmp_path):
     np.testing.assert_array_equal(r3["velocity"].t, robots[2]["velocity"].t)
 
 
-@pytest.mark.parametrize("name", ["rinex0759", "planetary3", "bunny"])
+@pytest.mark.parametrize("name", ["planetary3", "bunny"])
 def test_later_loaders_are_not_available_yet(data, name):
     with pytest.raises(SettingsError, match="not available yet"):
         load_recording(name, data_dir=data)
