@@ -32,6 +32,8 @@ REPORTS = [
     ("range-only", "plaza1", None, 0.0, 60.0, {}),
     ("trilateration", "plaza1", None, 0.0, 120.0, {}),
     ("gnss-wls", "android2021", None, 0.0, None, {}),
+    ("gnss-spp", "rinex0759", None, 0.0, 600.0, {}),
+    ("gnss-ekf", "android2023", None, 0.0, None, {}),
 ]
 
 # Counts script errors, failed loads (images included) and console.error calls before the page's own content.

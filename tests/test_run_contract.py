@@ -33,6 +33,10 @@ CASES = [
     ("range-only", "plaza1", None, 0.0, 120.0, {}),
     ("trilateration", "plaza1", None, 0.0, 300.0, {}),
     ("gnss-wls", "android2021", None, 0.0, None, {}),
+    ("gnss-wls", "android2023", None, 0.0, None, {}),
+    ("gnss-spp", "rinex0759", None, 0.0, 600.0, {}),
+    ("gnss-ekf", "rinex0759", None, 0.0, 600.0, {}),
+    ("gnss-ekf", "android2023", None, 0.0, None, {}),
 ]
 
 
