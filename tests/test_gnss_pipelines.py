@@ -10,16 +10,20 @@ import numpy as np
 import pytest
 
 from locmap.data.datasets import detect_format, load_recording
-from locmap.data.formats.rinex import read_observations
+from locmap.data.formats.rinex import read_navigation, read_observations
 from locmap.data.loaders.rinex import load_rinex
 from locmap.data.recording import Recording, Stream
 from locmap.errors import SettingsError
 from locmap.geometry.wgs84 import ecef_to_enu, ecef_to_geodetic
 from locmap.pipelines import estimate, runner
 from locmap.pipelines.registry import get
+from locmap.positioning.ephemeris import Ephemerides
 from locmap.positioning.multilateration import multilaterate
+from locmap.positioning.spp import spp
+from locmap.positioning.spp_batch import spp_batch
 
 OBS = "gnss/rinex/07590920.05o"
+NAV = "gnss/rinex/07590920.05n"
 
 
 @pytest.fixture(scope="module")
@@ -83,7 +87,8 @@ def test_gnss_spp_over_the_0759_hour(data, rinex):
 def test_gnss_spp_raim_on_an_injected_fault(rinex):
     """30 m on PRN 28 over the second half hour: without RAIM the error there is 20 m RMS (measured), with
     RAIM (error model scaled by 0.28, its fit to the clean residuals) 1.84 m, one satellite excluded in each
-    faulted epoch; on the clean hour RAIM excludes nothing and leaves every fix as it was."""
+    faulted epoch; on the clean hour RAIM excludes nothing and leaves every fix as it was (to the 3 mm between
+    spp per epoch and the batched solver that runs without RAIM)."""
     s = rinex["observations"]
     epoch = np.repeat(np.arange(len(s)), np.diff(s.offsets))
     c1 = s.ragged["C1"] + 30.0 * ((s.ragged["svid"] == 28) & (epoch >= 60))
@@ -101,7 +106,7 @@ def test_gnss_spp_raim_on_an_injected_fault(rinex):
     assert checked.counters["satellites_excluded"] == 60
     clean = estimate("gnss-spp", rinex, raim=True, sigma_scale=0.28)
     assert clean.counters["satellites_excluded"] == 0
-    np.testing.assert_allclose(clean.mean, estimate("gnss-spp", rinex).mean, atol=1e-6)
+    np.testing.assert_allclose(clean.mean, estimate("gnss-spp", rinex).mean, atol=5e-3)  # batched without
 
 
 def test_gnss_ekf_over_the_0759_hour(data, rinex, tmp_path):
@@ -143,3 +148,25 @@ def test_gnss_ekf_and_wls_on_the_2023_phone_log(data):
     assert always.counters["epochs_robust"] == len(s)
     old = estimate("gnss-wls", load_recording("android2021", data_dir=data))
     assert old.counters["epochs_robust"] == 6  # a GLONASS pseudorange 5 sigma off fails the test
+
+
+@pytest.mark.parametrize("options", [{}, {"weighting": "equal", "ionosphere": "none"}])
+def test_batched_spp_equals_spp_per_epoch(data, options):
+    """spp_batch solves the hour's epochs at once with spp's model: every fix within 5 mm of spp's (measured
+    1.8 mm; spp ends its passes once the fix moves under 10 m), and an epoch left with 3 satellites is NaN."""
+    obs = read_observations(data / OBS)
+    nav = read_navigation(data / NAV)
+    eph = Ephemerides.from_records(nav.records)
+    p1 = obs.obs["C1"].copy()
+    p1[5, np.argsort(np.isnan(p1[5]))[3:]] = np.nan  # epoch 5 keeps 3 satellites
+    kw = dict(ion_alpha=nav.ion_alpha, ion_beta=nav.ion_beta, **options)
+    batch = spp_batch(obs.t, obs.prn(), p1, eph, **kw)
+    x = None
+    for k in range(len(obs.t)):
+        if k == 5:
+            assert np.all(np.isnan(batch.x[k])) and not batch.used[k].any()
+            continue
+        f = spp(obs.t[k], obs.prn(), p1[k], eph, x0=x, **kw)
+        x = f.fix.x
+        assert np.max(np.abs(batch.x[k] - x)) < 5e-3
+        np.testing.assert_array_equal(batch.used[k], f.used)

@@ -124,7 +124,7 @@ def spp(
             if ionosphere == "klobuchar":
                 iono = klobuchar(lat, lon, az, el, np.mod(t_rx, SECONDS_PER_WEEK), ion_alpha, ion_beta)
             ura = eph.accuracy[np.maximum(sat.index, 0)]
-            sig = sigma_scale * _sigmas(el, sigma * noise, ura, iono, weighting)
+            sig = sigma_scale * error_sigmas(el, sigma * noise, ura, iono, weighting)
         if used.sum() < 4:
             raise GeometryError(f"SPP needs 4 satellites with ephemerides above the mask, got {used.sum()}")
         rho = rho0 - iono - tropo
@@ -163,9 +163,11 @@ def elevation_azimuth(receiver, sat_xyz, lat, lon) -> tuple[np.ndarray, np.ndarr
     return el, np.mod(np.arctan2(los[:, 0], los[:, 1]), 2.0 * np.pi)
 
 
-def _sigmas(el, code_sigma, ura, iono, weighting) -> np.ndarray:
+def error_sigmas(el, code_sigma, ura, iono, weighting) -> np.ndarray:
+    """Pseudorange sigmas [m] of the error model (module docstring) at elevations ``el`` [rad] (any shape),
+    code sigma ``code_sigma``, user range accuracies ``ura`` and ionospheric delays ``iono`` [m]."""
     if weighting == "equal":
-        return np.full(len(el), code_sigma)
+        return np.full(np.shape(el), code_sigma)
     s = np.sin(np.maximum(el, np.deg2rad(1.0)))
     var = code_sigma**2 * (1.0 + 1.0 / s**2) + ura**2 + (_KLOBUCHAR_RESIDUAL * iono) ** 2
     return np.sqrt(var + (_TROPO_ERROR / (s + 0.1)) ** 2)

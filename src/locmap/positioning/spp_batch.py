@@ -1,0 +1,133 @@
+"""Single-point positioning of many epochs at once: ``locmap.positioning.spp.spp``'s model, solved batched.
+
+The same corrected pseudoranges (broadcast satellite clocks, Klobuchar ionosphere, Saastamoinen troposphere),
+mask, error-model weights and Sagnac-corrected measurement model as ``spp``, for epochs ``(N,)`` by satellites
+``(K,)`` arrays: the satellites at transmission for every pair in one call, then passes in which every epoch
+is solved by Gauss-Newton on its own normal equations, stacked ``(N, 4, 4)``. The first pass starts at the
+Earth's centre with every satellite and no corrections; each further pass computes elevations and
+corrections at the previous pass's fixes, until every epoch's fix moved under 10 m (as ``spp`` ends). No
+RAIM, no iono-free combination: for those, ``spp`` per epoch. Epochs with fewer than 4 usable satellites are
+NaN.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import InputError
+from ..geometry.wgs84 import R_enu_ecef, ecef_to_geodetic
+from .atmosphere import klobuchar, troposphere
+from .ephemeris import C_LIGHT, OMEGA_E_GPS, SECONDS_PER_WEEK, Ephemerides, transmit_states
+from .spp import error_sigmas
+
+_MAX_PASSES = 8
+_SETTLED = 10.0  # [m], as spp
+_GN_ITERATIONS = 12
+_GN_TOL = 1e-4  # [m] step below which an epoch's Gauss-Newton has converged
+
+
+@dataclass(frozen=True)
+class BatchFix:
+    """Fixes of N epochs: ``x`` ``(N, 4)`` = [x, y, z, c b] [m ECEF; m], ``cov`` ``(N, 4, 4)``, ``used``
+    ``(N, K)`` the satellites used, ``sat_xyz`` ``(N, K, 3)`` [m ECEF at transmission]; NaN rows where fewer
+    than 4 satellites were usable."""
+
+    x: np.ndarray
+    cov: np.ndarray
+    used: np.ndarray
+    sat_xyz: np.ndarray
+
+
+def spp_batch(
+    t_rx,
+    prn,
+    p1,
+    eph: Ephemerides,
+    *,
+    ion_alpha=None,
+    ion_beta=None,
+    ionosphere: str = "klobuchar",
+    troposphere_model: bool = True,
+    elevation_mask: float = np.deg2rad(10.0),
+    weighting: str = "elevation",
+    sigma: float = 0.3,
+) -> BatchFix:
+    """SPP fixes at receiver times ``t_rx`` ``(N,)`` [GPS s] from L1 code ``p1`` ``(N, K)`` [m] (NaN: none)
+    of GPS satellites ``prn`` ``(K,)``; options as ``spp``'s (``ionosphere`` klobuchar or none)."""
+    if ionosphere not in ("klobuchar", "none"):
+        raise InputError(f"spp_batch: ionosphere must be klobuchar or none, got {ionosphere!r}")
+    if ionosphere == "klobuchar" and (ion_alpha is None or ion_beta is None):
+        raise InputError("ionosphere='klobuchar' needs ion_alpha and ion_beta")
+    t = np.asarray(t_rx, dtype=float)
+    prn = np.asarray(prn, dtype=np.int64)
+    p1 = np.asarray(p1, dtype=float)
+    n, k = len(t), len(prn)
+    if p1.shape != (n, k):
+        raise InputError(f"p1 must be (len(t_rx), len(prn)) = {(n, k)}, got {p1.shape}")
+    present = np.isfinite(p1)
+    sat = transmit_states(eph, np.tile(prn, n), np.repeat(t, k), np.where(present, p1, 0.0).ravel(), 1.0)
+    sxyz = sat.xyz.reshape(n, k, 3)
+    ok = present & sat.valid.reshape(n, k)
+    rho0 = p1 + C_LIGHT * sat.clock.reshape(n, k)
+    ura = eph.accuracy[np.maximum(sat.index, 0)].reshape(n, k)
+    x = np.zeros((n, 4))
+    used, sig, corr = ok.copy(), np.full((n, k), sigma), np.zeros((n, k))
+    cov = np.full((n, 4, 4), np.nan)
+    for p in range(_MAX_PASSES):
+        if p:
+            lat, lon, h = ecef_to_geodetic(x[:, :3])
+            rot = _earth_rotated(sxyz, x[:, :3])
+            los = np.einsum("nij,nkj->nki", R_enu_ecef(lat, lon), rot - x[:, None, :3])
+            el = np.arctan2(los[..., 2], np.hypot(los[..., 0], los[..., 1]))
+            az = np.mod(np.arctan2(los[..., 0], los[..., 1]), 2.0 * np.pi)
+            used = ok & (el >= elevation_mask)
+            tropo = troposphere(lat[:, None], h[:, None], el) if troposphere_model else 0.0
+            iono = 0.0
+            if ionosphere == "klobuchar":
+                tow = np.mod(t, SECONDS_PER_WEEK)[:, None]
+                iono = klobuchar(lat[:, None], lon[:, None], az, el, tow, ion_alpha, ion_beta)
+            corr = iono + tropo
+            sig = error_sigmas(el, sigma, ura, iono, weighting)
+        solvable = used.sum(axis=1) >= 4
+        x_new, cov = _gauss_newton(sxyz, rho0 - corr, sig, used & solvable[:, None], x)
+        moved = np.linalg.norm(x_new[:, :3] - x[:, :3], axis=1)
+        x = x_new
+        if p and np.all(moved[solvable] < _SETTLED):
+            break
+    bad = used.sum(axis=1) < 4
+    x[bad], cov[bad] = np.nan, np.nan
+    return BatchFix(x, cov, used & ~bad[:, None], sxyz)
+
+
+def _gauss_newton(sxyz, rho, sig, used, x):
+    """Per-epoch weighted Gauss-Newton on rho = |R(tau) s - p| + c b, stacked over epochs."""
+    w = np.where(used, 1.0 / sig**2, 0.0)
+    rho = np.where(used, rho, 0.0)
+    x = x.copy()
+    A = np.tile(np.eye(4), (len(x), 1, 1))
+    for _ in range(_GN_ITERATIONS):
+        d = _earth_rotated(sxyz, x[:, :3]) - x[:, None, :3]
+        r = np.linalg.norm(np.nan_to_num(d), axis=2)
+        H = np.concatenate([-d / np.where(r > 0, r, 1.0)[..., None], np.ones(r.shape + (1,))], axis=2)
+        H = np.nan_to_num(H)
+        e = rho - (r + x[:, 3:4])
+        A = np.einsum("nki,nk,nkj->nij", H, w, H)
+        b = np.einsum("nki,nk,nk->ni", H, w, e)
+        ok = np.linalg.det(A) > 0
+        A[~ok] = np.eye(4)
+        step = np.linalg.solve(A, b[..., None])[..., 0]
+        step[~ok] = 0.0
+        x += step
+        if np.all(np.linalg.norm(step, axis=1) < _GN_TOL):
+            break
+    return x, np.linalg.inv(A)
+
+
+def _earth_rotated(sxyz, receiver):
+    """``spp.earth_rotated`` for satellites ``(N, K, 3)`` and receivers ``(N, 3)``."""
+    angle = OMEGA_E_GPS * np.linalg.norm(np.nan_to_num(sxyz - receiver[:, None, :]), axis=2) / C_LIGHT
+    c, s = np.cos(angle), np.sin(angle)
+    x, y = sxyz[..., 0], sxyz[..., 1]
+    return np.stack([c * x + s * y, -s * x + c * y, sxyz[..., 2]], axis=-1)
