@@ -34,6 +34,8 @@ REPORTS = [
     ("gnss-wls", "android2021", None, 0.0, None, {}),
     ("gnss-ins", "planetary3", None, 0.0, 40.0, {}),
     ("strapdown", "planetary3", None, 0.0, 40.0, {"duration": 20.0}),
+    ("gnss-spp", "rinex0759", None, 0.0, 600.0, {}),
+    ("gnss-ekf", "android2023", None, 0.0, None, {}),
 ]
 
 # Counts script errors, failed loads (images included) and console.error calls before the page's own content.

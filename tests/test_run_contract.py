@@ -35,6 +35,10 @@ CASES = [
     ("gnss-wls", "android2021", None, 0.0, None, {}),
     ("gnss-ins", "planetary3", None, 0.0, 40.0, {"outages": [[20.0, 10.0]]}),
     ("strapdown", "planetary3", None, 0.0, 40.0, {"duration": 20.0}),
+    ("gnss-wls", "android2023", None, 0.0, None, {}),
+    ("gnss-spp", "rinex0759", None, 0.0, 600.0, {}),
+    ("gnss-ekf", "rinex0759", None, 0.0, 600.0, {}),
+    ("gnss-ekf", "android2023", None, 0.0, None, {}),
 ]
 
 

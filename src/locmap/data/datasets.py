@@ -20,6 +20,7 @@ from .disk import is_recording_folder, jsonable, read_recording, recording_subfo
 from .loaders.android import android_names, load_android
 from .loaders.android_gnss import android_gnss_names, load_android_gnss
 from .loaders.mrclam import is_mrclam_folder, load_mrclam, load_mrclam_robot
+from .loaders.rinex import is_rinex_observation, load_rinex, rinex_names
 from .paths import data_dirs
 from .recording import Recording
 
@@ -111,7 +112,9 @@ DATASETS: dict[str, Dataset] = {
         Dataset(
             "android2023", "gnss/android2023", "recording", "Smartphone Decimeter 2023 (device_gnss.csv)"
         ),
-        Dataset("rinex0759", "gnss/rinex", "gnss", "RINEX 2.10 observations + navigation, GEONET 0759, 1 h"),
+        Dataset(
+            "rinex0759", "gnss/rinex", "recording", "RINEX 2.10 observations + navigation, GEONET 0759, 1 h"
+        ),
         Dataset(
             "planetary3",
             "imu_gnss/canadian_planetary_run3",
@@ -129,6 +132,7 @@ FORMATS = {
     "android": "Android GNSS folder (<NAME>_derived.csv, <NAME>_ground_truth.csv)",
     "android-gnss": "Android GNSS folder (<PREFIX>device_gnss.csv, <PREFIX>ground_truth.csv)",
     "planetary": "Canadian Planetary rover folder (imu_planetary.mat, gps-latlong.txt)",
+    "rinex": "RINEX observation file with its navigation file (folder or observation file)",
     "carmen": "CARMEN log (.log or .log.gz)",
     "mines": "MINES log (.dat, one scan per line)",
     "graph": "pose graph text (g2o, TORO or GTSAM)",
@@ -208,9 +212,13 @@ def detect_format(path) -> str:
             return "android-gnss"
         if is_planetary_folder(path):
             return "planetary"
+        if rinex_names(path):
+            return "rinex"
         if recording_subfolders(path):
             return "recordings"
     else:
+        if is_rinex_observation(path):
+            return "rinex"
         first = _first_tokens(path)
         name = path.name.lower()
         if name.endswith((".log", ".log.gz")) or (first and first[0] in CARMEN_TAGS):
@@ -240,8 +248,10 @@ def load_recording(
         raise SettingsError(f"dataset {entry.name!r} is a pose graph, not a recording: use load_graph")
     path = resolve(name_or_path, data_dir)
     fmt = detect_format(path)
-    if run is not None and fmt != "plaza":
-        raise SettingsError(f"{name_or_path}: run {run!r} given, but only Plaza folders hold several runs")
+    if run is not None and fmt not in ("plaza", "rinex"):
+        raise SettingsError(
+            f"{name_or_path}: run {run!r} given, but only Plaza and RINEX folders hold several runs"
+        )
     if fmt == "graph":
         raise SettingsError(f"{path} is a pose graph, not a recording: use load_graph")
     if fmt == "plaza" and run is None and entry is not None:
@@ -318,6 +328,8 @@ def _load(path: Path, fmt: str, robot, run: str | None) -> Recording | list[Reco
         from .loaders.planetary import load_planetary
 
         rec = load_planetary(path)
+    elif fmt == "rinex":
+        rec = load_rinex(path, run)
     elif fmt == "recording":
         rec = read_recording(path)
     elif fmt == "carmen":

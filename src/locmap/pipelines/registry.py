@@ -53,6 +53,14 @@ TABLE: dict[str, Entry] = {
         "gnss_wls",
         "GNSS position and clock bias per epoch by weighted least squares on corrected pseudoranges",
     ),
+    "gnss-spp": Entry(
+        "gnss_spp",
+        "GPS single-point positioning per epoch from RINEX: broadcast orbits, atmosphere models, RAIM, Hatch",
+    ),
+    "gnss-ekf": Entry(
+        "gnss_ekf",
+        "GNSS EKF (position, velocity, clock bias and drift) over RINEX or Android pseudoranges and Doppler",
+    ),
     "trilateration": Entry(
         "trilateration",
         "snapshot trilateration from beacon ranges with virtual beacons and a self-calibrated range model",
