@@ -123,6 +123,31 @@ def _parser() -> argparse.ArgumentParser:
     )
     r.set_defaults(func=_run)
 
+    sw = sub.add_parser("sweep", help="run a pipeline over a grid of settings, seeds, datasets and robots")
+    sw.add_argument("pipeline", help="pipeline name (locmap run --list)")
+    sw.add_argument(
+        "--dataset", action="append", required=True, help="dataset name or path, or sim (repeatable)"
+    )
+    sw.add_argument(
+        "--data-dir", type=Path, help="where datasets are (else LOCMAP_DATA, else ../shared/data)"
+    )
+    sw.add_argument("--robot", help="all, N or N,M,...: one run per robot (all robots at once if joint)")
+    sw.add_argument("--seeds", default="0", help="A-B, A,B,C or N (default 0)")
+    sw.add_argument("--grid", action="append", default=[], metavar="KEY=[V1,V2]", help="swept setting")
+    sw.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="fixed setting")
+    sw.add_argument("--config", type=Path, help="JSON or TOML file of fixed settings (--set overrides it)")
+    sw.add_argument("--sample", type=int, help="run N random setting combinations instead of all")
+    sw.add_argument("--sample-seed", type=int, default=0, help="seed of --sample's draw (default 0)")
+    sw.add_argument("--start", type=float, default=0.0, help="excerpt from START s after the start")
+    sw.add_argument("--duration", type=float, help="excerpt DURATION s long (sim: simulated seconds)")
+    sw.add_argument("--out", type=Path, help="sweep folder (default runs/sweep-<pipeline>-<time>)")
+    sw.add_argument("--scheduler", help="address of a running Dask scheduler (default: a LocalCluster)")
+    sw.add_argument("--workers", type=int, default=2, help="LocalCluster workers (default 2)")
+    sw.add_argument("--threads", action="store_true", help="LocalCluster workers as threads, not processes")
+    sw.add_argument("--report", action="store_true", help="write each run's report.html")
+    sw.add_argument("--json", action="store_true", help="print the table rows as JSON")
+    sw.set_defaults(func=_sweep)
+
     ds = sub.add_parser("datasets", help="list, describe and convert datasets")
     dsub = ds.add_subparsers(metavar="ACTION")
     dl = dsub.add_parser("list", help="the datasets locmap knows and whether each is found")
@@ -325,6 +350,56 @@ def _run(args) -> int:
     else:
         print(f"wrote {out}")
         _summary(metrics)
+    return 0
+
+
+def _sweep(args) -> int:
+    from .pipelines import sweep
+    from .pipelines.base import parse_assignment
+    from .pipelines.registry import get
+
+    pipeline = get(args.pipeline)
+    settings = _config(args.config) if args.config else {}
+    settings.update(parse_assignment(s) for s in args.set)
+    if args.workers < 1:
+        raise SettingsError(f"--workers must be at least 1, got {args.workers}")
+    data_dir = str(args.data_dir) if args.data_dir else None
+    robots = {d: sweep.robots_of(pipeline, d, args.robot, data_dir) for d in args.dataset}
+    tasks = sweep.plan(
+        pipeline,
+        args.dataset,
+        robots,
+        sweep.parse_seeds(args.seeds),
+        sweep.parse_grid(args.grid),
+        settings,
+        args.sample,
+        args.sample_seed,
+    )
+    out = args.out or Path("runs") / f"sweep-{pipeline.name}-{_stamp()}"
+    job = sweep.Job(pipeline.name, settings, str(out), data_dir, args.start, args.duration, args.report)
+
+    def progress(done, total, row):
+        if not args.json:
+            where = f"{row['dataset']} robot {row['robot']} seed {row['seed']}"
+            print(f"  [{done}/{total}] {where}: {row['status']}")
+
+    rows = sweep.sweep(
+        job,
+        tasks,
+        scheduler=args.scheduler,
+        workers=args.workers,
+        processes=not args.threads,
+        progress=progress,
+    )
+    if args.json:
+        print(json.dumps(rows))
+        return 0
+    print(f"wrote {out / 'sweep.csv'} ({len(rows)} runs)")
+    real = [r for r in rows if r["dataset"] != sweep.SIM and r["status"] == "ok"]
+    if real and not any(r["draws_random"] for r in real):
+        print(
+            f"  note: {pipeline.name} drew no random numbers on real data: every seed gives the same result"
+        )
     return 0
 
 
