@@ -145,6 +145,11 @@ def _parser() -> argparse.ArgumentParser:
     sw.add_argument("--workers", type=int, default=2, help="LocalCluster workers (default 2)")
     sw.add_argument("--threads", action="store_true", help="LocalCluster workers as threads, not processes")
     sw.add_argument("--report", action="store_true", help="write each run's report.html")
+    sw.add_argument(
+        "--consistency",
+        action="store_true",
+        help="the NEES averaged over the seeds per time step against its chi-square band (consistency.png)",
+    )
     sw.add_argument("--json", action="store_true", help="print the table rows as JSON")
     sw.set_defaults(func=_sweep)
 
@@ -391,10 +396,22 @@ def _sweep(args) -> int:
         processes=not args.threads,
         progress=progress,
     )
+    studies = []
+    if args.consistency:
+        from .pipelines.sweep_consistency import sweep_studies
+
+        studies = sweep_studies(out, tasks, rows)
     if args.json:
         print(json.dumps(rows))
         return 0
     print(f"wrote {out / 'sweep.csv'} ({len(rows)} runs)")
+    for label, study, path in studies:
+        s = study.summary()
+        print(
+            f"  {label}: NEES mean {s['nees_mean']:.3f} over {s['runs']} runs, "
+            f"{100 * s['fraction_inside']:.1f}% of {s['steps']} steps in the 95% band "
+            f"(consistent: {s['consistent']}), {path}"
+        )
     real = [r for r in rows if r["dataset"] != sweep.SIM and r["status"] == "ok"]
     if real and not any(r["draws_random"] for r in real):
         print(
