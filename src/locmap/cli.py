@@ -174,6 +174,11 @@ def _parser() -> argparse.ArgumentParser:
     dc.add_argument("--run", dest="run_name")
     dc.add_argument("--force", action="store_true")
     dc.set_defaults(func=_datasets_convert)
+    df = dsub.add_parser("fetch", help="download datasets into the user cache, checked by SHA-256")
+    df.add_argument("dataset", help="a dataset or data folder name (locmap datasets list), or all")
+    df.add_argument("--mirror", help="base URL serving every file at URL/PATH (else LOCMAP_MIRROR)")
+    df.add_argument("--cache", type=Path, help="where to store them (else LOCMAP_CACHE, else the user cache)")
+    df.set_defaults(func=_datasets_fetch)
     ds.set_defaults(func=lambda a: ds.print_help() or 2)
     return p
 
@@ -520,6 +525,14 @@ def _datasets_convert(args) -> int:
         return 0
     write_recording(rec[0] if isinstance(rec, list) else rec, args.out, overwrite=args.force)
     print(f"wrote {args.out}")
+    return 0
+
+
+def _datasets_fetch(args) -> int:
+    from .data.fetch import cache_dir, fetch
+
+    paths = fetch(args.dataset, mirror=args.mirror, cache=args.cache, progress=True)
+    print(f"fetched {len(paths)} files into {args.cache or cache_dir()}")
     return 0
 
 
