@@ -150,6 +150,12 @@ def _parser() -> argparse.ArgumentParser:
         action="store_true",
         help="the NEES averaged over the seeds per time step against its chi-square band (consistency.png)",
     )
+    sw.add_argument(
+        "--tune-nis",
+        type=int,
+        metavar="DOF",
+        help="rank the combinations by how well the readings' NIS (DOF-dimensional) matches chi-square",
+    )
     sw.add_argument("--json", action="store_true", help="print the table rows as JSON")
     sw.set_defaults(func=_sweep)
 
@@ -406,10 +412,22 @@ def _sweep(args) -> int:
         from .pipelines.sweep_consistency import sweep_studies
 
         studies = sweep_studies(out, tasks, rows)
+    tuned = None
+    if args.tune_nis is not None:
+        from .pipelines.sweep_tuning import nis_tuning, write_tuning
+
+        tuned = nis_tuning(rows, list(dict.fromkeys(k for t in tasks for k in t.swept)), args.tune_nis)
+        write_tuning(tuned, out)
     if args.json:
         print(json.dumps(rows))
         return 0
     print(f"wrote {out / 'sweep.csv'} ({len(rows)} runs)")
+    if tuned:
+        best = tuned[0]
+        print(
+            f"  best NIS match: {json.dumps(best['settings'])}, NIS median {best['nis_median']:.3f} "
+            f"(chi-square {best['expected']:.3f}), {out / 'tuning.json'}"
+        )
     for label, study, path in studies:
         s = study.summary()
         print(

@@ -298,7 +298,7 @@ def sweep(
     out.mkdir(parents=True, exist_ok=True)
     if scheduler is None:
         cluster = LocalCluster(
-            n_workers=workers, threads_per_worker=1, processes=processes, dashboard_address=None
+            n_workers=workers, threads_per_worker=1, processes=processes, dashboard_address=":0"
         )
     else:
         cluster = None
