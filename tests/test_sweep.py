@@ -85,6 +85,27 @@ def test_sweep_flags_random_draws(tmp_path):
     assert rows[0]["draws_random"] is True
 
 
+def test_failed_run_is_a_row(tmp_path, capsys):
+    """A run whose data do not suit its settings (no first fix from 30 landmarks) fails alone: its row says
+    why, the others finish, the command exits 3."""
+    out = tmp_path / "sw"
+    argv = [
+        "sweep",
+        "ekf-localization",
+        "--dataset",
+        "sim",
+        "--duration",
+        "10",
+        "--grid",
+        "init_landmarks=[2,30]",
+    ]
+    assert main([*argv, "--out", str(out), "--threads", "--workers", "1"]) == 3
+    with open(out / "sweep.csv") as f:
+        table = list(csv.DictReader(f))
+    assert [r["status"] for r in table] == ["ok", "failed"]
+    assert "30 landmarks" in table[1]["error"] and "failed: sim robot None seed 0" in capsys.readouterr().out
+
+
 def test_every_value_checked_before_running(tmp_path):
     p = get("ekf-localization")
     with pytest.raises(SettingsError, match="setting gate: got 1.5"):

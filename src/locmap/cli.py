@@ -418,9 +418,10 @@ def _sweep(args) -> int:
 
         tuned = nis_tuning(rows, list(dict.fromkeys(k for t in tasks for k in t.swept)), args.tune_nis)
         write_tuning(tuned, out)
+    failed = 3 if any(r["status"] != "ok" for r in rows) else 0  # runs that failed: exit status 3
     if args.json:
         print(json.dumps(rows))
-        return 0
+        return failed
     print(f"wrote {out / 'sweep.csv'} ({len(rows)} runs)")
     if tuned:
         best = tuned[0]
@@ -435,12 +436,15 @@ def _sweep(args) -> int:
             f"{100 * s['fraction_inside']:.1f}% of {s['steps']} steps in the 95% band "
             f"(consistent: {s['consistent']}), {path}"
         )
+    for r in rows:
+        if r["status"] != "ok":
+            print(f"  {r['status']}: {r['dataset']} robot {r['robot']} seed {r['seed']}: {r['error']}")
     real = [r for r in rows if r["dataset"] != sweep.SIM and r["status"] == "ok"]
     if real and not any(r["draws_random"] for r in real):
         print(
             f"  note: {pipeline.name} drew no random numbers on real data: every seed gives the same result"
         )
-    return 0
+    return failed
 
 
 SUMMARY_KEYS = (

@@ -28,7 +28,7 @@ import numpy as np
 
 from ..atomic import write_text
 from ..data.recording import Recording
-from ..errors import DivergenceError, InputError, SettingsError
+from ..errors import DivergenceError, InputError, LocmapError, SettingsError
 from .base import Pipeline
 from .registry import get
 from .runner import run
@@ -190,7 +190,8 @@ def recording(job: Job, task: Task) -> Recording | list[Recording]:
 
 
 def execute(job: Job, task: Task) -> dict:
-    """Run one task into its folder (unless it holds metrics.json already); its table row."""
+    """Run one task into its folder (unless it holds metrics.json already); its table row, with ``status``
+    ok, or diverged or failed and the ``error`` (a failed run leaves no folder: a resume runs it again)."""
     folder = Path(job.out) / task.folder
     if not (folder / "metrics.json").exists():
         pipeline = get(job.pipeline)
@@ -207,6 +208,8 @@ def execute(job: Job, task: Task) -> dict:
             )
         except DivergenceError as e:
             return {**_task_columns(task), "status": "diverged", "error": str(e)}
+        except LocmapError as e:  # this run's data do not suit its settings: the others go on
+            return {**_task_columns(task), "status": "failed", "error": str(e)}
     return row(folder, task)
 
 
