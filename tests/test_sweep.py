@@ -78,6 +78,9 @@ def test_sweep_resumes(sim_sweep):
     assert [r["ate_rmse_m"] for r in again] == [r["ate_rmse_m"] for r in rows]
     now = {t.folder: (out / t.folder / "metrics.json").stat().st_mtime_ns for t in tasks}
     assert [now[t.folder] == stamps[t.folder] for t in tasks] == [False, True, True, True]
+    other = sweep.Job(job.pipeline, {**job.settings, "lag": 0.0}, job.out, duration=job.duration)
+    with pytest.raises(SettingsError, match="holds a sweep of"):
+        sweep.sweep(other, tasks, workers=1, processes=False)
 
 
 def test_sweep_flags_random_draws(tmp_path):

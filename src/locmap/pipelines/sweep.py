@@ -2,7 +2,8 @@
 
 Every combination is a task: one ``runner.run`` into its own run folder under the sweep's folder, with its own
 seed, on a Dask cluster (a ``distributed.LocalCluster`` unless a scheduler address is given). A task whose
-folder already holds metrics.json is not run again, so an interrupted sweep resumes where it stopped. The
+folder already holds metrics.json is not run again, so an interrupted sweep resumes where it stopped
+(sweep-job.json keeps the fixed settings, so a resume with other ones is refused). The
 rows (``table``: dataset, robot, seed, each swept setting, the run's scalar metrics) go to sweep.csv (and
 sweep.parquet where pyarrow is installed), with a figure of one metric per combination (sweep.png).
 
@@ -299,6 +300,7 @@ def sweep(
 
     out = Path(job.out)
     out.mkdir(parents=True, exist_ok=True)
+    _claim(out, job)
     if scheduler is None:
         cluster = LocalCluster(
             n_workers=workers, threads_per_worker=1, processes=processes, dashboard_address=":0"
@@ -321,6 +323,22 @@ def sweep(
     if fig is not None:
         fig.savefig(out / "sweep.png", dpi=110)
     return rows
+
+
+def _claim(out: Path, job: Job) -> None:
+    """Record in sweep-job.json what every run of ``out`` shares (pipeline, fixed settings, excerpt); a
+    sweep resumed there with other ones would mix runs, so that is a SettingsError."""
+    spec = {"pipeline": job.pipeline, "settings": job.settings, "start": job.start, "duration": job.duration}
+    path = out / "sweep-job.json"
+    if path.exists():
+        before = json.loads(path.read_text())
+        if before != json.loads(json.dumps(spec)):
+            raise SettingsError(
+                f"{out} holds a sweep of {json.dumps(before)}, not {json.dumps(spec)}: resume it with the "
+                "same pipeline, --set and --start/--duration, or choose another --out"
+            )
+    else:
+        write_text(path, json.dumps(spec, indent=2) + "\n")
 
 
 def _recording_draws(pipeline: Pipeline, task: Task) -> Pipeline:
