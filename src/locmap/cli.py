@@ -125,6 +125,42 @@ def _parser() -> argparse.ArgumentParser:
     )
     r.set_defaults(func=_run)
 
+    sw = sub.add_parser("sweep", help="run a pipeline over a grid of settings, seeds, datasets and robots")
+    sw.add_argument("pipeline", help="pipeline name (locmap run --list)")
+    sw.add_argument(
+        "--dataset", action="append", required=True, help="dataset name or path, or sim (repeatable)"
+    )
+    sw.add_argument(
+        "--data-dir", type=Path, help="where datasets are (else LOCMAP_DATA, else ../shared/data)"
+    )
+    sw.add_argument("--robot", help="all, N or N,M,...: one run per robot (all robots at once if joint)")
+    sw.add_argument("--seeds", default="0", help="A-B, A,B,C or N (default 0)")
+    sw.add_argument("--grid", action="append", default=[], metavar="KEY=[V1,V2]", help="swept setting")
+    sw.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="fixed setting")
+    sw.add_argument("--config", type=Path, help="JSON or TOML file of fixed settings (--set overrides it)")
+    sw.add_argument("--sample", type=int, help="run N random setting combinations instead of all")
+    sw.add_argument("--sample-seed", type=int, default=0, help="seed of --sample's draw (default 0)")
+    sw.add_argument("--start", type=float, default=0.0, help="excerpt from START s after the start")
+    sw.add_argument("--duration", type=float, help="excerpt DURATION s long (sim: simulated seconds)")
+    sw.add_argument("--out", type=Path, help="sweep folder (default runs/sweep-<pipeline>-<time>)")
+    sw.add_argument("--scheduler", help="address of a running Dask scheduler (default: a LocalCluster)")
+    sw.add_argument("--workers", type=int, default=2, help="LocalCluster workers (default 2)")
+    sw.add_argument("--threads", action="store_true", help="LocalCluster workers as threads, not processes")
+    sw.add_argument("--report", action="store_true", help="write each run's report.html")
+    sw.add_argument(
+        "--consistency",
+        action="store_true",
+        help="the NEES averaged over the seeds per time step against its chi-square band (consistency.png)",
+    )
+    sw.add_argument(
+        "--tune-nis",
+        type=int,
+        metavar="DOF",
+        help="rank the combinations by how well the readings' NIS (DOF-dimensional) matches chi-square",
+    )
+    sw.add_argument("--json", action="store_true", help="print the table rows as JSON")
+    sw.set_defaults(func=_sweep)
+
     ds = sub.add_parser("datasets", help="list, describe and convert datasets")
     dsub = ds.add_subparsers(metavar="ACTION")
     dl = dsub.add_parser("list", help="the datasets locmap knows and whether each is found")
@@ -146,6 +182,11 @@ def _parser() -> argparse.ArgumentParser:
     dc.add_argument("--run", dest="run_name")
     dc.add_argument("--force", action="store_true")
     dc.set_defaults(func=_datasets_convert)
+    df = dsub.add_parser("fetch", help="download datasets into the user cache, checked by SHA-256")
+    df.add_argument("dataset", help="a dataset or data folder name (locmap datasets list), or all")
+    df.add_argument("--mirror", help="base URL serving every file at URL/PATH (else LOCMAP_MIRROR)")
+    df.add_argument("--cache", type=Path, help="where to store them (else LOCMAP_CACHE, else the user cache)")
+    df.set_defaults(func=_datasets_fetch)
     ds.set_defaults(func=lambda a: ds.print_help() or 2)
 
     g = sub.add_parser("register", help="3-D registration of two point clouds (PCD or PLY) by ICP")
@@ -378,6 +419,84 @@ def _run(args) -> int:
     return 0
 
 
+def _sweep(args) -> int:
+    from .pipelines import sweep
+    from .pipelines.base import parse_assignment
+    from .pipelines.registry import get
+
+    pipeline = get(args.pipeline)
+    settings = _config(args.config) if args.config else {}
+    settings.update(parse_assignment(s) for s in args.set)
+    if args.workers < 1:
+        raise SettingsError(f"--workers must be at least 1, got {args.workers}")
+    data_dir = str(args.data_dir) if args.data_dir else None
+    robots = {d: sweep.robots_of(pipeline, d, args.robot, data_dir) for d in args.dataset}
+    tasks = sweep.plan(
+        pipeline,
+        args.dataset,
+        robots,
+        sweep.parse_seeds(args.seeds),
+        sweep.parse_grid(args.grid),
+        settings,
+        args.sample,
+        args.sample_seed,
+    )
+    out = args.out or Path("runs") / f"sweep-{pipeline.name}-{_stamp()}"
+    job = sweep.Job(pipeline.name, settings, str(out), data_dir, args.start, args.duration, args.report)
+
+    def progress(done, total, row):
+        if not args.json:
+            where = f"{row['dataset']} robot {row['robot']} seed {row['seed']}"
+            print(f"  [{done}/{total}] {where}: {row['status']}")
+
+    rows = sweep.sweep(
+        job,
+        tasks,
+        scheduler=args.scheduler,
+        workers=args.workers,
+        processes=not args.threads,
+        progress=progress,
+    )
+    studies = []
+    if args.consistency:
+        from .pipelines.sweep_consistency import sweep_studies
+
+        studies = sweep_studies(out, tasks, rows)
+    tuned = None
+    if args.tune_nis is not None:
+        from .pipelines.sweep_tuning import nis_tuning, write_tuning
+
+        tuned = nis_tuning(rows, list(dict.fromkeys(k for t in tasks for k in t.swept)), args.tune_nis)
+        write_tuning(tuned, out)
+    failed = 3 if any(r["status"] != "ok" for r in rows) else 0  # runs that failed: exit status 3
+    if args.json:
+        print(json.dumps(rows))
+        return failed
+    print(f"wrote {out / 'sweep.csv'} ({len(rows)} runs)")
+    if tuned:
+        best = tuned[0]
+        print(
+            f"  best NIS match: {json.dumps(best['settings'])}, NIS median {best['nis_median']:.3f} "
+            f"(chi-square {best['expected']:.3f}), {out / 'tuning.json'}"
+        )
+    for label, study, path in studies:
+        s = study.summary()
+        print(
+            f"  {label}: NEES mean {s['nees_mean']:.3f} over {s['runs']} runs, "
+            f"{100 * s['fraction_inside']:.1f}% of {s['steps']} steps in the 95% band "
+            f"(consistent: {s['consistent']}), {path}"
+        )
+    for r in rows:
+        if r["status"] != "ok":
+            print(f"  {r['status']}: {r['dataset']} robot {r['robot']} seed {r['seed']}: {r['error']}")
+    real = [r for r in rows if r["dataset"] != sweep.SIM and r["status"] == "ok"]
+    if real and not any(r["draws_random"] for r in real):
+        print(
+            f"  note: {pipeline.name} drew no random numbers on real data: every seed gives the same result"
+        )
+    return failed
+
+
 SUMMARY_KEYS = (
     "horizontal_rmse_m",
     "vertical_rmse_m",
@@ -478,6 +597,14 @@ def _datasets_convert(args) -> int:
         return 0
     write_recording(rec[0] if isinstance(rec, list) else rec, args.out, overwrite=args.force)
     print(f"wrote {args.out}")
+    return 0
+
+
+def _datasets_fetch(args) -> int:
+    from .data.fetch import cache_dir, fetch
+
+    paths = fetch(args.dataset, mirror=args.mirror, cache=args.cache, progress=True)
+    print(f"fetched {len(paths)} files into {args.cache or cache_dir()}")
     return 0
 
 
