@@ -44,6 +44,7 @@ from . import ekf_localization
 from .base import Pipeline, Result, Setting
 from .defaults import LOCALIZATION, SINGLE_ROBOT, without
 from .kinds import FLAG, POSITIVE
+from .readings import flat_readings
 
 # the single-robot filter's settings, with the same defaults (each robot's block is that filter's state),
 # plus the robots' readings of each other
@@ -82,7 +83,7 @@ def run(recordings: list[Recording], settings: dict, rng: np.random.Generator, p
     """One Result per Recording (robot), in order, from the joint filter over all of them."""
     s = settings
     logged = _checked_recordings(recordings)
-    readings = [_readings(rec["landmarks"]) for rec in logged]
+    readings = [flat_readings(rec["landmarks"]) for rec in logged]
     R = np.diag([s["range_std"] ** 2, s["bearing_std"] ** 2])
     R_fix = fix_noise(s["range_std"] ** 2, s["bearing_std"] ** 2)
     odometry = [_odometry(rec, obs[0]) for rec, obs in zip(logged, readings, strict=True)]
@@ -99,7 +100,7 @@ def run(recordings: list[Recording], settings: dict, rng: np.random.Generator, p
     filt = JointFilter([p.dim for p in priors], kit, s["alpha"])
     t, kind, robot, index = _events(recs, s["use_robots"])
     commands = [np.column_stack([rec["velocity"]["v"], rec["velocity"]["omega"]]) for rec in recs]
-    sightings = [_readings(rec["robots"]) for rec in recs]
+    sightings = [flat_readings(rec["robots"]) for rec in recs]
     gate = None if s["gate"] >= 1 else s["gate"]
     counters = [dict.fromkeys(_COUNTERS, 0) for _ in recs]
     streak = [0] * len(recs)
@@ -200,21 +201,14 @@ def _delayed(rec: Recording, lag: float) -> Recording:
     return replace(rec, streams={**rec.streams, "velocity": Stream(moved.t + lag, moved.fields)})
 
 
-def _readings(stream: Stream):
-    """(t (K,), id (K,), z (K, 2) [range, bearing]) of every reading, one per event or ragged."""
-    t = stream.t if stream.offsets is None else np.repeat(stream.t, np.diff(stream.offsets))
-    z = np.column_stack([np.asarray(stream["range"], float), np.asarray(stream["bearing"], float)])
-    return t, np.asarray(stream["id"], dtype=np.int64), z
-
-
 def _events(recs: list[Recording], use_robots: bool):
     """Every robot's commands and readings on the shared clock: (t, kind, robot, row), commands first at
     equal times."""
     parts = []
     for i, rec in enumerate(recs):
-        streams = [(_COMMAND, rec["velocity"].t), (_LANDMARK, _readings(rec["landmarks"])[0])]
+        streams = [(_COMMAND, rec["velocity"].t), (_LANDMARK, flat_readings(rec["landmarks"])[0])]
         if use_robots:
-            streams.append((_ROBOT, _readings(rec["robots"])[0]))
+            streams.append((_ROBOT, flat_readings(rec["robots"])[0]))
         for kind, times in streams:
             parts.append(
                 np.column_stack(

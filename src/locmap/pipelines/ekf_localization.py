@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..data.recording import Recording, Stream
+from ..data.recording import Recording
 from ..errors import SettingsError
 from ..estimation.gating import chi2_threshold
 from ..estimation.gaussian import Gaussian
@@ -49,6 +49,8 @@ from .base import Pipeline, Result
 from .dead_reckoning import drive_inputs
 from .defaults import LOCALIZATION
 from .odometry import HELD, odometry_stream, walk
+from .readings import flat_index as flat_index_of
+from .readings import flat_readings
 
 
 def run_localization(estimator: str):
@@ -69,7 +71,7 @@ def _run(rec, settings, rng, progress, estimator) -> Result:
     stream = odometry_stream(rec, s["odometry"])
     if stream != "velocity" and estimator != "ekf":
         raise SettingsError(f"{estimator}-localization takes velocity commands, not a {stream} stream")
-    t_obs, ids, z = _flat_readings(rec["landmarks"])
+    t_obs, ids, z = flat_readings(rec["landmarks"])
     z = _with_outliers(z, s["outliers"], rng)
     R = np.diag([s["range_std"] ** 2, s["bearing_std"] ** 2])
     if s["calibrate"]:
@@ -97,7 +99,7 @@ def _run(rec, settings, rng, progress, estimator) -> Result:
         iterations=s["iterations"],
     )
     events = rec["landmarks"].t
-    flat_index = _flat_index(rec["landmarks"])
+    flat_index = flat_index_of(rec["landmarks"])
     t_end = max(odometry.t_end, float(events[-1]) if len(events) else -np.inf)
     times, event = odometry.grid(*_epochs(t0, t_end, events, s["epoch"]))
     move = odometry.mover(filt, times)
@@ -239,24 +241,6 @@ def _held_increments(tc, v, omega, times) -> tuple[np.ndarray, np.ndarray]:
     s = np.where(inside, S[kk] + v[kk] * tau, 0.0)
     w = np.where(inside, W[kk] + omega[kk] * tau, 0.0)
     return np.diff(s), np.diff(w)
-
-
-def _flat_readings(stream: Stream):
-    """(t (K,), id (K,), z (K, 2) [range, bearing]) of every reading, one per event or ragged."""
-    if stream.offsets is None:
-        t = stream.t
-    else:
-        t = np.repeat(stream.t, np.diff(stream.offsets))
-    z = np.column_stack([np.asarray(stream["range"], float), np.asarray(stream["bearing"], float)])
-    return t, np.asarray(stream["id"], dtype=np.int64), z
-
-
-def _flat_index(stream: Stream) -> list[range]:
-    """Per event, the rows of its readings in the flat arrays."""
-    if stream.offsets is None:
-        return [range(i, i + 1) for i in range(len(stream))]
-    o = stream.offsets
-    return [range(int(o[i]), int(o[i + 1])) for i in range(len(stream))]
 
 
 def _with_outliers(z: np.ndarray, fraction: float, rng) -> np.ndarray:

@@ -36,6 +36,7 @@ from ..slam.ekf_slam import EkfSlam
 from .base import Pipeline, Result
 from .defaults import SLAM, SLAM_PROFILES
 from .odometry import HELD, odometry_stream, walk
+from .readings import event_readings
 
 
 def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> Result:
@@ -158,18 +159,10 @@ def initial_pose(rec: Recording, init) -> np.ndarray:
     return rec.groundtruth.interpolate(np.array([rec.span[0]])).planar[0]
 
 
-def readings(stream, i: int) -> tuple[np.ndarray, np.ndarray]:
-    """Ids (k,) (-1 without ids) and readings [range, bearing] (k, 2) of event ``i``."""
-    row = stream.row(i)
-    z = np.column_stack([np.atleast_1d(row["range"]), np.atleast_1d(row["bearing"])]).astype(float)
-    ids = np.atleast_1d(np.asarray(row["id"], dtype=np.int64)) if "id" in row else np.full(len(z), -1)
-    return ids, z
-
-
 def ranged_readings(stream, i: int, s: dict, counters: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``readings`` of event ``i`` and the mask of those within [min_range, max_range]; counts them and the
     out-of-range ones in ``counters``."""
-    labels, Z = readings(stream, i)
+    labels, Z = event_readings(stream, i)
     inside = (Z[:, 0] >= s["min_range"]) & (Z[:, 0] <= s["max_range"])
     counters["readings"] += len(Z)
     counters["out_of_range"] += int(np.count_nonzero(~inside))

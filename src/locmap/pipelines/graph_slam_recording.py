@@ -44,10 +44,10 @@ from .ekf_slam import (
     association,
     laser_offset,
     ranged_readings,
-    readings,
 )
 from .graph_problem import GraphProblem, optimized_graph, settings_kernel, solver_status
 from .odometry import walk
+from .readings import event_readings
 
 
 def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> Result:
@@ -273,7 +273,7 @@ def _epochs(rec: Recording, odometry: str):
 
 
 def _gather(stream, rows):
-    parts = [readings(stream, i) for i in rows]
+    parts = [event_readings(stream, i) for i in rows]
     return np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts])
 
 

@@ -47,6 +47,7 @@ from ..models.sensors import RangeBearing
 from .base import Pipeline, Result, Setting
 from .kinds import NON_NEGATIVE, POSITIVE, Integer, Number, Vector
 from .odometry import HELD, odometry_stream, walk
+from .readings import event_readings
 
 SETTINGS = (
     Setting("resolution", 0.2, "m", "cell size in x and y", POSITIVE),
@@ -120,103 +121,121 @@ SETTINGS = (
 
 def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> Result:
     """Run grid localization over ``rec``; see the module docstring."""
+    odo = _check(rec, settings)
+    if settings["lag"] and odo in HELD:
+        moved = rec[odo]
+        rec = replace(rec, streams={**rec.streams, odo: Stream(moved.t + settings["lag"], moved.fields)})
+    f = _Grid(rec, settings, odo)
+    for step in progress(walk(rec, odo, ("landmarks",)), desc="grid-localization"):
+        if step.u is not None:
+            f.move(step)
+        else:
+            f.measure(step)
+    f.flush()
+    if f.t_last is not None and (not f.ts or f.t_last > f.ts[-1]):
+        f.record(f.t_last)
+    if not f.ts:
+        raise SettingsError(f"recording {rec.name!r} has no odometry or measurements to run on")
+    f.counters["cells"] = int(np.prod(f.grid.shape))
+    return Result(np.asarray(f.ts), np.asarray(f.means), np.asarray(f.covs), counters=f.counters)
+
+
+def _check(rec: Recording, settings: dict) -> str:
+    """The odometry stream of ``rec``, which must have a landmark map and a landmarks stream."""
     if rec.landmarks is None or len(rec.landmarks) == 0 or "landmarks" not in rec:
         raise SettingsError(
             f"grid-localization needs a landmark map and a landmarks stream; {rec.name!r} lacks it"
         )
-    s = settings
-    scale, distortion = s["range_model"]
+    scale, distortion = settings["range_model"]
     if not (scale > 0 and scale + distortion > 0):
         raise SettingsError(
-            f"setting range_model: got {s['range_model']}, expected [s, d] with s > 0 and s + d > 0"
+            f"setting range_model: got {settings['range_model']}, expected [s, d] with s > 0 and s + d > 0"
         )
     odo = odometry_stream(rec)
     if odo not in ("velocity", "increments"):
         raise SettingsError(f"grid-localization reads velocity or increments odometry, not {odo!r}")
-    if s["lag"] and odo in HELD:
-        moved = rec[odo]
-        rec = replace(rec, streams={**rec.streams, odo: Stream(moved.t + s["lag"], moved.fields)})
-    lm = rec.landmarks
-    xy = lm.xy[:, :2]
-    lo, hi = xy.min(axis=0) - s["margin"], xy.max(axis=0) + s["margin"]
-    grid = pose_grid((lo[0], hi[0], lo[1], hi[1]), s["resolution"], s["headings"])
-    hf = HistogramFilter.uniform(grid)
-    poses = cell_poses(grid)
-    in_cell = np.diag(grid.resolution**2 / 12.0)
-    sensor = RangeBearing()
-    res_theta = grid.resolution[2]
-    white_r = s["range_std"] ** 2 + s["resolution"] ** 2 / 6.0
-    var_b = s["bearing_std"] ** 2 + res_theta**2 / 12.0
-    k_move, k_spin = s["turn_scale"]
-    last_seen: dict[int, float] = {}
-    last_reading = None
-    density = 1.0 / (s["max_range"] * 2.0 * math.pi)
-    k_xy, k_th = s["motion_noise"]
-    q_xy, q_th = s["drift"]
-    stream = rec["landmarks"]
-    counters = {"measurements": 0, "unknown_ids": 0, "updates": 0, "motion_steps": 0}
-    ts, means, covs = [], [], []
-    ds = dth = travel = turn = elapsed = 0.0
-    t_start = None
+    return odo
 
-    def record(t):
-        ts.append(t)
-        means.append(hf.mean())
-        covs.append(hf.cov() + in_cell)
 
-    def flush():
-        nonlocal hf, ds, dth, travel, turn, elapsed, t_start
-        if t_start is None:
+class _Grid:
+    """The loop's state: the histogram filter, the merged motion, the readings' last times, the estimates."""
+
+    def __init__(self, rec: Recording, s: dict, odo: str):
+        self.s, self.odo, self.stream, self.lm = s, odo, rec["landmarks"], rec.landmarks
+        self.xy = self.lm.xy[:, :2]
+        lo, hi = self.xy.min(axis=0) - s["margin"], self.xy.max(axis=0) + s["margin"]
+        self.grid = grid = pose_grid((lo[0], hi[0], lo[1], hi[1]), s["resolution"], s["headings"])
+        self.hf = HistogramFilter.uniform(grid)
+        self.poses = cell_poses(grid)
+        self.in_cell = np.diag(grid.resolution**2 / 12.0)
+        self.white_r = s["range_std"] ** 2 + s["resolution"] ** 2 / 6.0
+        self.var_b = s["bearing_std"] ** 2 + grid.resolution[2] ** 2 / 12.0
+        self.last_seen: dict[int, float] = {}
+        self.last_reading = None
+        self.density = 1.0 / (s["max_range"] * 2.0 * math.pi)
+        self.counters = {"measurements": 0, "unknown_ids": 0, "updates": 0, "motion_steps": 0}
+        self.ts, self.means, self.covs = [], [], []
+        self.ds = self.dth = self.travel = self.turn = self.elapsed = 0.0
+        self.t_start = self.t_last = None
+
+    def record(self, t: float) -> None:
+        self.ts.append(t)
+        self.means.append(self.hf.mean())
+        self.covs.append(self.hf.cov() + self.in_cell)
+
+    def move(self, step) -> None:
+        """Merge an odometry step; apply the merged motion once it spans ``merge_dt``."""
+        s = self.s
+        u = _actual(step.u, step.dt, *s["turn_scale"], s["slowdown"]) if self.odo in HELD else step.u
+        if self.t_start is None:
+            self.t_start = step.t - step.dt
+        self.ds, self.dth = self.ds + u[0], self.dth + u[1]
+        self.travel, self.turn = self.travel + abs(u[0]), self.turn + abs(u[1])
+        self.elapsed += step.dt
+        self.t_last = step.t
+        if step.t - self.t_start >= s["merge_dt"]:
+            self.flush()
+            self.record(self.t_last)
+
+    def flush(self) -> None:
+        """Apply the merged motion with its noise (``motion_noise`` per travel, ``drift`` per time)."""
+        if self.t_start is None:
             return
-        std_xy = math.sqrt(k_xy**2 * travel + q_xy**2 * elapsed)
-        std_th = math.sqrt(k_th**2 * turn + q_th**2 * elapsed)
-        hf = predict_motion(hf, ds, dth, std_xy, std_th)
-        counters["motion_steps"] += 1
-        ds = dth = travel = turn = elapsed = 0.0
-        t_start = None
+        (k_xy, k_th), (q_xy, q_th) = self.s["motion_noise"], self.s["drift"]
+        std_xy = math.sqrt(k_xy**2 * self.travel + q_xy**2 * self.elapsed)
+        std_th = math.sqrt(k_th**2 * self.turn + q_th**2 * self.elapsed)
+        self.hf = predict_motion(self.hf, self.ds, self.dth, std_xy, std_th)
+        self.counters["motion_steps"] += 1
+        self.ds = self.dth = self.travel = self.turn = self.elapsed = 0.0
+        self.t_start = None
 
-    t_last = None
-    for step in progress(walk(rec, odo, ("landmarks",)), desc="grid-localization"):
-        if step.u is not None:
-            u = _actual(step.u, step.dt, k_move, k_spin, s["slowdown"]) if odo in HELD else step.u
-            if t_start is None:
-                t_start = step.t - step.dt
-            ds, dth = ds + u[0], dth + u[1]
-            travel, turn, elapsed = travel + abs(u[0]), turn + abs(u[1]), elapsed + step.dt
-            t_last = step.t
-            if step.t - t_start >= s["merge_dt"]:
-                flush()
-                record(t_last)
-            continue
-        row = stream.row(step.index)
-        ids = np.atleast_1d(np.asarray(row["id"], dtype=np.int64))
-        z = np.column_stack([np.atleast_1d(row["range"]), np.atleast_1d(row["bearing"])]).astype(float)
-        rows = lm.index(ids)
-        counters["measurements"] += len(ids)
-        counters["unknown_ids"] += int(np.sum(rows < 0))
+    def measure(self, step) -> None:
+        """Weigh the cells by the known landmarks' readings of event ``step.index``."""
+        s = self.s
+        ids, z = event_readings(self.stream, step.index)
+        rows = self.lm.index(ids)
+        self.counters["measurements"] += len(ids)
+        self.counters["unknown_ids"] += int(np.sum(rows < 0))
         known = rows >= 0
         if not np.any(known):
-            continue
-        flush()
-        common = _correlated(s["range_common_std"], step.t, last_reading, s["range_common_tau"])
+            return
+        self.flush()
+        scale, distortion = s["range_model"]
+        common = _correlated(s["range_common_std"], step.t, self.last_reading, s["range_common_tau"])
         ll = 0.0
         for j, (r, b) in zip(rows[known].tolist(), z[known].tolist(), strict=True):
-            own = _correlated(s["range_error_std"], step.t, last_seen.get(j), s["range_error_tau"])
-            R = np.diag([white_r + common + own, var_b])
+            own = _correlated(s["range_error_std"], step.t, self.last_seen.get(j), s["range_error_tau"])
+            R = np.diag([self.white_r + common + own, self.var_b])
             zj = np.array([[r / (scale + distortion * b * b), b]])
-            ll = ll + point_log_likelihood(poses, sensor, xy[j : j + 1], zj, R, s["p_outlier"], density)
-            last_seen[j] = step.t
-        last_reading = step.t
-        hf = hf.update(np.exp(ll - ll.max()).reshape(grid.shape))
-        counters["updates"] += 1
-        record(step.t)
-    flush()
-    if t_last is not None and (not ts or t_last > ts[-1]):
-        record(t_last)
-    if not ts:
-        raise SettingsError(f"recording {rec.name!r} has no odometry or measurements to run on")
-    counters["cells"] = int(np.prod(grid.shape))
-    return Result(np.asarray(ts), np.asarray(means), np.asarray(covs), counters=counters)
+            xy = self.xy[j : j + 1]
+            ll = ll + point_log_likelihood(
+                self.poses, RangeBearing(), xy, zj, R, s["p_outlier"], self.density
+            )
+            self.last_seen[j] = step.t
+        self.last_reading = step.t
+        self.hf = self.hf.update(np.exp(ll - ll.max()).reshape(self.grid.shape))
+        self.counters["updates"] += 1
+        self.record(step.t)
 
 
 def _actual(command, dt: float, k_move: float, k_spin: float, slowdown: float) -> np.ndarray:

@@ -52,6 +52,7 @@ from .base import Pipeline, Result, Setting
 from .defaults import LOCALIZATION, named
 from .kinds import FLAG, NON_NEGATIVE, POSITIVE, Choice, Integer, Number, Vector
 from .odometry import HELD, odometry_stream, walk
+from .readings import event_readings, flat_readings
 
 _BOUNDS = Vector(2)  # [low, high] of a uniform prior; low <= high is checked with the others in ``run``
 SETTINGS = (
@@ -150,6 +151,54 @@ SETTINGS = (
 
 def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> Result:
     """Run MCL over ``rec``; see the module docstring."""
+    odo = _check(rec)
+    if settings["lag"] and odo in HELD:
+        moved = rec[odo]
+        rec = replace(rec, streams={**rec.streams, odo: Stream(moved.t + settings["lag"], moved.fields)})
+    mcl = _mcl(rec, settings)
+    extra = _bounds(settings)
+    sensor = _sensor(settings) if settings["calibrate_range"] else None
+    sensor_cov = None
+    if sensor is not None:
+        mean0, var0 = sensor.prior(len(rec.landmarks))
+        extra = np.vstack([extra, np.column_stack([mean0, mean0])])
+        sensor_cov = np.diag(var0)
+    R = np.diag([settings["range_std"], settings["bearing_std"]]) ** 2
+    R_first = R if sensor is None else R + np.diag([var0[4] + (sensor.range_error_std) ** 2, var0[3]])
+    t0, belief = _initial(rec, mcl, settings["particles"], settings, extra, fix_noise(*np.diag(R_first)), rng)
+    f = _Filter(rec, settings, odo, mcl, sensor, sensor_cov, R, R_first, extra, belief, rng)
+    if belief is not None:
+        f.record(t0, belief)
+    for step in progress(walk(rec, odo, ("landmarks",)), desc="pf-localization"):
+        if step.t <= t0:  # before the start: the readings of a first fix are in it
+            continue
+        if step.u is not None:
+            f.move(step)
+        else:
+            f.measure(step)
+    f.flush()
+    if not f.ts:
+        raise SettingsError(f"recording {rec.name!r} has no odometry or measurements to run on")
+    return f.result(settings["calibrate"])
+
+
+DIFFUSE_DT = 1.0  # s: the scales' walks and the pose diffusion act at least this often
+_FIRST = len(STATE_LABELS)  # the sensor calibration's means follow the pose and command calibration
+_COUNTERS = (
+    "measurements",
+    "used",
+    "outliers",
+    "unknown_ids",
+    "updates",
+    "resamplings",
+    "degenerate",
+    "injecting",
+    "motion_steps",
+)
+
+
+def _check(rec: Recording) -> str:
+    """The odometry stream of ``rec``, which must have a landmark map and a landmarks stream."""
     if rec.landmarks is None or len(rec.landmarks) == 0 or "landmarks" not in rec:
         raise SettingsError(
             f"pf-localization needs a landmark map and a landmarks stream; {rec.name!r} lacks it"
@@ -157,14 +206,13 @@ def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> R
     odo = odometry_stream(rec)
     if odo not in ("velocity", "increments"):
         raise SettingsError(f"pf-localization reads velocity or increments odometry, not {odo!r}")
+    return odo
+
+
+def _mcl(rec: Recording, settings: dict) -> MCL:
+    """The particle filter of the settings."""
     n = settings["particles"]
-    calibrate, calibrate_range = settings["calibrate"], settings["calibrate_range"]
-    lag = settings["lag"]
-    if lag and odo in HELD:
-        moved = rec[odo]
-        rec = replace(rec, streams={**rec.streams, odo: Stream(moved.t + lag, moved.fields)})
-    lm = rec.landmarks
-    mcl = MCL(
+    return MCL(
         extent=_extent(rec, settings["margin"]),
         resample_threshold=settings["resample_threshold"],
         kld=settings["kld"],
@@ -175,7 +223,12 @@ def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> R
         inject_ratio=settings["inject_ratio"],
         regularize=settings["regularize"],
     )
+
+
+def _bounds(settings: dict) -> np.ndarray:
+    """[low, high] (5, 2) of the command calibration's uniform priors (the bias starts at 0)."""
     names = ("speed_scale", "turn_scale", "bias", "slowdown", "spin_scale")
+    calibrate = settings["calibrate"]
     bounds = [settings[k] for k in names if k != "bias"] if calibrate else [[1, 1], [1, 1], [0, 0], [1, 1]]
     bounds.insert(2, [0.0, 0.0])
     extra = np.array(bounds, dtype=float)
@@ -184,151 +237,145 @@ def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> R
             "speed_scale, turn_scale, slowdown, spin_scale must be [low, high] with low <= high, got "
             + ", ".join(f"{k}={settings[k]}" for k in names if k != "bias")
         )
-    sensor = _sensor(settings) if calibrate_range else None
-    sensor_cov = None
-    if sensor is not None:
-        mean0, var0 = sensor.prior(len(lm))
-        extra = np.vstack([extra, np.column_stack([mean0, mean0])])
-        sensor_cov = np.diag(var0)
-    bias_std = settings["bias_std"] if calibrate else 0.0
-    walk_std = tuple(settings["scale_walk"]) if calibrate else (0.0, 0.0)
-    pose_walk = tuple(settings["pose_walk"])
-    model = CalibratedUnicycle(bias_tau=settings["bias_tau"])
-    base = Unicycle()
-    alpha = settings["alpha"]
-    R = np.diag([settings["range_std"], settings["bearing_std"]]) ** 2
-    R_first = R if sensor is None else R + np.diag([var0[4] + (sensor.range_error_std) ** 2, var0[3]])
-    R_fix = fix_noise(R_first[0, 0], R_first[1, 1])
-    t0, belief = _initial(rec, mcl, n, settings, extra, R_fix, rng)
-    p_out = settings["p_outlier"]
-    density = 1.0 / (settings["max_range"] * 2.0 * math.pi)
-    merge_dt = settings["merge_dt"]
-    stream = rec["landmarks"]
-    ts, means, covs, sizes = [], [], [], []
-    counters = {
-        "measurements": 0,
-        "used": 0,
-        "outliers": 0,
-        "unknown_ids": 0,
-        "updates": 0,
-        "resamplings": 0,
-        "degenerate": 0,
-        "injecting": 0,
-        "motion_steps": 0,
-    }
-    u_sum, U_sum, t_start, t_last = np.zeros(2), np.zeros((2, 2)), None, None
-    walked = np.zeros(2)  # time [s] moving and turning in place since the slow noises last acted
-    t_sensor = None
+    return extra
 
-    def record(t: float, b: MCLBelief) -> None:
+
+class _Filter:
+    """The loop's state: the belief, the merged motion steps, the sensor calibration and the estimates."""
+
+    def __init__(self, rec, settings, odo, mcl, sensor, sensor_cov, R, R_first, extra, belief, rng):
+        calibrate = settings["calibrate"]
+        self.rec, self.odo, self.mcl, self.rng, self.belief = rec, odo, mcl, rng, belief
+        self.n, self.extra, self.R, self.R_first = settings["particles"], extra, R, R_first
+        self.sensor, self.sensor_cov, self.t_sensor = sensor, sensor_cov, None
+        self.bias_std = settings["bias_std"] if calibrate else 0.0
+        self.walk_std = tuple(settings["scale_walk"]) if calibrate else (0.0, 0.0)
+        self.pose_walk = tuple(settings["pose_walk"])
+        self.model, self.base = CalibratedUnicycle(bias_tau=settings["bias_tau"]), Unicycle()
+        self.alpha, self.merge_dt = settings["alpha"], settings["merge_dt"]
+        self.p_out = settings["p_outlier"]
+        self.density = 1.0 / (settings["max_range"] * 2.0 * math.pi)
+        self.ts, self.means, self.covs, self.sizes = [], [], [], []
+        self.counters = dict.fromkeys(_COUNTERS, 0)
+        self.u_sum, self.U_sum, self.t_start, self.t_last = np.zeros(2), np.zeros((2, 2)), None, None
+        self.walked = np.zeros(2)  # time [s] moving and turning in place since the slow noises last acted
+
+    def record(self, t: float, b: MCLBelief) -> None:
         mean, cov = b.pose()
-        ts.append(t)
-        means.append(mean)
-        covs.append(cov)
-        sizes.append(b.particles.size)
+        self.ts.append(t)
+        self.means.append(mean)
+        self.covs.append(cov)
+        self.sizes.append(b.particles.size)
 
-    def flush(b: MCLBelief | None, measuring: bool = False) -> MCLBelief | None:
+    def move(self, step) -> None:
+        """Merge an odometry step; flush the merged steps when they span more than ``merge_dt``."""
+        u = step.u * step.dt if self.odo in HELD else step.u
+        if self.t_start is not None and step.t - self.t_start > self.merge_dt:
+            self.flush()
+        if self.t_start is None:
+            self.t_start = step.t - step.dt
+        self.u_sum += u
+        self.U_sum += self.base.input_noise(u, self.alpha)
+        self.t_last = step.t
+
+    def flush(self, measuring: bool = False) -> None:
         """Move by the merged steps; the slow noises act before a measurement and at least every
         ``DIFFUSE_DT``."""
-        nonlocal u_sum, U_sum, t_start, walked
-        if b is not None and t_start is not None:
-            dt = t_last - t_start
-            motion = model.step(u_sum, dt)
-            b = mcl.predict(b, motion, np.array([*u_sum, 0.0]), motion.noise(U_sum, bias_std), rng)
-            walked += np.array([dt * motion.moving, dt * (motion.active and not motion.moving)])
-            counters["motion_steps"] += 1
+        b = self.belief
+        if b is not None and self.t_start is not None:
+            dt = self.t_last - self.t_start
+            motion = self.model.step(self.u_sum, dt)
+            noise = motion.noise(self.U_sum, self.bias_std)
+            b = self.mcl.predict(b, motion, np.array([*self.u_sum, 0.0]), noise, self.rng)
+            self.walked += np.array([dt * motion.moving, dt * (motion.active and not motion.moving)])
+            self.counters["motion_steps"] += 1
+        walked = self.walked
         if b is not None and walked.sum() > 0 and (measuring or walked.sum() >= DIFFUSE_DT):
-            states = model.diffuse(b.particles.states, *walked, walk_std, pose_walk, rng)
+            states = self.model.diffuse(b.particles.states, *walked, self.walk_std, self.pose_walk, self.rng)
             b = replace(b, particles=ParticleSet(states, b.particles.log_weights))
-            walked = np.zeros(2)
-        if b is not None and t_start is not None:
-            record(t_last, b)
-        u_sum, U_sum, t_start = np.zeros(2), np.zeros((2, 2)), None
-        return b
+            self.walked = np.zeros(2)
+        if b is not None and self.t_start is not None:
+            self.record(self.t_last, b)
+        self.u_sum, self.U_sum, self.t_start = np.zeros(2), np.zeros((2, 2)), None
+        self.belief = b
 
-    if belief is not None:
-        record(t0, belief)
-    for step in progress(walk(rec, odo, ("landmarks",)), desc="pf-localization"):
-        if step.t <= t0:  # before the start: the readings of a first fix are in it
-            continue
-        if step.u is not None:
-            u = step.u * step.dt if odo in HELD else step.u
-            if t_start is not None and step.t - t_start > merge_dt:
-                belief = flush(belief)
-            if t_start is None:
-                t_start = step.t - step.dt
-            u_sum += u
-            U_sum += base.input_noise(u, alpha)
-            t_last = step.t
-            continue
-        ids, z = _readings(stream, step.index)
+    def measure(self, step) -> None:
+        """Weigh the particles by the known landmarks' readings of event ``step.index``, then resample."""
+        ids, z = event_readings(self.rec["landmarks"], step.index)
+        lm = self.rec.landmarks
         rows = lm.index(ids)
-        counters["measurements"] += len(ids)
-        counters["unknown_ids"] += int(np.sum(rows < 0))
+        self.counters["measurements"] += len(ids)
+        self.counters["unknown_ids"] += int(np.sum(rows < 0))
         known = rows >= 0
         if not np.any(known):
-            continue
-        belief = flush(belief, measuring=True)
-        if belief is None:  # init=reading: the particles come from the first known reading
+            return
+        self.flush(measuring=True)
+        if self.belief is None:  # init=reading: the particles come from the first known reading
             first = np.flatnonzero(known)[0]
-            states = reading_states(lm.xy[rows[first], :2], z[first], R_first, n, rng, extra)
-            belief = MCLBelief(ParticleSet.uniform(states))
-            record(step.t, belief)
-            t_sensor = step.t
-            continue
-        if sensor is None:
-            ll = point_log_likelihood(
-                belief.particles.states, RangeBearing(), lm.xy[rows[known], :2], z[known], R, p_out, density
+            states = reading_states(
+                lm.xy[rows[first], :2], z[first], self.R_first, self.n, self.rng, self.extra
             )
-            counters["used"] += int(np.sum(known))
+            self.belief = MCLBelief(ParticleSet.uniform(states))
+            self.record(step.t, self.belief)
+            self.t_sensor = step.t
+            return
+        if self.sensor is None:
+            states = self.belief.particles.states
+            xy = lm.xy[rows[known], :2]
+            ll = point_log_likelihood(states, RangeBearing(), xy, z[known], self.R, self.p_out, self.density)
+            self.counters["used"] += int(np.sum(known))
         else:
-            p = belief.particles
-            states, sensor_cov = propagate_calibration(
-                p.states, _FIRST, sensor_cov, sensor, step.t - (step.t if t_sensor is None else t_sensor)
-            )
-            t_sensor = step.t
-            lw, ll = p.log_weights, np.zeros(p.size)
-            for j in np.flatnonzero(known):
-                out = calibrated_update(
-                    states, _FIRST, sensor_cov, lm.xy[rows[j], :2], rows[j], z[j], R, lw + ll, p_out, density
-                )
-                states, sensor_cov, ll = out.states, out.cov, ll + out.log_likelihood
-                inlier = float(np.exp(lw + ll - logsumexp(lw + ll)) @ out.inlier) >= 0.5
-                counters["used" if inlier else "outliers"] += 1
-            belief = replace(belief, particles=ParticleSet(states, p.log_weights))
-        belief, stats = mcl.update(belief, ll, int(np.sum(known)))
+            ll = self._calibrated(step.t, rows, z, known)
+        mcl, counters = self.mcl, self.counters
+        belief, stats = mcl.update(self.belief, ll, int(np.sum(known)))
         counters["degenerate"] += int(stats.ess < 0.01 * belief.particles.size)
         counters["updates"] += 1
-        record(step.t, belief)  # the weighted posterior: resampling adds only sampling noise
-        belief, did = mcl.resample(belief, rng, extra)
+        self.record(step.t, belief)  # the weighted posterior: resampling adds only sampling noise
+        belief, did = mcl.resample(belief, self.rng, self.extra)
         counters["resamplings"] += int(did)
         counters["injecting"] += int(did and mcl.injection(belief) > 0.0)
-    belief = flush(belief)
-    if not ts:
-        raise SettingsError(f"recording {rec.name!r} has no odometry or measurements to run on")
-    sizes = np.asarray(sizes)
-    counters["particles_min"] = int(sizes.min())
-    counters["particles_max"] = int(sizes.max())
-    extra_metrics = {"particles_mean": float(sizes.mean())}
-    final = belief.particles.weights @ belief.particles.states
-    if calibrate:
-        labels = STATE_LABELS[3:] + (SENSOR_LABELS[:4] if sensor is not None else ())
-        extra_metrics.update({f"final_{k}": float(final[3 + i]) for i, k in enumerate(labels)})
-    elif sensor is not None:
-        extra_metrics.update(
-            {f"final_{k}": float(final[_FIRST + i]) for i, k in enumerate(SENSOR_LABELS[:4])}
+        self.belief = belief
+
+    def _calibrated(self, t: float, rows, z, known) -> np.ndarray:
+        """The readings' log-likelihoods with the sensor calibration marginalized (``calibrated_update``)."""
+        p, sensor, lm = self.belief.particles, self.sensor, self.rec.landmarks
+        dt = t - (t if self.t_sensor is None else self.t_sensor)
+        states, cov = propagate_calibration(p.states, _FIRST, self.sensor_cov, sensor, dt)
+        self.t_sensor = t
+        lw, ll = p.log_weights, np.zeros(p.size)
+        for j in np.flatnonzero(known):
+            xy = lm.xy[rows[j], :2]
+            out = calibrated_update(
+                states, _FIRST, cov, xy, rows[j], z[j], self.R, lw + ll, self.p_out, self.density
+            )
+            states, cov, ll = out.states, out.cov, ll + out.log_likelihood
+            inlier = float(np.exp(lw + ll - logsumexp(lw + ll)) @ out.inlier) >= 0.5
+            self.counters["used" if inlier else "outliers"] += 1
+        self.sensor_cov = cov
+        self.belief = replace(self.belief, particles=ParticleSet(states, p.log_weights))
+        return ll
+
+    def result(self, calibrate: bool) -> Result:
+        """The estimates, the counters and the particle counts and final calibration as metrics."""
+        sizes, counters = np.asarray(self.sizes), self.counters
+        counters["particles_min"] = int(sizes.min())
+        counters["particles_max"] = int(sizes.max())
+        extra_metrics = {"particles_mean": float(sizes.mean())}
+        final = self.belief.particles.weights @ self.belief.particles.states
+        if calibrate:
+            labels = STATE_LABELS[3:] + (SENSOR_LABELS[:4] if self.sensor is not None else ())
+            extra_metrics.update({f"final_{k}": float(final[3 + i]) for i, k in enumerate(labels)})
+        elif self.sensor is not None:
+            extra_metrics.update(
+                {f"final_{k}": float(final[_FIRST + i]) for i, k in enumerate(SENSOR_LABELS[:4])}
+            )
+        return Result(
+            np.asarray(self.ts),
+            np.asarray(self.means),
+            np.asarray(self.covs),
+            counters=counters,
+            extra_metrics=extra_metrics,
         )
-    return Result(
-        np.asarray(ts),
-        np.asarray(means),
-        np.asarray(covs),
-        counters=counters,
-        extra_metrics=extra_metrics,
-    )
-
-
-DIFFUSE_DT = 1.0  # s: the scales' walks and the pose diffusion act at least this often
-_FIRST = len(STATE_LABELS)  # the sensor calibration's means follow the pose and command calibration
 
 
 def _sensor(settings: dict) -> SensorCalibration:
@@ -372,10 +419,7 @@ def _start(rec: Recording, settings, R_fix) -> tuple[float, Gaussian]:
         pose = rec.groundtruth.interpolate(np.array([t0])).planar[0]
         return t0, Gaussian(pose, np.diag([0.05, 0.05, 0.02]) ** 2)
     window, count = settings["init_window"], settings["init_landmarks"]
-    stream = rec["landmarks"]
-    t = stream.t if stream.offsets is None else np.repeat(stream.t, np.diff(stream.offsets))
-    ids = np.asarray(stream["id"], dtype=np.int64)
-    z = np.column_stack([np.asarray(stream["range"], float), np.asarray(stream["bearing"], float)])
+    t, ids, z = flat_readings(rec["landmarks"])
     cmd = rec["velocity"]
     dr = command_odometry(cmd.t, cmd["v"], cmd["omega"], t)
     lm = rec.landmarks
@@ -396,14 +440,6 @@ def _extent(rec: Recording, margin: float) -> tuple[float, float, float, float]:
     xy = rec.landmarks.xy[:, :2]
     lo, hi = xy.min(axis=0) - margin, xy.max(axis=0) + margin
     return (lo[0], hi[0], lo[1], hi[1])
-
-
-def _readings(stream, i: int) -> tuple[np.ndarray, np.ndarray]:
-    """Ids (m,) and readings [range, bearing] (m, 2) of event ``i`` (one per event or ragged)."""
-    row = stream.row(i)
-    ids = np.atleast_1d(np.asarray(row["id"], dtype=np.int64))
-    z = np.column_stack([np.atleast_1d(row["range"]), np.atleast_1d(row["bearing"])]).astype(float)
-    return ids, z
 
 
 PIPELINE = Pipeline(
