@@ -60,48 +60,13 @@ def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> R
         )
     mode = settings["mode"]
     s = _profile("landmarks", settings)
-    motion = Motion(rec, s)
-    R = np.diag([s["range_std"] ** 2, s["bearing_std"] ** 2])
     kernel = settings_kernel(settings, "huber", 3.0)
     options = dict(method=settings["method"], kernel=kernel, rel_tol=settings["rel_tol"])
-    window, every, kf_dt = (
-        settings["window"],
-        settings["solve_every"],
-        settings["keyframe_dt"],
-    )
-    online = mode == "online"
-    builder = GraphBuilder()
-    counters = dict.fromkeys(("readings", "unknown_ids", "window_solves"), 0)
-    online_t, online_pose = [], []
-    last_kf, last_solve, moved = -np.inf, -np.inf, False
     start = time.perf_counter()
-    for step in progress(_epochs(rec, motion.stream), desc="graph-slam"):
-        t, kind = step[0], step[1]
-        if kind == "move":
-            u, U = motion.step(step[2])
-            builder.move(motion.model, u, U)
-            moved = True
-            if t - last_kf < kf_dt:
-                continue
-            labels, Z = np.zeros(0, dtype=np.int64), np.zeros((0, 2))
-        else:
-            labels, Z = step[2]
-            counters["readings"] += len(Z)
-            known = labels >= 0
-            counters["unknown_ids"] += int(np.count_nonzero(~known))
-            labels, Z = labels[known], Z[known]
-        if moved or not builder.times:
-            builder.keyframe(t)
-            last_kf, moved = t, False
-        if len(Z):
-            builder.observe(labels, Z, R)
-        if online and t - last_solve >= every:
-            if solve_window(builder, window, max_iterations=settings["max_iterations"], **options):
-                counters["window_solves"] += 1
-            last_solve = t
-        if online:
-            online_t.append(t)
-            online_pose.append(builder.current)
+    g = _OnlineGraph(rec, s, settings, options)
+    for step in progress(_epochs(rec, g.motion.stream), desc="graph-slam"):
+        g.add(step)
+    builder = g.builder
     if len(builder.poses) < 2 or not builder.points:
         raise SettingsError(
             f"recording {rec.name!r} has no odometry and landmark readings to build a graph from"
@@ -109,9 +74,9 @@ def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> R
     online_s = time.perf_counter() - start
     solution, solve_s, (factors, values, ids, cov) = _solve(builder, settings, options)
     t_kf = np.array(builder.times)
-    if online:
+    if g.online:
         # an online estimate per epoch; several epochs share a keyframe time: keep the last of each
-        t_est, pose = np.array(online_t), np.array(online_pose)
+        t_est, pose = np.array(g.online_t), np.array(g.online_pose)
         keep = np.r_[np.diff(t_est) > 0, True]
         t_est, pose = t_est[keep], pose[keep]
     else:
@@ -122,11 +87,56 @@ def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> R
         "solve_s": solve_s,
         "profile": {k: s[k] for k in ("range_std", "bearing_std", "alpha")},
     }
-    if online:
+    if g.online:
         extra["online_s"] = online_s
         extra["online_realtime_factor"] = duration / online_s
     status = solver_status(solution, int(settings["max_iterations"]))
-    return _result(t_est, pose, (factors, values, ids, cov), status, counters, extra)
+    return _result(t_est, pose, (factors, values, ids, cov), status, g.counters, extra)
+
+
+class _OnlineGraph:
+    """The graph as it grows epoch by epoch: keyframes every ``keyframe_dt`` of motion, landmark readings,
+    and (``mode=online``) a window solve every ``solve_every`` seconds with the current pose per epoch."""
+
+    def __init__(self, rec: Recording, s: dict, settings: dict, options: dict):
+        self.motion = Motion(rec, s)
+        self.R = np.diag([s["range_std"] ** 2, s["bearing_std"] ** 2])
+        self.settings, self.options = settings, options
+        self.online = settings["mode"] == "online"
+        self.builder = GraphBuilder()
+        self.counters = dict.fromkeys(("readings", "unknown_ids", "window_solves"), 0)
+        self.online_t, self.online_pose = [], []
+        self.last_kf, self.last_solve, self.moved = -np.inf, -np.inf, False
+
+    def add(self, step) -> None:
+        """Add one epoch of ``_epochs``: a motion step or the readings of an event."""
+        t, kind, builder, settings = step[0], step[1], self.builder, self.settings
+        if kind == "move":
+            u, U = self.motion.step(step[2])
+            builder.move(self.motion.model, u, U)
+            self.moved = True
+            if t - self.last_kf < settings["keyframe_dt"]:
+                return
+            labels, Z = np.zeros(0, dtype=np.int64), np.zeros((0, 2))
+        else:
+            labels, Z = step[2]
+            self.counters["readings"] += len(Z)
+            known = labels >= 0
+            self.counters["unknown_ids"] += int(np.count_nonzero(~known))
+            labels, Z = labels[known], Z[known]
+        if self.moved or not builder.times:
+            builder.keyframe(t)
+            self.last_kf, self.moved = t, False
+        if len(Z):
+            builder.observe(labels, Z, self.R)
+        if self.online and t - self.last_solve >= settings["solve_every"]:
+            window = settings["window"]
+            if solve_window(builder, window, max_iterations=settings["max_iterations"], **self.options):
+                self.counters["window_solves"] += 1
+            self.last_solve = t
+        if self.online:
+            self.online_t.append(t)
+            self.online_pose.append(builder.current)
 
 
 def _profile(kind: str, settings: dict) -> dict:
@@ -141,14 +151,37 @@ def _run_detections(rec: Recording, settings: dict, progress) -> Result:
         raise SettingsError(f"recording {rec.name!r}: detections (unknown association) need mode=batch")
     s = _profile("detections", settings)
     motion = Motion(rec, s)
-    offset = laser_offset(rec)
+    start = time.perf_counter()
+    events, final, counters = _front_end(rec, motion, s, progress)
+    front_s = time.perf_counter() - start
+    builder = _detection_graph(events, final, motion, s, laser_offset(rec), settings["keyframe_dt"])
+    if len(builder.poses) < 2 or not builder.points:
+        raise SettingsError(
+            f"recording {rec.name!r} has no odometry and tree detections to build a graph from"
+        )
+    kernel = settings_kernel(settings, "huber", 3.0)
+    options = dict(method=settings["method"], kernel=kernel, rel_tol=settings["rel_tol"])
+    solution, solve_s, (factors, values, ids, cov) = _solve(builder, settings, options)
+    t_kf = np.array(builder.times)
+    extra = {
+        "mode": "batch",
+        "association": "ekf-slam (gated nearest neighbour)",
+        "front_end_s": front_s,
+        "solve_s": solve_s,
+        "profile": s,
+    }
+    status = solver_status(solution, int(settings["max_iterations"]))
+    return _result(t_kf, values.poses, (factors, values, ids, cov), status, counters, extra)
+
+
+def _front_end(rec: Recording, motion: Motion, s: dict, progress):
+    """EKF-SLAM over the detections: (events ("move", t, u, U, ekf pose) and ("read", t, ids, Z, ekf pose),
+    the confirmed landmarks {id: xy}, counters)."""
     R = np.diag([s["range_std"] ** 2, s["bearing_std"] ** 2])
-    slam = EkfSlam(np.zeros(3), np.diag([1e-9, 1e-9, 1e-9]), RangeBearing(offset=offset), R)
-    kf_dt = settings["keyframe_dt"]
+    slam = EkfSlam(np.zeros(3), np.diag([1e-9, 1e-9, 1e-9]), RangeBearing(offset=laser_offset(rec)), R)
     stream = rec["detections"]
     counters = dict.fromkeys(("readings", "out_of_range", "associated", "discarded"), 0)
-    events, next_id = [], 0  # ("move", t, u, U, ekf pose) and ("read", t, ids, Z, ekf pose)
-    start = time.perf_counter()
+    events, next_id = [], 0
     for step in progress(walk(rec, motion.stream, ("detections",)), desc="graph-slam (ekf front end)"):
         if step.u is not None:
             u, U = motion.step(step)
@@ -165,9 +198,15 @@ def _run_detections(rec: Recording, settings: dict, progress) -> Result:
         counters["associated"] += int(np.count_nonzero(ok))
         counters["discarded"] += int(np.count_nonzero(~ok))
         events.append(("read", step.t, slam.labels[a.slots[ok]], Z[ok], slam.pose))
-    front_s = time.perf_counter() - start
     confirmed = slam.hits >= s["confirm"]
     final = dict(zip(slam.labels[confirmed].tolist(), slam.landmarks[confirmed], strict=True))
+    return events, final, counters
+
+
+def _detection_graph(events, final: dict, motion: Motion, s: dict, offset, kf_dt: float) -> GraphBuilder:
+    """The graph of the front end's events: keyframes every ``kf_dt`` of motion at the EKF's poses, the
+    confirmed landmarks' readings moved to the rear axle, values from the EKF."""
+    R = np.diag([s["range_std"] ** 2, s["bearing_std"] ** 2])
     builder, init, last_kf, moved = GraphBuilder(), [], -np.inf, False
     for kind, t, a, b, pose in events:
         if kind == "move":
@@ -184,26 +223,11 @@ def _run_detections(rec: Recording, settings: dict, progress) -> Result:
         for lid, z in zip(a[keep].tolist(), b[keep], strict=True):
             zb, Rb = rear_axle_reading(z, R, offset)
             builder.observe([lid], zb[None], Rb)
-    if len(builder.poses) < 2 or not builder.points:
-        raise SettingsError(
-            f"recording {rec.name!r} has no odometry and tree detections to build a graph from"
+    if len(builder.poses) >= 2 and builder.points:
+        builder.set_values(
+            Values(np.array(init), np.array([final[i] for i in builder.landmark_ids]).reshape(-1, 2))
         )
-    builder.set_values(
-        Values(np.array(init), np.array([final[i] for i in builder.landmark_ids]).reshape(-1, 2))
-    )
-    kernel = settings_kernel(settings, "huber", 3.0)
-    options = dict(method=settings["method"], kernel=kernel, rel_tol=settings["rel_tol"])
-    solution, solve_s, (factors, values, ids, cov) = _solve(builder, settings, options)
-    t_kf = np.array(builder.times)
-    extra = {
-        "mode": "batch",
-        "association": "ekf-slam (gated nearest neighbour)",
-        "front_end_s": front_s,
-        "solve_s": solve_s,
-        "profile": s,
-    }
-    status = solver_status(solution, int(settings["max_iterations"]))
-    return _result(t_kf, values.poses, (factors, values, ids, cov), status, counters, extra)
+    return builder
 
 
 def _solve(builder: GraphBuilder, settings: dict, options: dict):

@@ -11,7 +11,7 @@ truth); each epoch is then fixed alone by Gauss-Newton trilateration with that m
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -32,10 +32,10 @@ RANGE_MODELS = {"scale+offset": ("scale", "offset"), "scale": ("scale",), "offse
 
 
 def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> Result:
+    """Trilaterate ``rec``'s range epochs; see the module docstring."""
     window, min_beacons = settings["window"], settings["min_beacons"]
     if "beacons" not in rec or rec.beacons is None:
         raise SettingsError(f"recording {rec.name!r} has no beacon ranges and beacon map")
-    sigma0, odo = settings["sigma"], settings["odometry_noise"]
     stream = rec["beacons"]
     dr = dead_reckon_at(rec, "beacons", odometry_stream(rec, settings["odometry"] or None))
     rows = rec.beacons.index(stream["id"])
@@ -51,62 +51,11 @@ def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> R
         raise SettingsError(
             f"recording {rec.name!r}: fewer than 3 epochs with {min_beacons} beacons in {window} s"
         )
-    K, M = len(epochs), max(len(e) for _, e in epochs)
-    z = np.full((K, M), np.nan)
-    b = np.zeros((K, M, 2))
-    d = np.zeros((K, M, 3))
-    travel = np.zeros((K, M))
-    for k, (i, used) in enumerate(epochs):
-        n = len(used)
-        z[k, :n] = stream["range"][used]
-        b[k, :n] = rec.beacons.xy[rows[used], :2]
-        d[k, :n] = se2.relative(np.broadcast_to(dr.poses[i], (n, 3)), dr.poses[used])
-        travel[k, :n] = dr.travelled[i] - dr.travelled[used]
-    heading = dr.poses[[i for i, _ in epochs], 2]
-    sig = np.sqrt(sigma0**2 + (odo * travel) ** 2)
-
-    # initial positions: each epoch as if the robot had stood still, then the odometry frame's heading
-    first = np.full((K, 2), np.nan)
-    for k in range(K):
-        m = np.isfinite(z[k])
-        try:
-            first[k] = trilaterate(b[k, m], z[k, m], sig[k, m], tol=1e-8).x
-        except GeometryError:
-            continue
-    ok = np.all(np.isfinite(first), axis=1)
-    if ok.sum() < 3:
-        raise SettingsError(f"recording {rec.name!r}: fewer than 3 epochs could be trilaterated")
-    xy_dr = dr.poses[[i for i, _ in epochs], :2]
-    al = align_points(xy_dr[ok], first[ok])
-    heading0 = float(np.arctan2(al.R[1, 0], al.R[0, 0]))
-    estimate = (*RANGE_MODELS[settings["range_model"]], "heading")
-    cal = calibrate_ranges(
-        b[ok],
-        z[ok],
-        sig[ok],
-        first[ok],
-        earlier=d[ok],
-        headings=heading[ok],
-        estimate=estimate,
-        heading0=heading0,
-    )
-    sigma_hat = cal.sigma if settings["estimate_sigma"] else sigma0
-    sig = np.sqrt(sigma_hat**2 + (odo * travel) ** 2)
-
-    t, mean, cov = [], [], []
-    failed = 0
-    loss = settings["loss"] if settings["loss"] != "none" else None
-    for k in progress(range(K), total=K, desc="trilateration"):
-        m = np.isfinite(z[k])
-        vb = virtual_beacons(b[k, m], d[k, m], heading[k] + cal.heading)
-        try:
-            fix = trilaterate(vb, z[k, m], sig[k, m], scale=cal.scale, offset=cal.offset, loss=loss, tol=1e-8)
-        except GeometryError:
-            failed += 1
-            continue
-        t.append(stream.t[epochs[k][0]])
-        mean.append(fix.x)
-        cov.append(fix.cov)
+    ep = _EpochArrays.of(rec, rows, epochs, dr, settings)
+    cal = _calibration(rec, ep, dr, settings)
+    sigma_hat = cal.sigma if settings["estimate_sigma"] else settings["sigma"]
+    ep = replace(ep, sig=np.sqrt(sigma_hat**2 + (settings["odometry_noise"] * ep.travel) ** 2))
+    t, mean, cov, failed = _fixes(ep, cal, settings, progress)
     counters.update(epochs_solved=len(t), geometry_refused=failed, calibration_iterations=cal.iterations)
     sd = np.sqrt(np.diag(cal.cov))
     extra = {
@@ -121,6 +70,90 @@ def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> R
     return Result(
         np.asarray(t), np.asarray(mean), np.asarray(cov), ("x", "y"), counters=counters, extra_metrics=extra
     )
+
+
+@dataclass(frozen=True)
+class _EpochArrays:
+    """The K epochs' ranges ``z`` (K, M) (NaN-padded), beacons ``b`` (K, M, 2), each range's pose relative
+    to the epoch's ``d`` (K, M, 3) and the travel since it ``travel`` (K, M) [m], its sigma ``sig`` (K, M),
+    the epochs' odometry headings ``heading`` (K,) and positions ``xy_dr`` (K, 2), and times ``t`` (K,)."""
+
+    z: np.ndarray
+    b: np.ndarray
+    d: np.ndarray
+    travel: np.ndarray
+    sig: np.ndarray
+    heading: np.ndarray
+    xy_dr: np.ndarray
+    t: np.ndarray
+
+    @classmethod
+    def of(cls, rec: Recording, rows, epochs, dr: DeadReckoning, settings: dict) -> _EpochArrays:
+        stream = rec["beacons"]
+        K, M = len(epochs), max(len(e) for _, e in epochs)
+        z = np.full((K, M), np.nan)
+        b = np.zeros((K, M, 2))
+        d = np.zeros((K, M, 3))
+        travel = np.zeros((K, M))
+        for k, (i, used) in enumerate(epochs):
+            n = len(used)
+            z[k, :n] = stream["range"][used]
+            b[k, :n] = rec.beacons.xy[rows[used], :2]
+            d[k, :n] = se2.relative(np.broadcast_to(dr.poses[i], (n, 3)), dr.poses[used])
+            travel[k, :n] = dr.travelled[i] - dr.travelled[used]
+        at = [i for i, _ in epochs]
+        sig = np.sqrt(settings["sigma"] ** 2 + (settings["odometry_noise"] * travel) ** 2)
+        return cls(z, b, d, travel, sig, dr.poses[at, 2], dr.poses[at, :2], stream.t[at])
+
+
+def _calibration(rec: Recording, ep: _EpochArrays, dr: DeadReckoning, settings: dict):
+    """The joint range-model and heading calibration (``calibrate_ranges``), started from each epoch
+    trilaterated as if the robot had stood still and the odometry frame's heading aligned to them."""
+    first = np.full((len(ep.z), 2), np.nan)
+    for k in range(len(ep.z)):
+        m = np.isfinite(ep.z[k])
+        try:
+            first[k] = trilaterate(ep.b[k, m], ep.z[k, m], ep.sig[k, m], tol=1e-8).x
+        except GeometryError:
+            continue
+    ok = np.all(np.isfinite(first), axis=1)
+    if ok.sum() < 3:
+        raise SettingsError(f"recording {rec.name!r}: fewer than 3 epochs could be trilaterated")
+    al = align_points(ep.xy_dr[ok], first[ok])
+    heading0 = float(np.arctan2(al.R[1, 0], al.R[0, 0]))
+    estimate = (*RANGE_MODELS[settings["range_model"]], "heading")
+    return calibrate_ranges(
+        ep.b[ok],
+        ep.z[ok],
+        ep.sig[ok],
+        first[ok],
+        earlier=ep.d[ok],
+        headings=ep.heading[ok],
+        estimate=estimate,
+        heading0=heading0,
+    )
+
+
+def _fixes(ep: _EpochArrays, cal, settings: dict, progress):
+    """(times, positions, covariances, refused count) of every epoch fixed alone with the calibration."""
+    t, mean, cov = [], [], []
+    failed = 0
+    loss = settings["loss"] if settings["loss"] != "none" else None
+    K = len(ep.z)
+    for k in progress(range(K), total=K, desc="trilateration"):
+        m = np.isfinite(ep.z[k])
+        vb = virtual_beacons(ep.b[k, m], ep.d[k, m], ep.heading[k] + cal.heading)
+        try:
+            fix = trilaterate(
+                vb, ep.z[k, m], ep.sig[k, m], scale=cal.scale, offset=cal.offset, loss=loss, tol=1e-8
+            )
+        except GeometryError:
+            failed += 1
+            continue
+        t.append(ep.t[k])
+        mean.append(fix.x)
+        cov.append(fix.cov)
+    return t, mean, cov, failed
 
 
 @dataclass(frozen=True)
