@@ -14,6 +14,8 @@ from ..errors import SettingsError
 from ..evaluation.align import METHODS as ALIGNMENTS
 from ..report.html import Section
 
+__all__ = ["CONTRACT_FILES", "FRAMES", "Pipeline", "Result", "Setting", "States", "parse_assignment"]
+
 
 @dataclass(frozen=True)
 class Setting:

@@ -26,6 +26,8 @@ from .kinds import NON_NEGATIVE, POSITIVE, Integer
 from .odometry import odometry_stream
 from .trilateration import dead_reckon_at
 
+__all__ = ["Epoch", "LandmarkEpochs", "PIPELINE", "landmark_epochs", "run", "solve_epochs"]
+
 
 def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> Result:
     obs = landmark_epochs(rec, settings, min_count=settings["min_landmarks"])

@@ -46,6 +46,8 @@ from .defaults import LOCALIZATION, SINGLE_ROBOT, without
 from .kinds import FLAG, POSITIVE
 from .readings import flat_readings
 
+__all__ = ["PIPELINE", "SETTINGS", "run"]
+
 # the single-robot filter's settings, with the same defaults (each robot's block is that filter's state),
 # plus the robots' readings of each other
 SETTINGS = (

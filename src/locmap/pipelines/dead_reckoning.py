@@ -29,6 +29,8 @@ from .base import Pipeline, Result, Setting
 from .kinds import FLAG, NON_NEGATIVE, POSITIVE, AnyOf, Choice, NumberMap, Vector
 from .odometry import HELD, odometry_stream, walk
 
+__all__ = ["PIPELINE", "drive_inputs", "run"]
+
 
 def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> Result:
     """Dead-reckon ``rec``'s odometry from the initial pose the settings choose."""

@@ -15,6 +15,8 @@ from ..data.recording import INPUT_STREAMS
 from .base import Setting
 from .kinds import FLAG, NON_NEGATIVE, POSITIVE, Choice, Integer, Number, Vector
 
+__all__ = ["LOCALIZATION", "LOSS", "ODOMETRY", "SINGLE_ROBOT", "SLAM", "SLAM_PROFILES", "named", "without"]
+
 # the robust losses of the snapshot solvers (gnss-wls, trilateration, beacon-pose, triangulation)
 LOSS = Choice("none", "huber", "cauchy")
 # the odometry the snapshot pipelines dead-reckon between epochs (``trilateration.dead_reckon_at``); "": the

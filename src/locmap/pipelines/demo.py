@@ -22,6 +22,8 @@ from .demo_sonar import sonar_section
 from .demo_umbmark import umbmark_section
 from .runner import score_result, staging, write_json
 
+__all__ = ["FILTERS", "run_demo"]
+
 # The simulator's sensor noise is known, its sensor has no distortion and its drive acts on commands without
 # delay, so the demo tells the filters so (MR.CLAM's defaults model a 0.2 s command lag and calibrate the
 # commands and the camera online). The particle filter shows global localization: a uniform start.

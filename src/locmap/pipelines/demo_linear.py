@@ -13,6 +13,8 @@ from ..evaluation.consistency import average_over_runs, chi2_interval, nees_seri
 from ..plot import figures
 from ..report.html import Section
 
+__all__ = ["linear_section"]
+
 
 def linear_section(rng: np.random.Generator, steps: int = 100, runs: int = 50) -> tuple[Section, dict]:
     """Run the KF and the RTS smoother on ``runs`` simulated targets; return a report section and metrics."""

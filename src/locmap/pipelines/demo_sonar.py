@@ -22,6 +22,8 @@ from ..models.sonar import SonarToPlane, distances, visibility
 from ..plot import figures
 from ..report.html import Section
 
+__all__ = ["ESTIMATORS", "LABELS", "SonarRun", "SonarScenario", "estimate_all", "simulate", "sonar_section"]
+
 ESTIMATORS = ("odometry", "ekf", "decentralized", "pf")
 LABELS = {
     "odometry": "Pure odometry",

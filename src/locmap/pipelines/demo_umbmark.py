@@ -10,6 +10,8 @@ from ..models.drives import DifferentialDrive
 from ..odometry.umbmark import calibrate, estimate, square_run
 from ..report.html import Section
 
+__all__ = ["umbmark_section"]
+
 
 def umbmark_section(
     rng: np.random.Generator, E_d: float = 1.002, E_b: float = 0.99, side: float = 4.0, runs: int = 5

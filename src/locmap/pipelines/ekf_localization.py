@@ -52,6 +52,16 @@ from .odometry import HELD, odometry_stream, walk
 from .readings import flat_index as flat_index_of
 from .readings import flat_readings
 
+__all__ = [
+    "Commands",
+    "DriveOdometry",
+    "PIPELINE",
+    "first_pose",
+    "fix_scales",
+    "run_localization",
+    "sensor_calibration",
+]
+
 
 def run_localization(estimator: str):
     """The pipeline function for ``estimator`` ("ekf" or "ukf")."""

@@ -38,6 +38,19 @@ from .defaults import SLAM, SLAM_PROFILES
 from .odometry import HELD, odometry_stream, walk
 from .readings import event_readings
 
+__all__ = [
+    "Motion",
+    "PIPELINE",
+    "association",
+    "initial_pose",
+    "laser_offset",
+    "profile",
+    "ranged_readings",
+    "run",
+    "slam_result",
+    "uncertainty_section",
+]
+
 
 def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> Result:
     """Run EKF-SLAM over ``rec``; see the module docstring."""

@@ -27,6 +27,8 @@ from .ekf_slam import Motion, association, initial_pose, laser_offset, profile, 
 from .kinds import NON_NEGATIVE, Choice, Integer, Number
 from .odometry import walk
 
+__all__ = ["PIPELINE", "SETTINGS", "run"]
+
 SETTINGS = (
     Setting(
         "version",

@@ -17,6 +17,16 @@ from ..slam.graph.initialization import chordal, lago, spanning_tree
 from ..slam.graph.kernels import Kernel
 from ..slam.graph.solver import Solution, optimize
 
+__all__ = [
+    "GraphProblem",
+    "INITS",
+    "optimized_graph",
+    "problem_from_graph",
+    "settings_kernel",
+    "solve_graph",
+    "solver_status",
+]
+
 INITS = ("auto", "file", "tree")
 
 

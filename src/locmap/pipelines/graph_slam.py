@@ -42,6 +42,8 @@ from .graph_problem import INITS, optimized_graph, settings_kernel, solve_graph,
 from .graph_slam_recording import run as run_recording
 from .kinds import NON_NEGATIVE, POSITIVE, Choice, Integer, Vector
 
+__all__ = ["PIPELINE", "graph_recording", "run"]
+
 
 def graph_recording(name_or_path, data_dir=None) -> Recording:
     """An empty Recording that names a pose-graph file (metadata ``graph``), for ``runner.run``."""

@@ -49,6 +49,8 @@ from .graph_problem import GraphProblem, optimized_graph, settings_kernel, solve
 from .odometry import walk
 from .readings import event_readings
 
+__all__ = ["rear_axle_reading", "run"]
+
 
 def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> Result:
     """Build and solve the graph of ``rec``; see the module docstring."""

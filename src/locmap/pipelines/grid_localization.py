@@ -49,6 +49,8 @@ from .kinds import NON_NEGATIVE, POSITIVE, Integer, Number, Vector
 from .odometry import HELD, odometry_stream, walk
 from .readings import event_readings
 
+__all__ = ["PIPELINE", "SETTINGS", "run"]
+
 SETTINGS = (
     Setting("resolution", 0.2, "m", "cell size in x and y", POSITIVE),
     Setting(

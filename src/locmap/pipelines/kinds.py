@@ -17,6 +17,19 @@ from numbers import Real
 
 import numpy as np
 
+__all__ = [
+    "AnyOf",
+    "Choice",
+    "FLAG",
+    "Flag",
+    "Integer",
+    "NON_NEGATIVE",
+    "Number",
+    "NumberMap",
+    "POSITIVE",
+    "Vector",
+]
+
 
 @dataclass(frozen=True)
 class Flag:

@@ -16,6 +16,8 @@ import numpy as np
 from ..data.recording import INPUT_STREAMS, Recording
 from ..errors import SettingsError
 
+__all__ = ["HELD", "Step", "odometry_stream", "walk"]
+
 HELD = ("velocity", "speed_steering")
 _FIELDS = {
     "velocity": ("v", "omega"),

@@ -54,6 +54,8 @@ from .kinds import FLAG, NON_NEGATIVE, POSITIVE, Choice, Integer, Number, Vector
 from .odometry import HELD, odometry_stream, walk
 from .readings import event_readings, flat_readings
 
+__all__ = ["DIFFUSE_DT", "PIPELINE", "SETTINGS", "run"]
+
 _BOUNDS = Vector(2)  # [low, high] of a uniform prior; low <= high is checked with the others in ``run``
 SETTINGS = (
     Setting("particles", 1000, "", "initial particle count (and the KLD maximum)", Integer(ge=1)),

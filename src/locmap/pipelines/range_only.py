@@ -32,6 +32,8 @@ from .base import Pipeline, Result, Setting
 from .kinds import NON_NEGATIVE, POSITIVE, Choice, Integer, Number, Vector
 from .odometry import HELD, odometry_stream, walk
 
+__all__ = ["PIPELINE", "SETTINGS", "run"]
+
 SETTINGS = (
     Setting("filter", "ekf", "", "ekf or pf", Choice("ekf", "pf")),
     Setting(

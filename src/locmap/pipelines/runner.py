@@ -35,6 +35,8 @@ from ..report.html import Section, write_report
 from ..report.labels import metric_rows
 from .base import Pipeline, Result
 
+__all__ = ["check_finite", "progress_bar", "run", "score_result", "staging", "write_json"]
+
 
 def run(
     pipeline: Pipeline,

@@ -21,6 +21,8 @@ from .beacon_pose import landmark_epochs, solve_epochs
 from .defaults import LOSS, ODOMETRY
 from .kinds import NON_NEGATIVE, POSITIVE, Integer
 
+__all__ = ["PIPELINE", "run"]
+
 
 def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> Result:
     obs = landmark_epochs(rec, settings, min_count=settings["min_landmarks"])

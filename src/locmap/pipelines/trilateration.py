@@ -28,6 +28,8 @@ from .defaults import LOSS, ODOMETRY
 from .kinds import FLAG, NON_NEGATIVE, POSITIVE, Choice, Integer
 from .odometry import odometry_stream, walk
 
+__all__ = ["DeadReckoning", "PIPELINE", "RANGE_MODELS", "dead_reckon_at", "run"]
+
 RANGE_MODELS = {"scale+offset": ("scale", "offset"), "scale": ("scale",), "offset": ("offset",), "none": ()}
 
 

@@ -10,6 +10,8 @@ from .base import Pipeline
 from .defaults import LOCALIZATION
 from .ekf_localization import run_localization
 
+__all__ = ["PIPELINE"]
+
 PIPELINE = Pipeline(
     "ukf-localization",
     "UKF against the known landmark map, commands calibrated online, NIS-gated range-bearing updates",
