@@ -86,7 +86,6 @@ def run(recordings: list[Recording], settings: dict, rng: np.random.Generator, p
     s = settings
     logged = _checked_recordings(recordings)
     readings = [flat_readings(rec["landmarks"]) for rec in logged]
-    R = np.diag([s["range_std"] ** 2, s["bearing_std"] ** 2])
     R_fix = fix_noise(s["range_std"] ** 2, s["bearing_std"] ** 2)
     odometry = [_odometry(rec, obs[0]) for rec, obs in zip(logged, readings, strict=True)]
     starts = [
@@ -94,66 +93,93 @@ def run(recordings: list[Recording], settings: dict, rng: np.random.Generator, p
         for rec, obs, odo in zip(logged, readings, odometry, strict=True)
     ]
     recs = [_delayed(rec, s["lag"]) for rec in logged]
-    number = {int(rec.metadata["robot"]): i for i, rec in enumerate(recs)}
-    rows = [rec.landmarks.index(obs[1]) for rec, obs in zip(recs, readings, strict=True)]
-    R_robot = np.diag([s["robot_range_std"] ** 2, s["robot_bearing_std"] ** 2])
-    kit = _models(s)
-    priors = [_prior(pose, s, kit, len(rec.landmarks)) for (_, pose), rec in zip(starts, recs, strict=True)]
-    filt = JointFilter([p.dim for p in priors], kit, s["alpha"])
+    j = _Joint(recs, s, readings, odometry, starts, R_fix)
     t, kind, robot, index = _events(recs, s["use_robots"])
-    commands = [np.column_stack([rec["velocity"]["v"], rec["velocity"]["omega"]]) for rec in recs]
-    sightings = [flat_readings(rec["robots"]) for rec in recs]
-    gate = None if s["gate"] >= 1 else s["gate"]
-    counters = [dict.fromkeys(_COUNTERS, 0) for _ in recs]
-    streak = [0] * len(recs)
-    pending = list(np.argsort([start[0] for start in starts], kind="stable"))  # not started, by start time
-    tick = int(np.ceil(min(start[0] for start in starts) / s["epoch"]))  # epochs at multiples of the epoch
-    due = tick * s["epoch"]
     for k in progress(range(len(t)), total=len(t), desc="cooperative"):
         tk = float(t[k])
-        while (pending and starts[pending[0]][0] <= tk) or due < tk:
-            first = starts[pending[0]][0] if pending else np.inf
-            if first <= tk and (first <= due or due >= tk):
-                i = int(pending.pop(0))
-                filt.start(i, first, priors[i])
-            else:
-                filt.epoch(due)
-                tick += 1
-                due = tick * s["epoch"]
-        i, j = int(robot[k]), int(index[k])
+        j.advance(tk)
+        i, row = int(robot[k]), int(index[k])
         if kind[k] == _COMMAND:
-            filt.command(i, tk, commands[i][j])
-        elif not filt.active[i] or tk <= starts[i][0]:
-            counters[i]["before_fix"] += 1
+            j.filt.command(i, tk, j.commands[i][row])
+        elif not j.filt.active[i] or tk <= starts[i][0]:
+            j.counters[i]["before_fix"] += 1
         elif kind[k] == _LANDMARK:
-            row = int(rows[i][j])
-            if row < 0:
-                counters[i]["unknown_id"] += 1
-            else:
-                xy = recs[i].landmarks.xy[row, :2]
-                used = filt.observe_landmark(i, tk, xy, row, readings[i][2][j], R, gate)
-                counters[i]["used" if used else "gated_out"] += 1
-                streak[i] = 0 if used else streak[i] + 1
-                if s["relocalize_after"] and streak[i] >= s["relocalize_after"]:
-                    lm = (recs[i].landmarks.ids, recs[i].landmarks.xy[:, :2], R_fix)
-                    args = (*lm, s["relocalize_window"], s["init_landmarks"], odometry[i], j)
-                    fix = relocalization(*readings[i], *args, **ekf_localization.fix_scales(s))
-                    if fix is not None and np.sqrt(np.max(np.diag(fix.cov)[:2])) <= s["relocalize_std"]:
-                        filt.reset_pose(i, tk, fix)
-                        counters[i]["relocalized"] += 1
-                        streak[i] = 0
+            j.landmark(i, row, tk)
         else:
-            _, ids, z = sightings[i]
-            target = number.get(int(ids[j]), -1)
-            if target < 0 or target == i:
-                counters[i]["robot_unknown_id"] += 1
-            elif not filt.active[target]:
-                counters[i]["robot_not_started"] += 1
+            j.robot(i, row, tk)
+    j.filt.epoch(float(t[-1]))
+    return [_result(j.filt, i, j.counters[i], starts[i][0], s["calibrate"]) for i in range(len(recs))]
+
+
+class _Joint:
+    """The loop's state: the joint filter, the robots not yet started, the next epoch, the counters."""
+
+    def __init__(self, recs, s: dict, readings, odometry, starts, R_fix):
+        self.recs, self.s, self.readings, self.odometry, self.starts = recs, s, readings, odometry, starts
+        self.R = np.diag([s["range_std"] ** 2, s["bearing_std"] ** 2])
+        self.R_fix = R_fix
+        self.number = {int(rec.metadata["robot"]): i for i, rec in enumerate(recs)}
+        self.rows = [rec.landmarks.index(obs[1]) for rec, obs in zip(recs, readings, strict=True)]
+        self.R_robot = np.diag([s["robot_range_std"] ** 2, s["robot_bearing_std"] ** 2])
+        kit = _models(s)
+        self.priors = [
+            _prior(pose, s, kit, len(rec.landmarks)) for (_, pose), rec in zip(starts, recs, strict=True)
+        ]
+        self.filt = JointFilter([p.dim for p in self.priors], kit, s["alpha"])
+        self.commands = [np.column_stack([rec["velocity"]["v"], rec["velocity"]["omega"]]) for rec in recs]
+        self.sightings = [flat_readings(rec["robots"]) for rec in recs]
+        self.gate = None if s["gate"] >= 1 else s["gate"]
+        self.counters = [dict.fromkeys(_COUNTERS, 0) for _ in recs]
+        self.streak = [0] * len(recs)
+        # not started, by start time; epochs at multiples of the epoch
+        self.pending = list(np.argsort([start[0] for start in starts], kind="stable"))
+        self.tick = int(np.ceil(min(start[0] for start in starts) / s["epoch"]))
+        self.due = self.tick * s["epoch"]
+
+    def advance(self, tk: float) -> None:
+        """Start the robots whose start is due and record the epochs up to ``tk``, in time order."""
+        starts, pending = self.starts, self.pending
+        while (pending and starts[pending[0]][0] <= tk) or self.due < tk:
+            first = starts[pending[0]][0] if pending else np.inf
+            if first <= tk and (first <= self.due or self.due >= tk):
+                i = int(pending.pop(0))
+                self.filt.start(i, first, self.priors[i])
             else:
-                used = filt.observe_robot(i, target, tk, z[j], R_robot, gate)
-                counters[i]["robot_used" if used else "robot_gated_out"] += 1
-    filt.epoch(float(t[-1]))
-    return [_result(filt, i, counters[i], starts[i][0], s["calibrate"]) for i in range(len(recs))]
+                self.filt.epoch(self.due)
+                self.tick += 1
+                self.due = self.tick * self.s["epoch"]
+
+    def landmark(self, i: int, j: int, tk: float) -> None:
+        """Robot ``i``'s landmark reading ``j``; relocalize after ``relocalize_after`` gated out in a row."""
+        s, counters, rec = self.s, self.counters[i], self.recs[i]
+        row = int(self.rows[i][j])
+        if row < 0:
+            counters["unknown_id"] += 1
+            return
+        xy = rec.landmarks.xy[row, :2]
+        used = self.filt.observe_landmark(i, tk, xy, row, self.readings[i][2][j], self.R, self.gate)
+        counters["used" if used else "gated_out"] += 1
+        self.streak[i] = 0 if used else self.streak[i] + 1
+        if s["relocalize_after"] and self.streak[i] >= s["relocalize_after"]:
+            lm = (rec.landmarks.ids, rec.landmarks.xy[:, :2], self.R_fix)
+            args = (*lm, s["relocalize_window"], s["init_landmarks"], self.odometry[i], j)
+            fix = relocalization(*self.readings[i], *args, **ekf_localization.fix_scales(s))
+            if fix is not None and np.sqrt(np.max(np.diag(fix.cov)[:2])) <= s["relocalize_std"]:
+                self.filt.reset_pose(i, tk, fix)
+                counters["relocalized"] += 1
+                self.streak[i] = 0
+
+    def robot(self, i: int, j: int, tk: float) -> None:
+        """Robot ``i``'s reading ``j`` of another robot."""
+        _, ids, z = self.sightings[i]
+        target = self.number.get(int(ids[j]), -1)
+        if target < 0 or target == i:
+            self.counters[i]["robot_unknown_id"] += 1
+        elif not self.filt.active[target]:
+            self.counters[i]["robot_not_started"] += 1
+        else:
+            used = self.filt.observe_robot(i, target, tk, z[j], self.R_robot, self.gate)
+            self.counters[i]["robot_used" if used else "robot_gated_out"] += 1
 
 
 def _models(s: dict) -> RobotModels:

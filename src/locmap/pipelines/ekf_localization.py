@@ -83,31 +83,14 @@ def _run(rec, settings, rng, progress, estimator) -> Result:
         raise SettingsError(f"{estimator}-localization takes velocity commands, not a {stream} stream")
     t_obs, ids, z = flat_readings(rec["landmarks"])
     z = _with_outliers(z, s["outliers"], rng)
-    R = np.diag([s["range_std"] ** 2, s["bearing_std"] ** 2])
-    if s["calibrate"]:
-        command = CommandCalibration(tuple(s["scale_walk"]), s["bias_std"], s["bias_tau"])
-        sensor = sensor_calibration(s)
-    else:  # the extra states stay at their nominal values: a plain pose EKF
-        command, sensor = CommandCalibration((0.0, 0.0), 0.0), SensorCalibration(0.0, 0.0, 0.0, 0.0, 0.0)
+    command, sensor = _calibrations(s)
     odometry = Commands(rec, s) if stream == "velocity" else DriveOdometry(rec, stream, s)
     dr = odometry.poses(t_obs)
     R_fix = fix_noise(
         s["range_std"] ** 2 + s["range_error_std"] ** 2 + s["range_common_std"] ** 2, s["bearing_std"] ** 2
     )
     t0, belief = _initial_belief(rec, s, t_obs, ids, z, dr, R_fix, sensor, stream == "velocity")
-    filt = CalibratedLocalizer(
-        belief,
-        rec.landmarks.ids,
-        rec.landmarks.xy[:, :2],
-        R,
-        command,
-        sensor,
-        s["alpha"],
-        gate=None if s["gate"] >= 1 else s["gate"],
-        estimator=estimator,
-        track_jacobians=s["smooth"],
-        iterations=s["iterations"],
-    )
+    filt = _localizer(rec, s, belief, command, sensor, estimator)
     events = rec["landmarks"].t
     flat_index = flat_index_of(rec["landmarks"])
     t_end = max(odometry.t_end, float(events[-1]) if len(events) else -np.inf)
@@ -131,13 +114,43 @@ def _run(rec, settings, rng, progress, estimator) -> Result:
         if k == len(times) - 1 or times[k + 1] > times[k]:  # one epoch per time
             filt.record(times[k])
     out = filt.run()
-    means, covs = smooth(out) if s["smooth"] else (out.means, out.covs)
     counters = {**out.counters, "before_fix": int(np.sum(t_obs <= t0)), "skipped_barcodes": _skipped(rec)}
     counters.update(odometry.counters)
+    return _result(out, s, t0, counters, stream == "velocity")
+
+
+def _calibrations(s: dict) -> tuple[CommandCalibration, SensorCalibration]:
+    """The command and sensor calibrations of the settings; without ``calibrate`` the extra states stay at
+    their nominal values: a plain pose EKF."""
+    if s["calibrate"]:
+        return CommandCalibration(tuple(s["scale_walk"]), s["bias_std"], s["bias_tau"]), sensor_calibration(s)
+    return CommandCalibration((0.0, 0.0), 0.0), SensorCalibration(0.0, 0.0, 0.0, 0.0, 0.0)
+
+
+def _localizer(rec, s: dict, belief, command, sensor, estimator: str) -> CalibratedLocalizer:
+    """The calibrated filter over ``rec``'s landmark map, started at ``belief``."""
+    return CalibratedLocalizer(
+        belief,
+        rec.landmarks.ids,
+        rec.landmarks.xy[:, :2],
+        np.diag([s["range_std"] ** 2, s["bearing_std"] ** 2]),
+        command,
+        sensor,
+        s["alpha"],
+        gate=None if s["gate"] >= 1 else s["gate"],
+        estimator=estimator,
+        track_jacobians=s["smooth"],
+        iterations=s["iterations"],
+    )
+
+
+def _result(out, s: dict, t0: float, counters: dict, commands: bool) -> Result:
+    """The (smoothed) pose estimates, the NIS summary and the final calibration states."""
+    means, covs = smooth(out) if s["smooth"] else (out.means, out.covs)
     extra = {"start_time": t0, **_nis_summary(out.nis, s["gate"])}
     if s["calibrate"]:
         labels = STATE_LABELS + SENSOR_LABELS
-        first = 3 if stream == "velocity" else len(STATE_LABELS)  # a drive's odometry leaves k_v..k_s alone
+        first = 3 if commands else len(STATE_LABELS)  # a drive's odometry leaves k_v..k_s alone
         extra.update({f"final_{k}": float(out.means[-1, i]) for i, k in enumerate(labels) if i >= first})
     return Result(
         out.t, means[:, :3], covs[:, :3, :3], nis=np.asarray(out.nis), counters=counters, extra_metrics=extra

@@ -77,7 +77,15 @@ def problem_from_graph(graph: PoseGraph, init: str = "auto") -> GraphProblem:
         between = fx.batch(fx.Between3D, edges, Z, graph.information)
     if not have_file:
         poses = _anchor(poses, graph, pose_ids, root)
-    factors = [between]
+    landmark_factors, points = _landmarks(graph, pose_ids, mark_ids, poses, init)
+    factors = [between, *landmark_factors]
+    return GraphProblem(tuple(factors), fx.Values(poses, points), fixed, pose_ids, mark_ids)
+
+
+def _landmarks(graph: PoseGraph, pose_ids, mark_ids, poses, init: str) -> tuple[list, np.ndarray]:
+    """The landmark factors of ``graph`` and the landmarks' initial values: each at its first sighting from
+    the initial poses (``init="file"``: the file's landmarks where it has them)."""
+    factors = []
     points = np.zeros((len(mark_ids), graph.dim))
     if len(graph.landmark_edge_ids):
         keys = np.column_stack(
@@ -106,7 +114,7 @@ def problem_from_graph(graph: PoseGraph, init: str = "auto") -> GraphProblem:
             )
         if init == "file" and len(graph.landmark_ids):
             points[np.searchsorted(mark_ids, graph.landmark_ids)] = graph.landmarks
-    return GraphProblem(tuple(factors), fx.Values(poses, points), fixed, pose_ids, mark_ids)
+    return factors, points
 
 
 def optimized_graph(graph: PoseGraph, problem: GraphProblem, values: fx.Values) -> PoseGraph:
