@@ -25,11 +25,9 @@ robot at each multiple of ``epoch`` on the shared clock, and a robot after each 
 
 from __future__ import annotations
 
-from dataclasses import replace
-
 import numpy as np
 
-from ..data.recording import Recording, Stream
+from ..data.recording import Recording
 from ..errors import SettingsError
 from ..estimation.gaussian import Gaussian
 from ..localization.calibration import (
@@ -42,8 +40,9 @@ from ..localization.cooperative import JointFilter, RobotModels
 from ..localization.ekf import command_odometry, fix_noise, relocalization
 from . import ekf_localization
 from .base import Pipeline, Result, Setting
-from .defaults import LOCALIZATION, SINGLE_ROBOT, without
+from .defaults import LOCALIZATION, SINGLE_ROBOT, sensor_calibration, without
 from .kinds import FLAG, POSITIVE
+from .odometry import delayed
 from .readings import flat_readings
 
 __all__ = ["PIPELINE", "SETTINGS", "run"]
@@ -92,7 +91,7 @@ def run(recordings: list[Recording], settings: dict, rng: np.random.Generator, p
         ekf_localization.first_pose(rec, s, *obs, odo, R_fix)
         for rec, obs, odo in zip(logged, readings, odometry, strict=True)
     ]
-    recs = [_delayed(rec, s["lag"]) for rec in logged]
+    recs = [delayed(rec, "velocity", s["lag"]) for rec in logged]
     j = _Joint(recs, s, readings, odometry, starts, R_fix)
     t, kind, robot, index = _events(recs, s["use_robots"])
     for k in progress(range(len(t)), total=len(t), desc="cooperative"):
@@ -187,7 +186,7 @@ def _models(s: dict) -> RobotModels:
     if not s["calibrate"]:
         return RobotModels()
     command = CommandCalibration(tuple(s["scale_walk"]), s["bias_std"], s["bias_tau"])
-    return RobotModels(command, ekf_localization.sensor_calibration(s))
+    return RobotModels(command, sensor_calibration(s))
 
 
 def _result(filt: JointFilter, i: int, counters: dict, t0: float, calibrate: bool) -> Result:
@@ -219,14 +218,6 @@ def _checked_recordings(recordings) -> list[Recording]:
             raise SettingsError(f"recording {rec.name!r} needs a distinct integer metadata 'robot' number")
         seen.add(number)
     return recs
-
-
-def _delayed(rec: Recording, lag: float) -> Recording:
-    """``rec`` with its velocity commands acting ``lag`` [s] later."""
-    if not lag:
-        return rec
-    moved = rec["velocity"]
-    return replace(rec, streams={**rec.streams, "velocity": Stream(moved.t + lag, moved.fields)})
 
 
 def _events(recs: list[Recording], use_robots: bool):

@@ -12,10 +12,22 @@ defaults of ``graph-slam`` on recordings).
 from __future__ import annotations
 
 from ..data.recording import INPUT_STREAMS
+from ..localization.calibration import SensorCalibration
 from .base import Setting
 from .kinds import FLAG, NON_NEGATIVE, POSITIVE, Choice, Integer, Number, Vector
 
-__all__ = ["LOCALIZATION", "LOSS", "ODOMETRY", "SINGLE_ROBOT", "SLAM", "SLAM_PROFILES", "named", "without"]
+__all__ = [
+    "LOCALIZATION",
+    "LOSS",
+    "ODOMETRY",
+    "SENSOR_CALIBRATION",
+    "SINGLE_ROBOT",
+    "SLAM",
+    "SLAM_PROFILES",
+    "named",
+    "sensor_calibration",
+    "without",
+]
 
 # the robust losses of the snapshot solvers (gnss-wls, trilateration, beacon-pose, triangulation)
 LOSS = Choice("none", "huber", "cauchy")
@@ -157,6 +169,17 @@ LOCALIZATION = (
 )
 
 # the settings of LOCALIZATION that only the single-robot filters take
+# the LOCALIZATION settings of the range-bearing calibration, in SensorCalibration's order
+SENSOR_CALIBRATION = (
+    "range_scale_std",
+    "range_distortion_std",
+    "range_offset_std",
+    "bearing_bias_std",
+    "range_error_std",
+    "range_error_tau",
+    "range_common_std",
+    "range_common_tau",
+)
 SINGLE_ROBOT = ("iterations", "smooth", "outliers", "odometry", "drive", "k_wheel", "k_speed", "steering_std")
 
 SLAM_PROFILES = {
@@ -247,3 +270,8 @@ def named(settings: tuple[Setting, ...], *names: str) -> tuple[Setting, ...]:
 def without(settings: tuple[Setting, ...], *names: str) -> tuple[Setting, ...]:
     """``settings`` but those called ``names``, in their order."""
     return tuple(s for s in settings if s.name not in names)
+
+
+def sensor_calibration(settings: dict) -> SensorCalibration:
+    """The range-bearing sensor's calibration model from the settings (``SENSOR_CALIBRATION``)."""
+    return SensorCalibration(*(settings[k] for k in SENSOR_CALIBRATION))

@@ -47,7 +47,7 @@ from ..localization.ekf import (
 from ..odometry.dead_reckoning import dead_reckon
 from .base import Pipeline, Result
 from .dead_reckoning import drive_inputs
-from .defaults import LOCALIZATION
+from .defaults import LOCALIZATION, sensor_calibration
 from .odometry import HELD, odometry_stream, walk
 from .readings import flat_index as flat_index_of
 from .readings import flat_readings
@@ -59,7 +59,6 @@ __all__ = [
     "first_pose",
     "fix_scales",
     "run_localization",
-    "sensor_calibration",
 ]
 
 
@@ -276,20 +275,6 @@ def _with_outliers(z: np.ndarray, fraction: float, rng) -> np.ndarray:
     z[bad, 0] = rng.uniform(0.0, float(np.max(z[:, 0])), k)
     z[bad, 1] = rng.uniform(-np.pi, np.pi, k)
     return z
-
-
-def sensor_calibration(s: dict) -> SensorCalibration:
-    """The range-bearing sensor's calibration model from the settings."""
-    return SensorCalibration(
-        s["range_scale_std"],
-        s["range_distortion_std"],
-        s["range_offset_std"],
-        s["bearing_bias_std"],
-        s["range_error_std"],
-        s["range_error_tau"],
-        s["range_common_std"],
-        s["range_common_tau"],
-    )
 
 
 def _initial_belief(rec, s, t_obs, ids, z, odometry, R_fix, sensor, commands) -> tuple[float, Gaussian]:

@@ -33,11 +33,10 @@ per-landmark 0.03 m over 10 s, common 0.03 m over 3 s. Command lag, turn scales 
 from __future__ import annotations
 
 import math
-from dataclasses import replace
 
 import numpy as np
 
-from ..data.recording import Recording, Stream
+from ..data.recording import Recording
 from ..errors import SettingsError
 from ..estimation.histogram import HistogramFilter
 from ..localization.calibration import SPIN_SPEED
@@ -46,7 +45,7 @@ from ..localization.particle import point_log_likelihood
 from ..models.sensors import RangeBearing
 from .base import Pipeline, Result, Setting
 from .kinds import NON_NEGATIVE, POSITIVE, Integer, Number, Vector
-from .odometry import HELD, odometry_stream, walk
+from .odometry import HELD, delayed, planar_odometry, require_landmarks, walk
 from .readings import event_readings
 
 __all__ = ["PIPELINE", "SETTINGS", "run"]
@@ -124,9 +123,7 @@ SETTINGS = (
 def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> Result:
     """Run grid localization over ``rec``; see the module docstring."""
     odo = _check(rec, settings)
-    if settings["lag"] and odo in HELD:
-        moved = rec[odo]
-        rec = replace(rec, streams={**rec.streams, odo: Stream(moved.t + settings["lag"], moved.fields)})
+    rec = delayed(rec, odo, settings["lag"])
     f = _Grid(rec, settings, odo)
     for step in progress(walk(rec, odo, ("landmarks",)), desc="grid-localization"):
         if step.u is not None:
@@ -144,19 +141,13 @@ def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> R
 
 def _check(rec: Recording, settings: dict) -> str:
     """The odometry stream of ``rec``, which must have a landmark map and a landmarks stream."""
-    if rec.landmarks is None or len(rec.landmarks) == 0 or "landmarks" not in rec:
-        raise SettingsError(
-            f"grid-localization needs a landmark map and a landmarks stream; {rec.name!r} lacks it"
-        )
+    require_landmarks(rec, "grid-localization")
     scale, distortion = settings["range_model"]
     if not (scale > 0 and scale + distortion > 0):
         raise SettingsError(
             f"setting range_model: got {settings['range_model']}, expected [s, d] with s > 0 and s + d > 0"
         )
-    odo = odometry_stream(rec)
-    if odo not in ("velocity", "increments"):
-        raise SettingsError(f"grid-localization reads velocity or increments odometry, not {odo!r}")
-    return odo
+    return planar_odometry(rec, "grid-localization")
 
 
 class _Grid:

@@ -9,14 +9,14 @@ next one: the motion between two consecutive events is the held command times th
 from __future__ import annotations
 
 from collections.abc import Iterator
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
-from ..data.recording import INPUT_STREAMS, Recording
+from ..data.recording import INPUT_STREAMS, Recording, Stream
 from ..errors import SettingsError
 
-__all__ = ["HELD", "Step", "odometry_stream", "walk"]
+__all__ = ["HELD", "Step", "delayed", "odometry_stream", "planar_odometry", "require_landmarks", "walk"]
 
 HELD = ("velocity", "speed_steering")
 _FIELDS = {
@@ -88,3 +88,25 @@ def walk(rec: Recording, odometry: str, measurements: tuple[str, ...] = ()) -> I
                 yield Step(t, u, dt)
             continue
         yield Step(t, stream=name, index=i)
+
+
+def delayed(rec: Recording, odometry: str, lag: float) -> Recording:
+    """``rec`` with its held ``odometry`` commands acting ``lag`` [s] later (increments are not moved)."""
+    if not lag or odometry not in HELD:
+        return rec
+    moved = rec[odometry]
+    return replace(rec, streams={**rec.streams, odometry: Stream(moved.t + lag, moved.fields)})
+
+
+def require_landmarks(rec: Recording, pipeline: str) -> None:
+    """Raise unless ``rec`` has a landmark map and a landmarks stream."""
+    if rec.landmarks is None or len(rec.landmarks) == 0 or "landmarks" not in rec:
+        raise SettingsError(f"{pipeline} needs a landmark map and a landmarks stream; {rec.name!r} lacks it")
+
+
+def planar_odometry(rec: Recording, pipeline: str) -> str:
+    """``rec``'s odometry stream, which must be velocity commands or increments."""
+    odo = odometry_stream(rec)
+    if odo not in ("velocity", "increments"):
+        raise SettingsError(f"{pipeline} reads velocity or increments odometry, not {odo!r}")
+    return odo

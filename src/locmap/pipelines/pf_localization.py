@@ -30,12 +30,12 @@ from dataclasses import replace
 import numpy as np
 from scipy.special import logsumexp
 
-from ..data.recording import Recording, Stream
+from ..data.recording import Recording
 from ..errors import SettingsError
 from ..estimation.gaussian import Gaussian
 from ..estimation.particles import ParticleSet
 from ..geometry.angles import wrap
-from ..localization.calibration import SENSOR_LABELS, STATE_LABELS, SensorCalibration
+from ..localization.calibration import SENSOR_LABELS, STATE_LABELS
 from ..localization.ekf import command_odometry, fix_noise, start_pose
 from ..localization.particle import (
     MCL,
@@ -49,9 +49,9 @@ from ..localization.particle import (
 from ..models.motion import Unicycle
 from ..models.sensors import RangeBearing
 from .base import Pipeline, Result, Setting
-from .defaults import LOCALIZATION, named
+from .defaults import LOCALIZATION, SENSOR_CALIBRATION, named, sensor_calibration
 from .kinds import FLAG, NON_NEGATIVE, POSITIVE, Choice, Integer, Number, Vector
-from .odometry import HELD, odometry_stream, walk
+from .odometry import HELD, delayed, planar_odometry, require_landmarks, walk
 from .readings import event_readings, flat_readings
 
 __all__ = ["DIFFUSE_DT", "PIPELINE", "SETTINGS", "run"]
@@ -101,19 +101,7 @@ SETTINGS = (
         "range scale, distortion, offset, bearing bias, correlated range errors: marginalized per particle",
         FLAG,
     ),
-    *named(
-        LOCALIZATION,
-        "range_std",
-        "bearing_std",
-        "range_scale_std",
-        "range_distortion_std",
-        "range_offset_std",
-        "bearing_bias_std",
-        "range_error_std",
-        "range_error_tau",
-        "range_common_std",
-        "range_common_tau",
-    ),
+    *named(LOCALIZATION, "range_std", "bearing_std", *SENSOR_CALIBRATION),
     Setting(
         "p_outlier",
         0.05,
@@ -153,13 +141,12 @@ SETTINGS = (
 
 def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> Result:
     """Run MCL over ``rec``; see the module docstring."""
-    odo = _check(rec)
-    if settings["lag"] and odo in HELD:
-        moved = rec[odo]
-        rec = replace(rec, streams={**rec.streams, odo: Stream(moved.t + settings["lag"], moved.fields)})
+    require_landmarks(rec, "pf-localization")
+    odo = planar_odometry(rec, "pf-localization")
+    rec = delayed(rec, odo, settings["lag"])
     mcl = _mcl(rec, settings)
     extra = _bounds(settings)
-    sensor = _sensor(settings) if settings["calibrate_range"] else None
+    sensor = sensor_calibration(settings) if settings["calibrate_range"] else None
     sensor_cov = None
     if sensor is not None:
         mean0, var0 = sensor.prior(len(rec.landmarks))
@@ -197,18 +184,6 @@ _COUNTERS = (
     "injecting",
     "motion_steps",
 )
-
-
-def _check(rec: Recording) -> str:
-    """The odometry stream of ``rec``, which must have a landmark map and a landmarks stream."""
-    if rec.landmarks is None or len(rec.landmarks) == 0 or "landmarks" not in rec:
-        raise SettingsError(
-            f"pf-localization needs a landmark map and a landmarks stream; {rec.name!r} lacks it"
-        )
-    odo = odometry_stream(rec)
-    if odo not in ("velocity", "increments"):
-        raise SettingsError(f"pf-localization reads velocity or increments odometry, not {odo!r}")
-    return odo
 
 
 def _mcl(rec: Recording, settings: dict) -> MCL:
@@ -378,21 +353,6 @@ class _Filter:
             counters=counters,
             extra_metrics=extra_metrics,
         )
-
-
-def _sensor(settings: dict) -> SensorCalibration:
-    """The range-bearing calibration of the settings (``locmap.localization.calibration``)."""
-    keys = (
-        "range_scale_std",
-        "range_distortion_std",
-        "range_offset_std",
-        "bearing_bias_std",
-        "range_error_std",
-        "range_error_tau",
-        "range_common_std",
-        "range_common_tau",
-    )
-    return SensorCalibration(*(settings[k] for k in keys))
 
 
 def _initial(rec: Recording, mcl: MCL, n: int, settings, extra, R_fix, rng) -> tuple[float, MCLBelief | None]:
