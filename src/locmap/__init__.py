@@ -1,29 +1,34 @@
-"""locmap: mobile-robot localization and mapping."""
+"""locmap: mobile-robot localization and mapping.
 
-from . import data, evaluation, geometry, models
-from .data import Recording, Trajectory
+``import locmap as lm`` is light: the subpackages (``lm.models``, ``lm.localization``, ...) and the names
+below are imported on first use (``_lazy.exports``), so the command line starts without numpy.
+"""
+
+from ._lazy import exports
 from .errors import FormatError, GeometryError, InputError, LocmapError, SettingsError
-from .estimation import ekf, kalman, ukf
-from .estimation.gaussian import Gaussian, UpdateInfo
 
 __version__ = "0.1.0"
 
-__all__ = [
-    "FormatError",
-    "Gaussian",
-    "GeometryError",
-    "InputError",
-    "LocmapError",
-    "Recording",
-    "SettingsError",
-    "Trajectory",
-    "UpdateInfo",
-    "__version__",
-    "data",
-    "ekf",
-    "evaluation",
-    "geometry",
-    "kalman",
-    "models",
-    "ukf",
-]
+__all__, __getattr__, __dir__ = exports(
+    __name__,
+    {
+        "data": ("data",),
+        "estimation": ("estimation",),
+        "evaluation": ("evaluation",),
+        "geometry": ("geometry",),
+        "localization": ("localization",),
+        "mapping": ("mapping",),
+        "models": ("models",),
+        "odometry": ("odometry",),
+        "positioning": ("positioning",),
+        "registration": ("registration",),
+        "slam": ("slam",),
+        "estimation.ekf": ("ekf",),
+        "estimation.kalman": ("kalman",),
+        "estimation.ukf": ("ukf",),
+        "estimation.gaussian": ("Gaussian", "UpdateInfo"),
+        "data.recording": ("Recording",),
+        "data.trajectory": ("Trajectory",),
+    },
+)
+__all__ += ["FormatError", "GeometryError", "InputError", "LocmapError", "SettingsError", "__version__"]

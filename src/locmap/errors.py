@@ -8,6 +8,8 @@ exits with status 3, and leaves any existing output folder as it was. Anything e
 
 from __future__ import annotations
 
+__all__ = ["DivergenceError", "FormatError", "GeometryError", "InputError", "LocmapError", "SettingsError"]
+
 
 class LocmapError(Exception):
     """Base class of every error caused by the user's input."""

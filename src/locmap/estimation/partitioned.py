@@ -33,6 +33,8 @@ from .interfaces import normalize as _model_normalize
 from .interfaces import residual
 from .jacobians import numerical_jacobian
 
+__all__ = ["predict", "predict_diagonal", "update"]
+
 _LOG_2PI = math.log(2.0 * math.pi)
 _ndarray = np.ndarray
 

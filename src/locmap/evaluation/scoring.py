@@ -13,7 +13,9 @@ computes from the two files the run writes:
 - ``rpe``: the relative position error over pose pairs ``RPE_DELTA_M`` metres of travel apart;
 - NEES (``nees_mean``, ``nees_within_95``) only where the estimate and the truth share a frame (``none``),
   over the error coordinates ``error_labels`` gives, with the 3-sigma coverage of each component;
-- ``final_position_error_m`` and ``error_per_100m`` (drift) for odometry (``origin``), and
+- ``final_position_error_m`` and ``error_per_100m`` (drift) for odometry (``origin``), with the relative
+  errors odometry is judged by: ``rpe_1_frame`` (consecutive poses, ``frame_error``) and ``kitti`` (KITTI's
+  segment errors over ``KITTI_LENGTHS_M``, ``kitti_error``); and
   ``converged_after_s`` / ``localized_after_s`` for estimates in the truth's frame.
 
 Landmark maps are scored after the SE(2) fit of the map onto the surveyed landmarks (``score_landmarks``), and
@@ -26,7 +28,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.spatial.transform import Rotation
-from scipy.stats import chi2
+from scipy.special import gammaincinv
 
 from ..data.recording import LandmarkMap
 from ..data.trajectory import Trajectory
@@ -37,8 +39,29 @@ from .align import align as align_trajectories
 from .consistency import chi2_interval, fraction_within
 from .metrics import pairs_by_path, rotation_angles
 
+__all__ = [
+    "CONVERGED_HOLD_S",
+    "CONVERGED_RADIUS_M",
+    "KINDS",
+    "RPE_DELTA_M",
+    "Scores",
+    "convergence",
+    "drift",
+    "error_labels",
+    "frame_error",
+    "kitti_error",
+    "outage_errors",
+    "relative_error",
+    "score",
+    "score_against_fixes",
+    "score_landmarks",
+    "to_dimension",
+    "verdicts",
+]
+
 KINDS = ("pose2", "pose3", "position2", "position3")
 RPE_DELTA_M = 1.0  # m of travel between the poses of an RPE pair
+KITTI_LENGTHS_M = (10.0, 20.0, 30.0, 40.0, 50.0)  # segment lengths for indoor logs (KITTI's: 100..800 m)
 CONVERGED_RADIUS_M = 0.5  # m: "localized" means within this distance of the truth ...
 CONVERGED_HOLD_S = 10.0  # s: ... for at least this long
 
@@ -84,11 +107,13 @@ def score(
     align: str = "none",
     cov: np.ndarray | None = None,
     drift_scores: bool | None = None,
+    outages=None,
 ) -> Scores | None:
     """Score the estimate ``est`` (in its kind's dimension) against ``truth``; None when no estimate epoch
     falls inside the truth's span. ``cov`` (N, d, d) over ``error_labels(kind)`` gives the NEES (only with
     ``align="none"``); for ``pose3`` the rotation part is the right perturbation R = R_est Exp(phi).
-    ``drift_scores`` adds the drift figures (default: for ``origin`` alignment, odometry's)."""
+    ``drift_scores`` adds the drift figures (default: for ``origin`` alignment, odometry's); ``outages``
+    [[t0, t1], ...] [s] the errors through those aiding outages (``outage_errors``)."""
     if kind not in KINDS:
         raise InputError(f"kind must be one of {KINDS}, got {kind!r}")
     if align not in METHODS:
@@ -138,7 +163,73 @@ def score(
             metrics.update(_consistency(error, np.asarray(cov)[inside], series))
     if align == "origin" if drift_scores is None else drift_scores:
         metrics.update(drift(ref.xyz, dist))
+    if align == "origin":
+        metrics["rpe_1_frame"] = frame_error(ref, aligned)
+        metrics["kitti"] = kitti_error(ref, aligned)
+    if outages:
+        metrics["outages"] = outage_errors(est.t, delta, outages)
     return Scores(metrics, ref, series)
+
+
+def frame_error(ref: Trajectory, est: Trajectory) -> dict | None:
+    """RPE at one frame: for consecutive poses (i, i + 1), E = (Q_i^-1 Q_i+1)^-1 (P_i^-1 P_i+1) with Q the
+    reference and P the estimate; the translation error |t_E| [m] and rotation error, the angle of R_E [rad],
+    as median and RMSE (``locmap eval rpe --delta 1 --delta-unit frames``). None for fewer than 2 poses."""
+    if len(est) < 2:
+        return None
+    i = np.arange(len(est) - 1)
+    t_err, r_err = _segment_errors(ref.matrices, est.matrices, i, i + 1)
+    return {
+        "pairs": len(i),
+        "translation_median_m": float(np.median(t_err)),
+        "translation_rmse_m": _rms(t_err),
+        "rotation_median_rad": float(np.median(r_err)),
+        "rotation_rmse_rad": _rms(r_err),
+    }
+
+
+def kitti_error(
+    ref: Trajectory, est: Trajectory, lengths: tuple[float, ...] = KITTI_LENGTHS_M, step: int = 1
+) -> dict | None:
+    """The KITTI odometry metric (Geiger, Lenz and Urtasun, CVPR 2012; the devkit's evaluate_odometry):
+    from every ``step``-th frame i and for each length L, j is the first frame whose reference path from i
+    exceeds L; with E as in ``frame_error`` the segment's translation error is |t_E| / L and its rotation
+    error angle(R_E) / L [rad/m], averaged over all segments (``translation_error``, a fraction of the
+    length) and per length (``by_length``). None when the path is shorter than every length."""
+    dist = ref.distances
+    Q, P = ref.matrices, est.matrices
+    by_length, t_all, r_all = {}, [], []
+    for length in lengths:
+        i = np.arange(0, len(ref), int(step))
+        j = np.searchsorted(dist, dist[i] + length, side="right")  # first frame beyond i's path + L
+        i, j = i[j < len(ref)], j[j < len(ref)]
+        if len(i) == 0:
+            continue
+        t_err, r_err = _segment_errors(Q, P, i, j)
+        t_all.append(t_err / length)
+        r_all.append(r_err / length)
+        by_length[f"{length:g}"] = {
+            "segments": len(i),
+            "translation_error": float(np.mean(t_err / length)),
+            "rotation_error_rad_per_m": float(np.mean(r_err / length)),
+        }
+    if not t_all:
+        return None
+    return {
+        "lengths_m": list(lengths),
+        "segments": int(sum(len(t) for t in t_all)),
+        "translation_error": float(np.mean(np.concatenate(t_all))),
+        "rotation_error_rad_per_m": float(np.mean(np.concatenate(r_all))),
+        "by_length": by_length,
+    }
+
+
+def _segment_errors(Q: np.ndarray, P: np.ndarray, i: np.ndarray, j: np.ndarray):
+    """|t_E| [m] and angle(R_E) [rad] of E = (Q_i^-1 Q_j)^-1 (P_i^-1 P_j) for 4x4 poses Q, P."""
+    inv = np.linalg.inv
+    E = inv(inv(Q[i]) @ Q[j]) @ (inv(P[i]) @ P[j])
+    cos = 0.5 * (np.trace(E[:, :3, :3], axis1=1, axis2=2) - 1.0)
+    return np.linalg.norm(E[:, :3, 3], axis=1), np.arccos(np.clip(cos, -1.0, 1.0))
 
 
 def relative_error(ref: Trajectory, est: Trajectory, delta_m: float = RPE_DELTA_M) -> dict | None:
@@ -170,6 +261,35 @@ def drift(ref_xyz: np.ndarray, dist: np.ndarray) -> dict:
         "reference_path_length_m": length,
         "error_per_100m": float(100.0 * dist[-1] / length) if length > 0 else None,
     }
+
+
+def outage_errors(t: np.ndarray, delta: np.ndarray, windows) -> list[dict]:
+    """Per aiding outage [t0, t1] [s]: the horizontal error (of ``delta`` (N, 2+) estimate - truth at ``t``)
+    at the outage's end, interpolated at t1 (``end_error_m``), at its start, interpolated at t0
+    (``start_error_m``), and the worst of those and the epochs inside it (``max_error_m``); None where the
+    scored epochs do not reach the window."""
+    horizontal = np.hypot(delta[:, 0], delta[:, 1])
+    out = []
+    for t0, t1 in windows:
+        t0, t1 = float(t0), float(t1)
+        if not t1 > t0:
+            raise InputError(f"outage windows must be [t0, t1] with t1 > t0, got {[t0, t1]}")
+        at = lambda s: float(np.interp(s, t, horizontal)) if t[0] <= s <= t[-1] else None  # noqa: E731
+        start, end = at(t0), at(t1)
+        ends = [e for e in (start, end) if e is not None]
+        seen = np.concatenate([horizontal[(t >= t0) & (t <= t1)], ends])
+        worst = float(np.max(seen)) if len(seen) else None
+        out.append(
+            {
+                "t0": t0,
+                "t1": t1,
+                "duration_s": t1 - t0,
+                "start_error_m": start,
+                "end_error_m": end,
+                "max_error_m": worst,
+            }
+        )
+    return out
 
 
 def convergence(
@@ -280,7 +400,7 @@ def verdicts(metrics: dict, nis: np.ndarray | None = None, nis_dof: int = 2) -> 
     if nis is not None and len(nis):
         n = len(nis)
         q = 1.96 * 0.5 / np.sqrt(n)
-        lo, hi = chi2.ppf([max(0.5 - q, 0.0), min(0.5 + q, 1.0)], nis_dof)
+        lo, hi = 2.0 * gammaincinv(0.5 * nis_dof, [max(0.5 - q, 0.0), min(0.5 + q, 1.0)])  # chi2.ppf
         med = float(np.median(nis))
         word = (
             "consistent"

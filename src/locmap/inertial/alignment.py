@@ -16,6 +16,17 @@ from ..errors import InputError
 from ..geometry import so3
 from .navframe import NavFrame
 
+__all__ = [
+    "Alignment",
+    "course_at",
+    "course_over_ground",
+    "heading_from_yaw",
+    "level",
+    "so3_angle",
+    "static_alignment",
+    "stationary",
+]
+
 
 @dataclass(frozen=True)
 class Alignment:

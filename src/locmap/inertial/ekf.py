@@ -30,6 +30,8 @@ from . import errorstate as es
 from .mechanization import GRAVITY_HOLD, NavState, strapdown
 from .navframe import NavFrame
 
+__all__ = ["Epoch", "GnssIns", "ImuNoise", "Track"]
+
 
 @dataclass(frozen=True)
 class ImuNoise:

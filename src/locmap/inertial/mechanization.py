@@ -31,6 +31,8 @@ from .._checks import as_matrix, as_vector
 from ..errors import InputError
 from .navframe import NavFrame
 
+__all__ = ["Block", "NavState", "prefix_products", "rotations", "strapdown"]
+
 GRAVITY_HOLD = 1.0  # [m] of motion in a block beyond which gravity is re-evaluated per sample
 
 

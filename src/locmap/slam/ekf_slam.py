@@ -36,6 +36,8 @@ from ..estimation.gaussian import Gaussian, UpdateInfo
 from ..geometry.angles import wrap
 from ..models.motion import wrap_heading
 
+__all__ = ["Association", "EkfSlam", "LandmarkReading", "POSE"]
+
 POSE = 3
 _POSE = slice(0, POSE)
 

@@ -40,6 +40,8 @@ from .graph import (
     upper_entries,
 )
 
+__all__ = ["format_g2o", "parse_g2o", "read_g2o"]
+
 _COUNTS = {
     "VERTEX_SE2": 5,
     "EDGE_SE2": 12,

@@ -13,6 +13,8 @@ from ...errors import FormatError
 from ..trajectory import Trajectory
 from ._text import format_rows, read_rows
 
+__all__ = ["LAYOUT", "QUAT_NORM_TOL", "format_tum", "read_tum", "write_tum"]
+
 LAYOUT = "t tx ty tz qx qy qz qw"
 QUAT_NORM_TOL = 1e-2
 

@@ -33,6 +33,8 @@ from ...geometry import so3, wgs84
 from ..recording import Recording, Stream
 from ..trajectory import Trajectory
 
+__all__ = ["is_planetary_folder", "load_planetary"]
+
 IMU_FILE = "imu_planetary.mat"
 GNSS_FILE = "gps-latlong.txt"
 UTM_FILE = "gps-utm18t.txt"

@@ -28,6 +28,8 @@ from ..trajectory import Trajectory
 from ._choice import choose
 from .matfile import check_finite, load_mat
 
+__all__ = ["load_plaza", "plaza_runs"]
+
 _RUN_FILE = re.compile(r"(.+)_DR\.txt\Z")
 
 

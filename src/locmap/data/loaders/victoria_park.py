@@ -38,6 +38,16 @@ from ...errors import FormatError, SettingsError
 from ..recording import Recording, Stream
 from .matfile import check_finite, load_mat
 
+__all__ = [
+    "CAR_CONSTANTS",
+    "DEAD_RECKONING",
+    "DETECTIONS",
+    "GPS",
+    "INFO",
+    "is_victoria_park_folder",
+    "load_victoria_park",
+]
+
 DEAD_RECKONING = "aa3_dr.mat"
 GPS = "aa3_gpsx.mat"
 DETECTIONS = "VictoriaParkSinSincronizar.mat"
