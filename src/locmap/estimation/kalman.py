@@ -45,7 +45,7 @@ def predict(belief: Gaussian, F, Q, B=None, u=None) -> Gaussian:
     F = as_matrix(F, "F", (n, n))
     Q = as_covariance(Q, "Q", n)
     Bu = _control(B, u, n)
-    x, P = _predict_arrays(belief.mean, belief.cov, F, Q, Bu)
+    x, P = predict_arrays(belief.mean, belief.cov, F, Q, Bu)
     return Gaussian._trusted(x, P)
 
 
@@ -70,7 +70,7 @@ def update(belief: Gaussian, z, H, R, form: str = "standard", gate: float | None
     R = as_covariance(R, "R", k)
     if form not in FORMS:
         raise InputError(f"form must be one of {', '.join(FORMS)}; got {form!r}")
-    x, P, info = _update_arrays(belief.mean, belief.cov, z, H, R, form, gate)
+    x, P, info = update_arrays(belief.mean, belief.cov, z, H, R, form, gate)
     if not info.accepted:
         return belief, info
     return Gaussian._trusted(x, P), info
@@ -257,7 +257,7 @@ class KalmanFilter:
         return Gaussian._trusted(self.mean.copy(), _sym(self.cov))
 
 
-def _predict_arrays(x, P, F, Q, Bu):
+def predict_arrays(x, P, F, Q, Bu):
     """Prediction on trusted arrays; ``Bu`` is the control term B u or None."""
     x = F @ x
     if Bu is not None:
@@ -265,7 +265,7 @@ def _predict_arrays(x, P, F, Q, Bu):
     return x, _sym(F @ P @ F.T + Q)
 
 
-def _update_arrays(x, P, z, H, R, form, gate):
+def update_arrays(x, P, z, H, R, form, gate):
     """Update on trusted arrays: ``(x+, P+, UpdateInfo)``; returns the prior arrays when the gate rejects."""
     k = z.shape[0]
     PHt = P @ H.T

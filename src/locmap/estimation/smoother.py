@@ -15,7 +15,7 @@ import numpy as np
 from .._checks import as_covariance, as_matrix
 from ..errors import InputError
 from .gaussian import Gaussian
-from .kalman import FORMS, _predict_arrays, _update_arrays
+from .kalman import FORMS, predict_arrays, update_arrays
 
 __all__ = ["KalmanRun", "rts_smooth", "run_kalman"]
 
@@ -90,9 +90,9 @@ def run_kalman(model, zs, belief0: Gaussian, us=None, form: str = "standard") ->
     x, P = belief0.mean, belief0.cov
     for k in range(N):
         if k > 0:
-            x, P = _predict_arrays(x, P, F, Q, None if drive is None else drive[k - 1])
+            x, P = predict_arrays(x, P, F, Q, None if drive is None else drive[k - 1])
         means_p[k], covs_p[k] = x, P
-        x, P, info = _update_arrays(x, P, zs[k], H, R, form, None)
+        x, P, info = update_arrays(x, P, zs[k], H, R, form, None)
         means_f[k], covs_f[k] = x, P
         nis[k], log_likelihood[k] = info.nis, info.log_likelihood
     return KalmanRun(means_f, covs_f, means_p, covs_p, nis, log_likelihood)

@@ -15,7 +15,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..geometry.angles import wrap
-from .motion import Unicycle, _batch, wrap_heading
+from .motion import Unicycle, batch_vector, wrap_heading
 
 __all__ = [
     "Ackermann",
@@ -102,7 +102,7 @@ class DifferentialDrive(_IncrementDrive):
 
         Linear, so it maps wheel speeds [m/s] to body velocities [v, omega] as well.
         """
-        w = _batch(wheels, "wheels", 2)
+        w = batch_vector(wheels, "wheels", 2)
         c_l, c_r = self.wheel_scales
         left, right = c_l * w[..., 0], c_r * w[..., 1]
         return np.stack([0.5 * (right + left), (right - left) / self.actual_wheel_base], axis=-1)
@@ -115,7 +115,7 @@ class DifferentialDrive(_IncrementDrive):
 
     def inverse(self, body) -> np.ndarray:
         """Wheel travels ``[d_left, d_right]`` (..., 2) giving body increments ``[ds, dtheta]`` (..., 2)."""
-        b = _batch(body, "body", 2)
+        b = batch_vector(body, "body", 2)
         c_l, c_r = self.wheel_scales
         half_turn = 0.5 * self.actual_wheel_base * b[..., 1]
         return np.stack([(b[..., 0] - half_turn) / c_l, (b[..., 0] + half_turn) / c_r], axis=-1)
@@ -124,7 +124,7 @@ class DifferentialDrive(_IncrementDrive):
         """Wheel travels [m] (..., 2) from tick increments ``[left, right]`` (..., 2): 2 pi r / tpr."""
         if self.wheel_radius is None or self.ticks_per_rev is None:
             raise InputError("wheels_from_ticks needs the drive's wheel_radius and ticks_per_rev")
-        t = _batch(ticks, "ticks", 2)
+        t = batch_vector(ticks, "ticks", 2)
         return t * (2.0 * np.pi * self.wheel_radius / self.ticks_per_rev)
 
     def input_noise(
@@ -136,7 +136,7 @@ class DifferentialDrive(_IncrementDrive):
         two wheels independent. k [m^2/m]; ``k_right`` defaults to ``k_left``; ``floor`` [m^2] bounds each
         variance from below.
         """
-        w = _batch(u, "u", 2)
+        w = batch_vector(u, "u", 2)
         k_right = k_left if k_right is None else k_right
         for name, k in (("k_left", k_left), ("k_right", k_right), ("floor", floor)):
             if not np.isfinite(k) or k < 0:
@@ -177,14 +177,14 @@ class Ackermann(_IncrementDrive):
 
     def forward(self, u) -> np.ndarray:
         """Body increments ``[ds, dtheta]`` (..., 2) of the rear-axle midpoint from ``[d_enc, steering]``."""
-        u = _batch(u, "u", 2)
+        u = batch_vector(u, "u", 2)
         kappa = np.tan(u[..., 1]) / self.wheelbase
         ds = u[..., 0] / (1.0 - self.encoder_offset * kappa)
         return np.stack([ds, ds * kappa], axis=-1)
 
     def forward_jacobian(self, u) -> np.ndarray:
         """d[ds, dtheta]/d[d_enc, steering] ``(..., 2, 2)``."""
-        u = _batch(u, "u", 2)
+        u = batch_vector(u, "u", 2)
         L, H = self.wheelbase, self.encoder_offset
         kappa = np.tan(u[..., 1]) / L
         dkappa = 1.0 / (L * np.cos(u[..., 1]) ** 2)
@@ -200,7 +200,7 @@ class Ackermann(_IncrementDrive):
 
     def inverse(self, body) -> np.ndarray:
         """``[d_enc, steering]`` (..., 2) giving body increments ``[ds, dtheta]`` (ds != 0; |phi| < pi/2)."""
-        b = _batch(body, "body", 2)
+        b = batch_vector(body, "body", 2)
         if np.any(b[..., 0] == 0.0):
             raise InputError("Ackermann.inverse needs ds != 0: a car cannot turn on the spot")
         kappa = b[..., 1] / b[..., 0]
@@ -220,7 +220,7 @@ class Ackermann(_IncrementDrive):
 
         k [m^2/m], steering_std [rad] per step.
         """
-        u = _batch(u, "u", 2)
+        u = batch_vector(u, "u", 2)
         _non_negative(k, "k")
         _non_negative(steering_std, "steering_std")
         U = np.zeros(u.shape[:-1] + (2, 2))
@@ -264,7 +264,7 @@ class AckermannRedundant(_IncrementDrive):
 
     def forward(self, u) -> np.ndarray:
         """Body increments ``[ds, dtheta]`` (..., 2) from ``[d_left, d_right, steering]`` (..., 3)."""
-        u = _batch(u, "u", 3)
+        u = batch_vector(u, "u", 3)
         ds = 0.5 * (u[..., 0] + u[..., 1])
         w = self.weight
         turn = w * (u[..., 1] - u[..., 0]) / self.track + (1.0 - w) * ds * np.tan(u[..., 2]) / self.wheelbase
@@ -272,7 +272,7 @@ class AckermannRedundant(_IncrementDrive):
 
     def forward_jacobian(self, u) -> np.ndarray:
         """d[ds, dtheta]/d[d_left, d_right, steering] ``(..., 2, 3)``."""
-        u = _batch(u, "u", 3)
+        u = batch_vector(u, "u", 3)
         w, T, L = self.weight, self.track, self.wheelbase
         ds = 0.5 * (u[..., 0] + u[..., 1])
         tan = np.tan(u[..., 2])
@@ -286,7 +286,7 @@ class AckermannRedundant(_IncrementDrive):
 
     def inverse(self, body) -> np.ndarray:
         """Consistent readings ``[d_left, d_right, steering]`` (..., 3) for ``[ds, dtheta]``, ds != 0."""
-        b = _batch(body, "body", 2)
+        b = batch_vector(body, "body", 2)
         if np.any(b[..., 0] == 0.0):
             raise InputError("AckermannRedundant.inverse needs ds != 0")
         half = 0.5 * self.track * b[..., 1]
@@ -295,7 +295,7 @@ class AckermannRedundant(_IncrementDrive):
 
     def input_noise(self, u, floor: float = 1e-12) -> np.ndarray:
         """Covariance ``(..., 3, 3)``: diag(k |d_L|, k |d_R|, steering_std^2), wheel variances >= floor."""
-        u = _batch(u, "u", 3)
+        u = batch_vector(u, "u", 3)
         U = np.zeros(u.shape[:-1] + (3, 3))
         U[..., 0, 0] = np.maximum(self.k * np.abs(u[..., 0]), floor)
         U[..., 1, 1] = np.maximum(self.k * np.abs(u[..., 1]), floor)
@@ -320,12 +320,12 @@ class Tricycle(_IncrementDrive):
 
     def forward(self, u) -> np.ndarray:
         """Body increments ``[ds, dtheta]`` (..., 2) from ``[d_front, alpha]`` (..., 2)."""
-        u = _batch(u, "u", 2)
+        u = batch_vector(u, "u", 2)
         return np.stack([u[..., 0] * np.cos(u[..., 1]), u[..., 0] * np.sin(u[..., 1]) / self.wheelbase], -1)
 
     def forward_jacobian(self, u) -> np.ndarray:
         """d[ds, dtheta]/d[d_front, alpha] ``(..., 2, 2)``."""
-        u = _batch(u, "u", 2)
+        u = batch_vector(u, "u", 2)
         c, s = np.cos(u[..., 1]), np.sin(u[..., 1])
         J = np.empty(u.shape[:-1] + (2, 2))
         J[..., 0, 0], J[..., 0, 1] = c, -u[..., 0] * s
@@ -334,7 +334,7 @@ class Tricycle(_IncrementDrive):
 
     def inverse(self, body) -> np.ndarray:
         """``[d_front, alpha]`` (..., 2) for ``[ds, dtheta]``: d_f = hypot(ds, L dtheta), alpha = atan2(.)."""
-        b = _batch(body, "body", 2)
+        b = batch_vector(body, "body", 2)
         turn = self.wheelbase * b[..., 1]
         sign = np.where(b[..., 0] < 0, -1.0, 1.0)
         return np.stack([sign * np.hypot(b[..., 0], turn), np.arctan2(sign * turn, sign * b[..., 0])], -1)
@@ -363,7 +363,7 @@ class Synchro(_IncrementDrive):
 
     def forward(self, u) -> np.ndarray:
         """Body increments ``[ds, dtheta]`` = u (..., 2)."""
-        return _batch(u, "u", 2).copy()
+        return batch_vector(u, "u", 2).copy()
 
     def forward_jacobian(self, u=None) -> np.ndarray:
         """The identity ``(2, 2)``."""
@@ -371,13 +371,13 @@ class Synchro(_IncrementDrive):
 
     def inverse(self, body) -> np.ndarray:
         """u = body (..., 2)."""
-        return _batch(body, "body", 2).copy()
+        return batch_vector(body, "body", 2).copy()
 
     def input_noise(
         self, u, k_drive: float = 1e-3, k_steer: float = 1e-4, floor: float = 1e-12
     ) -> np.ndarray:
         """diag(k_drive |d_drive|, k_steer |d_steer|) ``(..., 2, 2)`` [m^2, rad^2], each >= ``floor``."""
-        u = _batch(u, "u", 2)
+        u = batch_vector(u, "u", 2)
         _non_negative(k_drive, "k_drive")
         _non_negative(k_steer, "k_steer")
         U = np.zeros(u.shape[:-1] + (2, 2))
@@ -401,7 +401,7 @@ class _HolonomicDrive:
 
     def forward(self, wheels) -> np.ndarray:
         """Body increments ``[dx, dy, dtheta]`` (..., 3) from wheel travels (..., k): least squares, k > 3."""
-        w = _batch(wheels, "wheels", self.wheel_matrix.shape[0])
+        w = batch_vector(wheels, "wheels", self.wheel_matrix.shape[0])
         return w @ self.forward_jacobian().T
 
     def forward_jacobian(self, wheels=None) -> np.ndarray:
@@ -410,11 +410,11 @@ class _HolonomicDrive:
 
     def inverse(self, body) -> np.ndarray:
         """Wheel travels (..., k) [m] for body increments ``[dx, dy, dtheta]`` (..., 3)."""
-        return _batch(body, "body", 3) @ self.wheel_matrix.T
+        return batch_vector(body, "body", 3) @ self.wheel_matrix.T
 
     def input_noise(self, u, k: float = 1e-4, floor: float = 1e-12) -> np.ndarray:
         """diag(max(k |d_i|, floor)) ``(..., k, k)``: independent wheels, variance per metre of travel."""
-        u = _batch(u, "u", self.wheel_matrix.shape[0])
+        u = batch_vector(u, "u", self.wheel_matrix.shape[0])
         _non_negative(k, "k")
         return np.maximum(k * np.abs(u), floor)[..., None] * np.eye(u.shape[-1])
 
@@ -484,8 +484,8 @@ class Mecanum(_HolonomicDrive):
 
 def holonomic_update(x, body, exact: bool = True) -> np.ndarray:
     """Poses ``(..., 3)`` after body-frame increments ``[dx, dy, dtheta]`` (..., 3) from poses ``x``."""
-    x = _batch(x, "x", 3)
-    b = _batch(body, "body", 3)
+    x = batch_vector(x, "x", 3)
+    b = batch_vector(body, "body", 3)
     wx, wy = _body_to_world(x[..., 2], b, exact)
     out = np.empty(np.broadcast_shapes(x.shape, b.shape))
     out[..., 0] = x[..., 0] + wx
@@ -496,8 +496,8 @@ def holonomic_update(x, body, exact: bool = True) -> np.ndarray:
 
 def holonomic_jacobians(x, body, exact: bool = True) -> tuple[np.ndarray, np.ndarray]:
     """(F = df/dx ``(..., 3, 3)``, G = df/d[dx, dy, dtheta] ``(..., 3, 3)``) of ``holonomic_update``."""
-    x = _batch(x, "x", 3)
-    b = _batch(body, "body", 3)
+    x = batch_vector(x, "x", 3)
+    b = batch_vector(body, "body", 3)
     th, a = x[..., 2], b[..., 2]
     wx, wy = _body_to_world(th, b, exact)
     shape = np.broadcast_shapes(x.shape[:-1], b.shape[:-1])

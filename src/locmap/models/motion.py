@@ -38,8 +38,8 @@ class Unicycle:
 
     def f(self, x, u) -> np.ndarray:
         """The next pose ``(..., 3)``, heading wrapped, from poses ``x`` (..., 3) and increments ``u``."""
-        x = _batch(x, "x", 3)
-        u = _batch(u, "u", 2)
+        x = batch_vector(x, "x", 3)
+        u = batch_vector(u, "u", 2)
         ds, dth = u[..., 0], u[..., 1]
         chord = ds * self._chord_factor(0.5 * dth)
         mid = x[..., 2] + 0.5 * dth
@@ -51,8 +51,8 @@ class Unicycle:
 
     def jacobians(self, x, u) -> tuple[np.ndarray, np.ndarray]:
         """(F, G) = (df/dx ``(..., 3, 3)``, df/du ``(..., 3, 2)``), analytic, at poses ``x``, inputs ``u``."""
-        x = _batch(x, "x", 3)
-        u = _batch(u, "u", 2)
+        x = batch_vector(x, "x", 3)
+        u = batch_vector(u, "u", 2)
         ds, dth = u[..., 0], u[..., 1]
         half = 0.5 * dth
         c = self._chord_factor(half)
@@ -85,7 +85,7 @@ class Unicycle:
         var(dtheta) = a1 |dtheta| + a2 |ds| [rad^2], var(ds) = a3 |ds| + a4 |dtheta| [m^2]
         (units: a1 rad, a2 rad^2/m, a3 m, a4 m^2/rad). ``floor`` = (min var(ds), min var(dtheta)).
         """
-        u = _batch(u, "u", 2)
+        u = batch_vector(u, "u", 2)
         a1, a2, a3, a4 = _vector(alpha, "alpha", 4)
         f_ds, f_dth = _vector(floor, "floor", 2)
         ads, adth = np.abs(u[..., 0]), np.abs(u[..., 1])
@@ -127,7 +127,7 @@ def wrap_heading(x) -> np.ndarray:
     return x
 
 
-def _batch(value, name: str, n: int) -> np.ndarray:
+def batch_vector(value, name: str, n: int) -> np.ndarray:
     """``value`` as a float array whose last axis has length ``n``; InputError naming ``name`` otherwise."""
     a = np.asarray(value, dtype=float)
     if a.ndim == 0 or a.shape[-1] != n:

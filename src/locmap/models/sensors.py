@@ -24,7 +24,7 @@ import numpy as np
 from .._checks import as_points
 from ..errors import GeometryError, InputError
 from ..geometry.angles import wrap
-from .motion import _batch, wrap_heading
+from .motion import batch_vector, wrap_heading
 
 __all__ = ["Bearing", "Position", "Range", "RangeBearing", "Toward"]
 
@@ -73,7 +73,7 @@ class _PointSensor:
     def predict(self, states, landmarks=None) -> np.ndarray:
         """Readings ``(..., M, k)`` of every landmark ``(M, 2)`` (default: the map) from each state."""
         lm = self._map(landmarks)
-        states = _batch(states, "states", 3)
+        states = batch_vector(states, "states", 3)
         return self.h(states[..., None, :], lm)
 
     def toward(self, landmark) -> Toward:
@@ -85,7 +85,7 @@ class _PointSensor:
 
     def sensor_pose(self, x) -> np.ndarray:
         """World pose(s) ``(..., 3)`` of the sensor mounted at ``offset`` on the robot at ``x`` (..., 3)."""
-        x = _batch(x, "x", 3)
+        x = batch_vector(x, "x", 3)
         c, s = np.cos(x[..., 2]), np.sin(x[..., 2])
         ox, oy, oth = self.offset
         return np.stack(
@@ -94,8 +94,8 @@ class _PointSensor:
 
     def _relative(self, x, landmark):
         """d = l - s (..., 2), dw/dtheta of the lever arm (..., 2) and the sensor heading (...)."""
-        x = _batch(x, "x", 3)
-        lm = _batch(landmark, "landmark", 2)
+        x = batch_vector(x, "x", 3)
+        lm = batch_vector(landmark, "landmark", 2)
         c, s = np.cos(x[..., 2]), np.sin(x[..., 2])
         ox, oy, oth = self.offset
         wx, wy = c * ox - s * oy, s * ox + c * oy
@@ -165,7 +165,7 @@ class RangeBearing(_PointSensor):
 
     def inverse_jacobians(self, x, z) -> tuple[np.ndarray, np.ndarray]:
         """(L_x ``(..., 2, 3)``, L_z ``(..., 2, 2)``): derivatives of ``inverse`` with respect to x and z."""
-        x = _batch(x, "x", 3)
+        x = batch_vector(x, "x", 3)
         s, r, a = self._inverse_parts(x, z)
         ca, sa = np.cos(a), np.sin(a)
         c, sn = np.cos(x[..., 2]), np.sin(x[..., 2])
@@ -181,7 +181,7 @@ class RangeBearing(_PointSensor):
         return L_x, L_z
 
     def _inverse_parts(self, x, z):
-        z = _batch(z, "z", 2)
+        z = batch_vector(z, "z", 2)
         s = self.sensor_pose(x)
         return s, z[..., 0], s[..., 2] + z[..., 1]
 
@@ -250,14 +250,14 @@ class Position:
 
     def h(self, x) -> np.ndarray:
         """Antenna position(s) ``(..., 2)`` [m] in the world frame for pose(s) ``(..., 3)``."""
-        x = _batch(x, "x", 3)
+        x = batch_vector(x, "x", 3)
         c, s = np.cos(x[..., 2]), np.sin(x[..., 2])
         ox, oy, _ = self.offset
         return np.stack([x[..., 0] + c * ox - s * oy, x[..., 1] + s * ox + c * oy], axis=-1)
 
     def jacobian(self, x) -> np.ndarray:
         """dh/dx ``(..., 2, 3)``."""
-        x = _batch(x, "x", 3)
+        x = batch_vector(x, "x", 3)
         c, s = np.cos(x[..., 2]), np.sin(x[..., 2])
         ox, oy, _ = self.offset
         H = np.zeros(x.shape[:-1] + (2, 3))

@@ -21,7 +21,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..geometry.angles import wrap
-from .motion import _batch, wrap_heading
+from .motion import batch_vector, wrap_heading
 
 __all__ = ["SonarToPlane", "distance_jacobians", "distances", "visibility"]
 
@@ -70,7 +70,7 @@ class SonarToPlane:
 def distances(x, mounts, planes) -> np.ndarray:
     """Distances (12.78a) ``(..., S, W)`` [m] of ``S`` sonars ``mounts (S, 3)`` to ``W`` walls
     ``planes (W, 2)`` from poses ``x (..., 3)``."""
-    x = _batch(x, "x", 3)
+    x = batch_vector(x, "x", 3)
     mounts, planes = _mounts(mounts), _planes(planes)
     sx, sy = _sonar_positions(x, mounts)
     cos_n, sin_n = np.cos(planes[:, 1]), np.sin(planes[:, 1])
@@ -79,7 +79,7 @@ def distances(x, mounts, planes) -> np.ndarray:
 
 def distance_jacobians(x, mounts, planes) -> np.ndarray:
     """d distance / d[x, y, theta] ``(..., S, W, 3)``, (12.83)."""
-    x = _batch(x, "x", 3)
+    x = batch_vector(x, "x", 3)
     mounts, planes = _mounts(mounts), _planes(planes)
     a = x[..., None, None, 2] - planes[:, 1]  # theta - p_n, (..., 1, W)
     xs, ys = mounts[:, 0, None], mounts[:, 1, None]
@@ -93,7 +93,7 @@ def distance_jacobians(x, mounts, planes) -> np.ndarray:
 def visibility(x, mounts, planes, beam: float) -> np.ndarray:
     """The beam condition (12.78b) ``(..., S, W)``: the wall's normal within ``beam / 2`` of the sonar's axis
     and the wall ahead of it (distance > 0)."""
-    x = _batch(x, "x", 3)
+    x = batch_vector(x, "x", 3)
     mounts, planes = _mounts(mounts), _planes(planes)
     axis = x[..., None, 2] + mounts[:, 2]  # (..., S)
     off = wrap(axis[..., None] - planes[:, 1])
