@@ -21,7 +21,7 @@ from ..errors import GeometryError, SettingsError
 from ..geometry import se2
 from ..positioning.beacon_pose import beacon_pose
 from .base import Pipeline, Result, Setting
-from .defaults import LOSS, ODOMETRY
+from .defaults import virtual_settings
 from .kinds import NON_NEGATIVE, POSITIVE, Integer
 from .odometry import odometry_stream
 from .trilateration import dead_reckon_at
@@ -183,21 +183,7 @@ PIPELINE = Pipeline(
             "fixes whose predicted position sigma exceeds this are refused",
             POSITIVE,
         ),
-        Setting(
-            "heading_noise",
-            0.1,
-            "rad/s",
-            "added to a virtual bearing's noise per second since it was taken",
-            NON_NEGATIVE,
-        ),
-        Setting("loss", "huber", "", "robust loss: none, huber or cauchy", LOSS),
-        Setting(
-            "odometry",
-            "",
-            "",
-            "odometry stream for virtual observations (default: the recording's first)",
-            ODOMETRY,
-        ),
+        *virtual_settings(0.1, "virtual observations"),
     ),
     run=run,
 )

@@ -26,6 +26,7 @@ __all__ = [
     "SLAM_PROFILES",
     "named",
     "sensor_calibration",
+    "virtual_settings",
     "without",
 ]
 
@@ -275,3 +276,21 @@ def without(settings: tuple[Setting, ...], *names: str) -> tuple[Setting, ...]:
 def sensor_calibration(settings: dict) -> SensorCalibration:
     """The range-bearing sensor's calibration model from the settings (``SENSOR_CALIBRATION``)."""
     return SensorCalibration(*(settings[k] for k in SENSOR_CALIBRATION))
+
+
+def virtual_settings(heading_noise: float, virtual: str) -> tuple[Setting, ...]:
+    """``heading_noise`` (default given), ``loss`` and ``odometry`` of the snapshot pose pipelines that move
+    old readings by the odometry (``virtual``: what the moved readings are called in the help)."""
+    return (
+        Setting(
+            "heading_noise",
+            heading_noise,
+            "rad/s",
+            "added to a virtual bearing's noise per second since it was taken",
+            NON_NEGATIVE,
+        ),
+        Setting("loss", "huber", "", "robust loss: none, huber or cauchy", LOSS),
+        Setting(
+            "odometry", "", "", f"odometry stream for {virtual} (default: the recording's first)", ODOMETRY
+        ),
+    )

@@ -18,7 +18,7 @@ from ..positioning.triangulation import triangulate
 from ..positioning.virtual import virtual_beacons, virtual_bearings
 from .base import Pipeline, Result, Setting
 from .beacon_pose import landmark_epochs, solve_epochs
-from .defaults import LOSS, ODOMETRY
+from .defaults import virtual_settings
 from .kinds import NON_NEGATIVE, POSITIVE, Integer
 
 __all__ = ["PIPELINE", "run"]
@@ -68,21 +68,7 @@ PIPELINE = Pipeline(
             "fixes whose predicted position sigma exceeds this are refused",
             POSITIVE,
         ),
-        Setting(
-            "heading_noise",
-            0.3,
-            "rad/s",
-            "added to a virtual bearing's noise per second since it was taken",
-            NON_NEGATIVE,
-        ),
-        Setting("loss", "huber", "", "robust loss: none, huber or cauchy", LOSS),
-        Setting(
-            "odometry",
-            "",
-            "",
-            "odometry stream for virtual beacons (default: the recording's first)",
-            ODOMETRY,
-        ),
+        *virtual_settings(0.3, "virtual beacons"),
     ),
     run=run,
 )
