@@ -27,7 +27,16 @@ from ..errors import InputError
 from .gating import gate as _inside_gate
 from .gaussian import Gaussian, UpdateInfo
 
-__all__ = ["FORMS", "KalmanFilter", "predict", "predict_ahead", "steady_state_covariance", "update"]
+__all__ = [
+    "FORMS",
+    "KalmanFilter",
+    "predict",
+    "predict_ahead",
+    "predict_arrays",
+    "steady_state_covariance",
+    "update",
+    "update_arrays",
+]
 
 FORMS = ("standard", "joseph", "alternative")
 _LOG_2PI = float(np.log(2.0 * np.pi))

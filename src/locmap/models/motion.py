@@ -17,7 +17,7 @@ import numpy as np
 from ..errors import InputError
 from ..geometry.angles import wrap
 
-__all__ = ["Unicycle", "velocity_increment", "wrap_heading"]
+__all__ = ["Unicycle", "batch_vector", "velocity_increment", "wrap_heading"]
 
 # Below this |dtheta / 2| the chord factor sin(a)/a and its derivative use their Taylor series.
 _SMALL = 1e-4
