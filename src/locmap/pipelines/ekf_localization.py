@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..data.recording import Recording, Stream
+from ..data.recording import Recording
 from ..errors import SettingsError
 from ..estimation.gating import chi2_threshold
 from ..estimation.gaussian import Gaussian
@@ -47,8 +47,19 @@ from ..localization.ekf import (
 from ..odometry.dead_reckoning import dead_reckon
 from .base import Pipeline, Result
 from .dead_reckoning import drive_inputs
-from .defaults import LOCALIZATION
+from .defaults import LOCALIZATION, sensor_calibration
 from .odometry import HELD, odometry_stream, walk
+from .readings import flat_index as flat_index_of
+from .readings import flat_readings
+
+__all__ = [
+    "Commands",
+    "DriveOdometry",
+    "PIPELINE",
+    "first_pose",
+    "fix_scales",
+    "run_localization",
+]
 
 
 def run_localization(estimator: str):
@@ -69,35 +80,18 @@ def _run(rec, settings, rng, progress, estimator) -> Result:
     stream = odometry_stream(rec, s["odometry"])
     if stream != "velocity" and estimator != "ekf":
         raise SettingsError(f"{estimator}-localization takes velocity commands, not a {stream} stream")
-    t_obs, ids, z = _flat_readings(rec["landmarks"])
+    t_obs, ids, z = flat_readings(rec["landmarks"])
     z = _with_outliers(z, s["outliers"], rng)
-    R = np.diag([s["range_std"] ** 2, s["bearing_std"] ** 2])
-    if s["calibrate"]:
-        command = CommandCalibration(tuple(s["scale_walk"]), s["bias_std"], s["bias_tau"])
-        sensor = sensor_calibration(s)
-    else:  # the extra states stay at their nominal values: a plain pose EKF
-        command, sensor = CommandCalibration((0.0, 0.0), 0.0), SensorCalibration(0.0, 0.0, 0.0, 0.0, 0.0)
+    command, sensor = _calibrations(s)
     odometry = Commands(rec, s) if stream == "velocity" else DriveOdometry(rec, stream, s)
     dr = odometry.poses(t_obs)
     R_fix = fix_noise(
         s["range_std"] ** 2 + s["range_error_std"] ** 2 + s["range_common_std"] ** 2, s["bearing_std"] ** 2
     )
     t0, belief = _initial_belief(rec, s, t_obs, ids, z, dr, R_fix, sensor, stream == "velocity")
-    filt = CalibratedLocalizer(
-        belief,
-        rec.landmarks.ids,
-        rec.landmarks.xy[:, :2],
-        R,
-        command,
-        sensor,
-        s["alpha"],
-        gate=None if s["gate"] >= 1 else s["gate"],
-        estimator=estimator,
-        track_jacobians=s["smooth"],
-        iterations=s["iterations"],
-    )
+    filt = _localizer(rec, s, belief, command, sensor, estimator)
     events = rec["landmarks"].t
-    flat_index = _flat_index(rec["landmarks"])
+    flat_index = flat_index_of(rec["landmarks"])
     t_end = max(odometry.t_end, float(events[-1]) if len(events) else -np.inf)
     times, event = odometry.grid(*_epochs(t0, t_end, events, s["epoch"]))
     move = odometry.mover(filt, times)
@@ -119,13 +113,43 @@ def _run(rec, settings, rng, progress, estimator) -> Result:
         if k == len(times) - 1 or times[k + 1] > times[k]:  # one epoch per time
             filt.record(times[k])
     out = filt.run()
-    means, covs = smooth(out) if s["smooth"] else (out.means, out.covs)
     counters = {**out.counters, "before_fix": int(np.sum(t_obs <= t0)), "skipped_barcodes": _skipped(rec)}
     counters.update(odometry.counters)
+    return _result(out, s, t0, counters, stream == "velocity")
+
+
+def _calibrations(s: dict) -> tuple[CommandCalibration, SensorCalibration]:
+    """The command and sensor calibrations of the settings; without ``calibrate`` the extra states stay at
+    their nominal values: a plain pose EKF."""
+    if s["calibrate"]:
+        return CommandCalibration(tuple(s["scale_walk"]), s["bias_std"], s["bias_tau"]), sensor_calibration(s)
+    return CommandCalibration((0.0, 0.0), 0.0), SensorCalibration(0.0, 0.0, 0.0, 0.0, 0.0)
+
+
+def _localizer(rec, s: dict, belief, command, sensor, estimator: str) -> CalibratedLocalizer:
+    """The calibrated filter over ``rec``'s landmark map, started at ``belief``."""
+    return CalibratedLocalizer(
+        belief,
+        rec.landmarks.ids,
+        rec.landmarks.xy[:, :2],
+        np.diag([s["range_std"] ** 2, s["bearing_std"] ** 2]),
+        command,
+        sensor,
+        s["alpha"],
+        gate=None if s["gate"] >= 1 else s["gate"],
+        estimator=estimator,
+        track_jacobians=s["smooth"],
+        iterations=s["iterations"],
+    )
+
+
+def _result(out, s: dict, t0: float, counters: dict, commands: bool) -> Result:
+    """The (smoothed) pose estimates, the NIS summary and the final calibration states."""
+    means, covs = smooth(out) if s["smooth"] else (out.means, out.covs)
     extra = {"start_time": t0, **_nis_summary(out.nis, s["gate"])}
     if s["calibrate"]:
         labels = STATE_LABELS + SENSOR_LABELS
-        first = 3 if stream == "velocity" else len(STATE_LABELS)  # a drive's odometry leaves k_v..k_s alone
+        first = 3 if commands else len(STATE_LABELS)  # a drive's odometry leaves k_v..k_s alone
         extra.update({f"final_{k}": float(out.means[-1, i]) for i, k in enumerate(labels) if i >= first})
     return Result(
         out.t, means[:, :3], covs[:, :3, :3], nis=np.asarray(out.nis), counters=counters, extra_metrics=extra
@@ -241,24 +265,6 @@ def _held_increments(tc, v, omega, times) -> tuple[np.ndarray, np.ndarray]:
     return np.diff(s), np.diff(w)
 
 
-def _flat_readings(stream: Stream):
-    """(t (K,), id (K,), z (K, 2) [range, bearing]) of every reading, one per event or ragged."""
-    if stream.offsets is None:
-        t = stream.t
-    else:
-        t = np.repeat(stream.t, np.diff(stream.offsets))
-    z = np.column_stack([np.asarray(stream["range"], float), np.asarray(stream["bearing"], float)])
-    return t, np.asarray(stream["id"], dtype=np.int64), z
-
-
-def _flat_index(stream: Stream) -> list[range]:
-    """Per event, the rows of its readings in the flat arrays."""
-    if stream.offsets is None:
-        return [range(i, i + 1) for i in range(len(stream))]
-    o = stream.offsets
-    return [range(int(o[i]), int(o[i + 1])) for i in range(len(stream))]
-
-
 def _with_outliers(z: np.ndarray, fraction: float, rng) -> np.ndarray:
     """``z`` with ``fraction`` of its rows replaced by readings uniform over [0, max range] x [-pi, pi)."""
     if fraction == 0 or len(z) == 0:
@@ -269,20 +275,6 @@ def _with_outliers(z: np.ndarray, fraction: float, rng) -> np.ndarray:
     z[bad, 0] = rng.uniform(0.0, float(np.max(z[:, 0])), k)
     z[bad, 1] = rng.uniform(-np.pi, np.pi, k)
     return z
-
-
-def sensor_calibration(s: dict) -> SensorCalibration:
-    """The range-bearing sensor's calibration model from the settings."""
-    return SensorCalibration(
-        s["range_scale_std"],
-        s["range_distortion_std"],
-        s["range_offset_std"],
-        s["bearing_bias_std"],
-        s["range_error_std"],
-        s["range_error_tau"],
-        s["range_common_std"],
-        s["range_common_tau"],
-    )
 
 
 def _initial_belief(rec, s, t_obs, ids, z, odometry, R_fix, sensor, commands) -> tuple[float, Gaussian]:
