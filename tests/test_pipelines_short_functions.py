@@ -9,15 +9,11 @@ from pathlib import Path
 import locmap.pipelines
 
 LIMIT = 60
-# being rewritten elsewhere at the time of writing; remove once it is short
-PENDING = {"gnss_wls.py"}
 
 
 def _long_functions(folder: Path) -> list[str]:
     found = []
     for path in sorted(folder.glob("*.py")):
-        if path.name in PENDING:
-            continue
         for node in ast.walk(ast.parse(path.read_text())):
             if isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef):
                 length = node.end_lineno - node.lineno + 1

@@ -41,33 +41,10 @@ EPOCHS_HEADER = "t,clock_bias_m,gdop,pdop,hdop,vdop,tdop,satellites,sigma_scale,
 def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> Result:
     if "pseudoranges" not in rec:
         raise SettingsError(f"recording {rec.name!r} has no pseudoranges stream (an Android GNSS log)")
-    loss = None if settings["loss"] == "none" else settings["loss"]
-    min_sats = settings["min_satellites"]
     s = rec["pseudoranges"]
-    t, fixes, covs, rows = [], [], [], []
-    failed = 0
-    x0 = np.zeros(4)
-    for i in progress(range(len(s)), total=len(s), desc="gnss-wls"):
-        row = s.row(i)
-        if len(row["pseudorange"]) < min_sats:
-            failed += 1
-            continue
-        try:
-            fix, robust = _fit(row, x0, loss, settings)
-            d = dop(row["sat_xyz"], fix.x[:3])
-        except GeometryError:
-            failed += 1
-            continue
-        x0 = fix.x
-        t.append(s.t[i])
-        fixes.append(fix.x)
-        covs.append(fix.cov)
-        m = len(row["pseudorange"])
-        rows.append((fix.x[3], d.gdop, d.pdop, d.hdop, d.vdop, d.tdop, m, fix.sigma_scale, robust))
-    if not fixes:
+    t, x, P, epochs, failed = _solve_epochs(s, settings, progress)
+    if not len(t):
         raise SettingsError(f"recording {rec.name!r}: no epoch could be solved")
-    t, x, P = np.asarray(t), np.asarray(fixes), np.asarray(covs)
-    epochs = np.column_stack([t, np.asarray(rows, dtype=float)])
     return enu_result(
         rec,
         t,
@@ -89,6 +66,35 @@ def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> R
             "sigma_scale_mean": float(np.mean(epochs[:, 8])),
         },
     )
+
+
+def _solve_epochs(s, settings: dict, progress):
+    """Each epoch of the pseudorange stream ``s`` solved alone, warm-started from the last fix: (times,
+    states [x y z clock] (K, 4), covariances (K, 4, 4), the epochs.csv rows, the count of epochs that could
+    not be solved)."""
+    loss = None if settings["loss"] == "none" else settings["loss"]
+    t, fixes, covs, rows = [], [], [], []
+    failed, x0 = 0, np.zeros(4)
+    for i in progress(range(len(s)), total=len(s), desc="gnss-wls"):
+        row = s.row(i)
+        if len(row["pseudorange"]) < settings["min_satellites"]:
+            failed += 1
+            continue
+        try:
+            fix, robust = _fit(row, x0, loss, settings)
+            d = dop(row["sat_xyz"], fix.x[:3])
+        except GeometryError:
+            failed += 1
+            continue
+        x0 = fix.x
+        t.append(s.t[i])
+        fixes.append(fix.x)
+        covs.append(fix.cov)
+        m = len(row["pseudorange"])
+        rows.append((fix.x[3], d.gdop, d.pdop, d.hdop, d.vdop, d.tdop, m, fix.sigma_scale, robust))
+    t = np.asarray(t)
+    epochs = np.column_stack([t, np.asarray(rows, dtype=float).reshape(len(t), 9)])
+    return t, np.asarray(fixes).reshape(-1, 4), np.asarray(covs).reshape(-1, 4, 4), epochs, failed
 
 
 def _fit(row, x0, loss, settings):
