@@ -16,7 +16,9 @@ computes from the two files the run writes:
 - ``final_position_error_m`` and ``error_per_100m`` (drift) for odometry (``origin``), with the relative
   errors odometry is judged by: ``rpe_1_frame`` (consecutive poses, ``frame_error``) and ``kitti`` (KITTI's
   segment errors over ``KITTI_LENGTHS_M``, ``kitti_error``); and
-  ``converged_after_s`` / ``localized_after_s`` for estimates in the truth's frame.
+  ``converged_after_s`` / ``localized_after_s`` for estimates in the truth's frame;
+- ``outages``: the horizontal error at the start, end and worst of given time windows (``outage_errors``,
+  for simulated GNSS outages).
 
 Landmark maps are scored after the SE(2) fit of the map onto the surveyed landmarks (``score_landmarks``), and
 estimates with no ground truth against position fixes such as GPS (``score_against_fixes``).

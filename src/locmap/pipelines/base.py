@@ -174,10 +174,6 @@ class Result:
             default = ("x", "y", "z", "rx", "ry", "rz") if kind == "pose3" else labels
             object.__setattr__(self, "cov_labels", default)
 
-    @property
-    def heading(self) -> bool:
-        return self.kind == "pose2"
-
     def trajectory(self) -> Trajectory:
         """The estimate as a Trajectory in its frame: planar kinds with z = 0, positions with identity
         rotations."""
