@@ -13,7 +13,15 @@ from __future__ import annotations
 import numpy as np
 
 from ...errors import FormatError
-from .pointcloud import PointCloud, ascii_rows, check_cloud, data_lines, read_bytes, write_atomic_bytes
+from .pointcloud import (
+    PointCloud,
+    ascii_rows,
+    check_cloud,
+    data_lines,
+    header_lines,
+    read_bytes,
+    write_atomic_bytes,
+)
 
 __all__ = ["read_pcd", "write_pcd"]
 
@@ -87,17 +95,8 @@ def write_pcd(path, points, fields=None, *, binary: bool = False) -> None:
 def _header(path, raw: bytes):
     """Header entries by keyword (their tokens), the line of each, the data's byte offset, the header's
     line count."""
-    header, line_of, pos, number = {}, {}, 0, 0
-    while "DATA" not in header:
-        end = raw.find(b"\n", pos)
-        if end < 0:
-            raise FormatError(path, number or None, "the header ends before a DATA line")
-        number += 1
-        try:
-            text = raw[pos:end].decode("ascii").strip()
-        except UnicodeDecodeError:
-            raise FormatError(path, number, "the header is not ASCII text") from None
-        pos = end + 1
+    header, line_of = {}, {}
+    for number, text, pos in header_lines(path, raw, "a DATA line"):
         if not text or text.startswith("#"):
             continue
         key, *values = text.split()
@@ -109,7 +108,8 @@ def _header(path, raw: bytes):
             raise FormatError(path, number, f"{key} has no value")
         header[key.upper()] = values
         line_of[key.upper()] = number
-    return header, line_of, pos, number
+        if key.upper() == "DATA":
+            return header, line_of, pos, number
 
 
 def _layout(path, header, line_of):

@@ -13,7 +13,15 @@ from __future__ import annotations
 import numpy as np
 
 from ...errors import FormatError
-from .pointcloud import PointCloud, ascii_rows, check_cloud, data_lines, read_bytes, write_atomic_bytes
+from .pointcloud import (
+    PointCloud,
+    ascii_rows,
+    check_cloud,
+    data_lines,
+    header_lines,
+    read_bytes,
+    write_atomic_bytes,
+)
 
 __all__ = ["read_ply", "write_ply"]
 
@@ -106,17 +114,8 @@ def write_ply(path, points, fields=None, *, binary: bool = False) -> None:
 
 def _header(path, raw: bytes):
     """(byte order or None for ASCII, the elements, the body's byte offset, the header's line count)."""
-    order, elements, pos, number, fmt_seen = None, [], 0, 0, False
-    while True:
-        end = raw.find(b"\n", pos)
-        if end < 0:
-            raise FormatError(path, number or None, "the header ends before end_header")
-        number += 1
-        try:
-            text = raw[pos:end].decode("ascii").strip()
-        except UnicodeDecodeError:
-            raise FormatError(path, number, "the header is not ASCII text") from None
-        pos = end + 1
+    order, elements, fmt_seen = None, [], False
+    for number, text, pos in header_lines(path, raw, "end_header"):
         parts = text.split()
         if number == 1:
             if text != "ply":
@@ -126,7 +125,9 @@ def _header(path, raw: bytes):
             continue
         key = parts[0]
         if key == "end_header":
-            break
+            if not fmt_seen:
+                raise FormatError(path, number, "the header has no format line")
+            return order, elements, pos, number
         if key == "format":
             if len(parts) != 3 or parts[1] not in _FORMATS:
                 raise FormatError(path, number, f"format must be one of {', '.join(_FORMATS)}, got {text!r}")
@@ -140,9 +141,6 @@ def _header(path, raw: bytes):
             _property(path, number, parts, elements)
         else:
             raise FormatError(path, number, f"unknown header keyword {key!r}")
-    if not fmt_seen:
-        raise FormatError(path, number, "the header has no format line")
-    return order, elements, pos, number
 
 
 def _property(path, number, parts, elements):

@@ -12,7 +12,15 @@ import numpy as np
 
 from ...errors import FormatError, InputError
 
-__all__ = ["PointCloud", "ascii_rows", "check_cloud", "data_lines", "read_bytes", "write_atomic_bytes"]
+__all__ = [
+    "PointCloud",
+    "ascii_rows",
+    "check_cloud",
+    "data_lines",
+    "header_lines",
+    "read_bytes",
+    "write_atomic_bytes",
+]
 
 
 @dataclass(frozen=True)
@@ -116,3 +124,21 @@ def ascii_rows(path, lines: list[bytes], numbers: list[int], width: int, what: s
                         path, numbers[i], f"{p.decode(errors='replace')!r} is not a number ({what})"
                     ) from None
         raise
+
+
+def header_lines(path, raw: bytes, until: str):
+    """Yield (line number, stripped text, byte offset after the line) of the ASCII header lines of ``raw``;
+    the caller stops at its last header line. A FormatError names the file and line where the header is not
+    ASCII, or where the bytes end before ``until`` (what ends the header)."""
+    pos, number = 0, 0
+    while True:
+        end = raw.find(b"\n", pos)
+        if end < 0:
+            raise FormatError(path, number or None, f"the header ends before {until}")
+        number += 1
+        try:
+            text = raw[pos:end].decode("ascii").strip()
+        except UnicodeDecodeError:
+            raise FormatError(path, number, "the header is not ASCII text") from None
+        pos = end + 1
+        yield number, text, pos
