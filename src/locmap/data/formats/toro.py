@@ -22,18 +22,9 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from ...errors import FormatError, InputError
+from . import graph as _graph
 from ._text import read_lines
-from .graph import (
-    PoseGraph,
-    format_tagged,
-    group_rows,
-    make_graph,
-    overflow_quietly,
-    parse_rows,
-    symmetric_from_upper,
-    unique_ids,
-    upper_entries,
-)
+from .graph import PoseGraph
 
 __all__ = [
     "INFO2_ORDER",
@@ -54,53 +45,30 @@ def read_toro(path, information: str = "check") -> PoseGraph:
     return parse_toro(read_lines(path), path, information)
 
 
-@overflow_quietly
+@_graph.overflow_quietly
 def parse_toro(lines: list[tuple[int, list[str]]], path, information: str = "check") -> PoseGraph:
     """A PoseGraph from the ``(line number, tokens)`` lines of a TORO file (see the module docstring)."""
-    g = group_rows(path, lines, _COUNTS)
+    g = _graph.group_rows(path, lines, _COUNTS)
     first3 = min((r[0][0] for t in ("VERTEX3", "EDGE3") if (r := g[t])), default=None)
     if first3 is not None and (g["VERTEX2"] or g["EDGE2"]):
         raise FormatError(path, first3, "the file mixes 2-D and 3-D elements")
     if not any(g[t] for t in ("VERTEX2", "EDGE2", "VERTEX3", "EDGE3")):
         raise FormatError(path, None, "no vertex or edge line")
-    equivalences, _ = parse_rows(path, g["EQUIV"], "EQUIV", 2, 0)
-    if first3 is None:
-        ids, poses = parse_rows(path, g["VERTEX2"], "VERTEX2", 1, 3)
-        edge_ids, e = parse_rows(path, g["EDGE2"], "EDGE2", 2, 9)
-        unique_ids(path, ids[:, 0], g["VERTEX2"], "vertex")
-        info = symmetric_from_upper(e[:, 3:], 3, INFO2_ORDER)
-        return make_graph(
-            path,
-            information,
-            ([n for n, _ in g["EDGE2"]], []),
-            2,
-            ids[:, 0],
-            poses,
-            edge_ids,
-            e[:, :3],
-            info,
-            equivalences=equivalences,
-            source="toro",
-        )
-    ids, v = parse_rows(path, g["VERTEX3"], "VERTEX3", 1, 6)
-    edge_ids, e = parse_rows(path, g["EDGE3"], "EDGE3", 2, 27)
-    unique_ids(path, ids[:, 0], g["VERTEX3"], "vertex")
-    poses = np.column_stack([v[:, :3], quaternions_from_rpy(v[:, 3:6])])
-    measurements = np.column_stack([e[:, :3], quaternions_from_rpy(e[:, 3:6])])
-    info = symmetric_from_upper(e[:, 6:], 6) * _D[:, None] * _D[None, :]
-    return make_graph(
-        path,
-        information,
-        ([n for n, _ in g["EDGE3"]], []),
-        3,
-        ids[:, 0],
-        poses,
-        edge_ids,
-        measurements,
-        info,
-        equivalences=equivalences,
-        source="toro",
-    )
+    equivalences, _ = _graph.parse_rows(path, g["EQUIV"], "EQUIV", 2, 0)
+    dim = 2 if first3 is None else 3
+    vertex, edge = f"VERTEX{dim}", f"EDGE{dim}"
+    ids, v = _graph.parse_rows(path, g[vertex], vertex, 1, 3 * dim - 3)
+    edge_ids, e = _graph.parse_rows(path, g[edge], edge, 2, 9 if dim == 2 else 27)
+    _graph.unique_ids(path, ids[:, 0], g[vertex], "vertex")
+    if dim == 2:
+        poses, measurements = v, e[:, :3]
+        info = _graph.symmetric_from_upper(e[:, 3:], 3, INFO2_ORDER)
+    else:
+        poses = np.column_stack([v[:, :3], quaternions_from_rpy(v[:, 3:6])])
+        measurements = np.column_stack([e[:, :3], quaternions_from_rpy(e[:, 3:6])])
+        info = _graph.symmetric_from_upper(e[:, 6:], 6) * _D[:, None] * _D[None, :]
+    rows, arrays = ([n for n, _ in g[edge]], []), (ids[:, 0], poses, edge_ids, measurements, info)
+    return _graph.make_graph(path, information, rows, dim, *arrays, equivalences=equivalences, source="toro")
 
 
 def format_toro(graph: PoseGraph) -> str:
@@ -110,15 +78,17 @@ def format_toro(graph: PoseGraph) -> str:
     if len(graph.fixed):
         raise InputError("TORO has no FIX element: a graph with fixed vertices cannot be written as TORO")
     if graph.dim == 2:
-        lines = format_tagged("VERTEX2", graph.ids[:, None], graph.poses)
-        values = np.column_stack([graph.measurements, upper_entries(graph.information, INFO2_ORDER)])
-        lines += format_tagged("EDGE2", graph.edge_ids, values)
+        lines = _graph.format_tagged("VERTEX2", graph.ids[:, None], graph.poses)
+        values = np.column_stack([graph.measurements, _graph.upper_entries(graph.information, INFO2_ORDER)])
+        lines += _graph.format_tagged("EDGE2", graph.edge_ids, values)
     else:
         poses = np.column_stack([graph.poses[:, :3], rpy_from_quaternions(graph.poses[:, 3:])])
-        lines = format_tagged("VERTEX3", graph.ids[:, None], poses)
+        lines = _graph.format_tagged("VERTEX3", graph.ids[:, None], poses)
         info = graph.information / (_D[:, None] * _D[None, :])
         meas = np.column_stack([graph.measurements[:, :3], rpy_from_quaternions(graph.measurements[:, 3:])])
-        lines += format_tagged("EDGE3", graph.edge_ids, np.column_stack([meas, upper_entries(info)]))
+        lines += _graph.format_tagged(
+            "EDGE3", graph.edge_ids, np.column_stack([meas, _graph.upper_entries(info)])
+        )
     lines += [f"EQUIV {i} {j}" for i, j in graph.equivalences.tolist()]
     return "\n".join(lines) + "\n"
 

@@ -2,22 +2,12 @@
 pose-landmark graph built online with sliding-window solves."""
 
 from ..._lazy import exports
+from . import factors as _factors
 
 __all__, __getattr__, __dir__ = exports(
     __name__,
     {
-        "factors": (
-            "BearingRange2D",
-            "Between2D",
-            "Between3D",
-            "PointInPose2D",
-            "PointInPose3D",
-            "Position2D",
-            "Prior2D",
-            "Values",
-            "batch",
-            "chi2",
-        ),
+        "factors": tuple(_factors.__all__),
         "incremental": ("GraphBuilder", "solve_all", "solve_window"),
         "initialization": ("chordal", "lago", "spanning_tree"),
         "kernels": ("Kernel",),

@@ -11,6 +11,7 @@ exp([rho, phi]) to first order (R exp(hat(phi)), t + R rho), points additively.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import ClassVar
 
 import numpy as np
 
@@ -22,6 +23,7 @@ __all__ = [
     "BearingRange2D",
     "Between2D",
     "Between3D",
+    "Factor",
     "PointInPose2D",
     "PointInPose3D",
     "Position2D",
@@ -63,14 +65,21 @@ class Values:
 
 
 @dataclass(frozen=True)
-class Between2D:
-    """Relative planar pose z_ij = T_i^-1 T_j (g2o EDGE_SE2): e = Log(D) of D = Z^-1 T_i^-1 T_j (GTSAM's
-    Pose2 error; see ``_se2_log``), D's translation R_z^T (R_i^T (t_j - t_i) - t_z) and angle
-    wrap(theta_j - theta_i - theta_z)."""
+class Factor:
+    """A batch of E factors of one kind: ``keys`` (E, k) into the variables of ``kinds``, a ``measurement``
+    per factor and the ``information`` (E, r, r) of its error; subclasses define ``linearize(values)``."""
 
     keys: np.ndarray
     measurement: np.ndarray
     information: np.ndarray
+    kinds: ClassVar[tuple[str, ...]] = ()
+
+
+class Between2D(Factor):
+    """Relative planar pose z_ij = T_i^-1 T_j (g2o EDGE_SE2): e = Log(D) of D = Z^-1 T_i^-1 T_j (GTSAM's
+    Pose2 error; see ``_se2_log``), D's translation R_z^T (R_i^T (t_j - t_i) - t_z) and angle
+    wrap(theta_j - theta_i - theta_z)."""
+
     kinds = (POSE, POSE)
 
     def linearize(self, values: Values):
@@ -93,13 +102,9 @@ class Between2D:
         return _se2_log(e, (Ji, Jj))
 
 
-@dataclass(frozen=True)
-class Prior2D:
+class Prior2D(Factor):
     """A planar pose prior: e = Log(Z^-1 T) (``_se2_log``) of [R_z^T (t - t_z), wrap(theta - theta_z)]."""
 
-    keys: np.ndarray
-    measurement: np.ndarray
-    information: np.ndarray
     kinds = (POSE,)
 
     def linearize(self, values: Values):
@@ -112,13 +117,9 @@ class Prior2D:
         return _se2_log(e, (J,))
 
 
-@dataclass(frozen=True)
-class Position2D:
+class Position2D(Factor):
     """A GPS-like position fix of a planar pose: e = [x - z_x, y - z_y] in the graph's frame [m]."""
 
-    keys: np.ndarray
-    measurement: np.ndarray
-    information: np.ndarray
     kinds = (POSE,)
 
     def linearize(self, values: Values):
@@ -147,14 +148,10 @@ def _se2_log(d: np.ndarray, J: tuple) -> tuple:
     return e, tuple(M @ Jk for Jk in J)
 
 
-@dataclass(frozen=True)
-class BearingRange2D:
+class BearingRange2D(Factor):
     """A bearing and range [rad, m] from planar pose i to point l (GTSAM's BearingRangeFactor2D):
     e = [wrap(atan2(dy, dx) - theta_i - bearing), |d| - range], d = l - t_i in the world frame."""
 
-    keys: np.ndarray
-    measurement: np.ndarray
-    information: np.ndarray
     kinds = (POSE, POINT)
 
     def linearize(self, values: Values):
@@ -178,13 +175,9 @@ class BearingRange2D:
         return e, (Jp, Jl)
 
 
-@dataclass(frozen=True)
-class PointInPose2D:
+class PointInPose2D(Factor):
     """A point l seen in planar pose i's frame [m] (g2o EDGE_SE2_XY): e = R_i^T (l - t_i) - z."""
 
-    keys: np.ndarray
-    measurement: np.ndarray
-    information: np.ndarray
     kinds = (POSE, POINT)
 
     def linearize(self, values: Values):
@@ -201,17 +194,13 @@ class PointInPose2D:
         return e, (Jp, Jl)
 
 
-@dataclass(frozen=True)
-class Between3D:
+class Between3D(Factor):
     """Relative 3-D pose Z = T_i^-1 T_j (g2o EDGE_SE3:QUAT): with D = Z^-1 T_i^-1 T_j, e = [t_D, Log(R_D)]
     [m, rad], the rotation vector where g2o's own error has the quaternion's vector part (phi / 2). That is
     how GTSAM's readG2o reads the file (the information's rotation block applied to phi), so the optimum is
     GTSAM's. Right perturbations: dD = D exp(xi_j), and dD = D exp(-Ad(A^-1) xi_i), A = T_i^-1 T_j; the
     rotation error moves by Jr^-1(phi) (the inverse right Jacobian of SO(3)) times the rotation part."""
 
-    keys: np.ndarray
-    measurement: np.ndarray
-    information: np.ndarray
     kinds = (POSE, POSE)
 
     def linearize(self, values: Values):
@@ -239,15 +228,11 @@ class Between3D:
         return e, (Ji, Jj)
 
 
-@dataclass(frozen=True)
-class PointInPose3D:
+class PointInPose3D(Factor):
     """A 3-D point l seen in 3-D pose i's frame [m] (g2o EDGE_SE3_TRACKXYZ): e = R_i^T (l - t_i) - z. With
     q = R_i^T (l - t_i) and the right perturbation (R exp(hat(phi)), t + R rho), e moves by -rho + hat(q) phi
     (de/d[rho, phi] = [-I, hat(q)]) and by R_i^T dl."""
 
-    keys: np.ndarray
-    measurement: np.ndarray
-    information: np.ndarray
     kinds = (POSE, POINT)
 
     def linearize(self, values: Values):
