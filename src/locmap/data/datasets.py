@@ -16,11 +16,12 @@ from pathlib import Path
 from typing import NamedTuple
 
 from ..errors import SettingsError
-from .disk import is_recording_folder, jsonable, read_recording, recording_subfolders
-from .loaders.android import android_names, load_android
-from .loaders.android_gnss import android_gnss_names, load_android_gnss
-from .loaders.mrclam import is_mrclam_folder, load_mrclam, load_mrclam_robot
-from .loaders.rinex import is_rinex_observation, load_rinex, rinex_names
+from .disk import jsonable, read_recording, recording_subfolders
+from .formats._text import is_float
+from .loaders.android import load_android
+from .loaders.android_gnss import load_android_gnss
+from .loaders.mrclam import load_mrclam, load_mrclam_robot
+from .loaders.rinex import is_rinex_observation, load_rinex
 from .paths import data_dirs
 from .recording import Recording
 
@@ -188,34 +189,28 @@ def resolve(name_or_path, data_dir=None) -> Path:
     )
 
 
+_FOLDER_FORMATS = (
+    ("recording", ".disk", "is_recording_folder"),
+    ("mrclam", ".loaders.mrclam", "is_mrclam_folder"),
+    ("victoria-park", ".loaders.victoria_park", "is_victoria_park_folder"),
+    ("plaza", ".loaders.plaza", "plaza_runs"),
+    ("android", ".loaders.android", "android_names"),
+    ("android-gnss", ".loaders.android_gnss", "android_gnss_names"),
+    ("planetary", ".loaders.planetary", "is_planetary_folder"),
+    ("rinex", ".loaders.rinex", "rinex_names"),
+    ("recordings", ".disk", "recording_subfolders"),
+)
+
+
 def detect_format(path) -> str:
     """The format of a dataset path, one of ``FORMATS``, recognized from its files."""
     path = Path(path)
     if not path.exists():
         raise SettingsError(f"{path}: no such file or folder")
     if path.is_dir():
-        if is_recording_folder(path):
-            return "recording"
-        if is_mrclam_folder(path):
-            return "mrclam"
-        from .loaders.planetary import is_planetary_folder  # these three import scipy.io: only when needed
-        from .loaders.plaza import plaza_runs
-        from .loaders.victoria_park import is_victoria_park_folder
-
-        if is_victoria_park_folder(path):
-            return "victoria-park"
-        if plaza_runs(path):
-            return "plaza"
-        if android_names(path):
-            return "android"
-        if android_gnss_names(path):
-            return "android-gnss"
-        if is_planetary_folder(path):
-            return "planetary"
-        if rinex_names(path):
-            return "rinex"
-        if recording_subfolders(path):
-            return "recordings"
+        for fmt, module, test in _FOLDER_FORMATS:  # in order; each loader imported only when reached
+            if getattr(importlib.import_module(module, __package__), test)(path):
+                return fmt
     else:
         if is_rinex_observation(path):
             return "rinex"
@@ -225,7 +220,7 @@ def detect_format(path) -> str:
             return "carmen"
         if first and first[0] in GRAPH_TAGS:
             return "graph"
-        if name.endswith(".dat") and len(first) >= MINES_MIN_COLUMNS and all(map(_is_number, first)):
+        if name.endswith(".dat") and len(first) >= MINES_MIN_COLUMNS and all(map(is_float, first)):
             return "mines"
     raise SettingsError(f"{path}: not a dataset locmap recognizes; it reads: {'; '.join(FORMATS.values())}")
 
@@ -419,11 +414,3 @@ def _open_text(path: Path):
     if magic == b"\x1f\x8b":
         return gzip.open(path, "rt", encoding="utf-8", errors="replace")
     return open(path, encoding="utf-8", errors="replace")
-
-
-def _is_number(token: str) -> bool:
-    try:
-        float(token)
-    except ValueError:
-        return False
-    return True

@@ -262,26 +262,23 @@ def _fill(rec: Recording, folder: Path):
 
 def _write_stream(folder: Path, name: str, s: Stream) -> dict:
     rel = f"streams/{name}.csv"
-    names, cols = ["t"], [s.t]
-    spec = {"file": rel, "events": len(s), "fields": {}}
-    for k, v in s.fields.items():
-        spec["fields"][k] = _field_spec(v)
-        n, c = _columns(k, v)
-        names += n
-        cols += c
-    _write_csv(folder / rel, names, cols)
+    spec = {"file": rel, "events": len(s), "fields": _write_table(folder / rel, ["t"], [s.t], s.fields)}
     if s.offsets is not None:
-        rel_r = f"streams/{name}_ragged.csv"
-        names, cols = ["event"], [np.repeat(np.arange(len(s)), np.diff(s.offsets))]
-        spec["ragged_file"] = rel_r
-        spec["ragged"] = {}
-        for k, v in s.ragged.items():
-            spec["ragged"][k] = _field_spec(v)
-            n, c = _columns(k, v)
-            names += n
-            cols += c
-        _write_csv(folder / rel_r, names, cols)
+        spec["ragged_file"] = rel_r = f"streams/{name}_ragged.csv"
+        event = np.repeat(np.arange(len(s)), np.diff(s.offsets))
+        spec["ragged"] = _write_table(folder / rel_r, ["event"], [event], s.ragged)
     return spec
+
+
+def _write_table(path: Path, names: list[str], cols: list, fields: dict) -> dict:
+    """Write ``fields`` after the leading columns ``names``/``cols`` to CSV ``path``; their specs by name."""
+    specs = {}
+    for k, v in fields.items():
+        specs[k] = _field_spec(v)
+        n, c = _columns(k, v)
+        names, cols = names + n, cols + c
+    _write_csv(path, names, cols)
+    return specs
 
 
 def _field_spec(v: np.ndarray) -> dict:

@@ -125,11 +125,11 @@ def _parse(path, number: int, parts: list[str], layout: str) -> list[float]:
     try:
         return [float(p) for p in parts]
     except ValueError:
-        bad = next(p for p in parts if not _is_float(p))
+        bad = next(p for p in parts if not is_float(p))
         raise FormatError(path, number, f"expected numbers ({layout}), got {bad!r}") from None
 
 
-def _is_float(text: str) -> bool:
+def is_float(text: str) -> bool:
     try:
         float(text)
     except ValueError:
