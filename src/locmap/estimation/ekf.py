@@ -30,7 +30,7 @@ from .gaussian import Gaussian, UpdateInfo
 from .interfaces import normalize, residual
 from .jacobians import numerical_jacobian
 
-__all__ = ["FunctionModel", "predict", "update", "update_batch"]
+__all__ = ["FunctionModel", "linearize_motion", "predict", "update", "update_batch"]
 
 _LOG_2PI = math.log(2.0 * math.pi)
 _ndarray = np.ndarray
@@ -44,17 +44,7 @@ def predict(belief: Gaussian, model, u=None, u_cov=None, Q=None) -> Gaussian:
     differences when the model has no ``jacobians``. The mean is f's own (f returns wrapped angles).
     """
     x, P = belief.mean, belief.cov
-    if u is not None:
-        u = np.asarray(u, float)
-    elif u_cov is not None:
-        raise InputError("u_cov needs the input u")
-    fused = getattr(model, "f_and_jacobians", None)
-    if fused is not None:
-        x_new, F, G = fused(x, u)
-    else:
-        x_new = model.f(x, u)
-        own = getattr(model, "jacobians", None)
-        F, G = _numerical_motion_jacobians(model, x, u, u_cov is not None) if own is None else own(x, u)
+    u, x_new, F, G = linearize_motion(model, x, u, u_cov)
     x_new = np.asarray(x_new, float)
     if F.__class__ is not _ndarray:
         F = np.asarray(F, float)
@@ -290,11 +280,23 @@ def _evaluate(fun_or_array, x, u):
     return fun_or_array(x, u) if callable(fun_or_array) else fun_or_array
 
 
-def _numerical_motion_jacobians(model, x, u, need_G: bool):
+def linearize_motion(model, x, u=None, u_cov=None) -> tuple:
+    """``(u, f(x, u), F, G)`` of a motion model at (x, u), u as a float array: from ``f_and_jacobians``, else
+    ``f`` and ``jacobians``, else central differences (G only when ``u_cov`` is given)."""
+    if u is not None:
+        u = np.asarray(u, float)
+    elif u_cov is not None:
+        raise InputError("u_cov needs the input u")
+    fused = getattr(model, "f_and_jacobians", None)
+    if fused is not None:
+        return (u, *fused(x, u))
+    own = getattr(model, "jacobians", None)
+    if own is not None:
+        return (u, model.f(x, u), *own(x, u))
     state_diff = lambda a, b: normalize(model, a - b)
     F = numerical_jacobian(lambda xx: model.f(xx, u), x, diff=state_diff)
-    G = numerical_jacobian(lambda uu: model.f(x, uu), u, diff=state_diff) if need_G else None
-    return F, G
+    G = numerical_jacobian(lambda uu: model.f(x, uu), u, diff=state_diff) if u_cov is not None else None
+    return u, model.f(x, u), F, G
 
 
 def _numerical_measurement_jacobian(model, x):

@@ -27,9 +27,9 @@ import math
 import numpy as np
 
 from ..errors import InputError
+from .ekf import linearize_motion
 from .gating import chi2_threshold
 from .gaussian import UpdateInfo
-from .interfaces import normalize as _model_normalize
 from .interfaces import residual
 from .jacobians import numerical_jacobian
 
@@ -47,22 +47,7 @@ def predict(x, P, idx, model, u=None, u_cov=None, Q=None) -> np.ndarray:
     in the sub-state's space; the other states and their covariances are untouched.
     """
     xs = x[idx]
-    if u is not None:
-        u = np.asarray(u, dtype=float)
-    elif u_cov is not None:
-        raise InputError("u_cov needs the input u")
-    fused = getattr(model, "f_and_jacobians", None)
-    if fused is not None:
-        new, F, G = fused(xs, u)
-    else:
-        new = model.f(xs, u)
-        own = getattr(model, "jacobians", None)
-        if own is not None:
-            F, G = own(xs, u)
-        else:
-            diff = lambda a, b: _model_normalize(model, a - b)
-            F = numerical_jacobian(lambda s: model.f(s, u), xs, diff=diff)
-            G = None if u_cov is None else numerical_jacobian(lambda v: model.f(xs, v), u, diff=diff)
+    u, new, F, G = linearize_motion(model, xs, u, u_cov)
     k = xs.shape[0]
     if new.__class__ is not _ndarray:
         new = np.asarray(new, dtype=float)
