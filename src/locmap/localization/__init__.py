@@ -11,18 +11,6 @@ __all__, __getattr__, __dir__ = exports(
         "calibration": ("AugmentedStep", "CalibratedReading", "CommandCalibration", "SensorCalibration"),
         "cooperative": ("JointFilter", "RobotModels"),
         "ekf": ("CalibratedLocalizer", "LandmarkLocalizer", "first_fix", "pose_from_landmarks", "smooth"),
-        "particle": (
-            "MCL",
-            "CalibratedUnicycle",
-            "CommandStep",
-            "MCLBelief",
-            "ReadingUpdate",
-            "calibrated_update",
-            "kernel_jitter",
-            "kld_size",
-            "point_log_likelihood",
-            "propagate_calibration",
-            "reading_states",
-        ),
+        "particle": ("MCL", "MCLBelief", "kld_size", "uniform_states"),  # the rest: lm.localization.particle
     },
 )
