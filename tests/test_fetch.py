@@ -12,6 +12,7 @@ import threading
 import pytest
 
 from locmap.cli import main
+from locmap.data import datasets, paths
 from locmap.data.datasets import DATASETS
 from locmap.data.fetch import SOURCES, fetch, sources_of
 from locmap.errors import InputError, SettingsError
@@ -52,11 +53,17 @@ def test_fetch_all_restores_every_file(data, mirror, tmp_path, monkeypatch):
     assert main(["datasets", "fetch", "all", "--mirror", url]) == 0
     for s in SOURCES.values():
         for path, _, _ in s.files:
-            assert (cache / path).read_bytes() == (data / path).read_bytes(), path
+            assert (cache / "data" / path).read_bytes() == (data / path).read_bytes(), path
     # a second fetch keeps the files (pooch checks the hash and downloads nothing): an empty mirror suffices
     shutil.rmtree(root)
     root.mkdir()
-    assert fetch("plaza1", mirror=url) == [cache / p for p, _, _ in SOURCES["plaza"].files]
+    assert fetch("plaza1", mirror=url) == [cache / "data" / p for p, _, _ in SOURCES["plaza"].files]
+    # and the datasets are found there once no data directory holds them
+    monkeypatch.delenv("LOCMAP_DATA")
+    assert paths.data_dirs()[-1] == cache / "data"
+    elsewhere = lambda explicit=None: [d for d in paths.data_dirs(explicit) if "shared" not in str(d)]
+    monkeypatch.setattr(datasets, "data_dirs", elsewhere)
+    assert datasets.resolve("plaza1") == cache / "data" / "plaza"
 
 
 def test_corrupted_file_refused(data, mirror, tmp_path, capsys):

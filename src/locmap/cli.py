@@ -185,7 +185,11 @@ def _parser() -> argparse.ArgumentParser:
     df = dsub.add_parser("fetch", help="download datasets into the user cache, checked by SHA-256")
     df.add_argument("dataset", help="a dataset or data folder name (locmap datasets list), or all")
     df.add_argument("--mirror", help="base URL serving every file at URL/PATH (else LOCMAP_MIRROR)")
-    df.add_argument("--cache", type=Path, help="where to store them (else LOCMAP_CACHE, else the user cache)")
+    df.add_argument(
+        "--cache",
+        type=Path,
+        help="where to store them (else data/ in the user cache folder, searched for datasets)",
+    )
     df.set_defaults(func=_datasets_fetch)
     ds.set_defaults(func=lambda a: ds.print_help() or 2)
 
@@ -601,10 +605,11 @@ def _datasets_convert(args) -> int:
 
 
 def _datasets_fetch(args) -> int:
-    from .data.fetch import cache_dir, fetch
+    from .data.fetch import fetch
+    from .data.paths import fetched_dir
 
     paths = fetch(args.dataset, mirror=args.mirror, cache=args.cache, progress=True)
-    print(f"fetched {len(paths)} files into {args.cache or cache_dir()}")
+    print(f"fetched {len(paths)} files into {args.cache or fetched_dir()}")
     return 0
 
 

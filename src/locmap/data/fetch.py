@@ -5,7 +5,8 @@ names the dataset's ``home`` (where it is published and described), its licence,
 its path in the data directory, its SHA-256 (computed from the shared copy) and, where the file is published
 byte for byte under a URL of its own, that ``origin`` URL (unverified from here: these machines reach no
 other hosts; a wrong one fails its checksum).
-Files go to ``cache_dir()`` (``LOCMAP_CACHE``, else the platform's user cache), never to ``LOCMAP_DATA``; a
+Files go to ``locmap.data.paths.fetched_dir()`` (``data`` in the user cache folder, searched for datasets
+after the data directories), never to ``LOCMAP_DATA``; a
 download whose checksum differs is refused with an error naming the file and leaves nothing behind (pooch
 writes to a temporary file and renames it only after the check). A ``mirror`` (``--mirror URL`` or
 ``LOCMAP_MIRROR``) serves every file at MIRROR/PATH, PATH its path in the data directory.
@@ -22,8 +23,9 @@ from pathlib import Path
 
 from ..errors import InputError, SettingsError
 from .datasets import DATASETS
+from .paths import fetched_dir
 
-__all__ = ["SOURCES", "Source", "cache_dir", "fetch", "sources_of"]
+__all__ = ["SOURCES", "Source", "fetch", "sources_of"]
 
 
 @dataclass(frozen=True)
@@ -33,16 +35,6 @@ class Source:
     home: str
     licence: str
     files: tuple[tuple[str, str, str | None], ...]
-
-
-def cache_dir() -> Path:
-    """``LOCMAP_CACHE``, else the platform's user cache folder for locmap (pooch.os_cache)."""
-    env = os.environ.get("LOCMAP_CACHE")
-    if env:
-        return Path(env).expanduser()
-    import pooch
-
-    return Path(pooch.os_cache("locmap"))
 
 
 def sources_of(name: str) -> list[str]:
@@ -60,14 +52,16 @@ def sources_of(name: str) -> list[str]:
 def fetch(
     name: str, mirror: str | None = None, cache: Path | None = None, progress: bool = False
 ) -> list[Path]:
-    """Download the files of ``name`` (``sources_of``) into ``cache`` (default ``cache_dir()``), each checked
-    against its SHA-256; files there with the right checksum are kept. The paths, in registry order."""
+    """Download the files of ``name`` (``sources_of``) into ``cache`` (default ``fetched_dir()``), each
+    checked against its SHA-256 (files there with the right checksum stay); the paths, in registry order."""
     try:
         import pooch
     except ImportError:
         raise SettingsError('locmap datasets fetch needs pooch: pip install "locmap[fetch]"') from None
     mirror = mirror if mirror is not None else os.environ.get("LOCMAP_MIRROR")
-    root = Path(cache) if cache is not None else cache_dir()
+    root = Path(cache) if cache is not None else fetched_dir()
+    if root is None:
+        raise SettingsError("LOCMAP_CACHE=off leaves no folder to fetch into: give one (--cache DIR)")
     wanted = [(f, s) for s in sources_of(name) for f in SOURCES[s].files]
     missing = [path for (path, _, origin), _ in wanted if origin is None and not mirror]
     if missing:
