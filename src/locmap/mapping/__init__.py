@@ -1,5 +1,11 @@
-"""Maps built from scans: the voxel-hash local point-cloud map."""
+"""Maps built from scans: the voxel-hash local point-cloud map and log-odds occupancy grids."""
 
-from .voxel_map import VoxelHashMap
+from .._lazy import exports
 
-__all__ = ["VoxelHashMap"]
+__all__, __getattr__, __dir__ = exports(
+    __name__,
+    {
+        "voxel_map": ("VoxelHashMap",),
+        "occupancy": ("OccupancyGrid", "integrate_scans", "scan_endpoints"),
+    },
+)
