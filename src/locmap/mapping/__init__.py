@@ -7,5 +7,6 @@ __all__, __getattr__, __dir__ = exports(
     {
         "voxel_map": ("VoxelHashMap",),
         "occupancy": ("OccupancyGrid", "integrate_scans", "scan_endpoints"),
+        "occupancy_fields": ("LikelihoodField", "distance_field"),
     },
 )
