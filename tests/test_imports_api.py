@@ -100,8 +100,8 @@ print(json.dumps([after_import, after_version, loaded()]))
     assert after_import == ["locmap", "locmap._lazy", "locmap.errors"]
     assert after_version == ["locmap", "locmap._lazy", "locmap.cli", "locmap.errors"]
     assert after_list == after_version + ["locmap.pipelines", "locmap.pipelines.registry"]
-    listed = [line.split()[0] for line in lines[1:-1]]
-    assert listed == list(registry.TABLE)
+    listed = [line.split()[0] for line in lines[1:-1] if line.startswith("  ")]  # under topic headings
+    assert sorted(listed) == sorted(registry.TABLE)
 
 
 def test_the_registry_table_matches_every_pipeline_module():

@@ -121,7 +121,7 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument(
         "--json",
         action="store_true",
-        help="print only metrics.json on stdout (with --settings: the settings)",
+        help="print only metrics.json on stdout (with --settings or --list: those)",
     )
     r.set_defaults(func=_run)
 
@@ -335,9 +335,7 @@ def _eval_res(args) -> int:
     if args.json:
         print(json.dumps([dict(zip(rows[0], r, strict=True)) for r in rows[1:]]))
     else:
-        widths = [max(len(_cell(r[i])) for r in rows) for i in range(len(rows[0]))]
-        for r in rows:
-            print("  ".join(_cell(v).rjust(w) for v, w in zip(r, widths, strict=True)))
+        _print_table(rows)
     if args.plot:
         from .report.html import Section, write_report
 
@@ -348,17 +346,25 @@ def _eval_res(args) -> int:
     return 0
 
 
+def _print_table(rows, indent: int = 0) -> None:
+    """Rows of cells in columns: the first column left-aligned, the others right-aligned."""
+    cells = [[_cell(v) for v in r] for r in rows]
+    widths = [max(len(r[i]) for r in cells) for i in range(len(cells[0]))]
+    for r in cells:
+        first = r[0].ljust(widths[0])
+        rest = (v.rjust(w) for v, w in zip(r[1:], widths[1:], strict=True))
+        print(" " * indent + "  ".join([first, *rest]).rstrip())
+
+
 def _cell(v) -> str:
     return f"{v:.6f}" if isinstance(v, float) else str(v)
 
 
 def _run(args) -> int:
-    from .pipelines.registry import TABLE, get
+    from .pipelines.registry import get
 
     if args.list:
-        width = max(map(len, TABLE))
-        for name, entry in TABLE.items():
-            print(f"{name:<{width}}  {entry.summary}")
+        _list_pipelines(args.json)
         return 0
     if not args.pipeline:
         raise SettingsError("name a pipeline (locmap run --list shows them)")
@@ -417,6 +423,25 @@ def _run(args) -> int:
         print(f"wrote {out}")
         _summary(metrics)
     return 0
+
+
+def _list_pipelines(as_json: bool) -> None:
+    """``run --list``: the pipelines under their topic's heading (``registry.TOPICS``), or with ``as_json``
+    a JSON list of {name, topic, summary}."""
+    from .pipelines.registry import TABLE, TOPICS, by_topic
+
+    groups = by_topic()
+    if as_json:
+        rows = [
+            {"name": n, "topic": t, "summary": TABLE[n].summary} for t, names in groups.items() for n in names
+        ]
+        print(json.dumps(rows))
+        return
+    width = max(map(len, TABLE))
+    for i, (topic, names) in enumerate(groups.items()):
+        print(("\n" if i else "") + TOPICS.get(topic, topic))
+        for name in names:
+            print(f"  {name:<{width}}  {TABLE[name].summary}")
 
 
 def _sweep(args) -> int:
@@ -582,8 +607,47 @@ def _datasets_info(args) -> int:
     from .data.datasets import info
 
     summary = info(args.dataset, data_dir=args.data_dir, robot=_robot(args.robot), run=args.run_name)
-    print(json.dumps(summary, indent=None if args.json else 2, default=str))
+    if args.json:
+        print(json.dumps(summary, default=str))
+    else:
+        _print_info(summary)
     return 0
+
+
+def _print_info(summary: dict) -> None:
+    """``datasets info`` for a person: what and where, then per recording its span and a table of streams
+    (events, rate), or a graph's lines per tag, or the files of a dataset without a loader."""
+    kind, fmt = summary.get("kind", ""), summary.get("format", "")
+    what = kind if fmt in ("", kind) else f"{kind} ({fmt} format)"
+    print(f"{summary['dataset']}: {what}, {summary['path']}")
+    if kind == "graph":
+        print(f"  {summary['vertices']} vertices, {summary['edges']} edges")
+        _print_table([("tag", "lines")] + sorted(summary["lines_by_tag"].items()), indent=2)
+    elif "files" in summary:
+        print(f"  loader: {summary.get('loader', '-')}")
+        _print_table([("file", "bytes")] + list(summary["files"].items()), indent=2)
+    for rec in summary.get("recordings", [summary] if "streams" in summary else []):
+        _print_recording(rec)
+
+
+def _print_recording(rec: dict) -> None:
+    start = rec["span_s"][0]
+    meta = rec.get("metadata", {})
+    clock = f" ({meta['clock']})" if meta.get("clock") else ""
+    print(f"\n{rec['name']}: {rec['duration_s']:.1f} s of data, from t = {start:.3f} s{clock}")
+    if meta.get("source"):
+        print(f"  source: {meta['source']}")
+    truth = rec.get("groundtruth_span_s")
+    where = f", {truth[0] - start:+.1f} s to {truth[1] - start:+.1f} s from the start" if truth else ""
+    print(f"  ground truth: {rec['groundtruth_poses'] or 'no'} poses{where}")
+    print(f"  map: {rec['landmarks']} landmarks, {rec['beacons']} beacons")
+    rows = [("stream", "events", "rate [Hz]")]
+    for name, s in rec["streams"].items():
+        rows.append((name, s["events"], "-" if s["rate_hz"] is None else f"{s['rate_hz']:.3g}"))
+    _print_table(rows, indent=2)
+    units = meta.get("units")
+    if units:
+        print("  units: " + ", ".join(f"{k} [{v}]" for k, v in units.items()))
 
 
 def _datasets_convert(args) -> int:
