@@ -51,6 +51,23 @@ def as_covariance(value, name: str, size: int | None = None, rtol: float = 1e-8)
     return a
 
 
+def as_noise(value, name: str, size: int | None = None) -> np.ndarray:
+    """``as_covariance``, also taking a scalar variance for a one-dimensional noise (as ``[[value]]``).
+
+    A scalar for a noise of dimension above one is refused: it could mean a variance or a standard deviation,
+    and one for every component or the whole; write ``var * np.eye(k)``.
+    """
+    a = np.asarray(value, dtype=float) if np.ndim(value) == 0 else value
+    if np.ndim(a) == 0:
+        if size is not None and size != 1:
+            raise InputError(
+                f"{name} is a scalar but the noise is {size}-dimensional: give a ({size}, {size}) matrix, "
+                f"e.g. var * np.eye({size})"
+            )
+        a = a.reshape(1, 1)
+    return as_covariance(a, name, size)
+
+
 def as_points(value, name: str, dim: int | None = None) -> np.ndarray:
     """Return ``value`` as a finite ``(N, dim)`` float array."""
     a = as_matrix(value, name, (None, dim))

@@ -35,6 +35,13 @@ def exports(package: str, table: Mapping[str, tuple[str, ...]]) -> tuple[list[st
         return value
 
     def __dir__() -> list[str]:
-        return sorted(set(vars(sys.modules[package])) | set(where))
+        """The API: ``__all__`` and the submodules imported so far (not ``exports`` nor ``annotations``)."""
+        module = sys.modules[package]
+        loaded = {
+            n
+            for n, v in vars(module).items()
+            if n[0] != "_" and getattr(v, "__name__", "") == f"{package}.{n}"
+        }
+        return sorted(set(module.__all__) | set(where) | loaded)
 
     return sorted(where), __getattr__, __dir__

@@ -2,8 +2,14 @@
 partitioned, in-place form for big states), UKF, particle sets and resampling, histogram (discrete Bayes)
 filters, weighted least squares, gating.
 
-The step functions live in their modules (``kalman.update``, ``ekf.update``, ``ukf.update``) since they share
-names; the types are exported here.
+The step functions live in their modules (``kalman.update``, ``ekf.update``, ``ukf.update``,
+``pf.update``) since they share names; the types are exported here, and ``filters.EKF`` / ``filters.UKF``
+wrap the functions in objects. Bring your own model as ``FunctionModel(f=..., h=...)``.
+
+Each module's ``__dir__`` returns its ``__all__``, so ``dir()`` and tab completion list the API alone, not
+the names a module imports (``np``, ``cho_factor``, ...). That was chosen over importing helpers under
+private names (``import numpy as _np``): two lines per module instead of a rename on every line that uses
+numpy; ``help()`` and pdoc follow ``__all__`` already.
 """
 
 from .._lazy import exports
@@ -13,6 +19,7 @@ __all__, __getattr__, __dir__ = exports(
     {
         "association": ("association",),
         "ekf": ("ekf", "FunctionModel"),
+        "filters": ("filters", "EKF", "UKF"),
         "fusion": ("fusion",),
         "gating": ("gating",),
         "histogram": ("histogram", "Grid as HistogramGrid", "HistogramFilter", "bayes_update"),
@@ -21,6 +28,7 @@ __all__, __getattr__, __dir__ = exports(
         "least_squares": ("least_squares", "LeastSquaresResult"),
         "particles": ("particles", "ParticleSet", "resample"),
         "partitioned": ("partitioned",),
+        "pf": ("pf",),
         "smoother": ("smoother", "KalmanRun", "rts_smooth", "run_kalman"),
         "ukf": ("ukf", "SigmaParams"),
         "gaussian": ("Gaussian", "UpdateInfo"),

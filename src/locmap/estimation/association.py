@@ -30,6 +30,12 @@ from .gating import chi2_threshold
 
 __all__ = ["JointInnovation", "Pairs", "jcbb", "nearest_neighbour"]
 
+
+def __dir__() -> list[str]:
+    """Only the API (``__all__``) for ``dir()`` and tab completion, not the imported names."""
+    return list(__all__)
+
+
 Pairs = Sequence[tuple[int, int]]
 
 

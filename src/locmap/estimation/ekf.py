@@ -32,6 +32,12 @@ from .jacobians import numerical_jacobian
 
 __all__ = ["FunctionModel", "predict", "update", "update_batch"]
 
+
+def __dir__() -> list[str]:
+    """Only the API (``__all__``) for ``dir()`` and tab completion, not the imported names."""
+    return list(__all__)
+
+
 _LOG_2PI = math.log(2.0 * math.pi)
 _ndarray = np.ndarray
 
@@ -41,11 +47,14 @@ def predict(belief: Gaussian, model, u=None, u_cov=None, Q=None) -> Gaussian:
 
     ``u_cov`` is the covariance U of the input ``u`` (input-space noise, needs ``u``), ``Q`` process noise
     added in state space; either may be omitted. F and G come from ``model.jacobians(x, u)``, or from central
-    differences when the model has no ``jacobians``. The mean is f's own (f returns wrapped angles).
+    differences when the model has no ``jacobians``. The mean is f's own (f returns wrapped angles). For a
+    one-dimensional input or state, ``u``, ``u_cov`` and ``Q`` may be numbers.
     """
     x, P = belief.mean, belief.cov
     if u is not None:
         u = np.asarray(u, float)
+        if u.ndim == 0:  # a one-dimensional input given as a number
+            u = u.reshape(1)
     elif u_cov is not None:
         raise InputError("u_cov needs the input u")
     fused = getattr(model, "f_and_jacobians", None)
@@ -70,6 +79,7 @@ def predict(belief: Gaussian, model, u=None, u_cov=None, Q=None) -> Gaussian:
         if G.__class__ is not _ndarray:
             G = np.asarray(G, float)
         m = u.shape[0]
+        U = U.reshape(1, 1) if U.ndim == 0 and m == 1 else U
         if U.shape != (m, m) or G.shape != (x.shape[0], m):
             raise InputError(
                 f"u_cov must have shape ({m}, {m}) and the input Jacobian G ({x.shape[0]}, {m}), got "
@@ -78,6 +88,7 @@ def predict(belief: Gaussian, model, u=None, u_cov=None, Q=None) -> Gaussian:
         P_new += G.dot(U).dot(G.T)
     if Q is not None:
         Q = np.asarray(Q, float)
+        Q = Q.reshape(1, 1) if Q.ndim == 0 and P.shape == (1, 1) else Q
         if Q.shape != P.shape:
             raise InputError(f"Q must have shape {P.shape}, got {Q.shape}")
         P_new += Q
@@ -93,7 +104,7 @@ def update(
     mean x + K nu wrapped by the model's ``normalize``, covariance P - K S K^T (``form="short"``) or in
     Joseph form (``form="joseph"``, see the module notes). With ``gate`` (a chi-square probability, e.g.
     0.99) a measurement whose NIS exceeds the gate is rejected: the prior comes back unchanged and
-    ``info.accepted`` is False.
+    ``info.accepted`` is False. A one-dimensional ``z`` and its ``R`` may be numbers.
     """
     x, P = belief.mean, belief.cov
     if z.__class__ is not _ndarray:
@@ -108,7 +119,9 @@ def update(
     if zhat.__class__ is not _ndarray:
         zhat = np.asarray(zhat, float)
     if z.shape != zhat.shape or z.ndim != 1:
-        raise InputError(f"z must have shape {zhat.shape} (the shape of h(x)), got {z.shape}")
+        if not (z.ndim == 0 and zhat.shape == (1,)):  # a number for a one-dimensional measurement
+            raise InputError(f"z must have shape {zhat.shape} (the shape of h(x)), got {z.shape}")
+        z = z.reshape(1)
     if H.__class__ is not _ndarray:
         H = np.asarray(H, float)
     own = getattr(model, "residual", None)
@@ -118,6 +131,8 @@ def update(
     k = nu.shape[0]
     if R.__class__ is not _ndarray:
         R = np.asarray(R, float)
+    if R.ndim == 0 and k == 1:  # a variance for a one-dimensional measurement
+        R = R.reshape(1, 1)
     if H.shape != (k, x.shape[0]) or R.shape != (k, k):
         raise InputError(
             f"R must have shape ({k}, {k}) and the measurement Jacobian H ({k}, {x.shape[0]}), got {R.shape} "

@@ -40,6 +40,12 @@ __all__ = [
     "independent",
 ]
 
+
+def __dir__() -> list[str]:
+    """Only the API (``__all__``) for ``dir()`` and tab completion, not the imported names."""
+    return list(__all__)
+
+
 CRITERIA = ("trace", "det")
 
 

@@ -12,6 +12,11 @@ from ..errors import InputError
 __all__ = ["chi2_threshold", "gate", "mahalanobis2", "nees", "nis"]
 
 
+def __dir__() -> list[str]:
+    """Only the API (``__all__``) for ``dir()`` and tab completion, not the imported names."""
+    return list(__all__)
+
+
 def mahalanobis2(e: np.ndarray, S: np.ndarray) -> np.ndarray:
     """Squared Mahalanobis distance e^T S^-1 e, vectorized over leading axes of ``e`` (``(..., k)``)."""
     e = np.asarray(e, dtype=float)

@@ -12,6 +12,11 @@ from ..errors import InputError
 __all__ = ["Gaussian", "UpdateInfo"]
 
 
+def __dir__() -> list[str]:
+    """Only the API (``__all__``) for ``dir()`` and tab completion, not the imported names."""
+    return list(__all__)
+
+
 @dataclass(frozen=True)
 class Gaussian:
     """A Gaussian belief N(mean, cov) over an ``n``-dimensional state.

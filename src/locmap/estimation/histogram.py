@@ -21,6 +21,11 @@ from ..errors import InputError
 __all__ = ["Grid", "HistogramFilter", "bayes_update", "gaussian_kernel"]
 
 
+def __dir__() -> list[str]:
+    """Only the API (``__all__``) for ``dir()`` and tab completion, not the imported names."""
+    return list(__all__)
+
+
 def bayes_update(prior, likelihood) -> np.ndarray:
     """Posterior P(H_i | e) = P(e | H_i) P(H_i) / sum_j P(e | H_j) P(H_j), the Bayes updating rule (12.15b).
 

@@ -12,11 +12,16 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.linalg import LinAlgError, cho_factor, cho_solve
 
-from .._checks import as_covariance, as_matrix, as_vector
+from .._checks import as_covariance, as_matrix, as_noise, as_vector
 from ..errors import InputError
 from .gaussian import Gaussian
 
 __all__ = ["InformationBelief", "predict", "to_gaussian", "to_information", "update"]
+
+
+def __dir__() -> list[str]:
+    """Only the API (``__all__``) for ``dir()`` and tab completion, not the imported names."""
+    return list(__all__)
 
 
 @dataclass(frozen=True)
@@ -73,7 +78,7 @@ def predict(info: InformationBelief, F, Q, B=None, u=None) -> InformationBelief:
     """
     n = _check_info(info)
     F = as_matrix(F, "F", (n, n))
-    Q = as_covariance(Q, "Q", n)
+    Q = as_noise(Q, "Q", n)
     if np.linalg.cond(F) > 1e12:
         raise InputError("the information-form prediction needs an invertible F")
     Q_inv = cho_solve(_cholesky(Q, "Q (the information-form prediction needs Q invertible)"), np.eye(n))
@@ -96,7 +101,7 @@ def update(info: InformationBelief, z, H, R) -> InformationBelief:
     n = _check_info(info)
     H = as_matrix(H, "H", (None, n))
     z = as_vector(z, "z", H.shape[0])
-    R = as_covariance(R, "R", H.shape[0])
+    R = as_noise(R, "R", H.shape[0])
     c = _cholesky(R, "R")
     R_inv_H = cho_solve(c, H)
     return InformationBelief._trusted(info.y + R_inv_H.T @ z, _sym(info.Y + H.T @ R_inv_H))

@@ -10,7 +10,14 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-__all__ = ["MeasurementModel", "MotionModel", "normalize", "residual"]
+from ..errors import InputError
+
+__all__ = ["MeasurementModel", "MotionModel", "evaluate_batch", "normalize", "residual"]
+
+
+def __dir__() -> list[str]:
+    """Only the API (``__all__``) for ``dir()`` and tab completion, not the imported names."""
+    return list(__all__)
 
 
 @runtime_checkable
@@ -50,3 +57,28 @@ def normalize(model, x: np.ndarray) -> np.ndarray:
     """The state after an additive correction, wrapped by the model's ``normalize`` when it has one."""
     own = getattr(model, "normalize", None)
     return own(x) if own is not None else x
+
+
+def evaluate_batch(fun, X: np.ndarray, shape: tuple[int, ...], what: str, *args) -> np.ndarray:
+    """``fun(X, *args)`` on a batch of states ``X (N, n)``, of shape ``(N, *shape)``; a function written for
+    one state (its batch call raises or returns another shape) is called on each row ``(n,)`` instead.
+
+    So the UKF's sigma points and a particle filter's particles accept vectorized and one-state functions
+    alike. Raises InputError, naming ``what``, when neither call gives the expected shape.
+    """
+    N = X.shape[0]
+    try:
+        Y = np.asarray(fun(X, *args), dtype=float)
+        if Y.shape == (N, *shape):
+            return Y
+        batch = f"shape {Y.shape}"
+    except (IndexError, TypeError, ValueError) as e:
+        batch = f"{type(e).__name__}: {e}"
+    rows = [np.asarray(fun(x, *args), dtype=float) for x in X]
+    if any(r.shape != shape for r in rows):
+        raise InputError(
+            f"{what} on a batch ({N}, {X.shape[1]}) gave {batch}, and on one state ({X.shape[1]},) shape "
+            f"{rows[0].shape}: expected {(N, *shape)} from a vectorized function or {shape} from one "
+            f"written for a single state"
+        )
+    return np.stack(rows)

@@ -15,6 +15,12 @@ from .interfaces import normalize, residual
 
 __all__ = ["JacobianCheck", "check_jacobians", "numerical_jacobian"]
 
+
+def __dir__() -> list[str]:
+    """Only the API (``__all__``) for ``dir()`` and tab completion, not the imported names."""
+    return list(__all__)
+
+
 _EPS_SCALE = np.finfo(float).eps ** (1.0 / 3.0)  # optimal step of central differences, relative to |x|
 
 

@@ -22,7 +22,7 @@ import numpy as np
 from scipy.linalg import LinAlgError, cho_factor, cho_solve, solve_discrete_are, solve_triangular
 from scipy.linalg.lapack import dpotrf, dpotrs
 
-from .._checks import as_covariance, as_matrix, as_vector
+from .._checks import as_matrix, as_noise, as_vector
 from ..errors import InputError
 from .gating import gate as _inside_gate
 from .gaussian import Gaussian, UpdateInfo
@@ -38,6 +38,12 @@ __all__ = [
     "update_arrays",
 ]
 
+
+def __dir__() -> list[str]:
+    """Only the API (``__all__``) for ``dir()`` and tab completion, not the imported names."""
+    return list(__all__)
+
+
 FORMS = ("standard", "joseph", "alternative")
 _LOG_2PI = float(np.log(2.0 * np.pi))
 # KalmanFilter re-symmetrizes P every this many updates: F P F^T leaves a rounding asymmetry that an unstable
@@ -52,7 +58,7 @@ def predict(belief: Gaussian, F, Q, B=None, u=None) -> Gaussian:
     """
     n = _belief_dim(belief)
     F = as_matrix(F, "F", (n, n))
-    Q = as_covariance(Q, "Q", n)
+    Q = as_noise(Q, "Q", n)
     Bu = _control(B, u, n)
     x, P = predict_arrays(belief.mean, belief.cov, F, Q, Bu)
     return Gaussian._trusted(x, P)
@@ -61,7 +67,9 @@ def predict(belief: Gaussian, F, Q, B=None, u=None) -> Gaussian:
 def update(belief: Gaussian, z, H, R, form: str = "standard", gate: float | None = None):
     """Measurement update of the recursion (12.5)-(12.8): returns ``(posterior, UpdateInfo)``.
 
-    The innovation is nu = z - H x with covariance S = H P H^T + R. ``form`` chooses the covariance update:
+    The innovation is nu = z - H x with covariance S = H P H^T + R (``z`` and ``R`` may be numbers for a
+    one-dimensional measurement, as ``Q`` in ``predict`` for a one-dimensional state). ``form`` chooses the
+    covariance update:
 
     - ``"standard"``: K = P H^T S^-1, P+ = (I - K H) P, symmetrized;
     - ``"joseph"``: P+ = (I - K H) P (I - K H)^T + K R K^T, which stays positive semi-definite under rounding;
@@ -75,8 +83,8 @@ def update(belief: Gaussian, z, H, R, form: str = "standard", gate: float | None
     n = _belief_dim(belief)
     H = as_matrix(H, "H", (None, n))
     k = H.shape[0]
-    z = as_vector(z, "z", k)
-    R = as_covariance(R, "R", k)
+    z = as_vector(np.reshape(z, 1) if k == 1 and np.ndim(z) == 0 else z, "z", k)  # a number when k = 1
+    R = as_noise(R, "R", k)
     if form not in FORMS:
         raise InputError(f"form must be one of {', '.join(FORMS)}; got {form!r}")
     x, P, info = update_arrays(belief.mean, belief.cov, z, H, R, form, gate)
@@ -94,7 +102,7 @@ def predict_ahead(belief: Gaussian, F, Q, steps: int, B=None, u=None) -> Gaussia
     """
     n = _belief_dim(belief)
     F = as_matrix(F, "F", (n, n))
-    Q = as_covariance(Q, "Q", n)
+    Q = as_noise(Q, "Q", n)
     steps = _count(steps, "steps")
     Bu = _control_sequence(B, u, n, steps)
     Phi = np.eye(n)
@@ -123,8 +131,8 @@ def steady_state_covariance(F, H, Q, R, kind: str = "predicted") -> np.ndarray:
     n = F.shape[0]
     F = as_matrix(F, "F", (n, n))
     H = as_matrix(H, "H", (None, n))
-    Q = as_covariance(Q, "Q", n)
-    R = as_covariance(R, "R", H.shape[0])
+    Q = as_noise(Q, "Q", n)
+    R = as_noise(R, "R", H.shape[0])
     if kind not in ("predicted", "filtered"):
         raise InputError(f"kind must be 'predicted' or 'filtered'; got {kind!r}")
     if np.linalg.eigvalsh(R)[0] <= 0.0:
@@ -166,8 +174,8 @@ class KalmanFilter:
         self._F = as_matrix(F, "F", (n, n))
         self._H = as_matrix(H, "H", (None, n))
         k = self._H.shape[0]
-        self._Q = as_covariance(Q, "Q", n)
-        self._R = as_covariance(R, "R", k)
+        self._Q = as_noise(Q, "Q", n)
+        self._R = as_noise(R, "R", k)
         if np.linalg.eigvalsh(self._R)[0] <= 0.0:
             raise InputError("R must be positive definite")
         self._B = None if B is None else as_matrix(B, "B", (n, None))

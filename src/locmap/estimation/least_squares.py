@@ -19,6 +19,12 @@ from .jacobians import numerical_jacobian
 
 __all__ = ["LOSSES", "LeastSquaresResult", "METHODS", "solve"]
 
+
+def __dir__() -> list[str]:
+    """Only the API (``__all__``) for ``dir()`` and tab completion, not the imported names."""
+    return list(__all__)
+
+
 METHODS = ("gauss-newton", "levenberg-marquardt")
 LOSSES = (None, "huber", "cauchy")
 # the scales giving 95 % asymptotic efficiency at the Gaussian, in standard deviations

@@ -11,11 +11,16 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .._checks import as_covariance, as_matrix
+from .._checks import as_matrix, as_noise
 from ..errors import InputError
 from .gaussian import Gaussian
 
 __all__ = ["LinearGaussianModel", "constant_velocity", "simulate"]
+
+
+def __dir__() -> list[str]:
+    """Only the API (``__all__``) for ``dir()`` and tab completion, not the imported names."""
+    return list(__all__)
 
 
 @dataclass(frozen=True)
@@ -38,8 +43,8 @@ class LinearGaussianModel:
         H = as_matrix(self.H, "H", (None, n))
         object.__setattr__(self, "F", F)
         object.__setattr__(self, "H", H)
-        object.__setattr__(self, "Q", as_covariance(self.Q, "Q", n))
-        object.__setattr__(self, "R", as_covariance(self.R, "R", H.shape[0]))
+        object.__setattr__(self, "Q", as_noise(self.Q, "Q", n))
+        object.__setattr__(self, "R", as_noise(self.R, "R", H.shape[0]))
         if self.B is not None:
             object.__setattr__(self, "B", as_matrix(self.B, "B", (n, None)))
 

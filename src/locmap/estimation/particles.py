@@ -25,6 +25,11 @@ from ..geometry.angles import wrap
 __all__ = ["ParticleSet", "RESAMPLERS", "multinomial", "resample", "residual", "stratified", "systematic"]
 
 
+def __dir__() -> list[str]:
+    """Only the API (``__all__``) for ``dir()`` and tab completion, not the imported names."""
+    return list(__all__)
+
+
 @dataclass(frozen=True)
 class ParticleSet:
     """Particles ``states (P, n)`` with log-weights ``log_weights (P,)`` (unnormalized, natural log).

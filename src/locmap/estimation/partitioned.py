@@ -35,6 +35,12 @@ from .jacobians import numerical_jacobian
 
 __all__ = ["predict", "predict_diagonal", "update"]
 
+
+def __dir__() -> list[str]:
+    """Only the API (``__all__``) for ``dir()`` and tab completion, not the imported names."""
+    return list(__all__)
+
+
 _LOG_2PI = math.log(2.0 * math.pi)
 _ndarray = np.ndarray
 

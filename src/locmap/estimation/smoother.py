@@ -12,12 +12,17 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .._checks import as_covariance, as_matrix
+from .._checks import as_matrix, as_noise
 from ..errors import InputError
 from .gaussian import Gaussian
 from .kalman import FORMS, predict_arrays, update_arrays
 
 __all__ = ["KalmanRun", "rts_smooth", "run_kalman"]
+
+
+def __dir__() -> list[str]:
+    """Only the API (``__all__``) for ``dir()`` and tab completion, not the imported names."""
+    return list(__all__)
 
 
 @dataclass(frozen=True)
@@ -70,8 +75,8 @@ def run_kalman(model, zs, belief0: Gaussian, us=None, form: str = "standard") ->
     n = belief0.dim
     F = as_matrix(model.F, "model.F", (n, n))
     H = as_matrix(model.H, "model.H", (None, n))
-    Q = as_covariance(model.Q, "model.Q", n)
-    R = as_covariance(model.R, "model.R", H.shape[0])
+    Q = as_noise(model.Q, "model.Q", n)
+    R = as_noise(model.R, "model.R", H.shape[0])
     B = None if model.B is None else as_matrix(model.B, "model.B", (n, None))
     zs = as_matrix(zs, "zs", (None, H.shape[0]))
     N = zs.shape[0]

@@ -10,6 +10,11 @@ anywhere. Angles: means are taken by the model's ``mean(sigmas, weights)`` hook 
 y_0 + sum_i W_i d(y_i, y_0) with d the wrapped difference (the measurement model's ``residual``, or the motion
 model's ``normalize`` applied to state differences), which averages headings on the circle for spreads
 below pi.
+
+A model's ``f``, ``h``, ``residual`` and ``normalize`` may be vectorized (a batch of sigma points ``(N, n)``
+in, ``(N, .)`` out, as locmap's models are) or written for one state (``(n,)`` in): when the batch call fails
+or returns the wrong shape, the function is called once per sigma point. Noises of dimension one (``Q``,
+``R``, ``u_cov``) and one-dimensional ``z`` and ``u`` may be given as numbers.
 """
 
 from __future__ import annotations
@@ -19,12 +24,19 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .._checks import as_noise
 from ..errors import InputError
 from .gating import chi2_threshold
 from .gaussian import Gaussian, UpdateInfo
-from .interfaces import normalize, residual
+from .interfaces import evaluate_batch, normalize, residual
 
 __all__ = ["SigmaParams", "predict", "sigma_points", "update"]
+
+
+def __dir__() -> list[str]:
+    """Only the API (``__all__``) for ``dir()`` and tab completion, not the imported names."""
+    return list(__all__)
+
 
 _LOG_2PI = math.log(2.0 * math.pi)
 
@@ -90,33 +102,33 @@ def predict(
     x, P = belief.mean, belief.cov
     n = x.shape[0]
     if u is not None:
-        u = np.asarray(u, dtype=float)
+        u = np.atleast_1d(np.asarray(u, dtype=float))
     if u_cov is None:
         D, Wm, Wc = sigma_points(x, P, params)
-        Y = np.asarray(model.f(x + D, u), dtype=float)
+        Y = evaluate_batch(model.f, x + D, (n,), "model.f on the sigma points", u)
     else:
         if u is None:
             raise InputError("u_cov needs the input u")
-        U = np.asarray(u_cov, dtype=float)
         m = u.shape[0]
-        if U.shape != (m, m):
-            raise InputError(f"u_cov must have shape ({m}, {m}), got {U.shape}")
+        U = as_noise(u_cov, "u_cov", m)
         Pa = np.zeros((n + m, n + m))
         Pa[:n, :n] = P
         Pa[n:, n:] = U
         D, Wm, Wc = sigma_points(np.concatenate([x, u]), Pa, params)
         Y = np.stack([np.asarray(model.f(x + d[:n], u + d[n:]), dtype=float) for d in D])
-    if Y.shape != (D.shape[0], n):
-        raise InputError(f"model.f on the sigma points returned shape {Y.shape}, expected {(D.shape[0], n)}")
-    state_diff = lambda a, b: normalize(model, a - b)
+        if Y.shape != (D.shape[0], n):
+            raise InputError(f"model.f returned shape {Y.shape[1:]} for a state of shape ({n},)")
+    own = getattr(model, "normalize", None)
+    state_diff = (
+        (lambda a, b: a - b)
+        if own is None
+        else (lambda a, b: evaluate_batch(own, a - b, (n,), "model.normalize"))
+    )
     mean = normalize(model, _mean(model, Y, Wm, state_diff))
     dY = state_diff(Y, mean)
     P_new = (dY.T * Wc) @ dY
     if Q is not None:
-        Q = np.asarray(Q, dtype=float)
-        if Q.shape != (n, n):
-            raise InputError(f"Q must have shape ({n}, {n}), got {Q.shape}")
-        P_new += Q
+        P_new += as_noise(Q, "Q", n)
     return Gaussian._trusted(mean, 0.5 * (P_new + P_new.T))
 
 
@@ -131,20 +143,19 @@ def update(
     rejected and the prior returned (``info.accepted`` False).
     """
     x, P = belief.mean, belief.cov
-    z = np.asarray(z, dtype=float)
+    z = np.atleast_1d(np.asarray(z, dtype=float))
     if z.ndim != 1:
         raise InputError(f"z must be a 1-D array, got shape {z.shape}")
     k = z.shape[0]
-    R = np.asarray(R, dtype=float)
-    if R.shape != (k, k):
-        raise InputError(f"R must have shape ({k}, {k}), got {R.shape}")
+    R = as_noise(R, "R", k)
     D, Wm, Wc = sigma_points(x, P, params)
-    Z = np.asarray(model.h(x + D), dtype=float)
-    if Z.shape != (D.shape[0], k):
-        raise InputError(
-            f"h on the sigma points returned shape {Z.shape}, expected {(D.shape[0], k)} (z: {k})"
-        )
-    meas_diff = lambda a, b: residual(model, a, b)
+    Z = evaluate_batch(model.h, x + D, (k,), f"model.h on the sigma points (z has {k} components)")
+    own = getattr(model, "residual", None)
+    meas_diff = (
+        (lambda a, b: a - b)
+        if own is None
+        else (lambda a, b: evaluate_batch(own, a, (k,), "model.residual", b))
+    )
     zhat = _mean(model, Z, Wm, meas_diff)
     dZ = meas_diff(Z, zhat)
     S = (dZ.T * Wc) @ dZ + R
