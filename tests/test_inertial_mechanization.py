@@ -9,8 +9,9 @@ import pytest
 from locmap.errors import InputError
 from locmap.geometry import so3, wgs84
 from locmap.inertial import ENU_TO_NED, NavFrame, NavState, normal_gravity, strapdown
+from locmap.inertial import errorstate as es
 from locmap.inertial.alignment import so3_angle
-from locmap.inertial.mechanization import prefix_products, rotations
+from locmap.inertial.kernels import covariance_steps, joseph_update, rodrigues
 
 LAT, LON, H = np.radians(45.5), np.radians(-73.4), 25.0
 
@@ -49,19 +50,43 @@ def test_frame_conversions_round_trip_and_ned():
         NavFrame(2.0, 0.0, 0.0)
 
 
-def test_fast_rotations_equal_so3_exp_small_and_large():
+def test_compiled_rodrigues_equals_so3_exp_small_and_large():
     rng = np.random.default_rng(2)
     phi = np.concatenate([rng.normal(size=(20, 3)), 1e-6 * rng.normal(size=(5, 3)), np.zeros((1, 3))])
-    np.testing.assert_allclose(rotations(phi), so3.exp(phi), atol=1e-14)
+    np.testing.assert_allclose(np.array([rodrigues(x) for x in phi]), so3.exp(phi), atol=1e-14)
 
 
-def test_prefix_products_equal_the_sequential_products():
-    rng = np.random.default_rng(1)
-    M = so3.exp(rng.normal(size=(37, 3)))
-    seq = [M[0]]
-    for m in M[1:]:
-        seq.append(seq[-1] @ m)
-    np.testing.assert_allclose(prefix_products(M), np.array(seq), atol=1e-12)
+def test_compiled_covariance_steps_equal_the_error_model_discretized():
+    rng = np.random.default_rng(4)
+    frame = NavFrame(LAT, LON, H)
+    R = so3.exp(rng.normal(size=(4, 3)))
+    f = rng.normal(size=(4, 3)) + [0.0, 0.0, 9.8]
+    spans = np.array([0.05, 0.05, 0.03, 0.1])
+    q = rng.uniform(1e-6, 1e-3, size=4)
+    Qc = np.diag(np.repeat(q, 3))
+    A = rng.normal(size=(15, 15))
+    P = A @ A.T + np.eye(15)
+    Ps, Phis = covariance_steps(P, R, f, spans, frame.omega_ie, np.r_[np.zeros(3), np.diag(Qc)], 300.0, 80.0)
+    for j in range(4):
+        F = es.error_dynamics(R[j], f[j], frame.omega_ie, 300.0, 80.0)
+        Phi, Qd = es.discretize(F, es.noise_input(R[j]), Qc, spans[j])
+        P = Phi @ P @ Phi.T + Qd
+        np.testing.assert_allclose(Phis[j], Phi, atol=1e-14)
+        np.testing.assert_allclose(Ps[j], P, rtol=1e-12, atol=1e-12)
+
+
+def test_compiled_joseph_update_equals_the_textbook_update():
+    rng = np.random.default_rng(6)
+    A = rng.normal(size=(15, 15))
+    P, H = A @ A.T + np.eye(15), rng.normal(size=(3, 15))
+    R, nu = np.diag([0.3, 0.2, 0.5]), rng.normal(size=3)
+    dx, Pn, S, K, nis, logdet = joseph_update(P, H, R, nu)
+    S_ref = H @ P @ H.T + R
+    K_ref = P @ H.T @ np.linalg.inv(S_ref)
+    np.testing.assert_allclose(dx, K_ref @ nu, rtol=1e-10)
+    np.testing.assert_allclose(Pn, P - K_ref @ S_ref @ K_ref.T, rtol=1e-9, atol=1e-9)  # optimal-gain form
+    assert nis == pytest.approx(nu @ np.linalg.solve(S_ref, nu), rel=1e-12)
+    assert logdet == pytest.approx(np.linalg.slogdet(S_ref)[1], rel=1e-12)
 
 
 @pytest.mark.parametrize("earth_rate", [False, True])

@@ -83,7 +83,7 @@ def run_aided(
     n_nhc = n_zupt = 0
     start = 0
     for k in stops:
-        filt.propagate(t[start : k + 1], gyro[start : k + 1], accel[start : k + 1])
+        filt.predict(t[start : k + 1], gyro[start : k + 1], accel[start : k + 1])
         start = k + 1
         for j in fixes_by_stop.get(int(k), ()):
             info = filt.update_position(gnss_p[j], cov[j], lever, gate)

@@ -66,7 +66,9 @@ def course_rate(t, xy, min_speed: float = 0.1, step: float = 0.1, span: float = 
 def clock_offset(t_imu, yaw_rate, t_ref, rate_ref, search: tuple[float, float], step=0.02) -> ClockFit:
     """The offset d in ``search`` (lo, hi) [s] maximizing the correlation of the IMU's ``yaw_rate`` at
     ``t_imu`` + d with ``rate_ref`` at ``t_ref`` (NaN entries skipped). The IMU rate is averaged over the
-    reference's grid step first, as the reference's differences are."""
+    reference's grid step first, as the reference's differences are. The scan is coarse (10 ``step``)
+    over ``search``, then fine (``step``) within one coarse step of its peak, then a parabola through the
+    fine peak; ``offsets`` and ``correlations`` hold both scans, in order of offset."""
     t_imu, yaw_rate = as_vector(t_imu, "t_imu"), as_vector(yaw_rate, "yaw_rate", t_imu.shape[0])
     t_ref = as_vector(t_ref, "t_ref")
     rate_ref = np.asarray(rate_ref, dtype=float)
@@ -79,23 +81,33 @@ def clock_offset(t_imu, yaw_rate, t_ref, rate_ref, search: tuple[float, float], 
     n = max(1, int(round(dt_ref / float(np.median(np.diff(t_imu))))))
     smooth = np.convolve(yaw_rate, np.ones(n) / n, mode="same")
     ok = np.isfinite(rate_ref)
-    offsets = np.arange(lo, hi + 0.5 * step, step)
-    corr = np.full(offsets.shape, np.nan)
-    for i, d in enumerate(offsets):
-        x = np.interp(t_ref, t_imu + d, smooth, left=np.nan, right=np.nan)
-        m = ok & np.isfinite(x)
-        if m.sum() > 10:
-            corr[i] = np.corrcoef(x[m], rate_ref[m])[0, 1]
-    if not np.any(np.isfinite(corr)):
+
+    def scan(offsets):
+        corr = np.full(offsets.shape, np.nan)
+        for i, d in enumerate(offsets):
+            x = np.interp(t_ref, t_imu + d, smooth, left=np.nan, right=np.nan)
+            m = ok & np.isfinite(x)
+            if m.sum() > 10:
+                corr[i] = np.corrcoef(x[m], rate_ref[m])[0, 1]
+        return corr
+
+    coarse = np.arange(lo, hi + 5 * step, 10 * step)
+    corr_c = scan(coarse)
+    if not np.any(np.isfinite(corr_c)):
         raise InputError("clock_offset: the IMU and the reference do not overlap for any offset searched")
+    peak = coarse[int(np.nanargmax(corr_c))]
+    fine = np.arange(max(lo, peak - 10 * step), min(hi, peak + 10 * step) + 0.5 * step, step)
+    corr = scan(fine)
     i = int(np.nanargmax(corr))
-    best = offsets[i]
-    if 0 < i < len(offsets) - 1 and np.all(np.isfinite(corr[i - 1 : i + 2])):
+    best = fine[i]
+    if 0 < i < len(fine) - 1 and np.all(np.isfinite(corr[i - 1 : i + 2])):
         a, b, c = corr[i - 1 : i + 2]
         denom = a - 2 * b + c
         if denom < 0:
             best += 0.5 * step * (a - c) / denom
-    return ClockFit(float(best), float(corr[i]), offsets, corr)
+    offsets = np.concatenate([coarse, fine])
+    order = np.argsort(offsets, kind="stable")
+    return ClockFit(float(best), float(corr[i]), offsets[order], np.concatenate([corr_c, corr])[order])
 
 
 def vehicle_axes(up_b, forward_b) -> np.ndarray:

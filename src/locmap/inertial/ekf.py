@@ -1,9 +1,9 @@
 """A loosely coupled error-state EKF for GNSS-aided inertial navigation (15 states, ``errorstate``).
 
-The nominal state (p, v, C_b^n, b_a, b_g) is mechanized at the IMU rate (``mechanization.strapdown``,
-vectorized over each call's samples); the error covariance is propagated every ``cov_step`` seconds with the
-error model linearized at that sub-step's mid attitude and mean specific force (Phi, Qd from
-``errorstate.discretize``). Each update estimates the error dx = K nu, folds it into the nominal state and
+The nominal state (p, v, C_b^n, b_a, b_g) is mechanized at the IMU rate (``mechanization``'s recursion);
+the error covariance is propagated every ``cov_step`` seconds with the error model linearized at that
+sub-step's mid attitude and mean specific force (Phi, Qd as ``errorstate.discretize``), both compiled
+(``kernels``). Each update estimates the error dx = K nu, folds it into the nominal state and
 resets it to zero (the reset Jacobian, I - [phi/2 x] on the attitude block, is taken as I). Updates:
 GNSS position (with a lever arm) and velocity, the non-holonomic constraint (no lateral or vertical vehicle
 velocity) and zero velocity, each with an optional chi-square gate.
@@ -17,6 +17,7 @@ predicted mean 0, so the linear RTS smoother applies unchanged (``estimation.smo
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -27,7 +28,8 @@ from ..estimation.gaussian import UpdateInfo
 from ..estimation.smoother import rts_smooth
 from ..geometry import so3
 from . import errorstate as es
-from .mechanization import GRAVITY_HOLD, NavState, strapdown
+from . import kernels
+from .mechanization import GRAVITY_HOLD, NavState
 from .navframe import NavFrame
 
 __all__ = ["Epoch", "GnssIns", "ImuNoise", "Track"]
@@ -115,10 +117,13 @@ class GnssIns:
         self.bg = np.zeros(3) if bg is None else as_vector(bg, "bg", 3)
         self.P = as_covariance(P0, "P0", es.N_STATES)
         self.t = float(t0)
-        self._g, self._g_at = None, None  # gravity held while the vehicle stays within GRAVITY_HOLD
+        self._gravity = None  # (g, gradient, point) re-expanded once the vehicle has moved GRAVITY_HOLD
+        self._w_ie = frame.omega_ie
+        self._tau = (float(noise.accel_tau), float(noise.gyro_tau))
+        self._q = np.concatenate([np.zeros(3), np.diag(noise.Qc)])  # diag(G Qc G^T), errorstate order
         self._log = {k: [] for k in ("t", "p", "v", "R", "ba", "bg", "d", "Pp", "Pf", "Phi")}
         if record:
-            self._open_epoch(np.eye(es.N_STATES))
+            self._open_epoch()
 
     @property
     def epoch(self) -> Epoch:
@@ -128,54 +133,48 @@ class GnssIns:
         """Mechanize IMU samples stamped ``t`` (N,) [s], each covering the time since the previous one
         (the first since the filter's time), and propagate P every ``cov_step`` seconds."""
         t = as_vector(t, "t")
-        gyro = as_matrix(gyro, "gyro", (t.shape[0], 3))
-        accel = as_matrix(accel, "accel", (t.shape[0], 3))
+        self.predict(t, as_matrix(gyro, "gyro", (t.shape[0], 3)), as_matrix(accel, "accel", (t.shape[0], 3)))
+
+    def predict(self, t, gyro, accel) -> None:
+        """``propagate`` without the shape checks, for arrays (N,), (N, 3), (N, 3) of floats."""
         if t.shape[0] == 0:
             return
-        dt = np.diff(np.concatenate([[self.t], t]))
-        if np.any(dt <= 0):
+        dt = np.diff(t, prepend=self.t)
+        if not dt.min() > 0:
             raise InputError(f"IMU stamps must increase past the filter time {self.t}")
-        if self._g is None or np.max(np.abs(self.state.p - self._g_at)) > GRAVITY_HOLD:
-            self._g, self._g_at = self.frame.gravity(self.state.p), self.state.p.copy()
-        block = strapdown(self.state, gyro - self.bg, accel - self.ba, dt, self.frame, self._g)
-        ends = _substep_ends(np.cumsum(dt), self.cov_step)
-        starts = np.concatenate([[0], ends[:-1]])
-        spans = np.add.reduceat(dt, starts)
-        mids = (starts + ends - 1) // 2
-        f_mean = np.add.reduceat(block.f_nav, starts, axis=0) / (ends - starts)[:, None]
-        noise = self.noise
-        F = es.error_dynamics(block.R[mids], f_mean, self.frame.omega_ie, noise.accel_tau, noise.gyro_tau)
-        Phis, Qds = es.discretize(F, es.noise_input(block.R[mids]), noise.Qc, spans)
-        for j, end in enumerate(ends):
-            self.P = Phis[j] @ self.P @ Phis[j].T + Qds[j]
-            self.t = float(t[end - 1])
-            self._decay_biases(float(spans[j]))
-            if self.record:
-                self.state = NavState._trusted(block.p[end - 1], block.v[end - 1], block.R[end - 1])
-                self._open_epoch(Phis[j])
-        self.state = block.last()
+        s = self.state
+        if self._gravity is None or np.abs(s.p - self._gravity[2]).max() > GRAVITY_HOLD:
+            self._gravity = self.frame.gravity_expansion(s.p)
+        last, p, v, R, Ps, Phis, spans = kernels.propagate(
+            s.p, s.v, s.R, self.P, gyro - self.bg, accel - self.ba, dt, self._w_ie, *self._gravity,
+            self.cov_step, self._q, *self._tau,
+        )  # fmt: skip
+        self.P = Ps[-1]
+        elapsed = np.cumsum(spans)[:, None]
+        decay_a, decay_g = np.exp(-elapsed / self._tau[0]), np.exp(-elapsed / self._tau[1])
+        if self.record:
+            d = np.zeros((len(last), es.N_STATES))
+            self._append(t[last], p, v, R, self.ba * decay_a, self.bg * decay_g, d, Ps, Ps.copy(), Phis)
+        self.ba, self.bg = self.ba * decay_a[-1], self.bg * decay_g[-1]
+        self.t = float(t[-1])
+        Rl = R[-1]
+        self.state = NavState._trusted(p[-1], v[-1], Rl @ (1.5 * np.eye(3) - 0.5 * Rl.T @ Rl))
 
     def update(self, residual, H, R, gate: float | None = None) -> UpdateInfo:
         """The EKF update with innovation ``residual`` = z - h(x_hat) (k,), Jacobian ``H`` (k, 15) and
-        noise ``R`` (k, k); Joseph-form covariance. ``gate``: chi-square probability (None: accept all)."""
-        S = H @ self.P @ H.T + R
-        PHt = self.P @ H.T
-        K = np.linalg.solve(S, PHt.T).T
-        nis = float(residual @ np.linalg.solve(S, residual))
+        noise ``R`` (k, k); Joseph-form covariance (``kernels.joseph_update``). ``gate``: chi-square
+        probability (None: accept all)."""
+        dx, P, S, K, nis, logdet = kernels.joseph_update(self.P, H, R, residual)
         k = residual.shape[0]
-        _, logdet = np.linalg.slogdet(S)
         loglik = -0.5 * (nis + logdet + k * np.log(2 * np.pi))
-        accepted = gate is None or nis <= chi2_threshold(gate, k)
+        accepted = gate is None or nis <= _gate(gate, k)
         if accepted:
-            dx = K @ residual
-            IKH = np.eye(es.N_STATES) - K @ H
-            P = IKH @ self.P @ IKH.T + K @ R @ K.T
-            self.P = 0.5 * (P + P.T)
+            self.P = P
             self.state, self.ba, self.bg = es.inject(self.state, self.ba, self.bg, dx)
             if self.record:
-                self._log["d"][-1] = self._log["d"][-1] + dx
-                self._log["Pf"][-1] = self.P.copy()
-        return UpdateInfo._trusted(residual, S, K, nis, loglik, accepted)
+                self._log["d"][-1][-1] += dx
+                self._log["Pf"][-1][-1] = P
+        return UpdateInfo._trusted(residual, S, K, float(nis), float(loglik), accepted)
 
     def update_position(self, z, R, lever=None, gate: float | None = None) -> UpdateInfo:
         """A GNSS fix ``z`` (3,) [m ENU] of the antenna at ``lever`` (body, None: 0); noise ``R`` (3, 3)."""
@@ -206,54 +205,58 @@ class GnssIns:
     def track(self) -> Track:
         """The filtered beliefs at every recorded epoch (after that epoch's updates)."""
         log = self._need_record()
-        return self._track(np.array(log["d"]), np.array(log["Pf"]))
+        return self._track(np.concatenate(log["d"]), np.concatenate(log["Pf"]))
 
     def smooth(self) -> Track:
         """The RTS-smoothed beliefs at every recorded epoch, given all updates of the run."""
         log = self._need_record()
-        d = np.array(log["d"])
+        d = np.concatenate(log["d"])
         e, Ps = rts_smooth(
-            d, np.array(log["Pf"]), np.zeros_like(d), np.array(log["Pp"]), np.array(log["Phi"])
+            d,
+            *(np.concatenate(log[k]) for k in ("Pf",)),
+            np.zeros_like(d),
+            *(np.concatenate(log[k]) for k in ("Pp", "Phi")),
         )
         return self._track(e, Ps)
 
     def _track(self, dx, P) -> Track:
         log = self._log
-        p, v, R, ba, bg = es.inject_all(*(np.array(log[k]) for k in ("p", "v", "R", "ba", "bg")), dx)
-        return Track(np.array(log["t"]), p, v, so3.matrix_to_quat(R), ba, bg, P)
+        p, v, R, ba, bg = es.inject_all(*(np.concatenate(log[k]) for k in ("p", "v", "R", "ba", "bg")), dx)
+        return Track(np.concatenate(log["t"]), p, v, so3.matrix_to_quat(R), ba, bg, P)
 
     def _need_record(self) -> dict:
         if not self.record:
             raise InputError("the filter kept no epochs: construct it with record=True")
         return self._log
 
-    def _decay_biases(self, span: float) -> None:
-        self.ba = self.ba * np.exp(-span / self.noise.accel_tau)
-        self.bg = self.bg * np.exp(-span / self.noise.gyro_tau)
+    def _open_epoch(self) -> None:
+        """The first recorded epoch: the initial belief (Phi into it: I)."""
+        one = lambda x: np.array(x, dtype=float)[None]  # noqa: E731
+        P, state = one(self.P), self.state
+        d, Phi = np.zeros((1, es.N_STATES)), one(np.eye(es.N_STATES))
+        self._append(
+            one(self.t),
+            one(state.p),
+            one(state.v),
+            one(state.R),
+            one(self.ba),
+            one(self.bg),
+            d,
+            P,
+            P.copy(),
+            Phi,
+        )
 
-    def _open_epoch(self, Phi) -> None:
-        log = self._log
-        for key, value in (
-            ("t", self.t),
-            ("p", self.state.p),
-            ("v", self.state.v),
-            ("R", self.state.R),
-            ("ba", self.ba),
-            ("bg", self.bg),
-            ("d", np.zeros(es.N_STATES)),
-            ("Pp", self.P.copy()),
-            ("Pf", self.P.copy()),
-            ("Phi", Phi),
-        ):
-            log[key].append(value)
+    def _append(self, *chunks) -> None:
+        """Record a block's epochs (arrays with one row per epoch, in ``_log``'s key order)."""
+        for key, chunk in zip(self._log, chunks, strict=True):
+            self._log[key].append(chunk)
 
 
 def _lever(lever) -> np.ndarray:
     return np.zeros(3) if lever is None else as_vector(lever, "lever", 3)
 
 
-def _substep_ends(elapsed: np.ndarray, step: float) -> np.ndarray:
-    """End indices (exclusive) of consecutive sample groups spanning about ``step`` seconds each."""
-    k = np.floor(elapsed / step - 1e-9).astype(int)
-    ends = np.flatnonzero(np.diff(k) > 0) + 1
-    return np.append(ends, elapsed.shape[0])
+@lru_cache(maxsize=64)
+def _gate(probability: float, dof: int) -> float:
+    return chi2_threshold(probability, dof)

@@ -11,14 +11,12 @@ One step, in this order (the lecture's strapdown loop, with exact rotations):
    a constant rate is integrated without error;
 2. velocity: v_k = exp(-2 omega_ie dt_k) v_{k-1} + (C_mid f_k + g) dt_k with the mid-interval attitude
    C_mid = exp(-omega_ie dt_k / 2) C_{k-1} exp(omega_k dt_k / 2) (exact for a constant rate and force) and
-   gravity at the block's first position, or, where the block moves more than ``GRAVITY_HOLD`` metres (its
-   direction turns by 1.6e-7 rad and its size changes by 3e-6 m/s^2 per metre), a second pass with gravity
-   at each sample's mid-interval position from the first;
+   gravity at the interval's middle, p_{k-1} + v_{k-1} dt_k / 2, from its first-order expansion about the
+   block's first position (normal gravity's curvature is g / R_E^2 ~ 2.4e-13 s^-2 m^-1, so the expansion
+   is good to 1e-6 m/s^2 over 2 km);
 3. position: p_k = p_{k-1} + (v_{k-1} + v_k) dt_k / 2 (trapezoid: exact for constant acceleration).
 
-Because the Earth-rate rotations about one fixed axis commute with everything else in the recursion, each
-step's product is a prefix product: ``strapdown`` forms all N steps of a block with a log2(N)-depth scan and
-cumulative sums instead of a Python loop over samples.
+The recursion runs compiled (``kernels.mechanize``), one sample after the other.
 """
 
 from __future__ import annotations
@@ -29,11 +27,12 @@ import numpy as np
 
 from .._checks import as_matrix, as_vector
 from ..errors import InputError
+from .kernels import mechanize
 from .navframe import NavFrame
 
-__all__ = ["Block", "NavState", "prefix_products", "rotations", "strapdown"]
+__all__ = ["Block", "NavState", "strapdown"]
 
-GRAVITY_HOLD = 1.0  # [m] of motion in a block beyond which gravity is re-evaluated per sample
+GRAVITY_HOLD = 1000.0  # [m] the filter re-expands gravity once its position has moved this far
 
 
 @dataclass(frozen=True)
@@ -81,7 +80,8 @@ class Block:
 def strapdown(state: NavState, gyro, accel, dt, frame: NavFrame, gravity=None) -> Block:
     """Mechanize ``N`` samples from ``state``: ``gyro`` omega_ib^b (N, 3) [rad/s] and ``accel`` f^b (N, 3)
     [m/s^2], already corrected for biases, over intervals ``dt`` (N,) [s] (module docstring, steps 1-3).
-    ``gravity``: g^n (3,) at the block's start if the caller holds it (None: evaluated at ``state.p``)."""
+    ``gravity``: (g^n (3,), its gradient (3, 3), the point (3,) they hold at) if the caller holds them
+    (None: ``frame.gravity_expansion`` at ``state.p``)."""
     gyro = as_matrix(gyro, "gyro", (None, 3))
     n = gyro.shape[0]
     accel = as_matrix(accel, "accel", (n, 3))
@@ -90,58 +90,6 @@ def strapdown(state: NavState, gyro, accel, dt, frame: NavFrame, gravity=None) -
         raise InputError("strapdown needs at least one sample")
     if np.any(dt <= 0):
         raise InputError("dt must be positive")
-    rot = gyro * dt[:, None]
-    body = prefix_products(rotations(rot))  # exp(w_1 dt_1) ... exp(w_k dt_k)
-    prev_body = np.concatenate([np.eye(3)[None], body[:-1]])
-    T = np.cumsum(dt)
-    w_ie = frame.omega_ie
-    R = state.R @ body
-    mid = state.R @ prev_body @ rotations(0.5 * rot)
-    E2 = None
-    if frame.earth_rate:
-        R = rotations(-w_ie[None] * T[:, None]) @ R  # exp(-omega_ie T_k) C_0 ...
-        mid = rotations(-w_ie[None] * (T - 0.5 * dt)[:, None]) @ mid
-        E2 = rotations(-2.0 * w_ie[None] * T[:, None])
-    f_nav = np.einsum("kij,kj->ki", mid, accel)
-    g = frame.gravity(state.p) if gravity is None else gravity
-    p, v = _translate(state, f_nav + g, E2, dt)
-    if np.max(np.abs(p - state.p)) > GRAVITY_HOLD:
-        p, v = _translate(
-            state, f_nav + frame.gravity(0.5 * (p + np.concatenate([state.p[None], p[:-1]]))), E2, dt
-        )
+    g, G, at = frame.gravity_expansion(state.p) if gravity is None else gravity
+    p, v, R, f_nav = mechanize(state.p, state.v, state.R, gyro, accel, dt, frame.omega_ie, g, G, at)
     return Block(p, v, R, f_nav, dt)
-
-
-def _translate(state: NavState, a, E2, dt):
-    """Steps 2 and 3 for accelerations ``a`` (N, 3): v_k = E(2T_k) v_0 + sum_j E(2(T_k - T_j)) a_j dt_j with
-    E(s) = exp(-omega_ie s), as a cumulative sum in E(-2T_j), then the trapezoid in p."""
-    if E2 is None:  # no Earth rate: E = I
-        v = state.v + np.cumsum(a * dt[:, None], axis=0)
-    else:
-        v = np.einsum("kij,kj->ki", E2, state.v + np.cumsum(np.einsum("kji,kj->ki", E2, a * dt[:, None]), 0))
-    prev_v = np.concatenate([state.v[None], v[:-1]])
-    return state.p + np.cumsum(0.5 * (prev_v + v) * dt[:, None], axis=0), v
-
-
-def rotations(phi: np.ndarray) -> np.ndarray:
-    """exp([phi x]) (N, 3, 3) of rotation vectors (N, 3) by Rodrigues, I + (sin t / t) K + ((1 - cos t) / t^2)
-    K^2, with the series below t = 1e-4 (``so3.exp`` without its general batch checks, for the inner loop)."""
-    t2 = np.einsum("ki,ki->k", phi, phi)
-    small = t2 < 1e-8
-    t = np.sqrt(np.where(small, 1.0, t2))
-    a = np.where(small, 1.0 - t2 / 6.0, np.sin(t) / t)
-    b = np.where(small, 0.5 - t2 / 24.0, (1.0 - np.cos(t)) / (t * t))
-    K = np.zeros((phi.shape[0], 3, 3))
-    K[:, 0, 1], K[:, 0, 2], K[:, 1, 2] = -phi[:, 2], phi[:, 1], -phi[:, 0]
-    K[:, 1, 0], K[:, 2, 0], K[:, 2, 1] = phi[:, 2], -phi[:, 1], phi[:, 0]
-    return np.eye(3) + a[:, None, None] * K + b[:, None, None] * (K @ K)
-
-
-def prefix_products(M: np.ndarray) -> np.ndarray:
-    """Ordered prefix products M_0, M_0 M_1, ..., M_0 ... M_{N-1} of matrices (N, d, d), Hillis-Steele."""
-    P = np.array(M, dtype=float, copy=True)
-    s = 1
-    while s < P.shape[0]:
-        P[s:] = P[:-s] @ P[s:]
-        s *= 2
-    return P

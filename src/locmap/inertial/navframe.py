@@ -90,3 +90,12 @@ class NavFrame:
         lat, lon, h = self.to_geodetic(p)
         up_ecef = wgs84.R_enu_ecef(lat, lon)[..., 2, :]
         return -normal_gravity(lat, h)[..., None] * np.einsum("ij,...j->...i", self._R, up_ecef)
+
+    def gravity_expansion(self, p):
+        """(g^n(p) (3,), its gradient dg/dp (3, 3) by central differences over +-10 m, p (3,)): the
+        first-order expansion the mechanization evaluates gravity from near ``p``."""
+        p = np.asarray(p, dtype=float).reshape(3)
+        step = 10.0
+        probes = p + step * np.concatenate([np.eye(3), -np.eye(3), np.zeros((1, 3))])
+        g = self.gravity(probes)
+        return g[6], (g[:3] - g[3:6]).T / (2.0 * step), p.copy()
