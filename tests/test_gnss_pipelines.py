@@ -129,13 +129,13 @@ def test_gnss_ekf_over_the_0759_hour(data, rinex, tmp_path):
 
 def test_gnss_ekf_and_wls_on_the_2023_phone_log(data):
     """gnss-ekf uses the pseudorange rates (Doppler) and stands still (static phone: speed under 0.5 m/s).
-    gnss-wls's default: every epoch passes the chi-square residual test, so the fix is plain weighted WLS
-    (measured 3.249 m horizontal; the phone's own 3.247 m; the loss everywhere 3.618 m)."""
+    gnss-wls per epoch (smoother none): every epoch passes the chi-square residual test, so the fix is plain
+    weighted WLS (measured 3.249 m horizontal; the phone's own 3.247 m; the loss everywhere 3.618 m)."""
     rec = load_recording("android2023", data_dir=data)
     ekf = estimate("gnss-ekf", rec)
     assert ekf.counters["rates_used"] > 100
     assert np.all(np.linalg.norm(ekf.states.values[:, :3], axis=1) < 0.5)
-    wls = estimate("gnss-wls", rec)
+    wls = estimate("gnss-wls", rec, smoother="none")
     assert wls.counters["epochs_robust"] == 0
     s = rec["pseudoranges"]
     for i in range(len(s)):

@@ -165,9 +165,11 @@ def test_spp_hour_of_0759_against_the_surveyed_position(rinex):
 
 def test_raim_removes_an_injected_30_m_fault(rinex):
     """The error model's scale is taken from the first half hour's fault-free residuals (scale 0.28: the
-    model is conservative); on every 5th epoch of the second half a 30 m fault is put on each used satellite
-    in turn. Measured: removed in all 23 trials with 7 or more satellites; with 6 (two redundant) in 45 of 54,
-    the others detected but pinned on the wrong satellite; no fault-free epoch loses a satellite."""
+    model is conservative); on every 5th epoch of the second half a 30 m fault is put on each used satellite's
+    L1 code in turn. Measured with the L2 code picking the satellite to exclude: removed in all 77 trials (23
+    with 7 or more satellites, 54 with 6). L1 alone: all 23 with 7 or more, but with 6 (two redundant) 45 of
+    54: there pairs of satellites have residuals correlated to +-1 and the fault lands on the wrong one. No
+    fault-free epoch loses a satellite."""
     obs, nav, eph = rinex
     options = dict(ion_alpha=nav.ion_alpha, ion_beta=nav.ion_beta)
     x, sse, dof = None, 0.0, 0
@@ -178,19 +180,35 @@ def test_raim_removes_an_injected_30_m_fault(rinex):
         dof += f.used.sum() - 4
     scale = np.sqrt(sse / dof)
     assert 0.1 < scale < 0.5
-    removed, clean_exclusions = {6: [], 7: []}, 0
+    removed, clean_exclusions = {(n, l2): [] for n in (6, 7) for l2 in (False, True)}, 0
     for k in range(60, 120, 5):
-        clean = spp(obs.t[k], obs.prn(), obs.obs["C1"][k], eph, x0=x, raim=True, sigma_scale=scale, **options)
+        p2 = obs.obs["P2"][k]
+        clean = spp(
+            obs.t[k], obs.prn(), obs.obs["C1"][k], eph, x0=x, p2=p2, raim=True, sigma_scale=scale, **options
+        )
         clean_exclusions += clean.excluded.any()
         x = clean.fix.x
         for j in np.flatnonzero(clean.used):
             p = obs.obs["C1"][k].copy()
             p[j] += 30.0
-            f = spp(obs.t[k], obs.prn(), p, eph, x0=x, raim=True, sigma_scale=scale, **options)
-            removed[min(int(clean.used.sum()), 7)].append(bool(f.excluded[j]) and f.excluded.sum() == 1)
+            for l2 in (False, True):
+                f = spp(
+                    obs.t[k],
+                    obs.prn(),
+                    p,
+                    eph,
+                    x0=x,
+                    p2=p2 if l2 else None,
+                    raim=True,
+                    sigma_scale=scale,
+                    **options,
+                )
+                n = min(int(clean.used.sum()), 7)
+                removed[n, l2].append(bool(f.excluded[j]) and f.excluded.sum() == 1)
     assert clean_exclusions == 0
-    assert len(removed[7]) >= 15 and np.mean(removed[7]) >= 0.95
-    assert len(removed[6]) >= 15 and np.mean(removed[6]) >= 0.75
+    assert len(removed[7, True]) >= 15 and len(removed[6, True]) >= 40
+    assert np.mean(removed[7, True]) >= 0.95 and np.mean(removed[6, True]) >= 0.95
+    assert np.mean(removed[7, False]) >= 0.95 and 0.75 <= np.mean(removed[6, False]) < 0.95
     unchecked = spp(obs.t[70], obs.prn(), obs.obs["C1"][70] + 30.0 * (obs.prn() == 20), eph, x0=x, **options)
     assert not unchecked.excluded.any()
 

@@ -49,7 +49,7 @@ def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> R
     if iono == "klobuchar" and ep.ion_alpha is None:
         raise SettingsError(f"gnss-spp: {rec.name!r}'s navigation file has no Klobuchar coefficients")
     options = dict(
-        p2=None if iono != "iono-free" else ep.p2,
+        p2=ep.p2 if iono == "iono-free" or settings["raim"] else None,
         ion_alpha=ep.ion_alpha,
         ion_beta=ep.ion_beta,
         ionosphere=iono,

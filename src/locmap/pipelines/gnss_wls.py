@@ -1,4 +1,4 @@
-"""Pipeline ``gnss-wls``: per-epoch GNSS position and receiver clock bias by weighted least squares.
+"""Pipeline ``gnss-wls``: GNSS position and receiver clock bias per epoch by weighted least squares.
 
 Each epoch of the ``pseudoranges`` stream (corrected pseudoranges, satellite ECEF positions, reported
 uncertainties) is solved alone by ``locmap.positioning.multilateration.multilaterate`` with weights
@@ -13,12 +13,19 @@ horizontal sigma; android2021's fail on six of seven epochs (a GLONASS pseudoran
 loss. For the loss fit
 (``sigma_scale=estimated``) the reported uncertainties are taken as right up to a common factor per epoch,
 estimated from the residuals (the normalized median absolute residual, never below 1), and the loss scale is
-in units of the scaled sigmas: Cauchy at 2.3849, its 95 %-efficiency constant. Nothing is tuned to a
-particular log. The estimate is in the local ENU frame at the first ground-truth point
-(``metadata["enu_origin"]``; else at the first fix): a ``position3`` Result in frame ``enu`` about that
-origin, scored by the runner (horizontal and vertical errors apart). The receiver clock bias [m] goes to
-states.npz. Files: ``estimate.csv`` (t, ECEF, geodetic) and ``epochs.csv`` (clock bias, DOPs, satellites,
-the sigma scale and whether the loss was applied, per epoch).
+in units of the scaled sigmas: Cauchy at 2.3849, its 95 %-efficiency constant.
+
+Where the log has pseudorange rates (``device_gnss.csv``), the default ``smoother=doppler`` then smooths the
+fixes over the epochs (``locmap.positioning.doppler``): each solved epoch's velocity from its rates (reported
+rate sigmas scaled by their residuals, Cauchy loss), a Kalman filter and RTS smoother on the positions with
+the trapezoid of the velocities as motion and ``rate_q`` for what it misses; the fixes' independent errors
+average out. android2023 (static): 2.96 m horizontal against the phone's own WLS fix's 3.25 m (per epoch
+3.249 m); the result moves by under 0.01 m for rate_q from 1e-4 to 0.1 m^2/s. android2021's derived file has
+no rates and keeps its per-epoch fixes (1.96 m). Nothing is tuned to a particular log. The estimate is in the
+local ENU frame at the first ground-truth point (``metadata["enu_origin"]``; else at the first fix): a
+``position3`` Result in frame ``enu`` about that origin, scored by the runner (horizontal and vertical errors
+apart). The receiver clock bias [m] goes to states.npz. Files: ``estimate.csv`` (t, ECEF, geodetic) and
+``epochs.csv`` (clock bias, DOPs, satellites, the sigma scale and whether the loss was applied, per epoch).
 """
 
 from __future__ import annotations
@@ -29,7 +36,9 @@ from scipy.stats import chi2
 from ..data.recording import Recording
 from ..errors import GeometryError, SettingsError
 from ..positioning.dop import dop
+from ..positioning.doppler import doppler_velocity, velocity_smoothed
 from ..positioning.multilateration import multilaterate
+from ..positioning.spp import earth_rotated
 from .base import Pipeline, Result, Setting, States
 from .defaults import LOSS
 from .gnss_common import csv_bytes, enu_result
@@ -45,11 +54,17 @@ def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> R
     t, x, P, epochs, failed = _solve_epochs(s, settings, progress)
     if not len(t):
         raise SettingsError(f"recording {rec.name!r}: no epoch could be solved")
+    xyz, cov, smoothed = x[:, :3], P[:, :3, :3], 0
+    if settings["smoother"] == "doppler" and "pseudorange_rate" in s.ragged and len(t) > 1:
+        v, V = _velocities(s, np.searchsorted(s.t, t), xyz)
+        smoothed = int(np.sum(np.isfinite(v[:, 0])))
+        if smoothed > 1:
+            xyz, cov = velocity_smoothed(t, xyz, cov, v, V, settings["rate_q"])
     return enu_result(
         rec,
         t,
-        x[:, :3],
-        P[:, :3, :3],
+        xyz,
+        cov,
         States(t, x[:, 3:4], ("clock_bias",), ("m",)),
         files={"epochs.csv": csv_bytes(EPOCHS_HEADER, epochs)},
         counters={
@@ -58,6 +73,7 @@ def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> R
             "epochs_failed": failed,
             "epochs_robust": int(epochs[:, 9].sum()),
             "pseudoranges_used": int(np.sum(epochs[:, 7])),
+            "epochs_with_velocity": smoothed,
         },
         extra_metrics={
             "clock_bias_m_mean": float(np.mean(x[:, 3])),
@@ -95,6 +111,26 @@ def _solve_epochs(s, settings: dict, progress):
     t = np.asarray(t)
     epochs = np.column_stack([t, np.asarray(rows, dtype=float).reshape(len(t), 9)])
     return t, np.asarray(fixes).reshape(-1, 4), np.asarray(covs).reshape(-1, 4, 4), epochs, failed
+
+
+def _velocities(s, index, xyz):
+    """Doppler velocities ``(K, 3)`` and covariances ``(K, 3, 3)`` [m/s ECEF] at the solved epochs ``index``
+    of stream ``s`` from their fixes ``xyz``; NaN where fewer than 5 rates with sigmas are logged."""
+    v, V = np.full((len(index), 3), np.nan), np.full((len(index), 3, 3), np.nan)
+    for j, i in enumerate(index):
+        row = s.row(i)
+        rate = row["pseudorange_rate"] + row["sat_clock_drift"]
+        sig = row.get("rate_sigma", np.full(len(rate), np.nan))
+        ok = np.isfinite(rate) & (sig > 0.0) & np.all(np.isfinite(row["sat_velocity"]), axis=1)
+        if ok.sum() < 5:
+            continue
+        sat = earth_rotated(row["sat_xyz"][ok], xyz[j])
+        try:
+            f = doppler_velocity(xyz[j], sat, row["sat_velocity"][ok], rate[ok], sig[ok])
+        except GeometryError:
+            continue
+        v[j], V[j] = f.x[:3], f.cov[:3, :3]
+    return v, V
 
 
 def _fit(row, x0, loss, settings):
@@ -153,6 +189,14 @@ PIPELINE = Pipeline(
             FLAG,
         ),
         Setting("min_satellites", 5, "", "epochs with fewer pseudoranges are skipped", Integer(ge=4)),
+        Setting(
+            "smoother",
+            "doppler",
+            "",
+            "doppler: smooth the fixes over epochs with the Doppler velocities where rates are logged; none",
+            Choice("doppler", "none"),
+        ),
+        Setting("rate_q", 0.01, "m^2/s", "the smoother's position noise beyond the velocities'", POSITIVE),
     ),
     run=run,
 )

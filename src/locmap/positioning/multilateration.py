@@ -24,7 +24,15 @@ import numpy as np
 from ..errors import GeometryError
 from .fix import Fix, check_beacons, initial_guess, sigmas, weighted_fix
 
-__all__ = ["C_LIGHT", "OMEGA_EARTH", "multilaterate", "pseudorange_jacobian", "residual_scale"]
+__all__ = [
+    "C_LIGHT",
+    "OMEGA_EARTH",
+    "fit_scaled",
+    "multilaterate",
+    "pseudorange_jacobian",
+    "residual_scale",
+    "sagnac_rotated",
+]
 
 OMEGA_EARTH = 7.2921151467e-5  # WGS-84 Earth rotation rate [rad/s]
 C_LIGHT = 299792458.0  # [m/s]
@@ -61,22 +69,28 @@ def multilaterate(
     x0 = initial_guess(x0, 4, lambda: np.zeros(4))
 
     def residual(x):
-        return rho - (np.linalg.norm(_sat(s, x, earth_rotation) - x[:3], axis=1) + x[3])
+        return rho - (np.linalg.norm(sagnac_rotated(s, x, earth_rotation) - x[:3], axis=1) + x[3])
 
     def jacobian(x):
-        return pseudorange_jacobian(x, _sat(s, x, earth_rotation))
+        return pseudorange_jacobian(x, sagnac_rotated(s, x, earth_rotation))
 
     def fit(k, start):
         return weighted_fix(
             residual, jacobian, start, k * sig, loss=loss, loss_scale=loss_scale, tol=tol, max_iter=max_iter
         )
 
-    fix = fit(1.0, x0)
     if not estimate_scale:
-        return fix
-    k = 1.0
+        return fit(1.0, x0)
+    return fit_scaled(lambda k, start: fit(k, x0 if start is None else start), sig, 4)
+
+
+def fit_scaled(fit, sigma, n_params: int) -> Fix:
+    """The Fix of ``fit(k, start)`` (a fit at sigmas k ``sigma`` from ``start``, None the first time) with k
+    estimated from its residuals by ``residual_scale``, alternated with the fit until k settles (module
+    docstring); ``Fix.sigma_scale`` is k."""
+    fix, k = fit(1.0, None), 1.0
     for _ in range(_SCALE_ITERATIONS):
-        k_new = residual_scale(fix.residuals / sig, 4)
+        k_new = residual_scale(fix.residuals / sigma, n_params)
         if abs(k_new - k) <= 1e-6 * k:
             break
         k = k_new
@@ -103,7 +117,10 @@ def pseudorange_jacobian(x, satellites) -> np.ndarray:
     return np.column_stack([d / dist[:, None], np.ones(len(d))])
 
 
-def _sat(s, x, earth_rotation):
+def sagnac_rotated(s, x, earth_rotation: bool = True) -> np.ndarray:
+    """Satellites ``s`` ``(M, 3)`` [m ECEF at transmission] in the frame of reception at receiver state
+    ``x`` (position first): rotated about z by omega_E tau, tau = |s - p| / c; ``s`` itself without
+    ``earth_rotation``."""
     if not earth_rotation:
         return s
     angle = OMEGA_EARTH * np.linalg.norm(s - x[:3], axis=1) / C_LIGHT

@@ -83,8 +83,9 @@ def spp(
 ) -> SppFix:
     """The SPP fix at receiver time ``t_rx`` [GPS s] from L1 code pseudoranges ``p1`` ``(M,)`` [m] of GPS
     satellites ``prn`` ``(M,)`` (NaN: none), ``p2`` the L2 ones for ``ionosphere="iono-free"``; ``ion_alpha``,
-    ``ion_beta`` the Klobuchar coefficients for ``"klobuchar"``. GeometryError when fewer than 4 satellites
-    remain."""
+    ``ion_beta`` the Klobuchar coefficients for ``"klobuchar"``; with ``raim`` and another ionosphere option,
+    ``p2`` (when given) picks the satellite to exclude (``locmap.positioning.raim``). GeometryError when
+    fewer than 4 satellites remain."""
     if ionosphere not in IONOSPHERE:
         raise InputError(f"ionosphere must be one of {', '.join(IONOSPHERE)}, got {ionosphere!r}")
     if weighting not in WEIGHTING:
@@ -93,12 +94,13 @@ def spp(
     p1 = np.asarray(p1, dtype=float)
     if p1.shape != prn.shape or prn.ndim != 1:
         raise InputError(f"p1 must have the shape of prn ({prn.shape}), got {p1.shape}")
-    if ionosphere == "iono-free":
-        if p2 is None:
-            raise InputError("ionosphere='iono-free' needs p2")
+    if p2 is not None:
         p2 = np.asarray(p2, dtype=float)
         if p2.shape != prn.shape:
             raise InputError(f"p2 must have the shape of prn ({prn.shape}), got {p2.shape}")
+    if ionosphere == "iono-free":
+        if p2 is None:
+            raise InputError("ionosphere='iono-free' needs p2")
         code, group_delay, noise = (GAMMA_L2 * p1 - p2) / (GAMMA_L2 - 1.0), 0.0, np.hypot(GAMMA_L2, 1.0)
         noise /= GAMMA_L2 - 1.0
     else:
@@ -132,7 +134,10 @@ def spp(
         rho = rho0 - iono - tropo
         excluded = np.zeros(m, dtype=bool)
         if raim and located:
-            checked = raim_fix(sat.xyz[used], rho[used], sig[used], p_fa=p_fa, x0=x)
+            check = None
+            if p2 is not None and ionosphere != "iono-free":
+                check = _l2_check(p2, sat, eph, iono, tropo, el, sigma, ura, weighting, sigma_scale, used)
+            checked = raim_fix(sat.xyz[used], rho[used], sig[used], p_fa=p_fa, x0=x, check=check)
             fix = checked.fix
             excluded[np.flatnonzero(used)[~checked.kept]] = True
         else:
@@ -146,6 +151,15 @@ def spp(
     return SppFix(
         fix, used, excluded, el, az, iono, tropo, sat.xyz, sat.clock, sig, dop(sat.xyz[used], x[:3])
     )
+
+
+def _l2_check(p2, sat, eph, iono, tropo, el, sigma, ura, weighting, sigma_scale, used):
+    """The L2 code corrected as L1's for RAIM's exclusion: the satellite clock with gamma TGD, gamma times
+    the ionosphere; sigmas of the error model with that ionosphere."""
+    tgd = eph.tgd[np.maximum(sat.index, 0)]
+    rho2 = p2 + C_LIGHT * (sat.clock - (GAMMA_L2 - 1.0) * tgd) - GAMMA_L2 * iono - tropo
+    sig2 = sigma_scale * error_sigmas(el, sigma, ura, GAMMA_L2 * iono, weighting)
+    return rho2[used], sig2[used]
 
 
 def earth_rotated(sat_xyz, receiver) -> np.ndarray:

@@ -14,8 +14,9 @@ RawPseudorangeUncertaintyMeters; ``sat_xyz`` (K, 3) [m ECEF at transmission]; ``
 (Android's ConstellationType: 1 GPS, 3 GLONASS, 4 QZSS, 5 BeiDou, 6 Galileo) and ``signal`` (index into
 ``metadata["signal_types"]``, e.g. ``GPS_L1_CA``, ``GPS_L5_Q``): a satellite's signals stay apart; and as
 logged ``raw_pseudorange``, ``sat_clock_bias``, ``isrb``, ``iono``, ``tropo`` [m], ``cn0`` [dB-Hz],
-``elevation`` [rad], ``pseudorange_rate`` [m/s], ``sat_velocity`` (K, 3) [m/s], ``sat_clock_drift`` [m/s]. Per
-epoch, field ``phone_xyz`` (N, 3) is the phone's own weighted least-squares fix (``WlsPosition*EcefMeters``).
+``elevation`` [rad], ``pseudorange_rate`` [m/s] with its ``rate_sigma`` [m/s], ``sat_velocity`` (K, 3) [m/s],
+``sat_clock_drift`` [m/s]. Per epoch, field ``phone_xyz`` (N, 3) is the phone's own weighted least-squares fix
+(``WlsPosition*EcefMeters``).
 
 Rows without a pseudorange, satellite position or correction (signals the hosts did not process, such as
 an unknown SignalType) are dropped and counted in ``metadata["rows_dropped"]``. Ground truth
@@ -51,6 +52,7 @@ _NEEDED = (
 )
 _OPTIONAL = (
     ["Cn0DbHz", "SvElevationDegrees", "PseudorangeRateMetersPerSecond", "SvClockDriftMetersPerSecond"]
+    + ["PseudorangeRateUncertaintyMetersPerSecond"]
     + [f"SvVelocity{a}EcefMetersPerSecond" for a in _XYZ]
     + [f"WlsPosition{a}EcefMeters" for a in _XYZ]
 )
@@ -111,6 +113,7 @@ def load_android_gnss(folder, name: str | None = None) -> Recording:
         "cn0": d["Cn0DbHz"],
         "elevation": np.deg2rad(d["SvElevationDegrees"]),
         "pseudorange_rate": d["PseudorangeRateMetersPerSecond"],
+        "rate_sigma": d["PseudorangeRateUncertaintyMetersPerSecond"],
         "sat_velocity": xyz("SvVelocity{}EcefMetersPerSecond"),
         "sat_clock_drift": d["SvClockDriftMetersPerSecond"],
     }
