@@ -19,15 +19,14 @@ import numpy as np
 from ..errors import InputError
 from ..geometry.wgs84 import R_enu_ecef, ecef_to_geodetic
 from .atmosphere import klobuchar, troposphere
-from .ephemeris import C_LIGHT, OMEGA_E_GPS, SECONDS_PER_WEEK, Ephemerides, transmit_states
+from .ephemeris import C_LIGHT, SECONDS_PER_WEEK, Ephemerides, transmit_states
+from .multilateration_batch import earth_rotated_batch, gauss_newton_batch
 from .spp import error_sigmas
 
 __all__ = ["BatchFix", "spp_batch"]
 
 _MAX_PASSES = 8
 _SETTLED = 10.0  # [m], as spp
-_GN_ITERATIONS = 12
-_GN_TOL = 1e-4  # [m] step below which an epoch's Gauss-Newton has converged
 
 
 @dataclass(frozen=True)
@@ -80,7 +79,7 @@ def spp_batch(
     for p in range(_MAX_PASSES):
         if p:
             lat, lon, h = ecef_to_geodetic(x[:, :3])
-            rot = _earth_rotated(sxyz, x[:, :3])
+            rot = earth_rotated_batch(sxyz, x[:, :3])
             los = np.einsum("nij,nkj->nki", R_enu_ecef(lat, lon), rot - x[:, None, :3])
             el = np.arctan2(los[..., 2], np.hypot(los[..., 0], los[..., 1]))
             az = np.mod(np.arctan2(los[..., 0], los[..., 1]), 2.0 * np.pi)
@@ -93,7 +92,7 @@ def spp_batch(
             corr = iono + tropo
             sig = error_sigmas(el, sigma, ura, iono, weighting)
         solvable = used.sum(axis=1) >= 4
-        x_new, cov = _gauss_newton(sxyz, rho0 - corr, sig, used & solvable[:, None], x)
+        x_new, cov = gauss_newton_batch(sxyz, rho0 - corr, sig, used & solvable[:, None], x)
         moved = np.linalg.norm(x_new[:, :3] - x[:, :3], axis=1)
         x = x_new
         if p and np.all(moved[solvable] < _SETTLED):
@@ -101,35 +100,3 @@ def spp_batch(
     bad = used.sum(axis=1) < 4
     x[bad], cov[bad] = np.nan, np.nan
     return BatchFix(x, cov, used & ~bad[:, None], sxyz)
-
-
-def _gauss_newton(sxyz, rho, sig, used, x):
-    """Per-epoch weighted Gauss-Newton on rho = |R(tau) s - p| + c b, stacked over epochs."""
-    w = np.where(used, 1.0 / sig**2, 0.0)
-    rho = np.where(used, rho, 0.0)
-    x = x.copy()
-    A = np.tile(np.eye(4), (len(x), 1, 1))
-    for _ in range(_GN_ITERATIONS):
-        d = _earth_rotated(sxyz, x[:, :3]) - x[:, None, :3]
-        r = np.linalg.norm(np.nan_to_num(d), axis=2)
-        H = np.concatenate([-d / np.where(r > 0, r, 1.0)[..., None], np.ones(r.shape + (1,))], axis=2)
-        H = np.nan_to_num(H)
-        e = rho - (r + x[:, 3:4])
-        A = np.einsum("nki,nk,nkj->nij", H, w, H)
-        b = np.einsum("nki,nk,nk->ni", H, w, e)
-        ok = np.linalg.det(A) > 0
-        A[~ok] = np.eye(4)
-        step = np.linalg.solve(A, b[..., None])[..., 0]
-        step[~ok] = 0.0
-        x += step
-        if np.all(np.linalg.norm(step, axis=1) < _GN_TOL):
-            break
-    return x, np.linalg.inv(A)
-
-
-def _earth_rotated(sxyz, receiver):
-    """``spp.earth_rotated`` for satellites ``(N, K, 3)`` and receivers ``(N, 3)``."""
-    angle = OMEGA_E_GPS * np.linalg.norm(np.nan_to_num(sxyz - receiver[:, None, :]), axis=2) / C_LIGHT
-    c, s = np.cos(angle), np.sin(angle)
-    x, y = sxyz[..., 0], sxyz[..., 1]
-    return np.stack([c * x + s * y, -s * x + c * y, sxyz[..., 2]], axis=-1)
