@@ -17,7 +17,7 @@ import numpy as np
 from ..errors import InputError
 from .ephemeris import C_LIGHT, OMEGA_E_GPS
 
-__all__ = ["BatchSolution", "dense", "gauss_newton_batch", "multilaterate_batch"]
+__all__ = ["BatchSolution", "dense", "earth_rotated_batch", "gauss_newton_batch", "multilaterate_batch"]
 
 _GN_ITERATIONS = 12
 _GN_TOL = 1e-4  # [m] step below which an epoch's Gauss-Newton has converged
