@@ -119,6 +119,9 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--config", type=Path, help="JSON or TOML file of settings (--set overrides it)")
     r.add_argument("--no-report", action="store_true", help="skip report.html and its figures")
     r.add_argument(
+        "-q", "--quiet", action="store_true", help="no progress on stderr (shown only on a terminal)"
+    )
+    r.add_argument(
         "--json",
         action="store_true",
         help="print only metrics.json on stdout (with --settings or --list: those)",
@@ -381,7 +384,7 @@ def _run(args) -> int:
     from .data.datasets import detect_format, load_recording, resolve
     from .data.recording import Recording
     from .pipelines.base import parse_assignment
-    from .pipelines.runner import run
+    from .pipelines.runner import run, stage
 
     settings = _config(args.config) if args.config else {}
     settings.update(parse_assignment(s) for s in args.set)
@@ -393,12 +396,14 @@ def _run(args) -> int:
         except ValueError:
             raise SettingsError(f"--robot expects a number or 'all', got {args.robot!r}") from None
     path = resolve(args.dataset, data_dir=args.data_dir)
+    progress = not (args.json or args.quiet)
     if detect_format(path) == "graph":  # graph pipelines read the file named in the metadata
         recordings = Recording(path.name, {}, metadata={"graph": str(path)})
     else:
-        recordings = load_recording(
-            args.dataset, robot=robot, run=args.run_name, data_dir=args.data_dir, cache=True
-        )
+        with stage(progress, f"loading {args.dataset}"):
+            recordings = load_recording(
+                args.dataset, robot=robot, run=args.run_name, data_dir=args.data_dir, cache=True
+            )
     if isinstance(recordings, list) and robot is None:
         if len(recordings) != 1:
             raise SettingsError(
@@ -419,7 +424,7 @@ def _run(args) -> int:
         seed=args.seed,
         force=args.force,
         report=not args.no_report,
-        progress=not args.json,
+        progress=progress,
     )
     if args.json:
         print((out / "metrics.json").read_text(), end="")

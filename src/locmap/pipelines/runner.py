@@ -16,6 +16,7 @@ import json
 import sys
 import time
 from collections.abc import Iterable, Sequence
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -35,7 +36,7 @@ from ..report.html import Section, write_report
 from ..report.labels import metric_rows
 from .base import Pipeline, Result
 
-__all__ = ["check_finite", "progress_bar", "run", "score_result", "staging", "write_json"]
+__all__ = ["check_finite", "progress_bar", "run", "score_result", "stage", "staging", "write_json"]
 
 
 def run(
@@ -65,7 +66,8 @@ def run(
             if pipeline.joint:
                 start = time.perf_counter()
                 rng = np.random.default_rng(seed)
-                results = pipeline.run(list(recordings), resolved, rng, progress_bar(progress))
+                with stage(progress, f"running {pipeline.name}"):
+                    results = pipeline.run(list(recordings), resolved, rng, progress_bar(progress))
                 runtime = time.perf_counter() - start
             for i, rec in enumerate(recordings):
                 name = rec.metadata.get("robot", rec.name)
@@ -100,10 +102,26 @@ def progress_bar(enabled: bool):
     return wrap
 
 
+@contextmanager
+def stage(enabled: bool, what: str):
+    """Show the step ``what`` (loading, writing the report) on stderr while the block runs, then its time:
+    ``what ...`` becomes ``what: 1.2 s``. Silent unless ``enabled`` and stderr is a TTY, like the bars."""
+    if not (enabled and sys.stderr.isatty()):
+        yield
+        return
+    print(f"{what} ...", end="", file=sys.stderr, flush=True)
+    start = time.perf_counter()
+    try:
+        yield
+    finally:
+        print(f"\r\033[K{what}: {time.perf_counter() - start:.1f} s", file=sys.stderr, flush=True)
+
+
 def _run_one(pipeline, rec, settings, folder, dataset, robot, seed, report, progress) -> dict:
     rng = np.random.default_rng(seed)
     start = time.perf_counter()
-    result: Result = pipeline.run(rec, settings, rng, progress_bar(progress))
+    with stage(progress, f"running {pipeline.name}"):
+        result: Result = pipeline.run(rec, settings, rng, progress_bar(progress))
     runtime = time.perf_counter() - start
     return _write_one(
         pipeline, rec, settings, folder, dataset, robot, seed, report, progress, result, runtime
@@ -144,7 +162,8 @@ def _write_one(
         (folder / name).write_bytes(data)
     write_json(folder / "metrics.json", metrics)
     if report:
-        _report(folder, pipeline, rec, result, metrics, scores, fixes)
+        with stage(progress, "writing the report" + (f" of robot {robot}" if robot else "")):
+            _report(folder, pipeline, rec, result, metrics, scores, fixes)
     return metrics
 
 
