@@ -121,3 +121,31 @@ def test_demo_report_reads_in_a_browser(chromium, tmp_path):
     out = tmp_path / "demo"
     run_demo(out, seed=3, duration=40.0)
     _check(chromium, out / "report.html", tmp_path)
+
+
+def test_eval_plot_figures_read_in_a_browser(data, chromium, tmp_path, capsys):
+    """``locmap eval ape ... --plot`` (KITTI 00, Sim(3)) and ``eval res --plot``: their HTML opens with every
+    figure decoded, at both widths."""
+    from locmap.cli import main
+
+    d = data / "trajectories"
+    gt, orb = str(d / "KITTI_00_gt.txt"), str(d / "KITTI_00_ORB.txt")
+    plots, saved = tmp_path / "plots", tmp_path / "ape.json"
+    args = [
+        "eval",
+        "ape",
+        gt,
+        orb,
+        "-a",
+        "-s",
+        "--plot",
+        "--plot-dir",
+        str(plots),
+        "--save-results",
+        str(saved),
+    ]
+    assert main(args) == 0
+    assert "rmse  0.937709 m" in capsys.readouterr().out
+    _check(chromium, plots / "eval.html", tmp_path)
+    assert main(["eval", "res", str(saved), str(saved), "--plot", "--plot-dir", str(plots)]) == 0
+    _check(chromium, plots / "eval_res.html", tmp_path)
