@@ -15,7 +15,7 @@ from locmap.data.sim import LandmarkSensorConfig, RobotConfig, default_world, si
 from locmap.errors import SettingsError
 from locmap.evaluation.consistency import chi2_interval
 from locmap.geometry.angles import wrap
-from locmap.models.drives import Ackermann, Tricycle
+from locmap.models.drives import Ackermann, DifferentialDrive, Tricycle
 from locmap.pipelines import ekf_localization, ukf_localization
 
 CAR = {"L": 0.3, "H": 0.1}
@@ -97,3 +97,18 @@ def test_wheels_stream_runs_through_the_differential_drive():
             None,
             lambda it, **k: it,
         )
+
+
+def test_first_wheel_increment_moves_the_robot():
+    """The first increment (stamped one step after the start) is the travel since the recording began: the
+    estimate there is the drive model applied to the start pose, to rounding (no reading falls at 0.1 s)."""
+    rng = np.random.default_rng(7)
+    rec = simulate(default_world(rng), RobotConfig(), [SENSOR], 2.0, rng)
+    p = ekf_localization.PIPELINE
+    res = p.run(rec, p.resolve({**SETTINGS, "odometry": "wheels"}), None, lambda it, **k: it)
+    wheels = rec["wheels"]
+    k = int(np.flatnonzero(np.isclose(res.t, wheels.t[0]))[-1])
+    start = rec.groundtruth.planar[0]
+    moved = DifferentialDrive(RobotConfig().wheel_base).f(start, [wheels["left"][0], wheels["right"][0]])
+    assert np.allclose(res.mean[k, :3], moved, atol=1e-9)
+    assert np.linalg.norm(moved[:2] - start[:2]) > 0.01  # the step is a real motion

@@ -440,7 +440,7 @@ def start_pose(
     time) with variances 1e-4; otherwise the ``first_fix`` of the readings (None without one)."""
     if truth is not None:
         t0 = max(float(t_begin), float(truth.t[0]))
-        return t0, Gaussian(truth.interpolate(np.array([t0])).planar[0], np.diag([1e-4, 1e-4, 1e-4]))
+        return t0, Gaussian(truth.interpolate(np.array([t0])).planar[0], np.diag([1e-10, 1e-10, 1e-10]))
     fix = first_fix(
         t,
         ids,

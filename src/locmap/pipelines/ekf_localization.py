@@ -23,6 +23,8 @@ of the last ``init_window`` seconds, robust to outliers) or at the true pose
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 
 from ..data.recording import Recording
@@ -191,7 +193,10 @@ class DriveOdometry:
     stands still."""
 
     def __init__(self, rec: Recording, stream: str, s: dict):
-        steps = [st for st in walk(rec, stream) if st.u is not None and st.dt > 0]
+        steps = [st for st in walk(rec, stream) if st.u is not None]
+        if steps and steps[0].dt == 0.0:  # the first increment covers the time since the recording began
+            steps[0] = replace(steps[0], dt=steps[0].t - rec.span[0])
+        steps = [st for st in steps if st.dt > 0]
         if not steps:
             raise SettingsError(f"recording {rec.name!r}: the {stream} stream holds no motion")
         self.rec, self.stream = rec, stream

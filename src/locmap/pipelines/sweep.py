@@ -256,10 +256,7 @@ def write_table(rows: list[dict], out: Path) -> list[Path]:
 def figure(rows: list[dict], swept: list[str], metric: str | None = None):
     """One metric (``metric``, else the first of ``HEADLINE`` present) per setting combination: every run a
     dot, the mean a bar; None when no run has a number to show."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from matplotlib.figure import Figure  # no pyplot: the user's backend stays as it is
 
     ok = [r for r in rows if r.get("status") == "ok"]
     metric = metric or next((m for m in HEADLINE if any(_finite(r.get(m)) for r in ok)), None)
@@ -270,7 +267,8 @@ def figure(rows: list[dict], swept: list[str], metric: str | None = None):
         label = ", ".join(f"{k}={json.dumps(r.get(k))}" for k in swept) or "all runs"
         if _finite(r.get(metric)):
             groups.setdefault(label, []).append(float(r[metric]))
-    fig, ax = plt.subplots(figsize=(max(4.0, 1.2 * len(groups) + 2), 3.5))
+    fig = Figure(figsize=(max(4.0, 1.2 * len(groups) + 2), 3.5))
+    ax = fig.subplots()
     for i, values in enumerate(groups.values()):
         ax.plot(np.full(len(values), i), values, "o", color="C0", alpha=0.6, ms=4)
         ax.plot([i - 0.3, i + 0.3], [np.mean(values)] * 2, color="C3", lw=2)

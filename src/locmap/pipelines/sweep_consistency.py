@@ -83,13 +83,19 @@ def study(folders: list[Path], probability: float = 0.95) -> Study:
         common = np.intersect1d(common, k)
     if len(common) == 0:
         raise SettingsError("the runs share no time step: a consistency study needs runs on one clock")
-    stacked = np.array([v[np.isin(k, common)] for k, (_, v) in zip(keys, series, strict=True)])
+    stacked = np.array([_last_at(common, k, v) for k, (_, v) in zip(keys, series, strict=True)])
     runs = len(folders)
     mean = stacked.mean(axis=0)
     lo, hi = chi2_interval(DOF, runs, probability)
     inside = float(np.mean((mean >= lo) & (mean <= hi)))
     b_lo, b_hi = binom.interval(0.99, len(common), probability)
     return Study(common, mean, runs, probability, lo, hi, inside, (b_lo / len(common), b_hi / len(common)))
+
+
+def _last_at(common: np.ndarray, keys: np.ndarray, values: np.ndarray) -> np.ndarray:
+    """``values`` at the sorted times ``common``, the last of each time that repeats (the posterior)."""
+    unique, first_reversed = np.unique(keys[::-1], return_index=True)
+    return values[len(keys) - 1 - first_reversed][np.isin(unique, common)]
 
 
 def write_study(s: Study, out: Path, name: str = "consistency") -> Path:
