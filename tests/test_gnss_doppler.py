@@ -94,7 +94,7 @@ def test_smoother_on_a_simulated_drive_beats_the_epoch_fixes():
 
 def test_gnss_wls_default_beats_the_phone_on_the_2023_log(data):
     """Measured: 2.964 m horizontal RMSE against the phone's 3.247 m (per-epoch WLS 3.249 m); the 2021 log
-    logs no pseudorange rates and keeps its per-epoch fixes."""
+    logs no pseudorange rates and keeps its per-epoch fixes, and gnss-ekf runs there without them."""
     rec = load_recording("android2023", data_dir=data)
     s = rec["pseudoranges"]
     truth = rec.groundtruth.interpolate(s.t).xyz
@@ -112,6 +112,10 @@ def test_gnss_wls_default_beats_the_phone_on_the_2023_log(data):
     a, b = estimate("gnss-wls", old), estimate("gnss-wls", old, smoother="none")
     assert a.counters["epochs_with_velocity"] == 0
     np.testing.assert_allclose(a.mean, b.mean, atol=1e-9)
+    # gnss-ekf on the 2021 log runs on the pseudoranges alone (measured 2.07 m horizontal)
+    ekf = estimate("gnss-ekf", old)
+    old_truth = old.groundtruth.interpolate(ekf.t).xyz
+    assert ekf.counters["rates_used"] == 0 and horizontal(ekf.mean - old_truth) < 2.5
 
 
 @pytest.mark.parametrize("bad", ["shape", "time"])

@@ -7,8 +7,9 @@ models). Its measurements per epoch:
   satellite clocks, Klobuchar ionosphere, Saastamoinen troposphere, the elevation mask), with the sigmas of
   that error model times ``sigma_scale``; the epoch's SPP fix gives the satellites and their corrections.
 - Android (stream ``pseudoranges``): the corrected pseudoranges with their reported uncertainties times
-  ``sigma_scale`` and, with ``doppler``, the pseudorange rates corrected by the satellite clock drift
-  (rho_dot + SvClockDriftMetersPerSecond = e . (v_s - v) + c d) at ``rate_sigma``.
+  ``sigma_scale`` and, with ``doppler`` where the log has them (not the 2021 derived files), the
+  pseudorange rates corrected by the satellite clock drift (rho_dot + SvClockDriftMetersPerSecond =
+  e . (v_s - v) + c d) at ``rate_sigma``.
 
 The estimate is a ``position3`` Result in ENU about the truth's origin, scored by the runner; the clock bias
 [m] and drift [m/s] and the velocity [m/s, ECEF] go to states.npz. Files: ``estimate.csv`` (t, ECEF,
@@ -114,7 +115,8 @@ def _rinex(rec, settings, progress):
 def _android(rec, settings):
     s = rec["pseudoranges"]
     z = {k: [] for k in ("satellites", "pseudoranges", "sigmas")}
-    if settings["doppler"]:
+    doppler = settings["doppler"] and "pseudorange_rate" in s.ragged  # the 2021 derived files log none
+    if doppler:
         z.update({k: [] for k in ("rate_satellites", "rate_velocities", "rates", "rate_sigmas")})
     t = []
     for i in range(len(s)):
@@ -125,7 +127,7 @@ def _android(rec, settings):
         z["satellites"].append(row["sat_xyz"])
         z["pseudoranges"].append(row["pseudorange"])
         z["sigmas"].append(settings["sigma_scale"] * row["sigma"])
-        if settings["doppler"]:
+        if doppler:
             rate = row["pseudorange_rate"] + row["sat_clock_drift"]
             ok = np.isfinite(rate) & np.all(np.isfinite(row["sat_velocity"]), axis=1)
             z["rate_satellites"].append(row["sat_xyz"][ok])

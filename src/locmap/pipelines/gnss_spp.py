@@ -23,20 +23,11 @@ from ..positioning.dop import dop
 from ..positioning.ephemeris import C_LIGHT, F_L1
 from ..positioning.hatch import hatch_smooth
 from ..positioning.spp import IONOSPHERE, WEIGHTING, spp
-from ..positioning.spp_batch import spp_batch
+from ..positioning.spp_batch import BATCH_OPTIONS, spp_batch
 from .base import Pipeline, Result, Setting, States
 from .gnss_common import csv_bytes, enu_result, rinex_epochs
 from .kinds import FLAG, POSITIVE, Choice, Integer, Number
 
-_BATCH_OPTIONS = (
-    "ion_alpha",
-    "ion_beta",
-    "ionosphere",
-    "troposphere_model",
-    "elevation_mask",
-    "weighting",
-    "sigma",
-)
 EPOCHS_HEADER = "t,clock_bias_m,gdop,pdop,hdop,vdop,tdop,satellites,excluded"
 
 
@@ -86,7 +77,7 @@ def _batched(ep, code, options):
         ep.prn,
         code,
         ep.eph,
-        **{k: options[k] for k in _BATCH_OPTIONS},
+        **{k: options[k] for k in BATCH_OPTIONS},
     )
     t, xs, covs, rows = [], [], [], []
     for k in np.flatnonzero(np.all(np.isfinite(f.x), axis=1)):

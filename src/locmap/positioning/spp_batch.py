@@ -12,6 +12,7 @@ NaN.
 
 from __future__ import annotations
 
+import inspect
 from dataclasses import dataclass
 
 import numpy as np
@@ -21,9 +22,19 @@ from ..geometry.wgs84 import R_enu_ecef, ecef_to_geodetic
 from .atmosphere import klobuchar, troposphere
 from .ephemeris import C_LIGHT, SECONDS_PER_WEEK, Ephemerides, transmit_states
 from .multilateration_batch import earth_rotated_batch, gauss_newton_batch
-from .spp import error_sigmas
+from .spp import WEIGHTING, error_sigmas, spp
 
-__all__ = ["BatchFix", "spp_batch"]
+__all__ = ["BATCH_OPTIONS", "BatchFix", "spp_batch"]
+
+BATCH_OPTIONS = (
+    "ion_alpha",
+    "ion_beta",
+    "ionosphere",
+    "troposphere_model",
+    "elevation_mask",
+    "weighting",
+    "sigma",
+)
 
 _MAX_PASSES = 8
 _SETTLED = 10.0  # [m], as spp
@@ -41,26 +52,13 @@ class BatchFix:
     sat_xyz: np.ndarray
 
 
-def spp_batch(
-    t_rx,
-    prn,
-    p1,
-    eph: Ephemerides,
-    *,
-    ion_alpha=None,
-    ion_beta=None,
-    ionosphere: str = "klobuchar",
-    troposphere_model: bool = True,
-    elevation_mask: float = np.deg2rad(10.0),
-    weighting: str = "elevation",
-    sigma: float = 0.3,
-) -> BatchFix:
+def spp_batch(t_rx, prn, p1, eph: Ephemerides, **options) -> BatchFix:
     """SPP fixes at receiver times ``t_rx`` ``(N,)`` [GPS s] from L1 code ``p1`` ``(N, K)`` [m] (NaN: none)
-    of GPS satellites ``prn`` ``(K,)``; options as ``spp``'s (``ionosphere`` klobuchar or none)."""
-    if ionosphere not in ("klobuchar", "none"):
-        raise InputError(f"spp_batch: ionosphere must be klobuchar or none, got {ionosphere!r}")
-    if ionosphere == "klobuchar" and (ion_alpha is None or ion_beta is None):
-        raise InputError("ionosphere='klobuchar' needs ion_alpha and ion_beta")
+    of GPS satellites ``prn`` ``(K,)``; ``options`` are ``spp``'s keywords of the same names
+    (``BATCH_OPTIONS``: ion_alpha, ion_beta, ionosphere, troposphere_model, elevation_mask, weighting, sigma)
+    with its defaults, ``ionosphere`` klobuchar or none."""
+    o = _options(options)
+    ionosphere, sigma = o["ionosphere"], o["sigma"]
     t = np.asarray(t_rx, dtype=float)
     prn = np.asarray(prn, dtype=np.int64)
     p1 = np.asarray(p1, dtype=float)
@@ -83,14 +81,14 @@ def spp_batch(
             los = np.einsum("nij,nkj->nki", R_enu_ecef(lat, lon), rot - x[:, None, :3])
             el = np.arctan2(los[..., 2], np.hypot(los[..., 0], los[..., 1]))
             az = np.mod(np.arctan2(los[..., 0], los[..., 1]), 2.0 * np.pi)
-            used = ok & (el >= elevation_mask)
-            tropo = troposphere(lat[:, None], h[:, None], el) if troposphere_model else 0.0
+            used = ok & (el >= o["elevation_mask"])
+            tropo = troposphere(lat[:, None], h[:, None], el) if o["troposphere_model"] else 0.0
             iono = 0.0
             if ionosphere == "klobuchar":
                 tow = np.mod(t, SECONDS_PER_WEEK)[:, None]
-                iono = klobuchar(lat[:, None], lon[:, None], az, el, tow, ion_alpha, ion_beta)
+                iono = klobuchar(lat[:, None], lon[:, None], az, el, tow, o["ion_alpha"], o["ion_beta"])
             corr = iono + tropo
-            sig = error_sigmas(el, sigma, ura, iono, weighting)
+            sig = error_sigmas(el, sigma, ura, iono, o["weighting"])
         solvable = used.sum(axis=1) >= 4
         x_new, cov = gauss_newton_batch(sxyz, rho0 - corr, sig, used & solvable[:, None], x)
         moved = np.linalg.norm(x_new[:, :3] - x[:, :3], axis=1)
@@ -100,3 +98,21 @@ def spp_batch(
     bad = used.sum(axis=1) < 4
     x[bad], cov[bad] = np.nan, np.nan
     return BatchFix(x, cov, used & ~bad[:, None], sxyz)
+
+
+def _options(given) -> dict:
+    """``given`` filled with ``spp``'s defaults and checked (InputError naming a wrong one)."""
+    unknown = sorted(set(given) - set(BATCH_OPTIONS))
+    if unknown:
+        raise InputError(
+            f"spp_batch: unknown option(s) {', '.join(unknown)}; it takes {', '.join(BATCH_OPTIONS)}"
+        )
+    defaults = {k: v.default for k, v in inspect.signature(spp).parameters.items() if k in BATCH_OPTIONS}
+    o = {**defaults, **given}
+    if o["ionosphere"] not in ("klobuchar", "none"):
+        raise InputError(f"spp_batch: ionosphere must be klobuchar or none, got {o['ionosphere']!r}")
+    if o["weighting"] not in WEIGHTING:
+        raise InputError(f"weighting must be one of {', '.join(WEIGHTING)}, got {o['weighting']!r}")
+    if o["ionosphere"] == "klobuchar" and (o["ion_alpha"] is None or o["ion_beta"] is None):
+        raise InputError("ionosphere='klobuchar' needs ion_alpha and ion_beta")
+    return o

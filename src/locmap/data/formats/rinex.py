@@ -86,11 +86,7 @@ class RinexNavigation:
 
 def read_observations(path) -> RinexObservations:
     """Read a RINEX 2.x or 3.x observation file (FormatError naming the file and line when malformed)."""
-    lines = _lines(path)
-    header, end = _header(path, lines)
-    version, kind, system = _version(path, lines)
-    if kind != "O":
-        raise FormatError(path, 1, f"not an observation file (file type {kind!r}; expected 'O')")
+    lines, header, end, version, system = _open(path, "O", "an observation file")
     if version >= 3.0:
         codes = _codes_v3(path, lines, header)
         epochs = _epochs_v3(path, lines, end, codes)
@@ -104,11 +100,7 @@ def read_observations(path) -> RinexObservations:
 
 def read_navigation(path) -> RinexNavigation:
     """Read the GPS records of a RINEX 2.x GPS or 3.x (GPS or mixed) navigation file."""
-    lines = _lines(path)
-    header, end = _header(path, lines)
-    version, kind, system = _version(path, lines)
-    if kind != "N":
-        raise FormatError(path, 1, f"not a GPS navigation file (file type {kind!r}; expected 'N')")
+    lines, header, end, version, _ = _open(path, "N", "a GPS navigation file")
     if version < 3.0:
         alpha = _floats(path, lines, header, "ION ALPHA", 2, 12, 4)
         beta = _floats(path, lines, header, "ION BETA", 2, 12, 4)
@@ -130,6 +122,17 @@ def read_navigation(path) -> RinexNavigation:
     records = {name: a[:, k] for k, name in enumerate(NAV_FIELDS)}
     records["prn"] = records["prn"].astype(np.int64)
     return RinexNavigation(str(path), version, records, alpha, beta, leap, skipped)
+
+
+def _open(path, kind: str, what: str):
+    """The lines of a RINEX file, its header labels, the index of the first line after the header, its
+    version and satellite system; FormatError unless its file type is ``kind`` (``what`` names it)."""
+    lines = _lines(path)
+    header, end = _header(path, lines)
+    version, found, system = _version(path, lines)
+    if found != kind:
+        raise FormatError(path, 1, f"not {what} (file type {found!r}; expected {kind!r})")
+    return lines, header, end, version, system
 
 
 def _lines(path) -> list[str]:
@@ -203,16 +206,9 @@ def _epochs_v2(path, lines, i, codes, system) -> list:
     n_types = len(next(iter(codes.values())))
     per_sat = (n_types + 4) // 5
     epochs = []
-    while i < len(lines):
-        line = lines[i]
-        if not line.strip():
-            i += 1
-            continue
-        number = i + 1
-        flag, n_sat = (
-            _int(path, number, line[28:29], "epoch flag"),
-            _int(path, number, line[29:32], "satellites"),
-        )
+    while (i := _nonblank(lines, i)) < len(lines):
+        line, number = lines[i], i + 1
+        flag, n_sat = _flag_and_count(path, number, line[28:29], line[29:32])
         if flag > 1 and flag != 6:
             i += 1 + n_sat  # an event: n_sat header or comment lines follow
             continue
@@ -235,18 +231,11 @@ def _epochs_v2(path, lines, i, codes, system) -> list:
 
 def _epochs_v3(path, lines, i, codes) -> list:
     epochs = []
-    while i < len(lines):
-        line = lines[i]
-        if not line.strip():
-            i += 1
-            continue
-        number = i + 1
+    while (i := _nonblank(lines, i)) < len(lines):
+        line, number = lines[i], i + 1
         if line[0] != ">":
             raise FormatError(path, number, "expected an epoch record starting with '>'")
-        flag, n_sat = (
-            _int(path, number, line[31:32], "epoch flag"),
-            _int(path, number, line[32:35], "satellites"),
-        )
+        flag, n_sat = _flag_and_count(path, number, line[31:32], line[32:35])
         i += 1
         if flag > 1 and flag != 6:
             i += n_sat
@@ -268,6 +257,18 @@ def _epochs_v3(path, lines, i, codes) -> list:
         if flag != 6:
             epochs.append((number, t, clock, sats))
     return epochs
+
+
+def _nonblank(lines, i) -> int:
+    """The index of the first line from ``i`` on that is not blank (``len(lines)`` when none is)."""
+    while i < len(lines) and not lines[i].strip():
+        i += 1
+    return i
+
+
+def _flag_and_count(path, number, flag, count) -> tuple[int, int]:
+    """An epoch record's flag and its number of satellites (or of event lines), from their columns."""
+    return _int(path, number, flag, "epoch flag"), _int(path, number, count, "satellites")
 
 
 def _epoch_time(path, number, line, *, two_digit: bool) -> float:

@@ -20,16 +20,13 @@ geodetic coordinates are ``metadata["enu_origin"]`` = (lat [rad], lon [rad], h [
 
 from __future__ import annotations
 
-import csv
 from pathlib import Path
 
 import numpy as np
 
 from ...errors import FormatError
-from ...geometry.wgs84 import ecef_to_enu, geodetic_to_ecef
 from ..recording import Recording, Stream
-from ..trajectory import Trajectory
-from ._choice import choose
+from .android_common import chosen_log, paired_names, read_table, truth_in_enu
 
 __all__ = ["DERIVED_SUFFIX", "TRUTH_SUFFIX", "android_names", "load_android"]
 
@@ -44,18 +41,12 @@ _TRUTH = "millisSinceGpsEpoch latDeg lngDeg heightAboveWgs84EllipsoidM".split()
 
 def android_names(folder) -> list[str]:
     """The log names ``<NAME>`` of a folder holding ``<NAME>_derived.csv`` and ``<NAME>_ground_truth.csv``."""
-    folder = Path(folder)
-    if not folder.is_dir():
-        return []
-    names = sorted(p.name[: -len(DERIVED_SUFFIX)] for p in folder.glob(f"*{DERIVED_SUFFIX}"))
-    return [n for n in names if (folder / f"{n}{TRUTH_SUFFIX}").is_file()]
+    return paired_names(folder, DERIVED_SUFFIX, TRUTH_SUFFIX)
 
 
 def load_android(folder, name: str | None = None) -> Recording:
     """The Recording of log ``name`` (the only one when None) in an Android derived-data folder."""
-    folder = Path(folder)
-    empty = f"no <NAME>{DERIVED_SUFFIX} with its <NAME>{TRUTH_SUFFIX}"
-    name = choose(folder, android_names(folder), name, "log", empty)
+    folder, name = chosen_log(folder, name, DERIVED_SUFFIX, TRUTH_SUFFIX, "<NAME>")
     derived_path = folder / f"{name}{DERIVED_SUFFIX}"
     d, _ = _read_csv(derived_path, _DERIVED)
     truth_path = folder / f"{name}{TRUTH_SUFFIX}"
@@ -92,10 +83,7 @@ def load_android(folder, name: str | None = None) -> Recording:
         row = int(np.argmax(np.diff(g["millisSinceGpsEpoch"]) < 0)) + 1
         raise FormatError(truth_path, int(g_lines[row]), "millisSinceGpsEpoch must be non-decreasing")
     lat, lon, h = np.deg2rad(g["latDeg"]), np.deg2rad(g["lngDeg"]), g["heightAboveWgs84EllipsoidM"]
-    origin = (float(lat[0]), float(lon[0]), float(h[0]))
-    enu = ecef_to_enu(geodetic_to_ecef(lat, lon, h), *origin)
-    quat = np.tile([1.0, 0.0, 0.0, 0.0], (len(enu), 1))
-    truth = Trajectory(g["millisSinceGpsEpoch"] / 1000.0, enu, quat)
+    truth, origin = truth_in_enu(g["millisSinceGpsEpoch"] / 1000.0, lat, lon, h)
     metadata = {
         "source": "Google Smartphone Decimeter Challenge 2021 (derived)",
         "log": name,
@@ -112,35 +100,17 @@ def load_android(folder, name: str | None = None) -> Recording:
 
 def _read_csv(path: Path, columns: list[str]) -> tuple[dict[str, np.ndarray], np.ndarray]:
     """The named numeric ``columns`` of a CSV with a header line, and each row's line number."""
-    try:
-        with open(path, newline="", encoding="utf-8") as f:
-            reader = csv.reader(f)
-            header = next(reader, None)
-            if header is None:
-                raise FormatError(path, 1, "empty file: expected a header line")
-            index = {h.strip(): i for i, h in enumerate(header)}
-            missing = [c for c in columns if c not in index]
-            if missing:
-                raise FormatError(path, 1, f"header lacks column(s) {', '.join(missing)}")
-            cols = [index[c] for c in columns]
-            rows, lines = [], []
-            for row in reader:
-                if not row or not any(cell.strip() for cell in row):
-                    continue
-                line = reader.line_num
-                try:
-                    values = [float(row[i]) for i in cols]
-                except (IndexError, ValueError):
-                    raise FormatError(
-                        path, line, f"expected numbers in columns {', '.join(columns)}"
-                    ) from None
-                if not all(np.isfinite(values)):
-                    raise FormatError(path, line, "values must be finite")
-                rows.append(values)
-                lines.append(line)
-    except UnicodeDecodeError:
-        raise FormatError(path, None, "not a text file") from None
-    if not rows:
-        raise FormatError(path, None, "no data rows")
+    _, index, table = read_table(path, columns)
+    cols = [index[c] for c in columns]
+    rows, lines = [], []
+    for line, row in table:
+        try:
+            values = [float(row[i]) for i in cols]
+        except (IndexError, ValueError):
+            raise FormatError(path, line, f"expected numbers in columns {', '.join(columns)}") from None
+        if not all(np.isfinite(values)):
+            raise FormatError(path, line, "values must be finite")
+        rows.append(values)
+        lines.append(line)
     a = np.asarray(rows)
     return {c: a[:, k] for k, c in enumerate(columns)}, np.asarray(lines)

@@ -28,17 +28,15 @@ ENU frame at its first point, ``metadata["enu_origin"]`` = (lat [rad], lon [rad]
 
 from __future__ import annotations
 
-import csv
 from pathlib import Path
 
 import numpy as np
 
 from ...errors import FormatError
-from ...geometry.wgs84 import ecef_to_enu, geodetic_to_ecef
 from ..formats.gnss_time import unix_millis_to_gps
 from ..recording import Recording, Stream
 from ..trajectory import Trajectory
-from ._choice import choose
+from .android_common import chosen_log, paired_names, read_table, truth_in_enu
 
 __all__ = ["GNSS_FILE", "TRUTH_FILE", "android_gnss_names", "load_android_gnss"]
 
@@ -61,18 +59,12 @@ _TRUTH = ["UnixTimeMillis", "LatitudeDegrees", "LongitudeDegrees", "AltitudeMete
 
 def android_gnss_names(folder) -> list[str]:
     """The prefixes of the ``<PREFIX>device_gnss.csv`` files in ``folder`` that have their ground truth."""
-    folder = Path(folder)
-    if not folder.is_dir():
-        return []
-    names = sorted(p.name[: -len(GNSS_FILE)] for p in folder.glob(f"*{GNSS_FILE}"))
-    return [n for n in names if (folder / f"{n}{TRUTH_FILE}").is_file()]
+    return paired_names(folder, GNSS_FILE, TRUTH_FILE)
 
 
 def load_android_gnss(folder, name: str | None = None) -> Recording:
     """The Recording of the ``device_gnss.csv`` log with prefix ``name`` (the only one when None)."""
-    folder = Path(folder)
-    empty = f"no <PREFIX>{GNSS_FILE} with its <PREFIX>{TRUTH_FILE}"
-    name = choose(folder, android_gnss_names(folder), name, "log", empty)
+    folder, name = chosen_log(folder, name, GNSS_FILE, TRUTH_FILE, "<PREFIX>")
     path = folder / f"{name}{GNSS_FILE}"
     d, signal_text, lines = _read(path, _NEEDED, _OPTIONAL, text="SignalType")
     keep = np.all(np.isfinite(np.column_stack([d[c] for c in _NEEDED])), axis=1) & (signal_text != "")
@@ -148,41 +140,21 @@ def _truth(path: Path) -> tuple[Trajectory, tuple[float, float, float]]:
         row = int(np.argmax(np.diff(g["UnixTimeMillis"]) < 0)) + 1
         raise FormatError(path, int(lines[row]), "UnixTimeMillis must be non-decreasing")
     lat, lon, h = np.deg2rad(g["LatitudeDegrees"]), np.deg2rad(g["LongitudeDegrees"]), g["AltitudeMeters"]
-    origin = (float(lat[0]), float(lon[0]), float(h[0]))
-    enu = ecef_to_enu(geodetic_to_ecef(lat, lon, h), *origin)
-    quat = np.tile([1.0, 0.0, 0.0, 0.0], (len(enu), 1))
-    return Trajectory(unix_millis_to_gps(g["UnixTimeMillis"]), enu, quat), origin
+    return truth_in_enu(unix_millis_to_gps(g["UnixTimeMillis"]), lat, lon, h)
 
 
 def _read(path: Path, needed: list[str], optional: list[str], text: str | None = None):
     """Numeric columns (NaN where empty; optional ones NaN where absent), one text column, line numbers."""
-    try:
-        with open(path, newline="", encoding="utf-8") as f:
-            reader = csv.reader(f)
-            header = next(reader, None)
-            if header is None:
-                raise FormatError(path, 1, "empty file: expected a header line")
-            index = {h.strip(): i for i, h in enumerate(header)}
-            missing = [c for c in needed + ([text] if text else []) if c not in index]
-            if missing:
-                raise FormatError(path, 1, f"header lacks column(s) {', '.join(missing)}")
-            columns = needed + [c for c in optional if c in index]
-            cols = [index[c] for c in columns]
-            rows, texts, lines = [], [], []
-            for row in reader:
-                if not any(cell.strip() for cell in row):
-                    continue
-                if len(row) < len(header):
-                    raise FormatError(
-                        path, reader.line_num, f"{len(row)} fields, the header has {len(header)}"
-                    )
-                rows.append([_number(path, reader.line_num, columns[k], row[i]) for k, i in enumerate(cols)])
-                texts.append(row[index[text]].strip() if text else "")
-                lines.append(reader.line_num)
-    except UnicodeDecodeError:
-        raise FormatError(path, None, "not a text file") from None
-    if not rows:
-        raise FormatError(path, None, "no data rows")
+    header, index, table = read_table(path, needed + ([text] if text else []))
+    columns = needed + [c for c in optional if c in index]
+    cols = [index[c] for c in columns]
+    rows, texts, lines = [], [], []
+    for line, row in table:
+        if len(row) < len(header):
+            raise FormatError(path, line, f"{len(row)} fields, the header has {len(header)}")
+        rows.append([_number(path, line, columns[k], row[i]) for k, i in enumerate(cols)])
+        texts.append(row[index[text]].strip() if text else "")
+        lines.append(line)
     a = np.asarray(rows, dtype=float)
     out = {c: a[:, k] for k, c in enumerate(columns)}
     out.update({c: np.full(len(a), np.nan) for c in optional if c not in out})
