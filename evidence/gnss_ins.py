@@ -5,7 +5,7 @@ the simulated 30 s and 60 s GNSS outages, and free strapdown drift.
 What is fitted on what. The calibration comes from the IMU and the receiver alone (``inertial_setup``): the
 IMU's clock offset (gyro yaw rate against the receiver's course rate, whole run), its up axis (gravity over
 the first second), its noise (the spread while driving), its forward axis and the antenna lever arm's sign
-(smallest mean GNSS NIS of short filter runs over the first 60 s; the lever arm's size is the .mat's
+(smallest median GNSS NIS of short filter runs over the first 60 s; the lever arm's size is the .mat's
 ``larm``, a number of the dataset). The reference pose only scores; the comparison runs below with the
 other lever arms are labelled diagnostics, never inputs.
 

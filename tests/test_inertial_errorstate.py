@@ -118,6 +118,23 @@ def test_course_at_reads_a_noisy_straight_track():
         course_at(t, np.zeros_like(xy), 5.0)
 
 
+def test_course_at_derotated_by_the_gyro_turn_reads_a_curved_track():
+    # straight for 12 s, then turning at 0.15 rad/s (1.5 rad by 22 s), at 0.5 m/s, fixes with 0.3 m noise
+    yaw = lambda t: 0.4 + 0.15 * np.clip(t - 12.0, 0.0, None)  # noqa: E731
+    t_imu = np.arange(0.0, 30.0, 0.005)
+    v = 0.5 * np.column_stack([np.cos(yaw(t_imu)), np.sin(yaw(t_imu))])
+    track = np.cumsum(v * 0.005, axis=0)
+    t = t_imu[::10]
+    xy = track[::10] + 0.3 * RNG.standard_normal((t.size, 2))
+    turned = yaw(t_imu) - yaw(0.0) + 1e-3 * RNG.standard_normal(t_imu.size)  # the gyro's integral
+    # over 2-22 s the chord points between the two legs, ~20 deg off the course at 12 s; rotated back
+    # by the turn each step points along the course at 12 s: within 2 deg
+    plain = course_at(t, xy, 12.0, window=20.0)
+    got = course_at(t, xy, 12.0, window=20.0, turn=(t_imu, turned))
+    assert abs(plain - yaw(12.0)) > np.radians(10.0)
+    assert got == pytest.approx(yaw(12.0), abs=np.radians(2.0))
+
+
 def test_course_and_heading_conventions():
     assert course_over_ground(np.array([0.0, 2.0, 0.1])) == pytest.approx(np.pi / 2)  # driving north
     assert heading_from_yaw(np.pi / 2) == pytest.approx(0.0)  # north is heading 0

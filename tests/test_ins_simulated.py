@@ -14,6 +14,7 @@ from locmap.evaluation.consistency import chi2_interval
 from locmap.evaluation.scoring import outage_errors, score
 from locmap.geometry import so3
 from locmap.inertial import NavFrame
+from locmap.inertial.calibration import forward_from_rest
 from locmap.inertial.simulate import FigureEight, simulate_run
 from locmap.pipelines.registry import get
 from locmap.pipelines.runner import score_result
@@ -121,3 +122,20 @@ def test_outage_errors_against_the_closed_form():
     (late,) = outage_errors(t, delta, [[90.0, 130.0]])  # past the scored epochs: no end, the worst seen
     assert late["end_error_m"] is None and late["max_error_m"] == pytest.approx(0.0)
     assert outage_errors(t, delta, [[200.0, 230.0]])[0]["max_error_m"] is None
+
+
+def test_forward_axis_from_rest_finds_the_mounting():
+    p = get("gnss-ins")
+    for seed in range(3):
+        rec = simulated_recording(seed, duration=30.0)
+        imu = rec["imu"]
+        n = int((STATIC_S - 0.5) * RATE)
+        d, speed = forward_from_rest(imu["gyro"], imu["accel"], RATE, n, FRAME)
+        # the vehicle leaves its rest at the figure-eight's initial speed, along its forward axis: the
+        # velocity from rest in IMU axes points along MOUNT's first column (the bias tilt: ~1.7 deg)
+        v0 = np.linalg.norm(PATH.position(np.zeros(1))[1])
+        assert np.degrees(np.arccos(d @ MOUNT[:, 0])) < 3.0 and speed == pytest.approx(v0, rel=0.05)
+    result = p.run(rec, p.resolve({**SETTINGS, "forward_axis": None}), None, lambda it, **k: it)
+    np.testing.assert_allclose(
+        np.asarray(result.extra_metrics["mounting_R_body_vehicle"])[:, 0], MOUNT[:, 0], atol=0.05
+    )

@@ -79,17 +79,28 @@ def course_over_ground(v_enu) -> np.ndarray:
     return np.arctan2(v[..., 1], v[..., 0])
 
 
-def course_at(t, xy, t_at: float, window: float = 3.0) -> float:
-    """ENU course [rad] of a GNSS track ``xy`` (N, 2+) [m] at ``t`` (N,): the direction of its displacement
-    from ``t_at - window / 2`` to ``t_at + window / 2`` (positions interpolated), for the initial heading of a
-    vehicle that drives along its forward axis. InputError when it moves less than 0.1 m in the window."""
+def course_at(t, xy, t_at: float, window: float = 3.0, turn=None) -> float:
+    """ENU course [rad] of a GNSS track ``xy`` (N, 2+) [m] at ``t`` (N,) at time ``t_at``, for the initial
+    heading of a vehicle that drives along its forward axis: the direction of its displacement over the
+    ``window`` [s] centred on ``t_at`` (ends interpolated). With ``turn`` = (times (M,), yaw (M,) [rad]), the
+    vehicle's yaw turned as the gyro integrates it, each step between fixes is first rotated back by the
+    turn from ``t_at`` to its middle, so a curved track over a long window still gives the course at
+    ``t_at``: sum_k Rz(psi(t_at) - psi(tau_k)) (x_{k+1} - x_k). InputError when that sum is below 0.1 m."""
     t = as_vector(t, "t")
     xy = as_matrix(xy, "xy", (t.shape[0], None))
     ends = [t_at - 0.5 * window, t_at + 0.5 * window]
     if ends[0] < t[0] or ends[1] > t[-1]:
         raise InputError(f"course_at: the window around t_at = {t_at} must lie within the track")
-    p = np.array([np.interp(ends, t, xy[:, i]) for i in range(2)])  # (2 axes, 2 ends)
-    d = p[:, 1] - p[:, 0]
+    inside = (t > ends[0]) & (t < ends[1])
+    times = np.concatenate([[ends[0]], t[inside], [ends[1]]])
+    p = np.column_stack([np.interp(times, t, xy[:, i]) for i in range(2)])
+    step = np.diff(p, axis=0)
+    if turn is not None:
+        t_turn, yaw = as_vector(turn[0], "turn times"), as_vector(turn[1], "turn yaw", len(turn[0]))
+        a = np.interp(t_at, t_turn, yaw) - np.interp(0.5 * (times[1:] + times[:-1]), t_turn, yaw)
+        c, s = np.cos(a), np.sin(a)
+        step = np.column_stack([c * step[:, 0] - s * step[:, 1], s * step[:, 0] + c * step[:, 1]])
+    d = step.sum(axis=0)
     if np.hypot(*d) < 0.1:
         raise InputError(f"course_at: the track moves {np.hypot(*d):.3f} m in the window: no course")
     return float(np.arctan2(d[1], d[0]))

@@ -7,8 +7,9 @@ the GNSS course rate.
   course rate d(course)/dt while it moves; the offset that best correlates the two (grid search, then a
   parabola through the peak) puts the IMU stamps on the receiver's clock.
 - Mounting: the vehicle frame (x forward, y left, z up) has z = u^b; its forward axis is the horizontal body
-  direction the vehicle moves along, picked among candidates by the GNSS innovations of a short aided run
-  (``locmap.inertial.aided``), since yaw rate alone cannot tell the forward axis from the initial heading.
+  direction the vehicle moves along. Yaw rate cannot tell it (it is the same about the vertical for any
+  mounting yaw), and at a ground vehicle's small accelerations GNSS innovations hardly can; the velocity
+  mechanized from rest in the body frame can (``forward_from_rest``).
 """
 
 from __future__ import annotations
@@ -19,8 +20,19 @@ import numpy as np
 
 from .._checks import as_matrix, as_vector
 from ..errors import InputError
+from .alignment import static_alignment
+from .mechanization import NavState, strapdown
+from .navframe import NavFrame
 
-__all__ = ["ClockFit", "clock_offset", "course_rate", "horizontal_candidates", "up_axis", "vehicle_axes"]
+__all__ = [
+    "ClockFit",
+    "clock_offset",
+    "course_rate",
+    "forward_from_rest",
+    "horizontal_candidates",
+    "up_axis",
+    "vehicle_axes",
+]
 
 
 @dataclass(frozen=True)
@@ -135,3 +147,33 @@ def horizontal_candidates(up_b) -> list[np.ndarray]:
                 e[axis] = sign
                 out.append(e)
     return out
+
+
+def forward_from_rest(
+    gyro, accel, rate: float, n_static: int, frame: NavFrame, search_s=20.0, min_speed=0.2, span_s=1.0
+) -> tuple[np.ndarray, float]:
+    """The body direction (3,) a vehicle first drives along, from the IMU alone, and the speed [m/s] then.
+
+    Levelled over the first ``n_static`` samples (``static_alignment``, any yaw), the next ``search_s``
+    seconds are mechanized from rest; the velocity in the current body frame, C^T v less its part along
+    the static up axis, averaged over ``span_s`` seconds from the first moment its speed passes ``min_speed``
+    [m/s], points along the forward axis of a vehicle that starts by driving forward without slip. An
+    accelerometer bias stays inside the levelled attitude until the vehicle turns, and a gyro bias is
+    removed over the static window: over seconds both leave well under ``min_speed``. InputError when the
+    speed never passes ``min_speed``."""
+    gyro = as_matrix(gyro, "gyro", (None, 3))
+    accel = as_matrix(accel, "accel", (gyro.shape[0], 3))
+    stop = min(gyro.shape[0], n_static + int(round(search_s * rate)))
+    a = static_alignment(gyro[:n_static], accel[:n_static], 0.0, frame)
+    up = accel[:n_static].mean(axis=0)
+    up /= np.linalg.norm(up)
+    k = slice(n_static, stop)
+    block = strapdown(NavState(np.zeros(3), np.zeros(3), a.R), gyro[k] - a.bg, accel[k], 1.0 / rate, frame)
+    v = np.einsum("kji,kj->ki", block.R, block.v)
+    v -= np.outer(v @ up, up)
+    fast = np.flatnonzero(np.linalg.norm(v, axis=1) > min_speed)
+    if len(fast) == 0:
+        raise InputError(f"forward_from_rest: the IMU does not reach {min_speed} m/s within {search_s} s")
+    mean = v[fast[0] : fast[0] + max(1, int(round(span_s * rate)))].mean(axis=0)
+    speed = float(np.linalg.norm(mean))
+    return mean / speed, speed

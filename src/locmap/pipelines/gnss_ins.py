@@ -9,7 +9,8 @@ window and the worst inside it (``scoring.outage_errors``).
 The antenna lever arm: ``lever_arm`` given [m, IMU axes], or ``select``: where the recording states one
 (``metadata["lever_arm_m"]``, else the synthetic GNSS's ``synthetic_lever_arm_m``) the sign convention of
 such a number is ambiguous (IMU-to-antenna or antenna-to-IMU), so both signs are run over the first
-``calibration_s`` seconds and the one with the smaller mean GNSS NIS is kept; with none stated, zero.
+``calibration_s`` seconds and the one with the smaller median GNSS NIS is kept
+(``inertial_setup.choose_lever``; the median: the receiver's errors are heavy-tailed); with none stated, 0.
 
 Output: a ``pose3`` Result in ``enu`` about the recording's ENU origin, at the filter's covariance epochs
 (``cov_step``), the vehicle pose (``inertial_setup``: the rotation covariance converted to the right
@@ -36,20 +37,13 @@ def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> R
     windows = [[t_start + a, t_start + a + d] for a, d in settings["outages"]]
     for a, b in windows:
         fixes &= (gnss.t < a) | (gnss.t > b)
-    opts = dict(settings)
-    forward_nis = None
-    if settings["forward_axis"] is None:
-        opts["lever"] = np.zeros(3)
-        forward, forward_nis = setup.choose_forward(rec, cal, frame, fixes, opts)
-    else:
-        forward = np.asarray(settings["forward_axis"], dtype=float)
-    lever, lever_nis = _lever(rec, cal, frame, fixes, forward, opts)
-    opts["lever"] = lever
+    forward, found = setup.forward_axis(rec, settings, cal, frame)
+    lever, lever_nis = setup.choose_lever(rec, cal, frame, fixes, settings, forward, _levers(rec, settings))
+    opts = dict(settings, lever=lever)
     out, R_bv = setup.aided(rec, cal, forward, frame, fixes, opts, smooth=settings["smooth"])
     track = out.smoothed if settings["smooth"] else out.track
-    mean, cov = setup.pose_result_arrays(track, R_bv)
     nis = out.gnss_nis[np.isfinite(out.gnss_nis)]
-    extra = setup.calibration_metrics(cal, R_bv, forward_nis)
+    extra = setup.calibration_metrics(cal, R_bv, found)
     extra.update(
         lever_arm_m=lever.tolist(),
         lever_arm_nis=lever_nis,
@@ -64,14 +58,11 @@ def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> R
         "nhc_updates": out.nhc_updates,
         "zupt_updates": out.zupt_updates,
     }
-    return Result(
-        track.t,
-        mean,
-        cov,
-        ("x", "y", "z", "qw", "qx", "qy", "qz"),
-        frame="enu",
-        origin=setup.origin_json(frame),
-        states=setup.bias_states(track, cal, R_bv),
+    return setup.pose_result(
+        track,
+        R_bv,
+        frame,
+        cal,
         nis=nis,
         nis_dof=3,
         scoring={"outages": windows} if windows else {},
@@ -81,22 +72,15 @@ def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> R
     )
 
 
-def _lever(rec, cal, frame, fixes, forward, opts) -> tuple[np.ndarray, dict | None]:
-    """The lever arm given, or selected by GNSS NIS between the signs of the one the recording states."""
+def _levers(rec, opts) -> dict:
+    """The lever arm candidates: the one given, both signs of the one the recording states, or zero."""
     given = opts["lever_arm"]
     if given != "select":
-        return np.asarray(given, dtype=float), None
+        return {"given": np.asarray(given, dtype=float)}
     stated = rec.metadata.get("lever_arm_m", rec.metadata.get("synthetic_lever_arm_m"))
     if stated is None:
-        return np.zeros(3), None
-    t0 = rec["imu"].t[0] + cal.offset
-    scores = {}
-    for sign in (1.0, -1.0):
-        run_opts = dict(opts, lever=sign * np.asarray(stated, dtype=float))
-        out, _ = setup.aided(rec, cal, forward, frame, fixes, run_opts, until=t0 + opts["calibration_s"])
-        scores["+stated" if sign > 0 else "-stated"] = float(np.nanmean(out.gnss_nis))
-    sign = 1.0 if scores["+stated"] <= scores["-stated"] else -1.0
-    return sign * np.asarray(stated, dtype=float), scores
+        return {"0": np.zeros(3)}
+    return {"+stated": np.asarray(stated, dtype=float), "-stated": -np.asarray(stated, dtype=float)}
 
 
 PIPELINE = Pipeline(
@@ -104,6 +88,7 @@ PIPELINE = Pipeline(
     "GNSS-aided inertial navigation: 15-state error-state EKF at the IMU rate, NHC, ZUPT, RTS smoother",
     settings=(
         *setup.CALIBRATION,
+        Setting("calibration_s", 60.0, "s", "the window of the lever arm's choice", POSITIVE),
         Setting("gnss_rate", 1.0, "Hz", "receiver fixes used at most this often", POSITIVE),
         Setting("gnss_std", [0.25, 0.25, 0.5], "m", "receiver fix std east, north, up", Vector(3, gt=0.0)),
         Setting(

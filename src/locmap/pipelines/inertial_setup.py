@@ -10,10 +10,11 @@ Calibration (``locmap.inertial.calibration``), from the recording's ``imu`` (``a
 - the up axis: the mean specific force over the first ``static_s`` seconds (the vehicle stands still);
 - the IMU's white noise: the spread of its readings after that window (accelerometer: std / sqrt(rate); gyro:
   half that, ``GYRO_SPREAD_SHARE``, as the turns make up part of the gyro's spread);
-- the forward axis: among the four horizontal signed body axes, the one with the smallest mean GNSS NIS of a
-  filter run over the first ``calibration_s`` seconds (``gnss-ins``'s own filter with its settings);
-- the initial attitude: levelled over the static window, its yaw the receiver's course over ground at the
-  first moment the track moves, less the gyro's turn since the start.
+- the forward axis: among the four horizontal signed body axes, the one nearest the direction of the
+  velocity mechanized from rest in the body frame as the vehicle starts (``forward_axis``);
+- the initial attitude: levelled over the static window; its yaw the receiver's course over the first
+  ``HEADING_WINDOW_S`` seconds, each step between fixes rotated back by the gyro's turn
+  (``alignment.course_at``), less the gyro's turn since the start.
 
 Pose: the vehicle (base_link) is taken at the IMU's position with attitude R_nv = C_b^n R_bv (R_bv the
 mounting, columns the vehicle's forward, left, up axes in IMU axes). The filter's attitude error is on the
@@ -43,15 +44,22 @@ from ..inertial import (
     stationary,
 )
 from ..inertial import errorstate as es
-from ..inertial.calibration import clock_offset, course_rate, horizontal_candidates, up_axis, vehicle_axes
+from ..inertial.calibration import (
+    clock_offset,
+    course_rate,
+    forward_from_rest,
+    horizontal_candidates,
+    up_axis,
+    vehicle_axes,
+)
 from ..report.html import Section
-from .base import Setting, States
+from .base import Result, Setting, States
 from .kinds import POSITIVE, Number, Vector
 
 COURSE_SPAN_S = 8.0  # course-rate smoothing [s]: a receiver's 20 Hz fixes are too noisy for less
 CLOCK_SEARCH_S = (-10.0, 10.0)  # IMU clock offsets searched [s]
 GYRO_SPREAD_SHARE = 0.5  # share of the gyro's spread while driving taken as white noise
-YAW_AT_S = 3.0  # the initial course is taken this long after the start (or the first moment it moves)
+HEADING_WINDOW_S = 20.0  # the initial course: GNSS steps over this window rotated back by the gyro's turn
 P0_SIGMA = np.r_[[1.0] * 3, [0.2] * 3, np.radians([2.0, 2.0, 10.0]), [0.05] * 3, [2e-3] * 3]
 
 # the calibration settings both inertial pipelines take
@@ -74,7 +82,7 @@ CALIBRATION = (
         "forward_axis",
         None,
         "",
-        "the vehicle's forward axis in IMU axes; null: the horizontal axis with the smallest GNSS NIS",
+        "the vehicle's forward axis in IMU axes; null: the IMU axis the velocity from rest points along",
         Vector(3),
     ),
     Setting(
@@ -83,17 +91,7 @@ CALIBRATION = (
     Setting("gyro_noise", None, "rad/sqrt(s)", "angle random walk; null: half the gyros' spread", POSITIVE),
     Setting("accel_bias_walk", 1e-3, "m/s^2/sqrt(s)", "accelerometer bias random walk", POSITIVE),
     Setting("gyro_bias_walk", 1e-5, "rad/s/sqrt(s)", "gyro bias random walk", POSITIVE),
-    Setting("calibration_s", 60.0, "s", "the window of the forward-axis and lever-arm choices", POSITIVE),
 )
-# the filter that chooses the forward axis where a pipeline has none of its own (strapdown)
-FORWARD_CHOICE = {
-    "gnss_rate": 1.0,
-    "gnss_std": [0.25, 0.25, 0.5],
-    "gate": 0.9999,
-    "nhc": True,
-    "nhc_std": 0.05,
-    "nhc_rate": 2.0,
-}
 
 
 @dataclass(frozen=True)
@@ -188,14 +186,14 @@ def initial_filter(rec: Recording, cal: Calibration, forward, frame: NavFrame) -
     imu, gnss = streams(rec)
     R_bv = vehicle_axes(cal.up, forward)
     t_imu = imu.t + cal.offset
+    turn = np.cumsum((imu["gyro"] - imu["gyro"][: cal.n_static].mean(0)) @ cal.up) / cal.rate
     yaw = None
-    for t_c in t_imu[0] + np.arange(YAW_AT_S, t_imu[-1] - t_imu[0] - 1.5, 1.0):
+    for t_c in t_imu[0] + np.arange(0.5 * HEADING_WINDOW_S, t_imu[-1] - t_imu[0] - HEADING_WINDOW_S, 1.0):
         try:
-            course = course_at(gnss.t, gnss["xyz"], float(t_c))
+            course = course_at(gnss.t, gnss["xyz"], float(t_c), HEADING_WINDOW_S, (t_imu, turn))
         except InputError:
             continue
-        turned = float(np.sum(imu["gyro"][: np.searchsorted(t_imu, t_c)] @ cal.up) / cal.rate)
-        yaw = wrap(course - turned)
+        yaw = wrap(course - np.interp(t_c, t_imu, turn))
         break
     if yaw is None:
         raise SettingsError(f"recording {rec.name!r}: the GNSS track never moves, no initial heading")
@@ -224,7 +222,7 @@ def aided(rec, cal, forward, frame, fixes, settings, until=None, smooth=False):
             imu["gyro"] - filt.bg, imu["accel"], window, settings["zupt_gyro"], settings["zupt_accel"]
         )
         still = still[keep]
-    cov = np.diag(np.square(settings["gnss_std"]))
+    cov = np.diag(np.square(settings.get("gnss_std", [1.0, 1.0, 1.0])))
     out = run_aided(
         filt,
         t[keep],
@@ -234,7 +232,7 @@ def aided(rec, cal, forward, frame, fixes, settings, until=None, smooth=False):
         gnss["xyz"][fixes],
         cov,
         lever=settings["lever"],
-        gate=settings["gate"],
+        gate=settings.get("gate"),
         nhc_std=settings["nhc_std"] if settings.get("nhc") else None,
         nhc_rate=settings.get("nhc_rate", 10.0),
         R_body_vehicle=R_bv,
@@ -246,22 +244,60 @@ def aided(rec, cal, forward, frame, fixes, settings, until=None, smooth=False):
     return out, R_bv
 
 
-def choose_forward(rec, cal, frame, fixes, settings) -> tuple[np.ndarray, dict]:
-    """The horizontal body axis with the smallest mean GNSS NIS over the first ``calibration_s`` seconds,
-    and each candidate's NIS."""
+def choose_lever(rec, cal, frame, fixes, settings, forward, levers: dict) -> tuple:
+    """The lever arm among ``levers`` (name: (3,) [m, IMU axes]) with the smallest median GNSS NIS of a
+    filter run over the first ``calibration_s`` seconds (the median: the receiver's errors are
+    heavy-tailed). Returns (lever, {name: median NIS}), the dict None for a single candidate."""
+    if len(levers) == 1:
+        return np.asarray(next(iter(levers.values())), dtype=float), None
     t0 = rec["imu"].t[0] + cal.offset
     scores = {}
-    best = None
-    for cand in horizontal_candidates(cal.up):
-        out, _ = aided(rec, cal, cand, frame, fixes, settings, until=t0 + settings["calibration_s"])
+    for name, lever in levers.items():
+        opts = dict(settings, lever=np.asarray(lever, dtype=float))
+        out, _ = aided(rec, cal, forward, frame, fixes, opts, until=t0 + settings["calibration_s"])
         nis = out.gnss_nis[np.isfinite(out.gnss_nis)]
-        score = float(np.mean(nis)) if len(nis) else np.inf
-        scores[" ".join(f"{x:+.0f}" for x in cand)] = score
-        if best is None or score < best[0]:
-            best = (score, cand)
-    if not np.isfinite(best[0]):
-        raise SettingsError("setting calibration_s: no GNSS fix inside it to choose the forward axis")
-    return best[1], scores
+        scores[name] = float(np.median(nis)) if len(nis) else np.inf
+    best = min(scores, key=scores.get)
+    if not np.isfinite(scores[best]):
+        raise SettingsError("setting calibration_s: no GNSS fix inside it to choose the lever arm")
+    return np.asarray(levers[best], dtype=float), scores
+
+
+def forward_axis(rec: Recording, settings, cal: Calibration, frame: NavFrame) -> tuple[np.ndarray, dict]:
+    """The forward axis given, or the horizontal signed IMU axis nearest the direction the IMU's velocity
+    from rest points along (``calibration.forward_from_rest``); and what it found, for the metrics."""
+    given = settings["forward_axis"]
+    if given is not None:
+        return np.asarray(given, dtype=float), {}
+    imu = rec["imu"]
+    try:
+        d, speed = forward_from_rest(imu["gyro"], imu["accel"], cal.rate, cal.n_static, frame)
+    except InputError as e:
+        raise SettingsError(f"setting forward_axis: none given and none found ({e})") from None
+    cands = horizontal_candidates(cal.up)
+    best = cands[int(np.argmax([c @ d for c in cands]))]
+    angle = float(np.degrees(np.arccos(np.clip(best @ d / np.linalg.norm(best), -1.0, 1.0))))
+    return best, {
+        "forward_from_rest": d.tolist(),
+        "forward_from_rest_speed": speed,
+        "forward_snap_deg": angle,
+    }
+
+
+def pose_result(track, R_bv, frame: NavFrame, cal: Calibration, **fields) -> Result:
+    """The vehicle's poses along a filter Track as a ``pose3`` Result in ENU about ``frame``'s origin, the
+    biases and calibration as its states; ``fields`` the rest of the Result (scoring, counters, ...)."""
+    mean, cov = pose_result_arrays(track, R_bv)
+    return Result(
+        track.t,
+        mean,
+        cov,
+        ("x", "y", "z", "qw", "qx", "qy", "qz"),
+        frame="enu",
+        origin=origin_json(frame),
+        states=bias_states(track, cal, R_bv),
+        **fields,
+    )
 
 
 def pose_result_arrays(track, R_bv) -> tuple[np.ndarray, np.ndarray]:
@@ -299,7 +335,7 @@ def bias_states(track, cal: Calibration, R_bv) -> States:
     return States(track.t, values, labels, units)
 
 
-def calibration_metrics(cal: Calibration, R_bv, forward_nis: dict | None = None) -> dict:
+def calibration_metrics(cal: Calibration, R_bv, found: dict) -> dict:
     """The calibration as metrics.json prints it."""
     out = {
         "imu_clock_offset_s": cal.offset,
@@ -312,8 +348,7 @@ def calibration_metrics(cal: Calibration, R_bv, forward_nis: dict | None = None)
         "imu_gyro_noise": cal.noise.gyro_noise,
         "mounting_rpy_deg": np.degrees(so3.matrix_to_euler(R_bv)).tolist(),
     }
-    if forward_nis is not None:
-        out["forward_axis_nis"] = forward_nis
+    out.update(found)
     return out
 
 

@@ -2,11 +2,11 @@
 alignment, with no aiding after it: the drift of free inertial navigation.
 
 The calibration and the initial state are those of ``gnss-ins`` (``inertial_setup``: clock offset, up axis,
-gyro bias over the static window, heading from the receiver's course, position from the receiver at the start;
-the forward axis, where not given, by the GNSS NIS of a short aided run over the first ``calibration_s``
-seconds). After that the IMU alone is integrated; the error covariance is propagated alongside (the filter
-with no updates), so the scorer's NEES tells whether the stated noise explains the drift. ``duration``
-limits the run (free inertial drift grows with t^3: minutes are plenty).
+gyro bias over the static window, heading from the receiver's course, position from the receiver at the
+start; the forward axis, where not given, from the velocity mechanized from rest as the vehicle starts).
+After that the IMU alone is integrated; the error covariance is propagated alongside (the filter with no
+updates), so the scorer's NEES tells whether the stated noise explains the drift. ``duration`` limits the
+run (free inertial drift grows with t^3: minutes are plenty).
 """
 
 from __future__ import annotations
@@ -23,29 +23,19 @@ def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> R
     _, gnss = setup.streams(rec)
     cal = setup.calibrate(rec, settings)
     frame = setup.nav_frame(rec)
-    opts = dict(setup.FORWARD_CHOICE, **settings, lever=np.zeros(3))
-    forward_nis = None
-    if settings["forward_axis"] is None:
-        fixes = setup.decimated(gnss.t, setup.FORWARD_CHOICE["gnss_rate"])
-        forward, forward_nis = setup.choose_forward(rec, cal, frame, fixes, opts)
-    else:
-        forward = np.asarray(settings["forward_axis"], dtype=float)
+    forward, found = setup.forward_axis(rec, settings, cal, frame)
+    opts = dict(settings, lever=np.zeros(3))
     until = None if settings["duration"] is None else rec["imu"].t[0] + cal.offset + settings["duration"]
     free = dict(opts, nhc=False, zupt=False)
     out, R_bv = setup.aided(rec, cal, forward, frame, np.zeros(len(gnss), bool), free, until=until)
-    track = out.track
-    mean, cov = setup.pose_result_arrays(track, R_bv)
-    return Result(
-        track.t,
-        mean,
-        cov,
-        ("x", "y", "z", "qw", "qx", "qy", "qz"),
-        frame="enu",
-        origin=setup.origin_json(frame),
-        states=setup.bias_states(track, cal, R_bv),
+    return setup.pose_result(
+        out.track,
+        R_bv,
+        frame,
+        cal,
         scoring={"drift": True},
         counters={"imu_samples": int(len(rec["imu"]))},
-        extra_metrics=setup.calibration_metrics(cal, R_bv, forward_nis),
+        extra_metrics=setup.calibration_metrics(cal, R_bv, found),
     )
 
 
