@@ -8,22 +8,34 @@ small_gicp runs one thread), with the same stopping rule (a step below 1e-6 m an
 locmap's time includes its covariance; ``backend="small_gicp"`` (locmap's downsampling, small_gicp's solve,
 locmap's covariance and fit) is timed too. Prints the times, the ratio (locmap / small_gicp; below 1 is
 faster) and each answer's error against the known transform (room) or PCL's (bunny).
+
+Last, ``locmap register`` with its defaults (``registration.files.register_files``: 0.1 m grid, coarse-to-fine
+GICP on the small_gicp backend) on a simulated 70 400-point LiDAR pair (``data.sim_lidar``), from identity and
+from three starts 10 deg and 0.5 m off the truth: its ``solve_s`` and CPU time against small_gicp's own
+``align`` (GICP, its downsampling at the voxel size register reports, its defaults otherwise) from the same
+start, and both errors.
 Run: python benchmarks/bench_icp.py
 """
 
 from __future__ import annotations
 
 import sys
+import tempfile
 import time
 import timeit
+from pathlib import Path
 
 import numpy as np
 import small_gicp
 from scipy.spatial.transform import Rotation
 
 from locmap.data.formats.pcd import read_pcd
+from locmap.data.formats.ply import write_ply
 from locmap.data.paths import data_dir
+from locmap.data.sim_lidar import lidar_scan, room_scene
+from locmap.geometry import se3
 from locmap.registration import exp_left, icp, log_left, voxel_downsample
+from locmap.registration.files import read_cloud, register_files
 
 REPEATS = 5
 TOL = 1e-6  # both stop when a step is below 1e-6 m and 1e-6 rad (locmap's default)
@@ -140,7 +152,45 @@ def main() -> int:
         )
         print(f"{name:28s}{1e3 * t_ours:11.1f} {1e3 * t_sg:15.1f} {t_ours / t_sg:5.2f} {1e3 * t_back:24.1f}")
         print(f"{'':28s}error: locmap {error(ours(*args), ref)}, small_gicp {error(sg_align(*args), ref)}")
+    register_defaults()
     return 0
+
+
+def register_defaults() -> None:
+    """``register_files`` defaults against small_gicp.align on a simulated LiDAR pair (module docstring)."""
+    planes, boxes = room_scene(seed=1)
+    rng = np.random.default_rng(3)
+    T_a, T_b = np.eye(4), se3.exp([0.3, 0.1, 0.0, 0.0, 0.0, np.radians(3.0)])
+    T_a[2, 3] = T_b[2, 3] = 1.5
+    a, b = (lidar_scan(planes, boxes, T, range_std=0.01, rng=rng) for T in (T_a, T_b))
+    truth = se3.relative(T_a, T_b)
+    starts = {"identity": np.eye(4)}
+    for i, axis in enumerate(np.eye(3)):
+        starts[f"10 deg 0.5 m #{i}"] = se3.exp(np.r_[0.5 * axis[[1, 2, 0]], np.radians(10.0) * axis]) @ truth
+    print("\nlocmap register defaults, 70 400-point sim pair (ms): solve_s, small_gicp wall, CPU both, ratio")
+    with tempfile.TemporaryDirectory() as tmp:
+        paths = Path(tmp) / "b.ply", Path(tmp) / "a.ply"
+        write_ply(paths[0], b, binary=True)
+        write_ply(paths[1], a, binary=True)
+        reading = min(
+            timeit.repeat(lambda: [read_cloud(p) for p in paths], number=1, timer=time.process_time)
+        )
+        for name, T0 in starts.items():
+            cpu = time.process_time()
+            out = register_files(*paths, T0)
+            cpu = time.process_time() - cpu - reading  # solve_s does not count the reading either
+            sg, sg_cpu = time.perf_counter(), time.process_time()
+            theirs = small_gicp.align(
+                a, b, T0, registration_type="GICP", downsampling_resolution=out["voxel"]
+            )
+            sg, sg_cpu = time.perf_counter() - sg, time.process_time() - sg_cpu
+            ours_err, sg_err = (
+                error(np.array(out["T_target_source"]), truth),
+                error(theirs.T_target_source, truth),
+            )
+            print(f"{name:18s} {1e3 * out['solve_s']:7.1f} {1e3 * sg:7.1f}  CPU {1e3 * cpu:7.1f} "
+                  f"{1e3 * sg_cpu:7.1f}  {cpu / sg_cpu:5.2f}  voxel {out['voxel']} m")  # fmt: skip
+            print(f"{'':18s} error: register {ours_err}, small_gicp {sg_err}")
 
 
 if __name__ == "__main__":

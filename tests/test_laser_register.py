@@ -84,3 +84,34 @@ def test_user_mistakes_name_the_file(bunny, capsys, tmp_path, bad):
     assert main(["register", *args]) == 2
     err = capsys.readouterr().err
     assert err.startswith("locmap: error:") and ("init.txt" in err or "cloud.txt" in err)
+
+
+@pytest.mark.parametrize("start", ["identity", "perturbed"])
+def test_lidar_pair_defaults_meet_the_accuracy_goal(capsys, tmp_path, start):
+    """Two simulated 70 400-point sweeps 0.3 m and 3 deg apart with ``locmap register`` defaults (0.1 m grid,
+    coarse-to-fine GICP), from identity and from the truth disturbed by 10 deg and 0.5 m: within 0.05 deg and
+    0.5 cm of the true motion."""
+    from locmap.data.sim_lidar import lidar_scan, room_scene
+    from locmap.geometry import se3
+
+    planes, boxes = room_scene(seed=1)
+    rng = np.random.default_rng(3)
+    T_a, T_b = np.eye(4), se3.exp([0.3, 0.1, 0.0, 0.0, 0.0, np.radians(3.0)])
+    T_a[2, 3] = T_b[2, 3] = 1.5
+    for name, T in (("a", T_a), ("b", T_b)):
+        write_ply(
+            tmp_path / f"{name}.ply", lidar_scan(planes, boxes, T, range_std=0.01, rng=rng), binary=True
+        )
+    truth = se3.relative(T_a, T_b)
+    args = [tmp_path / "b.ply", tmp_path / "a.ply"]
+    if start == "perturbed":
+        axis = np.array([1.0, 2.0, 2.0]) / 3.0
+        np.savetxt(
+            tmp_path / "init.txt", se3.exp(np.r_[0.5 * axis[[2, 0, 1]], np.radians(10.0) * axis]) @ truth
+        )
+        args += ["--init", tmp_path / "init.txt"]
+    out = run_json(capsys, *args)
+    assert out["voxel"] == 0.1 and out["converged"]
+    err = se3.relative(truth, np.array(out["T_target_source"]))
+    assert np.degrees(Rotation.from_matrix(err[:3, :3]).magnitude()) < 0.05
+    assert np.linalg.norm(err[:3, 3]) < 0.005

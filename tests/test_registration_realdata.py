@@ -56,9 +56,14 @@ def test_bunny_gicp_agrees_with_small_gicp(bunny):
                       max_iterations=50, rotation_epsilon=1e-9, translation_epsilon=1e-9)  # fmt: skip
     assert _angle_deg(ours.T[:3, :3], theirs.T_target_source[:3, :3]) < 1e-4
     assert np.linalg.norm(ours.T[:3, 3] - theirs.T_target_source[:3, 3]) < 1e-6
-    backend = icp(source, target, method="gicp", max_distance=0.05, backend="small_gicp")
-    assert backend.backend == "small_gicp" and _angle_deg(backend.T[:3, :3], ours.T[:3, :3]) < 1e-3
-    assert backend.cov.shape == (6, 6) and backend.fitness == ours.fitness
+    backend = icp(source, target, method="gicp", max_distance=0.05, max_iter=50, tol_translation=1e-9,
+                  tol_rotation=1e-9, backend="small_gicp")  # fmt: skip
+    assert backend.backend == "small_gicp" and _angle_deg(backend.T[:3, :3], ours.T[:3, :3]) < 1e-4
+    # the covariance from small_gicp's right-perturbation Hessian, taken to the left through the adjoint,
+    # and its fit from its own k-d tree: the numpy path's at the same minimum
+    np.testing.assert_allclose(backend.cov, ours.cov, rtol=1e-6, atol=1e-6 * np.abs(ours.cov).max())
+    assert backend.inliers == ours.inliers and backend.fitness == ours.fitness
+    assert backend.inlier_rmse == pytest.approx(ours.inlier_rmse, rel=1e-9)
 
 
 def test_intel_scan_to_scan_follows_the_corrected_poses(data):

@@ -2,9 +2,12 @@
 
 ``voxel`` None chooses the grid: none for clouds of at most ``AUTO_POINTS`` points (object scans such as
 the bunny), else ``AUTO_VOXEL`` (LiDAR scans: at 0.1 m GICP is far more accurate than at 0.25 m, for about
-twice the time). The gate ``max_distance`` None
-is 3 voxels, or 10 times the target's median nearest-neighbour spacing without a grid. The backend "auto"
-is small_gicp where it is installed and the method is not point-to-point, else the numpy implementation.
+twice the time). The gate ``max_distance`` None is 3 voxels, or 10 times the target's median
+nearest-neighbour spacing without a grid. On a grid, registration is coarse to fine: a first stage on
+``COARSE`` times coarser cells (from the fine clouds) with a gate of 3 of those cells pulls a start 10 deg
+and 0.5 m off into the fine stage's reach, for a few percent of the fine stage's time; the fine stage then
+needs few iterations. The backend "auto" is small_gicp where it is installed and the method is not
+point-to-point, else the numpy implementation.
 """
 
 from __future__ import annotations
@@ -26,6 +29,7 @@ __all__ = ["read_cloud", "read_init", "register_files"]
 
 AUTO_POINTS = 20000
 AUTO_VOXEL = 0.1  # m
+COARSE = 4.0  # the first stage's cells, in fine voxels
 
 
 def read_cloud(path) -> np.ndarray:
@@ -53,7 +57,8 @@ def register_files(source, target, init=None, *, method="gicp", voxel=None, max_
                    backend="auto") -> dict:  # fmt: skip
     """T_target_source of ``source`` onto ``target`` (paths) from ``init`` (4x4 or None) as a JSON-ready dict:
     ``T_target_source``, ``covariance`` (6x6 over [x, y, z, rx, ry, rz]), ``fitness``, ``inlier_rmse_m``,
-    ``iterations``, ``converged``, ``voxel`` [m] (0: none), ``max_distance`` [m], ``method``, ``backend``,
+    ``iterations`` (of both stages), ``converged`` (the fine stage),
+    ``voxel`` [m] (0: none), ``max_distance`` [m], ``method``, ``backend``,
     ``points`` (source, target after the grid) and ``solve_s`` (preprocessing and solve, not reading)."""
     src, tgt = read_cloud(source), read_cloud(target)
     start = time.perf_counter()
@@ -64,14 +69,20 @@ def register_files(source, target, init=None, *, method="gicp", voxel=None, max_
         src, tgt = voxel_downsample(src, v), voxel_downsample(tgt, v)
     gate = _gate(tgt, v) if max_distance is None else float(max_distance)
     chosen = _backend(backend, method)
-    r = icp(src, tgt, init, method=method, max_distance=gate, backend=chosen)
+    stages = [(COARSE * v, 3.0 * COARSE * v)] if v > 0 else []
+    T, iterations = init, 0
+    for cell, coarse_gate in stages:
+        coarse = icp(voxel_downsample(src, cell), voxel_downsample(tgt, cell), T, method=method,
+                     max_distance=max(coarse_gate, gate), backend=chosen)  # fmt: skip
+        T, iterations = coarse.T, coarse.iterations
+    r = icp(src, tgt, T, method=method, max_distance=gate, backend=chosen)
     solve_s = time.perf_counter() - start
     return {
         "T_target_source": r.T.tolist(),
         "covariance": r.cov.tolist(),
         "fitness": r.fitness,
         "inlier_rmse_m": r.inlier_rmse,
-        "iterations": r.iterations,
+        "iterations": iterations + r.iterations,
         "converged": r.converged,
         "voxel": v,
         "max_distance": gate,

@@ -102,8 +102,8 @@ def icp(
     [m] and its rotation angle below ``tol_rotation`` [rad] (or the step undoes the previous one as closely);
     ``loss`` (None, "huber", "cauchy", "geman_mcclure") with ``loss_scale`` (default from the residuals) or
     ``trim`` weight the pairs; ``k`` neighbours give normals and covariances. ``backend="small_gicp"`` (3-D,
-    no loss or trimming; ``pip install locmap[small_gicp]``) solves with that library, and the covariance and
-    fit are then evaluated here at its answer. GeometryError when fewer pairs than the transform needs lie
+    no loss or trimming; ``pip install locmap[small_gicp]``) solves with that library, which also gives the
+    covariance and fit (``small_gicp_backend``). GeometryError when fewer pairs than the transform needs lie
     within ``max_distance``.
     """
     src = as_points(source, "source")
@@ -123,27 +123,27 @@ def icp(
         raise InputError(f"max_distance must be positive and max_iter >= 1, got {max_distance}, {max_iter}")
     if backend == "small_gicp" and (d != 3 or loss is not None or trim < 1.0):
         raise InputError("backend 'small_gicp' registers 3-D points without loss or trim")
-    problem = _Problem(src, tgt, method, float(max_distance), int(k))
     if backend == "small_gicp":
         from .small_gicp_backend import align_small_gicp
 
-        T, iterations, converged = align_small_gicp(
+        solved = align_small_gicp(
             src, tgt, T0, method, float(max_distance), int(max_iter), tol_translation, tol_rotation, int(k)
         )
-    else:
-        T, iterations, converged, previous = T0, 0, False, None
-        while iterations < int(max_iter):
-            pairs = problem.match(T)  # (1) closest points
-            w = pair_weights(pairs.r, loss, loss_scale, trim)
-            step = problem.step(pairs, w)  # (2) least-squares transform
-            T = step @ T  # (3) apply, repeat
-            iterations += 1
-            if _small(step, tol_translation, tol_rotation) or (
-                previous is not None and _small(step @ previous, tol_translation, tol_rotation)
-            ):
-                converged = True
-                break
-            previous = step
+        return Registration(*solved, method, backend)
+    problem = _Problem(src, tgt, method, float(max_distance), int(k))
+    T, iterations, converged, previous = T0, 0, False, None
+    while iterations < int(max_iter):
+        pairs = problem.match(T)  # (1) closest points
+        w = pair_weights(pairs.r, loss, loss_scale, trim)
+        step = problem.step(pairs, w)  # (2) least-squares transform
+        T = step @ T  # (3) apply, repeat
+        iterations += 1
+        if _small(step, tol_translation, tol_rotation) or (
+            previous is not None and _small(step @ previous, tol_translation, tol_rotation)
+        ):
+            converged = True
+            break
+        previous = step
     pairs = problem.match(T)
     w = pair_weights(pairs.r, loss, loss_scale, trim)
     dist = np.linalg.norm(pairs.e, axis=1)
