@@ -29,7 +29,7 @@ from ..errors import GeometryError, SettingsError
 from ..geometry import se2
 from ..mapping.voxel_map import VoxelHashMap
 from ..models.drives import DifferentialDrive
-from ..registration import icp, scan_points, voxel_downsample
+from ..registration import METHODS, icp, scan_points, voxel_downsample
 from .base import Pipeline, Result, Setting
 from .kinds import NON_NEGATIVE, POSITIVE, Choice, Integer, Vector
 
@@ -167,20 +167,8 @@ PIPELINE = Pipeline(
     "laser-odometry",
     "2-D ICP laser odometry (scan-to-scan or scan-to-map) from the raw odometry's guess, with covariance",
     settings=(
-        Setting(
-            "mode",
-            "scan-to-map",
-            "",
-            '"scan-to-scan" or "scan-to-map" (a voxel-hash local map)',
-            Choice("scan-to-scan", "scan-to-map"),
-        ),
-        Setting(
-            "method",
-            "p2plane",
-            "",
-            'ICP method: "p2p", "p2plane" (point-to-line) or "gicp"',
-            Choice("p2p", "p2plane", "gicp"),
-        ),
+        Setting("mode", "scan-to-map", "", '"scan-to-scan" or "scan-to-map" (voxel hash)', Choice(*MODES)),
+        Setting("method", "p2plane", "", 'ICP: "p2p", "p2plane" (point-to-line), "gicp"', Choice(*METHODS)),
         Setting("max_distance", 1.0, "m", "correspondence gate of the first ICP stage", POSITIVE),
         Setting("stages", 2, "", "ICP stages, the gate halving at each", Integer(ge=1)),
         Setting("max_iter", 30, "", "ICP iterations per stage", Integer(ge=1)),
@@ -205,13 +193,7 @@ PIPELINE = Pipeline(
             POSITIVE,
         ),
         Setting("max_correction", 0.5, "m, rad", "ICP moving the guess by more is rejected", POSITIVE),
-        Setting(
-            "odometry_std",
-            [0.05, 0.05, 0.05],
-            "m, m, rad",
-            "increment noise where ICP is not used",
-            Vector(3, gt=0.0),
-        ),
+        Setting("odometry_std", [0.05] * 3, "m, m, rad", "increment noise without ICP", Vector(3, gt=0.0)),
     ),
     run=run,
 )

@@ -42,16 +42,8 @@ from ..geometry.kabsch import align_points
 from .preprocess import estimate_normals, plane_covariances
 from .robust import check_robust, pair_weights
 
-__all__ = [
-    "BACKENDS",
-    "METHODS",
-    "Registration",
-    "exp_left",
-    "icp",
-    "log_left",
-    "point_jacobians",
-    "small_inverse",
-]
+__all__ = ["BACKENDS", "METHODS", "Registration", "exp_left", "icp", "log_left", "point_jacobians",
+           "small_inverse"]  # fmt: skip
 
 METHODS = ("p2p", "p2plane", "gicp")
 BACKENDS = ("numpy", "small_gicp")

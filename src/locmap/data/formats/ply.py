@@ -13,15 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 from ...errors import FormatError
-from .pointcloud import (
-    PointCloud,
-    ascii_rows,
-    check_cloud,
-    data_lines,
-    header_lines,
-    read_bytes,
-    write_atomic_bytes,
-)
+from . import pointcloud as pc
 
 __all__ = ["read_ply", "write_ply"]
 
@@ -35,9 +27,9 @@ _NAMES = {"i1": "char", "u1": "uchar", "i2": "short", "u2": "ushort", "i4": "int
 _FORMATS = {"ascii": None, "binary_little_endian": "<", "binary_big_endian": ">"}
 
 
-def read_ply(path) -> PointCloud:
+def read_ply(path) -> pc.PointCloud:
     """Read the vertices of a PLY file; FormatError names the file, the line and what was wrong."""
-    raw = read_bytes(path)
+    raw = pc.read_bytes(path)
     order, elements, offset, nlines = _header(path, raw)
     before = [e for e in elements if e["name"] != "vertex"]
     index = next((i for i, e in enumerate(elements) if e["name"] == "vertex"), None)
@@ -52,14 +44,14 @@ def read_ply(path) -> PointCloud:
             raise FormatError(path, vertex["line"], f"the vertex element has no property {c!r}")
     n = vertex["count"]
     if order is None:
-        lines, numbers = data_lines(raw, offset, nlines + 1)
+        lines, numbers = pc.data_lines(raw, offset, nlines + 1)
         skip = sum(e["count"] for e in before)
         if len(lines) < skip + n:
             raise FormatError(
                 path, None, f"the ASCII body has {len(lines)} lines, the header declares {skip + n}"
             )
         dtype = _dtype(vertex, "<")
-        values = ascii_rows(path, lines[skip : skip + n], numbers[skip : skip + n], len(dtype.names),
+        values = pc.ascii_rows(path, lines[skip : skip + n], numbers[skip : skip + n], len(dtype.names),
                             " ".join(vertex["names"]))  # fmt: skip
         records = np.empty(n, dtype=dtype)
         for j, name in enumerate(dtype.names):
@@ -78,13 +70,13 @@ def read_ply(path) -> PointCloud:
         records = np.frombuffer(raw, dtype=dtype, count=n, offset=start)
     xyz = np.column_stack([records[c].astype(np.float64) for c in "xyz"])
     fields = {k: records[k].astype(records[k].dtype.newbyteorder("=")) for k in dtype.names if k not in "xyz"}
-    return PointCloud(xyz, fields)
+    return pc.PointCloud(xyz, fields)
 
 
 def write_ply(path, points, fields=None, *, binary: bool = False) -> None:
     """Write ``points`` ``(N, 3)`` and optional per-point scalar ``fields`` (name -> ``(N,)``) as the vertex
     element of a PLY file, ASCII or binary little endian, atomically; each field keeps its numpy type."""
-    xyz, extra = check_cloud(points, fields)
+    xyz, extra = pc.check_cloud(points, fields)
     columns = {"x": xyz[:, 0], "y": xyz[:, 1], "z": xyz[:, 2]}
     for name, v in extra.items():
         if v.ndim != 1:
@@ -109,13 +101,13 @@ def write_ply(path, points, fields=None, *, binary: bool = False) -> None:
             parts.append(np.char.mod(fmt, v[:, None]))
         rows = np.concatenate(parts, axis=1).tolist() if len(xyz) else []
         body = "".join(" ".join(r) + "\n" for r in rows).encode()
-    write_atomic_bytes(path, "".join(head).encode() + body)
+    pc.write_atomic_bytes(path, "".join(head).encode() + body)
 
 
 def _header(path, raw: bytes):
     """(byte order or None for ASCII, the elements, the body's byte offset, the header's line count)."""
     order, elements, fmt_seen = None, [], False
-    for number, text, pos in header_lines(path, raw, "end_header"):
+    for number, text, pos in pc.header_lines(path, raw, "end_header"):
         parts = text.split()
         if number == 1:
             if text != "ply":
