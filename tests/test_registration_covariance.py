@@ -13,6 +13,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 from scipy.stats import chi2
 
+from conftest import reference
 from locmap.registration import icp, log_left
 
 RUNS = 120
@@ -76,9 +77,16 @@ def _check(errors, covs):
     return band[0] <= nees <= band[1] and bool(np.all((diag >= lo) & (diag <= hi))), nees / len(errors)
 
 
-@pytest.mark.parametrize("d", [2, 3])
-@pytest.mark.parametrize("method", ["p2p", "p2plane"])
-def test_monte_carlo_errors_match_the_predicted_covariance(d, method):
+CASES = [(d, m, "numpy") for d in (2, 3) for m in ("p2p", "p2plane", "gicp")]
+
+
+@pytest.mark.parametrize(
+    ("d", "method", "backend"), [*CASES, (3, "p2p", "small_gicp"), (3, "gicp", "small_gicp")]
+)
+def test_monte_carlo_errors_match_the_predicted_covariance(d, method, backend):
+    """small_gicp's covariance is its Hessian taken through the adjoint: the same band must hold."""
+    if backend == "small_gicp":
+        reference("small_gicp")
     rng = np.random.default_rng(100 * d + len(method))
     T = _transform(d)
     sigma = 0.003
@@ -86,17 +94,21 @@ def test_monte_carlo_errors_match_the_predicted_covariance(d, method):
         target = _jittered_grid(d, rng, n=8 if d == 3 else 20)
     else:
         target, sample = _patches(d, rng)
-    errors, covs = [], []
+    errors, covs, converged = [], [], 0
     for _ in range(RUNS):
         clean = target if method == "p2p" else sample(100)
         source = (clean - T[:d, d]) @ T[:d, :d] + rng.normal(0, sigma, clean.shape)  # T^-1 clean, noisy
         gate = 0.05 if method == "p2p" else 0.3
-        r = icp(source, target, method=method, max_distance=gate, tol_translation=1e-9, tol_rotation=1e-9)
-        assert r.converged
+        tol = 1e-9 if backend == "numpy" else 1e-6
+        r = icp(source, target, method=method, max_distance=gate, tol_translation=tol, tol_rotation=tol,
+                backend=backend)  # fmt: skip
+        converged += r.converged
         errors.append(log_left(T @ np.linalg.inv(r.T)))
         covs.append(r.cov)
+    # small_gicp now and then stops after a few steps without meeting its tolerance (converged False)
+    assert converged == RUNS if backend == "numpy" else converged >= 0.95 * RUNS
     errors, covs = np.array(errors), np.array(covs)
     ok, mean_nees = _check(errors, covs)
-    print(f"{method} {d}-D: mean NEES {mean_nees:.2f} for {errors.shape[1]} dof")
+    print(f"{method} {backend} {d}-D: mean NEES {mean_nees:.2f} for {errors.shape[1]} dof")
     assert ok, f"mean NEES {mean_nees:.2f} for {errors.shape[1]} dof"
     assert not _check(errors, 4.0 * covs)[0]

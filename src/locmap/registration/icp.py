@@ -22,8 +22,11 @@ frame, with delta = [x, y, z, rx, ry, rz] (``geometry.se3.exp``, translation fir
 delta ~ N(0, cov).
 It is sigma^2 H^-1 with H = sum w J^T A J the Gauss-Newton Hessian at the solution (J = d p' / d delta =
 [I, -[p']x] in 3-D, [I, perp(p')] in 2-D; A = I, n n^T or the GICP information) and sigma^2 = sum w r^T A r /
-(m - dof) the residual variance per scalar residual (m of them). For weights 0 or 1 (gating, trimming) and
-residual noise of equal variance this is Censi's (ICRA 2007)
+(m - dof) the residual variance per scalar residual (m of them: d per pair for p2p, one for p2plane and
+for GICP, whose plane-like covariances make A nearly n n^T / (2 epsilon), point-to-plane with weight
+1 / (2 epsilon); counting d per GICP pair would divide the normal residual's variance by d, a Monte Carlo
+NEES of 3.3 times its dof). For weights 0 or 1 (gating, trimming) and residual noise of equal variance
+this is Censi's (ICRA 2007)
 (d2J/dx2)^-1 (d2J/dz dx) Sigma_z (d2J/dz dx)^T (d2J/dx2)^-1 with fixed correspondences; for robust weights
 it is the usual IRLS approximation.
 """
@@ -218,10 +221,8 @@ class _Problem:
         H, _ = self._normal_equations(pairs, w)
         if self.method == "p2p":
             chi2, m = float(w @ np.sum(pairs.e**2, axis=1)), self.d * float(np.sum(w > 0))
-        elif self.method == "p2plane":
+        else:  # a GICP pair carries one residual, along its normal (module docstring)
             chi2, m = float(w @ pairs.r**2), float(np.sum(w > 0))
-        else:
-            chi2, m = float(w @ pairs.r**2), self.d * float(np.sum(w > 0))
         if m <= self.dof:
             raise GeometryError(f"{m:.0f} residuals cannot give the covariance of {self.dof} parameters")
         try:

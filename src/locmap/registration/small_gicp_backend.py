@@ -63,7 +63,7 @@ def align_small_gicp(src, tgt, T0, method, max_distance, max_iter, tol_translati
         raise GeometryError(
             f"only {len(inside)} source points lie within max_distance {max_distance} m of the target"
         )
-    m = (1 if method == "p2plane" else 3) * int(result.num_inliers)
+    m = (3 if method == "p2p" else 1) * int(result.num_inliers)  # as the numpy path counts them
     cov = left_covariance(np.array(result.H), 2.0 * float(result.error), m, T)
     fit = len(inside) / len(src), float(np.sqrt(np.mean(inside))), len(inside)
     return T, cov, int(result.iterations), bool(result.converged), *fit
