@@ -22,8 +22,11 @@ frame, with delta = [x, y, z, rx, ry, rz] (``geometry.se3.exp``, translation fir
 delta ~ N(0, cov).
 It is sigma^2 H^-1 with H = sum w J^T A J the Gauss-Newton Hessian at the solution (J = d p' / d delta =
 [I, -[p']x] in 3-D, [I, perp(p')] in 2-D; A = I, n n^T or the GICP information) and sigma^2 = sum w r^T A r /
-(m - dof) the residual variance per scalar residual (m of them). For weights 0 or 1 (gating, trimming) and
-residual noise of equal variance this is Censi's (ICRA 2007)
+(m - dof) the residual variance per scalar residual (m of them: d per pair for p2p, one for p2plane and
+for GICP, whose plane-like covariances make A nearly n n^T / (2 epsilon), point-to-plane with weight
+1 / (2 epsilon); counting d per GICP pair would divide the normal residual's variance by d, a Monte Carlo
+NEES of 3.3 times its dof). For weights 0 or 1 (gating, trimming) and residual noise of equal variance
+this is Censi's (ICRA 2007)
 (d2J/dx2)^-1 (d2J/dz dx) Sigma_z (d2J/dz dx)^T (d2J/dx2)^-1 with fixed correspondences; for robust weights
 it is the usual IRLS approximation.
 """
@@ -42,16 +45,8 @@ from ..geometry.kabsch import align_points
 from .preprocess import estimate_normals, plane_covariances
 from .robust import check_robust, pair_weights
 
-__all__ = [
-    "BACKENDS",
-    "METHODS",
-    "Registration",
-    "exp_left",
-    "icp",
-    "log_left",
-    "point_jacobians",
-    "small_inverse",
-]
+__all__ = ["BACKENDS", "METHODS", "Registration", "exp_left", "icp", "log_left", "point_jacobians",
+           "small_inverse"]  # fmt: skip
 
 METHODS = ("p2p", "p2plane", "gicp")
 BACKENDS = ("numpy", "small_gicp")
@@ -102,8 +97,8 @@ def icp(
     [m] and its rotation angle below ``tol_rotation`` [rad] (or the step undoes the previous one as closely);
     ``loss`` (None, "huber", "cauchy", "geman_mcclure") with ``loss_scale`` (default from the residuals) or
     ``trim`` weight the pairs; ``k`` neighbours give normals and covariances. ``backend="small_gicp"`` (3-D,
-    no loss or trimming; ``pip install locmap[small_gicp]``) solves with that library, and the covariance and
-    fit are then evaluated here at its answer. GeometryError when fewer pairs than the transform needs lie
+    no loss or trimming; ``pip install locmap[small_gicp]``) solves with that library, which also gives the
+    covariance and fit (``small_gicp_backend``). GeometryError when fewer pairs than the transform needs lie
     within ``max_distance``.
     """
     src = as_points(source, "source")
@@ -123,27 +118,27 @@ def icp(
         raise InputError(f"max_distance must be positive and max_iter >= 1, got {max_distance}, {max_iter}")
     if backend == "small_gicp" and (d != 3 or loss is not None or trim < 1.0):
         raise InputError("backend 'small_gicp' registers 3-D points without loss or trim")
-    problem = _Problem(src, tgt, method, float(max_distance), int(k))
     if backend == "small_gicp":
         from .small_gicp_backend import align_small_gicp
 
-        T, iterations, converged = align_small_gicp(
+        solved = align_small_gicp(
             src, tgt, T0, method, float(max_distance), int(max_iter), tol_translation, tol_rotation, int(k)
         )
-    else:
-        T, iterations, converged, previous = T0, 0, False, None
-        while iterations < int(max_iter):
-            pairs = problem.match(T)  # (1) closest points
-            w = pair_weights(pairs.r, loss, loss_scale, trim)
-            step = problem.step(pairs, w)  # (2) least-squares transform
-            T = step @ T  # (3) apply, repeat
-            iterations += 1
-            if _small(step, tol_translation, tol_rotation) or (
-                previous is not None and _small(step @ previous, tol_translation, tol_rotation)
-            ):
-                converged = True
-                break
-            previous = step
+        return Registration(*solved, method, backend)
+    problem = _Problem(src, tgt, method, float(max_distance), int(k))
+    T, iterations, converged, previous = T0, 0, False, None
+    while iterations < int(max_iter):
+        pairs = problem.match(T)  # (1) closest points
+        w = pair_weights(pairs.r, loss, loss_scale, trim)
+        step = problem.step(pairs, w)  # (2) least-squares transform
+        T = step @ T  # (3) apply, repeat
+        iterations += 1
+        if _small(step, tol_translation, tol_rotation) or (
+            previous is not None and _small(step @ previous, tol_translation, tol_rotation)
+        ):
+            converged = True
+            break
+        previous = step
     pairs = problem.match(T)
     w = pair_weights(pairs.r, loss, loss_scale, trim)
     dist = np.linalg.norm(pairs.e, axis=1)
@@ -226,10 +221,8 @@ class _Problem:
         H, _ = self._normal_equations(pairs, w)
         if self.method == "p2p":
             chi2, m = float(w @ np.sum(pairs.e**2, axis=1)), self.d * float(np.sum(w > 0))
-        elif self.method == "p2plane":
+        else:  # a GICP pair carries one residual, along its normal (module docstring)
             chi2, m = float(w @ pairs.r**2), float(np.sum(w > 0))
-        else:
-            chi2, m = float(w @ pairs.r**2), self.d * float(np.sum(w > 0))
         if m <= self.dof:
             raise GeometryError(f"{m:.0f} residuals cannot give the covariance of {self.dof} parameters")
         try:
