@@ -175,7 +175,7 @@ def recording(job: Job, task: Task) -> Recording | list[Recording]:
     from ..data.datasets import load_recording
 
     robot = task.robot if task.robot in (None, "all") else int(task.robot)
-    rec = load_recording(task.dataset, robot=robot, data_dir=job.data_dir)
+    rec = load_recording(task.dataset, robot=robot, data_dir=job.data_dir, cache=True)  # as locmap run
     if isinstance(rec, list) and robot is None:
         if len(rec) != 1:
             raise SettingsError(f"{task.dataset} holds {len(rec)} robots: choose with --robot N, N,M or all")
