@@ -30,7 +30,7 @@ from .gaussian import Gaussian, UpdateInfo
 from .interfaces import normalize, residual
 from .jacobians import numerical_jacobian
 
-__all__ = ["FunctionModel", "linearize_motion", "predict", "update", "update_batch"]
+__all__ = ["FunctionModel", "linearize_measurement", "linearize_motion", "predict", "update", "update_batch"]
 
 
 def __dir__() -> list[str]:
@@ -97,13 +97,7 @@ def update(
     x, P = belief.mean, belief.cov
     if z.__class__ is not _ndarray:
         z = np.asarray(z, float)
-    fused = getattr(model, "h_and_jacobian", None)
-    if fused is not None:
-        zhat, H = fused(x)
-    else:
-        zhat = model.h(x)
-        own = getattr(model, "jacobian", None)
-        H = own(x) if own is not None else _numerical_measurement_jacobian(model, x)
+    zhat, H = linearize_measurement(model, x)
     if zhat.__class__ is not _ndarray:
         zhat = np.asarray(zhat, float)
     if z.shape != zhat.shape or z.ndim != 1:
@@ -179,14 +173,12 @@ def update_batch(
     nus, Hs = [], []
     for i, (z, model) in enumerate(zip(zs, models, strict=True)):
         z = np.asarray(z, dtype=float)
-        zhat = np.asarray(model.h(x), dtype=float)
+        zhat, H = linearize_measurement(model, x)
+        zhat = np.asarray(zhat, dtype=float)
         if z.ndim != 1 or z.shape != zhat.shape:
             raise InputError(f"zs[{i}] must have shape {zhat.shape} (the shape of h(x)), got {z.shape}")
         nus.append(residual(model, z, zhat))
-        own = getattr(model, "jacobian", None)
-        Hs.append(
-            np.asarray(own(x), dtype=float) if own is not None else _numerical_measurement_jacobian(model, x)
-        )
+        Hs.append(np.asarray(H, dtype=float))
     sizes = [nu.shape[0] for nu in nus]
     R = np.zeros((sum(sizes), sum(sizes)))
     start = 0
@@ -314,8 +306,16 @@ def linearize_motion(model, x, u=None, u_cov=None) -> tuple:
     return u, model.f(x, u), F, G
 
 
-def _numerical_measurement_jacobian(model, x):
-    return numerical_jacobian(model.h, x, diff=lambda a, b: residual(model, a, b))
+def linearize_measurement(model, x) -> tuple:
+    """``(h(x), H)`` of a measurement model at x: from ``h_and_jacobian``, else ``h`` and ``jacobian``,
+    else central differences of h (differences through the model's ``residual``)."""
+    fused = getattr(model, "h_and_jacobian", None)
+    if fused is not None:
+        return fused(x)
+    own = getattr(model, "jacobian", None)
+    if own is not None:
+        return model.h(x), own(x)
+    return model.h(x), numerical_jacobian(model.h, x, diff=lambda a, b: residual(model, a, b))
 
 
 _NOT_PD = "the innovation covariance S = H P H^T + R is not positive definite (check R and P)"

@@ -27,11 +27,10 @@ import math
 import numpy as np
 
 from ..errors import InputError
-from .ekf import linearize_motion
+from .ekf import linearize_measurement, linearize_motion
 from .gating import chi2_threshold
 from .gaussian import UpdateInfo
 from .interfaces import residual
-from .jacobians import numerical_jacobian
 
 __all__ = ["predict", "predict_diagonal", "update"]
 
@@ -151,18 +150,8 @@ def update(
 
 
 def _predicted(model, xs) -> tuple[np.ndarray, np.ndarray]:
-    """(h(xs), H) of ``model`` at the sub-state ``xs``: fused, analytic, or by central differences."""
-    fused = getattr(model, "h_and_jacobian", None)
-    if fused is not None:
-        zhat, H = fused(xs)
-    else:
-        zhat = model.h(xs)
-        own = getattr(model, "jacobian", None)
-        H = (
-            own(xs)
-            if own is not None
-            else numerical_jacobian(model.h, xs, diff=lambda a, b: residual(model, a, b))
-        )
+    """(h(xs), H) of ``model`` at the sub-state ``xs``, as float arrays."""
+    zhat, H = linearize_measurement(model, xs)
     return np.asarray(zhat, dtype=float), np.asarray(H, dtype=float)
 
 
