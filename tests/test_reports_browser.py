@@ -36,6 +36,23 @@ REPORTS = [
     ("strapdown", "planetary3", None, 0.0, 40.0, {"duration": 20.0}),
     ("gnss-spp", "rinex0759", None, 0.0, 600.0, {}),
     ("gnss-ekf", "android2023", None, 0.0, None, {}),
+    ("occupancy-grid", "intel-log", None, 0.0, 300.0, {"resolution": 0.1}),
+    (
+        "laser-mcl",
+        "intel-log",
+        None,
+        0.0,
+        None,
+        {"localize_duration": 30.0, "particles": 5000, "resolution": 0.1},
+    ),
+    (
+        "scan-to-map",
+        "intel-log",
+        None,
+        0.0,
+        None,
+        {"localize_duration": 30.0, "init": "truth", "resolution": 0.1},
+    ),
 ]
 
 # Counts script errors, failed loads (images included) and console.error calls before the page's own content.

@@ -39,6 +39,23 @@ CASES = [
     ("gnss-spp", "rinex0759", None, 0.0, 600.0, {}),
     ("gnss-ekf", "rinex0759", None, 0.0, 600.0, {}),
     ("gnss-ekf", "android2023", None, 0.0, None, {}),
+    ("occupancy-grid", "intel-log", None, 0.0, 300.0, {"resolution": 0.1}),
+    (
+        "laser-mcl",
+        "intel-log",
+        None,
+        0.0,
+        None,
+        {"localize_duration": 30.0, "particles": 5000, "resolution": 0.1},
+    ),
+    (
+        "scan-to-map",
+        "intel-log",
+        None,
+        0.0,
+        None,
+        {"localize_duration": 30.0, "init": "truth", "resolution": 0.1},
+    ),
 ]
 
 

@@ -20,7 +20,8 @@ computes from the two files the run writes:
 - ``outages``: the horizontal error at the start, end and worst of given time windows (``outage_errors``,
   for simulated GNSS outages).
 
-Landmark maps are scored after the SE(2) fit of the map onto the surveyed landmarks (``score_landmarks``), and
+Landmark maps are scored after the SE(2) fit of the map onto the surveyed landmarks (``score_landmarks``),
+occupancy grids by their agreement with the scans drawn at the truth (``score_map``, ``evaluation.maps``), and
 estimates with no ground truth against position fixes such as GPS (``score_against_fixes``).
 """
 
@@ -39,6 +40,7 @@ from ..geometry.angles import wrap
 from .align import METHODS, Alignment, se2_alignment
 from .align import align as align_trajectories
 from .consistency import chi2_interval, fraction_within
+from .maps import map_agreement, planar_transform
 from .metrics import pairs_by_path, rotation_angles
 
 __all__ = [
@@ -57,6 +59,7 @@ __all__ = [
     "score",
     "score_against_fixes",
     "score_landmarks",
+    "score_map",
     "to_dimension",
     "verdicts",
 ]
@@ -459,3 +462,16 @@ def _xy0(xy: np.ndarray) -> np.ndarray:
 
 def _rms(x: np.ndarray) -> float:
     return float(np.sqrt(np.mean(np.square(x))))
+
+
+def score_map(grid, scan_t, ranges, angles, truth: Trajectory, T_truth_estimate=None, *, max_range: float,
+              threshold: float = 0.65) -> dict:  # fmt: skip
+    """``map_agreement`` and ``map_coverage`` of an occupancy ``grid`` against the scans ``ranges`` (N, B)
+    at ``angles`` (B,) taken at times ``scan_t`` (N,) inside the truth's span from its interpolated poses,
+    moved into the estimate's frame by the inverse of ``T_truth_estimate`` (the trajectory's alignment)."""
+    inside = truth.covers(np.asarray(scan_t, dtype=float))
+    poses = truth.interpolate(np.asarray(scan_t)[inside]).planar
+    T = np.linalg.inv(planar_transform(T_truth_estimate))
+    scores = map_agreement(grid, poses, np.asarray(ranges)[inside], angles, T, max_range=max_range,
+                           threshold=threshold)  # fmt: skip
+    return scores.metrics()

@@ -35,6 +35,7 @@ follow and are carried along by the motion model. Everything is vectorized over 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -122,6 +123,8 @@ class MCL:
     particles are injected only after ``warmup`` updates and when w_fast < ``inject_ratio`` w_slow.
     ``regularize``: after resampling, each pose moves by a draw of the Gaussian kernel of
     ``kernel_jitter`` (the regularized particle filter), so duplicates do not collapse the cloud.
+    ``sampler(n, rng) -> (n, 3)``, where given, draws the uniform prior's poses instead of the extent (for
+    example uniform over a grid map's free space); the injected particles come from it too.
     """
 
     extent: tuple[float, float, float, float]
@@ -138,6 +141,7 @@ class MCL:
     inject_ratio: float = 1.0
     warmup: int = 10
     regularize: bool = False
+    sampler: Callable[[int, np.random.Generator], np.ndarray] | None = None
 
     def __post_init__(self):
         ext = np.asarray(self.extent, dtype=float)
@@ -168,7 +172,14 @@ class MCL:
 
         ``extra`` (n_extra, 2) gives (low, high) bounds of uniform draws for components after the pose.
         """
-        return MCLBelief(ParticleSet.uniform(uniform_states(self.extent, n, rng, extra)))
+        return MCLBelief(ParticleSet.uniform(self.prior(n, rng, extra)))
+
+    def prior(self, n: int, rng: np.random.Generator, extra=None) -> np.ndarray:
+        """``n`` draws of the uniform prior: ``sampler`` where given, else ``uniform_states`` over the
+        extent."""
+        return (
+            self.sampler(n, rng) if self.sampler is not None else uniform_states(self.extent, n, rng, extra)
+        )
 
     def predict(self, belief: MCLBelief, model, u, u_cov, rng: np.random.Generator) -> MCLBelief:
         """Move every particle by ``model`` with its own input sample (12.68b); weights unchanged."""
@@ -227,7 +238,7 @@ class MCL:
             states[:, :3] += kernel_jitter(belief.pose()[1], len(idx), rng)
             states[:, 2] = wrap(states[:, 2])
         if inject:
-            states = np.concatenate([states, uniform_states(self.extent, inject, rng, extra)])
+            states = np.concatenate([states, self.prior(inject, rng, extra)])
         out = ParticleSet(states, np.full(n, -math.log(n)))
         return MCLBelief(out, belief.w_slow, belief.w_fast, belief.updates), True
 

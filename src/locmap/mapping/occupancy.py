@@ -16,7 +16,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import InputError
-from .occupancy_raycast import cast_scans
 
 __all__ = [
     "L_FREE",
@@ -162,6 +161,8 @@ def integrate_scans(
     grid = grid.grown(lo, hi)
     out = OccupancyGrid(grid.log_odds.copy(), grid.resolution, grid.origin)
     if len(poses):
+        from .occupancy_raycast import cast_scans  # numba compiles on first use: imported only to cast rays
+
         cast_scans(
             out.log_odds,
             out.origin,

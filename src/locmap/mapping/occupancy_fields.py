@@ -35,13 +35,15 @@ def distance_field(
 @dataclass(frozen=True)
 class LikelihoodField:
     """Per-cell log p of a beam ending there (module docstring), on the grid's lattice: ``log_p`` (ny, nx),
-    with ``resolution`` [m] and ``origin`` (x, y) [m]; ``log_p_outside`` for end points off the map."""
+    with ``resolution`` [m] and ``origin`` (x, y) [m]; ``log_p_outside`` for end points off the map; the
+    ``max_range`` and hit noise ``sigma`` [m] it was made with."""
 
     log_p: np.ndarray
     resolution: float
     origin: np.ndarray
     log_p_outside: float
     max_range: float
+    sigma: float = float("nan")
 
     @classmethod
     def from_grid(
@@ -63,7 +65,7 @@ class LikelihoodField:
         d = distance_field(grid, threshold, max_distance)
         log_p = _log_p(d, sigma, z_hit, z_rand, max_range)
         outside = float(_log_p(np.array(max_distance), sigma, z_hit, z_rand, max_range))
-        return cls(log_p, grid.resolution, grid.origin.copy(), outside, float(max_range))
+        return cls(log_p, grid.resolution, grid.origin.copy(), outside, float(max_range), float(sigma))
 
     def log_likelihood(self, poses, ranges, angles, min_range: float = 0.0) -> np.ndarray:
         """sum over beams of log p(z_b | pose) (P,) for sensor ``poses`` (P, 3) and one scan's ``ranges``

@@ -132,7 +132,10 @@ class Result:
     scoring against GPS fixes).
     ``counters`` are the pipeline's own counts, ``sections`` extra report sections, ``files`` extra output
     files (name -> bytes; not a name of ``CONTRACT_FILES``), ``extra_metrics`` numbers for metrics.json;
-    ``solver`` the solve's status ({final_cost, iterations, converged}) where there is one.
+    ``solver`` the solve's status ({final_cost, iterations, converged}) where there is one. ``grid`` is an
+    estimated occupancy grid map (``mapping.OccupancyGrid``, in the estimate's frame): written as map.pgm,
+    map.yaml and map.png and scored against the recording's scans at the truth (``scoring.score_map``;
+    ``scoring["map_max_range_m"]`` [m] bounds the returns it counts).
     """
 
     t: np.ndarray
@@ -155,6 +158,7 @@ class Result:
     point_clouds: Mapping[str, np.ndarray] = field(default_factory=dict)
     files: Mapping[str, bytes] = field(default_factory=dict)
     extra_metrics: Mapping[str, object] = field(default_factory=dict)
+    grid: object | None = None
 
     def __post_init__(self):
         labels = tuple(self.state_labels)
@@ -166,7 +170,9 @@ class Result:
             raise ValueError(
                 f"frame {self.frame!r} / alignment {self.alignment!r} not in {FRAMES} / {ALIGNMENTS}"
             )
-        clash = sorted(set(self.files) & (set(CONTRACT_FILES) | {f"{n}.ply" for n in self.point_clouds}))
+        own = set(CONTRACT_FILES) | {f"{n}.ply" for n in self.point_clouds}
+        maps = {"map.pgm", "map.yaml", "map.png"} if self.grid is not None else set()
+        clash = sorted(set(self.files) & (own | maps))
         if clash:
             raise ValueError(f"pipeline files {clash} collide with the run folder's own files")
         object.__setattr__(self, "kind", kind)

@@ -6,7 +6,9 @@ is that filter's state), ``pf-localization`` the noise, calibration and first-fi
 ``LOSS`` and ``ODOMETRY`` are the kinds of the snapshot pipelines' robust loss and odometry settings.
 ``SLAM`` are ``ekf-slam``'s settings, which ``fastslam`` shares but for ``method``; a SLAM setting left at
 null takes its value from the profile of the recording's reading stream, ``SLAM_PROFILES`` (also the
-defaults of ``graph-slam`` on recordings).
+defaults of ``graph-slam`` on recordings). ``GRID_MAP`` are the grid-map settings of ``occupancy-grid``,
+``laser-mcl`` and ``scan-to-map`` (resolution, ranges, inverse sensor model), ``LASER_MCL`` the laser MCL's
+of ``laser-mcl`` and ``scan-to-map`` (whose global start it is).
 """
 
 from __future__ import annotations
@@ -17,6 +19,8 @@ from .base import Setting
 from .kinds import FLAG, NON_NEGATIVE, POSITIVE, Choice, Integer, Number, Vector
 
 __all__ = [
+    "GRID_MAP",
+    "LASER_MCL",
     "LOCALIZATION",
     "LOSS",
     "ODOMETRY",
@@ -294,3 +298,78 @@ def virtual_settings(heading_noise: float, virtual: str) -> tuple[Setting, ...]:
             "odometry", "", "", f"odometry stream for {virtual} (default: the recording's first)", ODOMETRY
         ),
     )
+
+
+GRID_MAP = (
+    Setting("resolution", 0.05, "m", "cell size of the grid map", POSITIVE),
+    Setting("min_range", 0.05, "m", "shorter returns are ignored", NON_NEGATIVE),
+    Setting("max_range", 40.0, "m", "returns at or beyond it are no-return beams", POSITIVE),
+    Setting(
+        "free_range", 10.0, "m", "a no-return beam marks free space up to this range (0: none)", NON_NEGATIVE
+    ),
+    Setting(
+        "p_occ", 0.7, "", "inverse sensor model: p(occupied) of a beam's end cell", Number(gt=0.5, lt=1.0)
+    ),
+    Setting(
+        "p_free",
+        0.4,
+        "",
+        "inverse sensor model: p(occupied) of a cell a beam crosses",
+        Number(gt=0.0, lt=0.5),
+    ),
+    Setting("p_min", 0.12, "", "clamping: lowest p(occupied) of a cell", Number(gt=0.0, lt=0.5)),
+    Setting("p_max", 0.97, "", "clamping: highest p(occupied) of a cell", Number(gt=0.5, lt=1.0)),
+)
+
+LASER_MCL = (
+    Setting("map_fraction", 0.5, "", "the first part of the span that makes the map", Number(gt=0.0, lt=1.0)),
+    Setting(
+        "localize_duration",
+        None,
+        "s",
+        "seconds localized after the map's part (null: to the end)",
+        POSITIVE,
+    ),  # fmt: skip
+    Setting("particles", 50000, "", "particles of the global start (and the KLD maximum)", Integer(ge=10)),
+    Setting("n_min", 500, "", "KLD minimum particle count", Integer(ge=1)),
+    Setting("kld_epsilon", 0.05, "", "KLD bound epsilon", POSITIVE),
+    Setting("kld_bin", [0.2, 0.2, 0.1], "m, m, rad", "KLD histogram bin", Vector(3, gt=0.0)),
+    Setting("resample_threshold", 0.5, "", "resample when ESS < this fraction", Number(ge=0.0, le=1.0)),
+    Setting(
+        "ess_target",
+        0.3,
+        "",
+        "progressive correction keeps the ESS at this fraction",
+        Number(gt=0.0, lt=1.0),
+    ),  # fmt: skip
+    Setting("sigma", 0.05, "m", "likelihood field: hit noise", POSITIVE),
+    Setting(
+        "sigma_levels",
+        4,
+        "",
+        "likelihood fields of sigma, 2 sigma, 4 sigma, ... for spread clouds",
+        Integer(ge=1),
+    ),  # fmt: skip
+    Setting("z_rand", 0.1, "", "likelihood field: random-return weight", Number(gt=0.0, lt=1.0)),
+    Setting("beam_step", 4, "", "use every n-th beam", Integer(ge=1)),
+    Setting(
+        "beam_weight",
+        0.5,
+        "",
+        "log-likelihood weight of a beam (beams are not independent)",
+        Number(gt=0.0, le=1.0),
+    ),  # fmt: skip
+    Setting(
+        "alphas", [0.1, 0.02, 0.05, 0.01], "", "odometry noise alpha1..4 (Table 5.6)", Vector(4, ge=0.0)
+    ),  # fmt: skip
+    Setting("alpha_slow", 0.01, "", "augmented MCL: slow likelihood average rate", NON_NEGATIVE),
+    Setting("alpha_fast", 0.3, "", "augmented MCL: fast rate (0: no injection)", NON_NEGATIVE),
+    Setting("inject_ratio", 0.5, "", "inject only when w_fast < ratio * w_slow", Number(gt=0.0, le=1.0)),
+    Setting(
+        "kidnap",
+        None,
+        "s, m, m, rad",
+        "[t, dx, dy, dtheta]: a false increment at t (null: none)",
+        Vector(4),
+    ),  # fmt: skip
+)

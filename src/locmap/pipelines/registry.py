@@ -96,6 +96,18 @@ TABLE: dict[str, Entry] = {
         "laser_odometry",
         "2-D ICP laser odometry (scan-to-scan or scan-to-map) from the raw odometry's guess, with covariance",
     ),
+    "occupancy-grid": Entry(
+        "occupancy_grid",
+        "occupancy grid mapping with known poses: log-odds, exact ray casting, map.pgm + map.yaml for ROS",
+    ),
+    "laser-mcl": Entry(
+        "laser_mcl",
+        "Monte Carlo localization of a laser on a grid map (likelihood field, KLD, global start, kidnapping)",
+    ),
+    "scan-to-map": Entry(
+        "scan_to_map",
+        "correlative scan-to-map matching on a grid map (two resolutions), alone or as an EKF measurement",
+    ),
     "strapdown": Entry(
         "strapdown", "free strapdown inertial navigation from an initial alignment (no aiding): the drift"
     ),

@@ -22,6 +22,7 @@ import numpy as np
 
 from ..atomic import output_folder
 from ..data.formats.landmarks import format_landmarks
+from ..data.formats.occupancy_map import write_map
 from ..data.formats.ply import write_ply
 from ..data.formats.tum import format_tum
 from ..data.recording import Recording
@@ -34,6 +35,7 @@ from ..plot import figures
 from ..report.html import Section, write_report
 from ..report.labels import metric_rows
 from .base import Pipeline, Result
+from .laser_maps import grid_scores
 
 __all__ = ["check_finite", "progress_bar", "run", "score_result", "staging", "write_json"]
 
@@ -198,6 +200,8 @@ def _score(rec: Recording, result: Result, metrics: dict):
         metrics.update(gnss)
     if result.landmarks is not None and rec.landmarks is not None:
         metrics.update(scoring.score_landmarks(result.landmarks, rec.landmarks))
+    if result.grid is not None and scores is not None and "scans" in rec:
+        metrics.update(grid_scores(rec, result, scores.metrics["T_truth_estimate"]))
     return scores, fixes
 
 
@@ -229,6 +233,8 @@ def _write_estimates(folder: Path, result: Result, est: Trajectory) -> None:
         (folder / "landmarks.csv").write_text(format_landmarks(result.landmarks))
     for name, points in result.point_clouds.items():
         write_ply(folder / f"{name}.ply", points, binary=True)
+    if result.grid is not None:
+        write_map(folder, result.grid)
 
 
 def _report(folder, pipeline, rec, result, metrics, scores, fixes) -> None:
