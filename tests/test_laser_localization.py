@@ -14,8 +14,8 @@ from locmap.localization.laser_mcl import FreeSpace, sample_odometry
 from locmap.localization.scan_matching import correlative_match
 from locmap.mapping.occupancy import OccupancyGrid, integrate_scans
 from locmap.mapping.occupancy_fields import LikelihoodField
-from locmap.pipelines.laser_maps import build_grid, scan_arrays
-from locmap.pipelines.laser_mcl import PIPELINE, laser_filter, split_scans
+from locmap.pipelines.laser_maps import build_grid, scan_arrays, split_scans
+from locmap.pipelines.laser_mcl import PIPELINE, laser_filter
 from locmap.pipelines.laser_odometry import odometry_increments
 
 

@@ -11,8 +11,9 @@ from ..evaluation import scoring
 from ..mapping.occupancy import OccupancyGrid, integrate_scans, log_odds
 from ..report.html import Section
 from .base import Result
+from .laser_odometry import odometry_increments
 
-__all__ = ["build_grid", "grid_scores", "map_section", "scan_arrays"]
+__all__ = ["build_grid", "map_first_part", "split_scans", "grid_scores", "map_section", "scan_arrays"]
 
 
 def scan_arrays(rec: Recording) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -73,3 +74,31 @@ def map_section(
     ]  # fmt: skip
     caption = "Map (map.pgm / map.yaml): black occupied, white free, grey unknown"
     return Section(heading, [text], tables=[rows], figures=[(stem, grid_figure(grid, paths), caption)])
+
+
+def map_first_part(rec: Recording, settings: dict, name: str):
+    """What ``laser-mcl`` and ``scan-to-map`` start from: the scan times, ranges and angles, the raw odometry
+    increments, the scans of the map (bool (N,)) and the indices of those to localize (``split_scans``), and
+    the grid built from the first at the recording's poses."""
+    t, ranges, angles = scan_arrays(rec)
+    increments = odometry_increments(rec, settings)
+    mapped, local = split_scans(t, settings)
+    truth = rec.groundtruth
+    if truth is None or not np.all(truth.covers(t[mapped])):
+        raise SettingsError(f"recording {rec.name!r}: {name} builds its map from the poses of the first part")
+    grid = build_grid(truth.interpolate(t[mapped]).planar, ranges[mapped], angles, settings)
+    return t, ranges, angles, increments, mapped, local, grid
+
+
+def split_scans(t, settings):
+    """The scans that make the map (bool (N,)) and the indices of those localized (module docstring)."""
+    frac = float(settings["map_fraction"])
+    split = t[0] + frac * (t[-1] - t[0])
+    mapped = t < split
+    end = np.inf if settings["localize_duration"] is None else split + float(settings["localize_duration"])
+    local = np.flatnonzero((t >= split) & (t <= end))
+    if not mapped.any() or len(local) < 2:
+        raise SettingsError(
+            f"map_fraction {frac} leaves {mapped.sum()} scans to map and {len(local)} to localize"
+        )
+    return mapped, local

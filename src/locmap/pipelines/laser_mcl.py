@@ -20,30 +20,20 @@ import numpy as np
 
 from ..data.formats.occupancy_map import map_files
 from ..data.recording import Recording
-from ..errors import SettingsError
 from ..geometry import se2
 from ..localization.laser_mcl import FreeSpace, LaserMCL
 from ..localization.particle import MCL
 from ..mapping.occupancy_fields import LikelihoodField
 from .base import Pipeline, Result
 from .defaults import GRID_MAP, LASER_MCL
-from .laser_maps import build_grid, map_section, scan_arrays
-from .laser_odometry import odometry_increments
+from .laser_maps import map_first_part, map_section
 
-__all__ = ["PIPELINE", "laser_filter", "run", "split_scans"]
+__all__ = ["PIPELINE", "laser_filter", "run"]
 
 
 def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> Result:
     """Map the first part of ``rec``, localize on the rest (module docstring)."""
-    t, ranges, angles = scan_arrays(rec)
-    increments = odometry_increments(rec, settings)
-    mapped, local = split_scans(t, settings)
-    truth = rec.groundtruth
-    if truth is None or not np.all(truth.covers(t[mapped])):
-        raise SettingsError(
-            f"recording {rec.name!r}: laser-mcl builds its map from the poses of the first part"
-        )
-    grid = build_grid(truth.interpolate(t[mapped]).planar, ranges[mapped], angles, settings)
+    t, ranges, angles, increments, mapped, local, grid = map_first_part(rec, settings, "laser-mcl")
     filt = laser_filter(grid, settings)
     means, covs, counts = _localize(filt, increments, ranges, angles, local, t, settings, rng, progress)
     text = (
@@ -59,20 +49,6 @@ def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> R
         counters={"map_scans": int(np.count_nonzero(mapped)), "scans": len(local), **counts},
         sections=[map_section("Map and localization", grid, {"estimate": means[:, :2]}, text)],
     )
-
-
-def split_scans(t, settings):
-    """The scans that make the map (bool (N,)) and the indices of those localized (module docstring)."""
-    frac = float(settings["map_fraction"])
-    split = t[0] + frac * (t[-1] - t[0])
-    mapped = t < split
-    end = np.inf if settings["localize_duration"] is None else split + float(settings["localize_duration"])
-    local = np.flatnonzero((t >= split) & (t <= end))
-    if not mapped.any() or len(local) < 2:
-        raise SettingsError(
-            f"map_fraction {frac} leaves {mapped.sum()} scans to map and {len(local)} to localize"
-        )
-    return mapped, local
 
 
 def laser_filter(grid, settings) -> LaserMCL:

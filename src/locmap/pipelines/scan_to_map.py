@@ -31,9 +31,8 @@ from ..registration import scan_points
 from .base import Pipeline, Result, Setting
 from .defaults import GRID_MAP, LASER_MCL
 from .kinds import NON_NEGATIVE, POSITIVE, Choice, Integer, Number, Vector
-from .laser_maps import build_grid, map_section, scan_arrays
-from .laser_mcl import laser_filter, split_scans
-from .laser_odometry import odometry_increments
+from .laser_maps import map_first_part, map_section
+from .laser_mcl import laser_filter
 
 __all__ = ["INITS", "MODES", "OWN", "PIPELINE", "run"]
 
@@ -42,15 +41,7 @@ def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> R
     """Map the first part of ``rec``, localize on the rest by scan-to-map matching (module docstring)."""
     if settings["mode"] not in MODES or settings["init"] not in INITS:
         raise SettingsError(f"mode must be one of {MODES} and init one of {INITS}")
-    t, ranges, angles = scan_arrays(rec)
-    increments = odometry_increments(rec, settings)
-    mapped, local = split_scans(t, settings)
-    truth = rec.groundtruth
-    if truth is None or not np.all(truth.covers(t[mapped])):
-        raise SettingsError(
-            f"recording {rec.name!r}: scan-to-map builds its map from the poses of the first part"
-        )
-    grid = build_grid(truth.interpolate(t[mapped]).planar, ranges[mapped], angles, settings)
+    t, ranges, angles, increments, mapped, local, grid = map_first_part(rec, settings, "scan-to-map")
     filt = laser_filter(grid, settings)
     first, start, means, covs = _start(filt, rec, t, increments, ranges, angles, local, settings, rng)
     tracked, counts = _track(
