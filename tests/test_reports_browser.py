@@ -36,6 +36,8 @@ REPORTS = [
     ("strapdown", "planetary3", None, 0.0, 40.0, {"duration": 20.0}),
     ("gnss-spp", "rinex0759", None, 0.0, 600.0, {}),
     ("gnss-ekf", "android2023", None, 0.0, None, {}),
+    ("laser-slam", "intel-log", None, 0.0, 40.0, {}),
+    ("place-recognition", "intel-log", None, 0.0, 40.0, {}),
 ]
 
 # Counts script errors, failed loads (images included) and console.error calls before the page's own content.

@@ -18,7 +18,11 @@ computes from the two files the run writes:
   segment errors over ``KITTI_LENGTHS_M``, ``kitti_error``); and
   ``converged_after_s`` / ``localized_after_s`` for estimates in the truth's frame;
 - ``outages``: the horizontal error at the start, end and worst of given time windows (``outage_errors``,
-  for simulated GNSS outages).
+  for simulated GNSS outages);
+- ``rpe_10m``: the mean translation and rotation errors over pose pairs 10 m of travel apart (Kuemmerle et
+  al. 2009), for SLAM (``se2``/``se3``) results;
+- ``loops``: the precision and recall of reported loop pairs against the truth
+  (``slam.place_recognition.precision_recall``).
 
 Landmark maps are scored after the SE(2) fit of the map onto the surveyed landmarks (``score_landmarks``), and
 estimates with no ground truth against position fixes such as GPS (``score_against_fixes``).
@@ -36,6 +40,7 @@ from ..data.recording import LandmarkMap
 from ..data.trajectory import Trajectory
 from ..errors import GeometryError, InputError
 from ..geometry.angles import wrap
+from ..slam.place_recognition import precision_recall
 from .align import METHODS, Alignment, se2_alignment
 from .align import align as align_trajectories
 from .consistency import chi2_interval, fraction_within
@@ -52,6 +57,7 @@ __all__ = [
     "error_labels",
     "frame_error",
     "kitti_error",
+    "mean_relative_error",
     "outage_errors",
     "relative_error",
     "score",
@@ -110,12 +116,14 @@ def score(
     cov: np.ndarray | None = None,
     drift_scores: bool | None = None,
     outages=None,
+    loops=None,
 ) -> Scores | None:
     """Score the estimate ``est`` (in its kind's dimension) against ``truth``; None when no estimate epoch
     falls inside the truth's span. ``cov`` (N, d, d) over ``error_labels(kind)`` gives the NEES (only with
     ``align="none"``); for ``pose3`` the rotation part is the right perturbation R = R_est Exp(phi).
     ``drift_scores`` adds the drift figures (default: for ``origin`` alignment, odometry's); ``outages``
-    [[t0, t1], ...] [s] the errors through those aiding outages (``outage_errors``)."""
+    [[t0, t1], ...] [s] the errors through those aiding outages (``outage_errors``); ``loops`` (K, 2) pairs of
+    estimate indices reported as loops, their precision and recall."""
     if kind not in KINDS:
         raise InputError(f"kind must be one of {KINDS}, got {kind!r}")
     if align not in METHODS:
@@ -170,6 +178,13 @@ def score(
         metrics["kitti"] = kitti_error(ref, aligned)
     if outages:
         metrics["outages"] = outage_errors(est.t, delta, outages)
+    if align in ("se2", "se3"):
+        metrics["rpe_10m"] = mean_relative_error(ref, aligned, 10.0)
+    if loops is not None:
+        row = np.cumsum(inside) - 1  # index among the scored epochs
+        pairs = np.asarray(loops, dtype=np.int64).reshape(-1, 2)
+        pairs = row[pairs[np.all(inside[pairs], axis=1)]]
+        metrics["loops"] = precision_recall(pairs, ref.planar, est.t)
     return Scores(metrics, ref, series)
 
 
@@ -251,6 +266,25 @@ def relative_error(ref: Trajectory, est: Trajectory, delta_m: float = RPE_DELTA_
         "delta_unit": "m",
         "pairs": len(pairs),
         "rmse_m": _rms(np.linalg.norm(d, axis=1)),
+    }
+
+
+def mean_relative_error(ref: Trajectory, est: Trajectory, delta_m: float) -> dict | None:
+    """Mean translation [m] and rotation [rad] errors of E (``frame_error``) over the pairs (i, j), j the
+    first pose whose reference path from i reaches ``delta_m`` [m], for every i; None when
+    the path is shorter."""
+    dist = ref.distances
+    i = np.arange(len(ref))
+    j = np.searchsorted(dist, dist + delta_m, side="left")
+    i, j = i[j < len(ref)], j[j < len(ref)]
+    if len(i) == 0:
+        return None
+    t_err, r_err = _segment_errors(ref.matrices, est.matrices, i, j)
+    return {
+        "delta_m": delta_m,
+        "pairs": len(i),
+        "translation_mean_m": float(np.mean(t_err)),
+        "rotation_mean_rad": float(np.mean(r_err)),
     }
 
 

@@ -44,8 +44,8 @@ def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> R
         raise SettingsError(f"mode must be one of {MODES}, got {settings['mode']!r}")
     scans = rec["scans"]
     guesses = odometry_increments(rec, settings)
-    clouds = [_cloud(scans, k, settings) for k in range(len(scans))]
-    poses, covs, counts = _register(clouds, guesses, settings, progress)
+    clouds = [scan_cloud(scans, k, settings) for k in range(len(scans))]
+    poses, covs, _, counts = register_scans(clouds, guesses, settings, progress)
     world = [c @ se2.to_matrix(p)[:2, :2].T + p[:2] for c, p in zip(clouds, poses, strict=True)]
     cloud = voxel_downsample(np.concatenate(world), float(settings["map_voxel"]))
     return Result(
@@ -78,7 +78,8 @@ def odometry_increments(rec: Recording, settings: dict) -> np.ndarray:
     return out
 
 
-def _cloud(scans, k: int, settings: dict) -> np.ndarray:
+def scan_cloud(scans, k: int, settings: dict) -> np.ndarray:
+    """Scan ``k``'s beams in [``min_range``, ``max_range``) as points (M, 2), downsampled at ``voxel``."""
     points = scan_points(
         scans.row(k)["ranges"],
         float(scans["angle_min"][k]),
@@ -90,10 +91,11 @@ def _cloud(scans, k: int, settings: dict) -> np.ndarray:
     return voxel_downsample(points, voxel) if voxel > 0 else points
 
 
-def _register(clouds, guesses, settings, progress):
-    """Poses (N, 3), covariances (N, 3, 3) and counts of scans ICP could not register."""
+def register_scans(clouds, guesses, settings, progress):
+    """Poses (N, 3), their covariances (N, 3, 3), each increment's covariance (N, 3, 3; row 0 zero) over
+    [x, y, theta] and counts of scans ICP could not register."""
     n = len(clouds)
-    poses, covs = np.zeros((n, 3)), np.zeros((n, 3, 3))
+    poses, covs, step_covs = np.zeros((n, 3)), np.zeros((n, 3, 3)), np.zeros((n, 3, 3))
     to_map = settings["mode"] == "scan-to-map"
     local = VoxelHashMap(
         float(settings["map_voxel"]), int(settings["map_points"]), float(settings["map_distance"]), dim=2
@@ -125,12 +127,12 @@ def _register(clouds, guesses, settings, progress):
                 j = np.array([[1.0, 0.0, -z[1]], [0.0, 1.0, z[0]], [0.0, 0.0, 1.0]])
                 cov = j @ cov @ j.T
             cov_z = cov
-        poses[k] = se2.compose(poses[k - 1], z)
+        poses[k], step_covs[k] = se2.compose(poses[k - 1], z), cov_z
         ja, jb = se2.compose_jacobians(poses[k - 1], z)
         covs[k] = ja @ covs[k - 1] @ ja.T + jb @ cov_z @ jb.T
         if to_map:
             local.update(clouds[k], se2.to_matrix(poses[k]))
-    return poses, covs, {"icp_failed": failed, "icp_rejected": rejected}
+    return poses, covs, step_covs, {"icp_failed": failed, "icp_rejected": rejected}
 
 
 def _solve(source, target, init, settings):

@@ -96,6 +96,14 @@ TABLE: dict[str, Entry] = {
         "laser_odometry",
         "2-D ICP laser odometry (scan-to-scan or scan-to-map) from the raw odometry's guess, with covariance",
     ),
+    "place-recognition": Entry(
+        "place_recognition",
+        "Laser loop detection: Scan Context ring-key search, ICP verification, precision and recall",
+    ),
+    "laser-slam": Entry(
+        "laser_slam",
+        "Laser graph SLAM: ICP odometry and verified loop edges, robust incremental and batch solves",
+    ),
     "strapdown": Entry(
         "strapdown", "free strapdown inertial navigation from an initial alignment (no aiding): the drift"
     ),

@@ -174,6 +174,7 @@ def score_result(result: Result, truth: Trajectory | None) -> scoring.Scores | N
         result.error_cov(),
         drift_scores=result.scoring.get("drift"),
         outages=result.scoring.get("outages"),
+        loops=result.scoring.get("loops"),
     )
 
 
