@@ -12,7 +12,9 @@ from locmap.pipelines.place_recognition import PIPELINE
 from locmap.pipelines.runner import score_result
 from locmap.slam.place_recognition import (
     PlaceIndex,
+    constellation_key,
     descriptor_distance,
+    match_constellations,
     precision_recall,
     ring_key,
     scan_context,
@@ -113,3 +115,20 @@ def test_loops_on_an_intel_excerpt_are_precise(data):
     assert m["queries"] > 20
     assert m["precision"] >= 0.95
     assert m["recall"] >= 0.5
+
+
+def test_constellations_match_a_moved_subset_and_not_another_park():
+    rng = np.random.default_rng(6)
+    trees = rng.uniform(-20.0, 20.0, (14, 2))
+    z = np.array([3.0, -2.0, 0.8])  # the query frame in the candidate's
+    c, s = np.cos(z[2]), np.sin(z[2])
+    seen = trees[:10]  # the query sees 10 of the trees, with 5 cm noise, and 2 clutter points
+    query = np.vstack([(seen - z[:2]) @ np.array([[c, -s], [s, c]]), rng.uniform(-20, 20, (2, 2))])
+    query[:10] += rng.normal(0.0, 0.05, (10, 2))
+    found = match_constellations(query, trees)
+    assert found is not None
+    pose, inliers = found
+    assert inliers == 10
+    np.testing.assert_allclose(pose, z, atol=0.05)
+    np.testing.assert_allclose(constellation_key(seen), constellation_key(query[:10]), atol=0.03)
+    assert match_constellations(rng.uniform(-20.0, 20.0, (10, 2)), trees, min_inliers=6) is None

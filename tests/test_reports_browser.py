@@ -38,6 +38,23 @@ REPORTS = [
     ("gnss-ekf", "android2023", None, 0.0, None, {}),
     ("laser-slam", "intel-log", None, 0.0, 40.0, {}),
     ("place-recognition", "intel-log", None, 0.0, 40.0, {}),
+    ("occupancy-grid", "intel-log", None, 0.0, 300.0, {"resolution": 0.1}),
+    (
+        "laser-mcl",
+        "intel-log",
+        None,
+        0.0,
+        None,
+        {"localize_duration": 30.0, "particles": 5000, "resolution": 0.1},
+    ),
+    (
+        "scan-to-map",
+        "intel-log",
+        None,
+        0.0,
+        None,
+        {"localize_duration": 30.0, "init": "truth", "resolution": 0.1},
+    ),
 ]
 
 # Counts script errors, failed loads (images included) and console.error calls before the page's own content.

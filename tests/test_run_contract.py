@@ -41,6 +41,23 @@ CASES = [
     ("gnss-ekf", "android2023", None, 0.0, None, {}),
     ("place-recognition", "intel-log", None, 0.0, 60.0, {"min_gap": 10.0}),
     ("laser-slam", "intel-log", None, 0.0, 60.0, {"min_gap": 10.0}),
+    ("occupancy-grid", "intel-log", None, 0.0, 300.0, {"resolution": 0.1}),
+    (
+        "laser-mcl",
+        "intel-log",
+        None,
+        0.0,
+        None,
+        {"localize_duration": 30.0, "particles": 5000, "resolution": 0.1},
+    ),
+    (
+        "scan-to-map",
+        "intel-log",
+        None,
+        0.0,
+        None,
+        {"localize_duration": 30.0, "init": "truth", "resolution": 0.1},
+    ),
 ]
 
 

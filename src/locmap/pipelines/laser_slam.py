@@ -14,9 +14,11 @@ loop count as false loops (``slam.laser_slam.false_loops``): pairs of scans more
 estimate, each carrying the measurement and covariance of a randomly chosen verified loop.
 
 The Result is in the frame of the first scan (``slam``, scored after an SE(2) alignment), covariances NaN;
-``optimized.g2o`` holds the optimized poses (vertex id = scan index) and every edge, ``loops.csv`` the
-verified loops, ``map.ply`` the scans at their optimized poses (voxel ``map_voxel``); the loop pairs go to
-the scorer for their precision and recall.
+the map is the occupancy grid of the scans at their optimized poses (``laser_maps.build_grid``, the
+``defaults.GRID_MAP`` settings with laser odometry's ranges; map.pgm + map.yaml + map.png, scored for
+agreement and coverage), ``map.ply`` the same scans as points (voxel ``map_voxel``); ``optimized.g2o`` holds
+the optimized poses (vertex id = scan index) and every edge, ``loops.csv`` the verified loops; the loop
+pairs go to the scorer for their precision and recall.
 """
 
 from __future__ import annotations
@@ -34,7 +36,9 @@ from ..slam.graph.kernels import Kernel
 from ..slam.laser_slam import LaserGraph, false_loops, icp_to_pose_covariance
 from . import laser_odometry
 from .base import Pipeline, Result, Setting
+from .defaults import GRID_MAP, without
 from .kinds import NON_NEGATIVE, POSITIVE, Choice, Integer, Vector
+from .laser_maps import build_grid, map_section, scan_arrays
 from .place_recognition import SETTINGS as PLACE_SETTINGS
 from .place_recognition import Front, loops_csv
 
@@ -50,13 +54,18 @@ def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> R
     solution = graph.solve(kernel, int(settings["max_iterations"]))
     poses = np.array(graph.poses)
     true_pairs = np.array([(lp.i, lp.j) for lp in loops], dtype=np.int64).reshape(-1, 2)
+    _, ranges, angles = scan_arrays(rec)
+    grid = build_grid(poses, ranges, angles, settings)
+    text = f"{len(poses)} scans at their optimized poses, {len(loops)} verified loops"
     return Result(
         front.t,
         poses,
         np.full((len(poses), 3, 3), np.nan),
         frame="slam",
         alignment="se2",
-        scoring={"loops": true_pairs.tolist()},
+        scoring={"loops": true_pairs.tolist(), "map_max_range_m": float(settings["max_range"])},
+        grid=grid,
+        sections=[map_section("Laser SLAM map", grid, {"optimized": poses[:, :2]}, text)],
         solver={
             "final_cost": solution.cost,
             "iterations": solution.iterations,
@@ -139,6 +148,7 @@ PIPELINE = Pipeline(
     "Laser graph SLAM: ICP odometry and verified loop edges, robust incremental and batch solves",
     settings=(
         *laser_odometry.PIPELINE.settings,
+        *without(GRID_MAP, "min_range", "max_range"),
         *(replace(s, default=3.0) if s.name == "search_radius" else s for s in PLACE_SETTINGS),
         Setting("loop_every", 1, "", "scans between loop queries", Integer(ge=1)),
         Setting(

@@ -20,6 +20,13 @@ older, and ranks them by d.
 point-to-line ICP (``registration.icp``) from the descriptor's heading, and accepts the match when at least
 ``min_fitness`` of the points lie within the final gate and their RMS distance is at most ``max_rmse``.
 
+**Landmark constellations** (Victoria Park's trees). ``constellation_key`` is the rotation- and
+translation-invariant histogram of the pairwise distances of a local set of landmarks (N, 2) [m], for a k-d
+tree search like the ring key; ``match_constellations`` verifies a candidate by RANSAC over landmark pairs:
+each pair of query points with a pair of candidate points of the same separation (within ``tolerance``)
+gives a rigid transform (``geometry.kabsch.align_points``), and the one with the most landmarks within
+``tolerance`` of a candidate landmark wins, refined on its inliers; a match needs ``min_inliers``.
+
 **Scores** (``precision_recall``). A true pair is two scans within ``max_distance`` [m] and ``max_angle``
 [rad] of each other in the reference poses and at least ``min_gap`` [s] apart. Precision is the fraction of
 reported loops that are true pairs; recall is the fraction of query scans that have at least one earlier true
@@ -37,13 +44,16 @@ from .._checks import as_points
 from ..errors import GeometryError, InputError
 from ..geometry import se2
 from ..geometry.angles import wrap
+from ..geometry.kabsch import align_points
 from ..registration import icp
 
 __all__ = [
     "Loop",
     "PlaceIndex",
     "Verification",
+    "constellation_key",
     "descriptor_distance",
+    "match_constellations",
     "precision_recall",
     "ring_key",
     "scan_context",
@@ -217,3 +227,43 @@ def precision_recall(loops, poses, t, **pair_options) -> dict:
         "queries_found": len(found),
         "recall": len(found) / len(queries) if len(queries) else None,
     }
+
+
+def constellation_key(points, bins: int = 16, max_distance: float = 40.0) -> np.ndarray:
+    """The normalized histogram (bins,) of the pairwise distances of landmarks ``points`` (N, 2) [m] up to
+    ``max_distance``: invariant to the frame they are expressed in."""
+    p = as_points(points, "points", 2)
+    i, j = np.triu_indices(len(p), 1)
+    h, _ = np.histogram(np.hypot(*(p[i] - p[j]).T), bins=bins, range=(0.0, max_distance))
+    return h / max(1, h.sum())
+
+
+def match_constellations(
+    query, candidate, *, tolerance: float = 0.5, min_inliers: int = 4
+) -> tuple[np.ndarray, int] | None:
+    """The pose [x, y, theta] of the query's frame in the candidate's that maps the most ``query`` landmarks
+    (N, 2) within ``tolerance`` [m] of ``candidate`` landmarks (M, 2) (module docstring), and the inlier
+    count; None below ``min_inliers``."""
+    q, c = as_points(query, "query", 2), as_points(candidate, "candidate", 2)
+    if len(q) < 2 or len(c) < 2:
+        return None
+    tree = cKDTree(c)
+    qi, qj = np.triu_indices(len(q), 1)
+    ci, cj = np.triu_indices(len(c), 1)
+    dq, dc = np.hypot(*(q[qi] - q[qj]).T), np.hypot(*(c[ci] - c[cj]).T)
+    best, best_count = None, 0
+    similar = (np.abs(dq[:, None] - dc[None, :]) < tolerance) & (dq[:, None] > 2.0 * tolerance)
+    for a, b in np.argwhere(similar):
+        for cc in ((ci[b], cj[b]), (cj[b], ci[b])):
+            fit = align_points(q[[qi[a], qj[a]]], c[list(cc)])
+            moved = q @ fit.R.T + fit.t
+            count = int(np.sum(tree.query(moved, distance_upper_bound=tolerance)[0] < tolerance))
+            if count > best_count:
+                best, best_count = fit, count
+    if best is None or best_count < min_inliers:
+        return None
+    moved = q @ best.R.T + best.t
+    dist, idx = tree.query(moved, distance_upper_bound=tolerance)
+    keep = dist < tolerance
+    fit = align_points(q[keep], c[idx[keep]])
+    return np.array([fit.t[0], fit.t[1], np.arctan2(fit.R[1, 0], fit.R[0, 0])]), int(keep.sum())
