@@ -3,9 +3,10 @@
 Runs as ``locmap run laser-slam --dataset intel-log`` does (default settings, overridden by KEY=VALUE
 arguments) and scores as the runner does (``runner.score_result``, SE(2) alignment) against the corrected
 poses (a SLAM estimate, not an independent truth): the ATE, RPE at one scan (``scoring.frame_error``) and the
-mean RPE at 10 m (``rpe_10m``), and the precision and recall of the verified loops. ``--false-loops`` also
-runs with 5% false loops injected (seed 0) and prints the ATE's growth. MINES has no truth: its map size
-and whether dead reckoning revisits a place (comes within 3.6 m of a pose more than 20 s older).
+mean RPE at 10 m (``rpe_10m``), the map's agreement and coverage (``laser_maps.grid_scores``), and the
+precision and recall of the verified loops. ``--false-loops`` also runs with 5% false loops injected (seed
+0) and prints the ATE's growth. MINES has no truth: its map size and whether dead reckoning revisits a
+place (comes within 3.6 m of a pose more than 20 s older).
 Run: ``python evidence/laser_slam.py [--false-loops] [LOG ...] [KEY=VALUE ...]``.
 """
 
@@ -20,6 +21,7 @@ from locmap.data.datasets import load_recording
 from locmap.evaluation.scoring import frame_error
 from locmap.geometry import se2
 from locmap.pipelines.base import parse_assignment
+from locmap.pipelines.laser_maps import grid_scores
 from locmap.pipelines.laser_odometry import odometry_increments
 from locmap.pipelines.laser_slam import PIPELINE
 from locmap.pipelines.runner import score_result
@@ -64,6 +66,8 @@ def _run(label, rec, settings) -> float | None:
         f"deg; RPE 10 m mean {100 * r10['translation_mean_m']:.2f} cm "
         f"{np.degrees(r10['rotation_mean_rad']):.2f} deg"
     )
+    g = grid_scores(rec, result, m["T_truth_estimate"])
+    print(f"  map: {', '.join(f'{k} {v}' for k, v in g.items() if not isinstance(v, dict | list))}")
     print(
         f"  loops: precision {lp['precision']}, recall {lp['recall']} "
         f"({lp['queries_found']} of {lp['queries']} queries)"
