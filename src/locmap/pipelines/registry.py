@@ -130,6 +130,14 @@ TABLE: dict[str, Entry] = {
         "2-D ICP laser odometry (scan-to-scan or scan-to-map) from the raw odometry's guess, with covariance",
         topic="laser",
     ),
+    "place-recognition": Entry(
+        "place_recognition",
+        "Laser loop detection: Scan Context ring-key search, ICP verification, precision and recall",
+    ),
+    "laser-slam": Entry(
+        "laser_slam",
+        "Laser graph SLAM: ICP odometry and verified loop edges, robust incremental and batch solves",
+    ),
     "occupancy-grid": Entry(
         "occupancy_grid",
         "occupancy grid mapping with known poses: log-odds, exact ray casting, map.pgm + map.yaml for ROS",
