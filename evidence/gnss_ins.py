@@ -47,6 +47,11 @@ def show(label: str, m: dict, folder: Path) -> None:
         f"  GNSS NIS mean {m.get('gnss_nis_mean') or float('nan'):.2f}; {m['verdicts'].get('nis', '')}\n"
         f"  runtime {m['runtime_s']:.1f} s (calibration runs included), realtime factor {rt:.0f}"
     )
+    if "holdout_rmse_m" in m:
+        print(
+            f"  withheld fixes: {m['holdout_fixes']}, 3-D RMSE {m['holdout_rmse_m']:.3f} m (horizontal "
+            f"{m['holdout_horizontal_rmse_m']:.3f}, vertical mean {m['holdout_vertical_mean_m']:+.2f})"
+        )
     for w in m.get("outages", []):
         print(
             f"  outage {w['duration_s']:.0f} s: horizontal error {w['start_error_m']:.2f} m at its start, "
@@ -71,6 +76,7 @@ def main():
         ("gnss-ins, smoothed", "gnss-ins", {"smooth": True}),
         ("gnss-ins, receiver at 20 Hz", "gnss-ins", {"gnss_rate": 20.0}),
         ("gnss-ins, NHC off", "gnss-ins", {"nhc": False}),
+        ("gnss-ins, every fifth fix withheld and scored", "gnss-ins", {"holdout": 5}),
         ("diagnostic: lever arm 0", "gnss-ins", {"lever_arm": [0.0, 0.0, 0.0]}),
         ("diagnostic: lever arm +larm", "gnss-ins", {"lever_arm": stated}),
         ("diagnostic: lever arm -larm", "gnss-ins", {"lever_arm": neg}),
@@ -86,8 +92,10 @@ def main():
                 print(
                     f"calibration: IMU clock offset {m['imu_clock_offset_s']:+.3f} s (correlation "
                     f"{m['imu_clock_correlation']:.3f}), mounting roll pitch yaw "
-                    f"{np.round(m['mounting_rpy_deg'], 2)} deg, forward-axis NIS {m['forward_axis_nis']}, "
-                    f"lever arm {m['lever_arm_m']} m (NIS over 60 s {m['lever_arm_nis']})\n"
+                    f"{np.round(m['mounting_rpy_deg'], 2)} deg (velocity from rest "
+                    f"{np.round(m['forward_from_rest'], 3)} at {m['forward_from_rest_speed']:.2f} m/s, "
+                    f"{m['forward_snap_deg']:.1f} deg from the axis), lever arm {m['lever_arm_m']} m (median "
+                    f"NIS over 60 s {m['lever_arm_nis']}), receiver std {np.round(m['gnss_std_used'], 3)}\n"
                 )
             show(label, m, out)
             if name == "strapdown":

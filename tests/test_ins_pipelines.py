@@ -121,8 +121,9 @@ def test_smoother_and_zero_velocity_updates(rec):
     smooth = runner.score_result(result, rec.groundtruth)
     assert result.extra_metrics["estimate"] == "smoothed"
     assert smooth.metrics["horizontal_rmse_m"] <= filt.metrics["horizontal_rmse_m"] + 0.02
-    # the rover stands still for its first second: the detector finds it, the updates run at 2 Hz
-    assert 1 <= result.counters["zupt_updates"] <= 4
+    # the rover stands still for its first second: the detector finds it (its 0.5 s window blurs the
+    # edge by 0.25 s), the updates run at the constraint rate, 10 Hz
+    assert 5 <= result.counters["zupt_updates"] <= 13
 
 
 def test_strapdown_drifts_and_its_covariance_grows(rec, tmp_path):

@@ -8,14 +8,16 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from locmap.data.disk import read_recording, write_recording
 from locmap.data.recording import Recording, Stream
 from locmap.data.trajectory import Trajectory
 from locmap.evaluation.consistency import chi2_interval
-from locmap.evaluation.scoring import outage_errors, score
+from locmap.evaluation.scoring import holdout_errors, outage_errors, score
 from locmap.geometry import so3
 from locmap.inertial import NavFrame
 from locmap.inertial.calibration import forward_from_rest
 from locmap.inertial.simulate import FigureEight, simulate_run
+from locmap.pipelines import runner
 from locmap.pipelines.registry import get
 from locmap.pipelines.runner import score_result
 
@@ -139,3 +141,29 @@ def test_forward_axis_from_rest_finds_the_mounting():
     np.testing.assert_allclose(
         np.asarray(result.extra_metrics["mounting_R_body_vehicle"])[:, 0], MOUNT[:, 0], atol=0.05
     )
+
+
+def test_holdout_errors_closed_form():
+    pred = np.array([[1.0, 2.0, 2.0], [0.0, 0.0, 0.0]])
+    m = holdout_errors(pred, np.zeros((2, 3)))
+    assert m["holdout_fixes"] == 2 and m["holdout_rmse_m"] == pytest.approx(np.sqrt(9 / 2))
+    assert m["holdout_horizontal_rmse_m"] == pytest.approx(np.sqrt(5 / 2))
+    assert m["holdout_vertical_mean_m"] == pytest.approx(1.0)
+
+
+def test_defaults_on_a_recording_folder_without_truth_scored_on_withheld_fixes(tmp_path):
+    # another vehicle, brought as a recording folder with no reference: the defaults (noise from the IMU's
+    # spread, forward axis from rest, no lever arm stated), every fifth fix withheld and scored
+    rec = simulated_recording(4, duration=60.0)
+    folder = write_recording(Recording(rec.name, rec.streams, metadata=rec.metadata), tmp_path / "rec")
+    m = runner.run(
+        get("gnss-ins"), read_recording(folder), {"holdout": 5}, tmp_path / "run", dataset="sim", report=False
+    )
+    used = m["counters"]["gnss_fixes_used"]
+    assert m["holdout_fixes"] == (used + m["holdout_fixes"]) // 5
+    # the receiver here is twice as noisy as the default gnss_std: the calibration run's median NIS says so
+    assert min(m["gnss_std_used"]) > 1.3 * 0.25, m["gnss_std_used"]
+    # a withheld fix is off by its own noise, 0.5 m per axis (0.87 m 3-D); the estimate adds its own error,
+    # under the fixes' (measured 1.16 m, against 1.02 m with the simulation's own noise densities given)
+    own = GNSS_STD * np.sqrt(3)
+    assert own < m["holdout_rmse_m"] < np.sqrt(2) * own, m["holdout_rmse_m"]

@@ -19,6 +19,8 @@ computes from the two files the run writes:
   ``converged_after_s`` / ``localized_after_s`` for estimates in the truth's frame;
 - ``outages``: the horizontal error at the start, end and worst of given time windows (``outage_errors``,
   for simulated GNSS outages).
+- ``holdout_*``: the estimate against position fixes withheld from it (``holdout_errors``), with or
+  without ground truth.
 
 Landmark maps are scored after the SE(2) fit of the map onto the surveyed landmarks (``score_landmarks``), and
 estimates with no ground truth against position fixes such as GPS (``score_against_fixes``).
@@ -51,6 +53,7 @@ __all__ = [
     "drift",
     "error_labels",
     "frame_error",
+    "holdout_errors",
     "kitti_error",
     "outage_errors",
     "relative_error",
@@ -262,6 +265,22 @@ def drift(ref_xyz: np.ndarray, dist: np.ndarray) -> dict:
         "final_position_error_m": float(dist[-1]),
         "reference_path_length_m": length,
         "error_per_100m": float(100.0 * dist[-1] / length) if length > 0 else None,
+    }
+
+
+def holdout_errors(predicted, fixes) -> dict:
+    """The estimate against position fixes withheld from it: ``predicted`` (M, 3) the estimated positions of
+    the receiver at the withheld fixes ``fixes`` (M, 3) [m, same frame]. 3-D, horizontal and vertical RMSE
+    and the mean vertical offset; the fixes' own error is in these numbers (it is not a ground truth)."""
+    d = np.asarray(predicted, dtype=float) - np.asarray(fixes, dtype=float)
+    if d.ndim != 2 or d.shape[1] != 3:
+        raise InputError(f"holdout predicted and fixes must be (M, 3), got {d.shape}")
+    return {
+        "holdout_fixes": int(d.shape[0]),
+        "holdout_rmse_m": _rms(np.linalg.norm(d, axis=1)),
+        "holdout_horizontal_rmse_m": _rms(np.hypot(d[:, 0], d[:, 1])),
+        "holdout_vertical_rmse_m": _rms(d[:, 2]),
+        "holdout_vertical_mean_m": float(np.mean(d[:, 2])) if len(d) else None,
     }
 
 

@@ -139,26 +139,21 @@ class GnssIns:
         """``propagate`` without the shape checks, for arrays (N,), (N, 3), (N, 3) of floats."""
         if t.shape[0] == 0:
             return
-        dt = np.diff(t, prepend=self.t)
-        if not dt.min() > 0:
-            raise InputError(f"IMU stamps must increase past the filter time {self.t}")
         s = self.state
         if self._gravity is None or np.abs(s.p - self._gravity[2]).max() > GRAVITY_HOLD:
             self._gravity = self.frame.gravity_expansion(s.p)
-        last, p, v, R, Ps, Phis, spans = kernels.propagate(
-            s.p, s.v, s.R, self.P, gyro - self.bg, accel - self.ba, dt, self._w_ie, *self._gravity,
+        last, p, v, R, Ps, Phis, ba, bg, R_end = kernels.propagate(
+            s.p, s.v, s.R, self.P, self.ba, self.bg, self.t, t, gyro, accel, self._w_ie, *self._gravity,
             self.cov_step, self._q, *self._tau,
         )  # fmt: skip
+        if len(last) == 0:
+            raise InputError(f"IMU stamps must increase past the filter time {self.t}")
         self.P = Ps[-1]
-        elapsed = np.cumsum(spans)[:, None]
-        decay_a, decay_g = np.exp(-elapsed / self._tau[0]), np.exp(-elapsed / self._tau[1])
         if self.record:
-            d = np.zeros((len(last), es.N_STATES))
-            self._append(t[last], p, v, R, self.ba * decay_a, self.bg * decay_g, d, Ps, Ps.copy(), Phis)
-        self.ba, self.bg = self.ba * decay_a[-1], self.bg * decay_g[-1]
+            self._append(t[last], p, v, R, ba, bg, np.zeros((len(last), es.N_STATES)), Ps, Ps.copy(), Phis)
+        self.ba, self.bg = ba[-1], bg[-1]
         self.t = float(t[-1])
-        Rl = R[-1]
-        self.state = NavState._trusted(p[-1], v[-1], Rl @ (1.5 * np.eye(3) - 0.5 * Rl.T @ Rl))
+        self.state = NavState._trusted(p[-1], v[-1], R_end)
 
     def update(self, residual, H, R, gate: float | None = None) -> UpdateInfo:
         """The EKF update with innovation ``residual`` = z - h(x_hat) (k,), Jacobian ``H`` (k, 15) and
@@ -192,7 +187,9 @@ class GnssIns:
     ) -> UpdateInfo:
         """Non-holonomic constraint: velocity components ``rows`` (1 lateral, 2 vertical) are 0 (+- ``std``
         m/s) in the vehicle frame, whose axes are R_body_vehicle's columns in the body frame (None: body)."""
-        R_bv = np.eye(3) if R_body_vehicle is None else as_matrix(R_body_vehicle, "R_body_vehicle", (3, 3))
+        R_bv = np.eye(3) if R_body_vehicle is None else R_body_vehicle
+        if not (isinstance(R_bv, np.ndarray) and R_bv.shape == (3, 3)):
+            R_bv = as_matrix(R_body_vehicle, "R_body_vehicle", (3, 3))
         h, H = es.body_velocity(self.state, R_bv, rows)
         return self.update(-h, H, std**2 * np.eye(len(h)), gate)
 

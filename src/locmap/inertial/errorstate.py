@@ -21,6 +21,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..geometry import so3
+from .kernels import rodrigues
 from .mechanization import NavState
 
 __all__ = [
@@ -99,13 +100,8 @@ def skew(v) -> np.ndarray:
 
 
 def rotation(phi) -> np.ndarray:
-    """exp([phi x]) (3, 3) of one rotation vector (Rodrigues; ``so3.exp`` for a single small vector)."""
-    t2 = float(phi @ phi)
-    K = skew(phi)
-    if t2 < 1e-12:
-        return np.eye(3) + K + 0.5 * K @ K
-    t = np.sqrt(t2)
-    return np.eye(3) + (np.sin(t) / t) * K + ((1.0 - np.cos(t)) / t2) * K @ K
+    """exp([phi x]) (3, 3) of one rotation vector (Rodrigues, compiled: ``kernels.rodrigues``)."""
+    return rodrigues(np.asarray(phi, dtype=float))
 
 
 def position(state: NavState, lever_b):

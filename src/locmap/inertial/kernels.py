@@ -148,27 +148,54 @@ def substep_ends(dt, step):
 
 
 @njit(cache=True)
-def propagate(p0, v0, R0, P, gyro, accel, dt, w_ie, g0, G, p_g, step, q, tau_a, tau_g):
-    """The filter's prediction over N samples (``mechanize``, bias-corrected inputs): the covariance
-    through sub-steps of about ``step`` seconds (``substep_ends``), each linearized at its middle sample's
-    attitude and its mean specific force (``covariance_steps``). Returns, at the M sub-step ends, the
-    sample indices (M,), p, v (M, 3), R (M, 3, 3), P (M, 15, 15) and Phi (M, 15, 15), and the spans (M,)."""
-    p, v, R, f_nav = mechanize(p0, v0, R0, gyro, accel, dt, w_ie, g0, G, p_g)
+def propagate(p0, v0, R0, P, ba, bg, t0, t, gyro, accel, w_ie, g0, G, p_g, step, q, tau_a, tau_g):
+    """The filter's prediction from time ``t0`` over raw IMU samples stamped ``t`` (N,) with biases ``ba``,
+    ``bg`` removed (``mechanize``): the covariance through sub-steps of about ``step`` seconds
+    (``substep_ends``), each linearized at its middle sample's attitude and its mean specific force
+    (``covariance_steps``), and the biases decaying as Gauss-Markov processes. Returns, at the M sub-step
+    ends, the sample indices (M,), p, v (M, 3), R (M, 3, 3), P (M, 15, 15), Phi (M, 15, 15), ba, bg (M, 3),
+    and the last attitude re-orthonormalized by one Newton step of the polar decomposition,
+    R (3 I - R^T R) / 2; all empty where the stamps do not increase past t0."""
+    n = t.shape[0]
+    dt = np.empty(n)
+    prev = t0
+    for i in range(n):
+        dt[i] = t[i] - prev
+        prev = t[i]
+        if not dt[i] > 0.0:
+            e = np.empty((0, 3))
+            return (
+                np.empty(0, np.int64),
+                e,
+                e,
+                np.empty((0, 3, 3)),
+                np.empty((0, N, N)),
+                np.empty((0, N, N)),
+                e,
+                e,
+                R0,
+            )
+    p, v, R, f_nav = mechanize(p0, v0, R0, gyro - bg, accel - ba, dt, w_ie, g0, G, p_g)
     ends = substep_ends(dt, step)
     m = ends.shape[0]
     spans, f_mean = np.zeros(m), np.zeros((m, 3))
     R_mid = np.empty((m, 3, 3))
-    start = 0
+    bas, bgs = np.empty((m, 3)), np.empty((m, 3))
+    start, elapsed = 0, 0.0
     for j in range(m):
         for i in range(start, ends[j]):
             spans[j] += dt[i]
             f_mean[j] += f_nav[i]
         f_mean[j] /= ends[j] - start
         R_mid[j] = R[(start + ends[j] - 1) // 2]
+        elapsed += spans[j]
+        bas[j], bgs[j] = ba * np.exp(-elapsed / tau_a), bg * np.exp(-elapsed / tau_g)
         start = ends[j]
     Ps, Phis = covariance_steps(P, R_mid, f_mean, spans, w_ie, q, tau_a, tau_g)
     last = ends - 1
-    return last, p[last], v[last], R[last], Ps, Phis, spans
+    Rl = R[n - 1]
+    R_end = 0.5 * _mul(Rl, 3.0 * np.eye(3) - _mul(Rl.T.copy(), Rl))
+    return last, p[last], v[last], R[last], Ps, Phis, bas, bgs, R_end
 
 
 @njit(cache=True)

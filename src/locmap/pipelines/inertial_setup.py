@@ -9,7 +9,8 @@ Calibration (``locmap.inertial.calibration``), from the recording's ``imu`` (``a
   ``COURSE_SPAN_S``; otherwise 0 (or the ``imu_clock_offset`` setting);
 - the up axis: the mean specific force over the first ``static_s`` seconds (the vehicle stands still);
 - the IMU's white noise: the spread of its readings after that window (accelerometer: std / sqrt(rate); gyro:
-  half that, ``GYRO_SPREAD_SHARE``, as the turns make up part of the gyro's spread);
+  half that, ``GYRO_SPREAD_SHARE``, as the turns make up part of the gyro's spread), the std taken robustly
+  as 1.4826 times the median absolute deviation (``robust_spread``), so that a few shocks do not set it;
 - the forward axis: among the four horizontal signed body axes, the one nearest the direction of the
   velocity mechanized from rest in the body frame as the vehicle starts (``forward_axis``);
 - the initial attitude: levelled over the static window; its yaw the receiver's course over the first
@@ -141,15 +142,20 @@ def calibrate(rec: Recording, settings: dict) -> Calibration:
     acc_noise = settings["accel_noise"]
     gyr_noise = settings["gyro_noise"]
     noise = ImuNoise(
-        accel_noise=acc_noise or float(np.mean(imu["accel"][moving].std(0))) / np.sqrt(rate),
-        gyro_noise=gyr_noise
-        or GYRO_SPREAD_SHARE * float(np.mean(imu["gyro"][moving].std(0))) / np.sqrt(rate),
+        accel_noise=acc_noise or robust_spread(imu["accel"][moving]) / np.sqrt(rate),
+        gyro_noise=gyr_noise or GYRO_SPREAD_SHARE * robust_spread(imu["gyro"][moving]) / np.sqrt(rate),
         accel_bias_walk=settings["accel_bias_walk"],
         gyro_bias_walk=settings["gyro_bias_walk"],
     )
     return Calibration(
         offset, given is None and correlation is not None, correlation, up, noise, rate, n_static
     )
+
+
+def robust_spread(x: np.ndarray) -> float:
+    """The mean over axes of the robust std of readings (N, 3): 1.4826 median |x - median x| (the std of
+    a normal sample, unmoved by a few outliers)."""
+    return float(np.mean(1.4826 * np.median(np.abs(x - np.median(x, axis=0)), axis=0)))
 
 
 def decimated(t: np.ndarray, rate: float) -> np.ndarray:
@@ -247,9 +253,7 @@ def aided(rec, cal, forward, frame, fixes, settings, until=None, smooth=False):
 def choose_lever(rec, cal, frame, fixes, settings, forward, levers: dict) -> tuple:
     """The lever arm among ``levers`` (name: (3,) [m, IMU axes]) with the smallest median GNSS NIS of a
     filter run over the first ``calibration_s`` seconds (the median: the receiver's errors are
-    heavy-tailed). Returns (lever, {name: median NIS}), the dict None for a single candidate."""
-    if len(levers) == 1:
-        return np.asarray(next(iter(levers.values())), dtype=float), None
+    heavy-tailed). Returns (lever, {name: median NIS})."""
     t0 = rec["imu"].t[0] + cal.offset
     scores = {}
     for name, lever in levers.items():

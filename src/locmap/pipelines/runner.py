@@ -198,6 +198,8 @@ def _score(rec: Recording, result: Result, metrics: dict):
         metrics.update(gnss)
     if result.landmarks is not None and rec.landmarks is not None:
         metrics.update(scoring.score_landmarks(result.landmarks, rec.landmarks))
+    if "holdout" in result.scoring:
+        metrics.update(scoring.holdout_errors(**result.scoring["holdout"]))
     return scores, fixes
 
 
