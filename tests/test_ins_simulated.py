@@ -167,3 +167,14 @@ def test_defaults_on_a_recording_folder_without_truth_scored_on_withheld_fixes(t
     # under the fixes' (measured 1.16 m, against 1.02 m with the simulation's own noise densities given)
     own = GNSS_STD * np.sqrt(3)
     assert own < m["holdout_rmse_m"] < np.sqrt(2) * own, m["holdout_rmse_m"]
+
+
+def test_report_shows_the_error_through_each_outage(tmp_path):
+    rec = simulated_recording(2, duration=40.0)
+    settings = {**SETTINGS, "outages": [[20.0, 10.0]]}
+    m = runner.run(get("gnss-ins"), rec, settings, tmp_path / "run", dataset="sim", report=True)
+    (w,) = m["outages"]
+    html = (tmp_path / "run" / "report.html").read_text()
+    assert (tmp_path / "run" / "outage0.png").is_file() and (tmp_path / "run" / "biases.png").is_file()
+    assert "Horizontal error through the aiding outage" in html and "IMU biases" in html
+    assert w["end_error_m"] is not None and w["max_error_m"] >= w["end_error_m"]

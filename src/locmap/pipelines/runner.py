@@ -282,21 +282,28 @@ def _report(folder, pipeline, rec, result, metrics, scores, fixes) -> None:
         fig.axes[0].legend(loc="best", fontsize=8)
     summary.figures.append(("trajectory", fig, caption))
     if scores is not None:
-        sections.append(_error_section(scores, t0))
+        sections.append(_error_section(scores, t0, result.scoring.get("outages", [])))
     sections += result.sections
     write_report(folder, f"locmap {pipeline.name} on {metrics['dataset']}", sections)
 
 
-def _error_section(scores, t0: float) -> Section:
-    """Errors against ground truth over time (seconds from the start), with 3-sigma bands and the NEES
-    against its per-epoch 95% band where the frames agree."""
+def _error_section(scores, t0: float, outages=()) -> Section:
+    """Errors against ground truth over time (seconds from the start), with 3-sigma bands, the aiding
+    ``outages`` [[t0, t1], ...] shaded and each one's horizontal error, and the NEES against its per-epoch
+    95% band where the frames agree."""
     s = scores.series
     t = s["t"] - t0
     labels = [f"{name} [{'rad' if name.startswith(('r', 'theta')) else 'm'}]" for name in s["labels"]]
     sec = Section("Errors and consistency")
     sigma = s.get("sigma", np.full(s["error"].shape, np.nan))
     fig = figures.errors_with_bounds(t, s["error"], sigma, labels)
+    for ax in fig.axes:
+        for a, b in outages:
+            ax.axvspan(a - t0, b - t0, color="0.85", zorder=0)
     sec.figures.append(("errors", fig, "Errors against ground truth, with the 3-sigma bounds where known"))
+    for i, (a, b) in enumerate(outages):
+        fig = figures.outage_error(t, s["error"][:, :2], sigma[:, :2], (a - t0, b - t0))
+        sec.figures.append((f"outage{i}", fig, "Horizontal error through the aiding outage (shaded)"))
     if "nees" in s and np.any(np.isfinite(s["nees"])):
         dof = s["error"].shape[1]
         lo, hi = chi2_interval(dof, 1, 0.95)

@@ -14,7 +14,7 @@ if TYPE_CHECKING:
     from matplotlib.figure import Figure
     from matplotlib.patches import Ellipse
 
-__all__ = ["consistency", "errors_with_bounds", "trajectory"]
+__all__ = ["consistency", "errors_with_bounds", "outage_error", "trajectory"]
 
 
 def trajectory(
@@ -72,6 +72,24 @@ def errors_with_bounds(
         ax.grid(alpha=0.3)
     axes[0].set_title(f"Estimation error with {sigma:g}-sigma bounds")
     axes[-1].set_xlabel("time [s]")
+    return fig
+
+
+def outage_error(t: np.ndarray, error_xy: np.ndarray, sigma_xy: np.ndarray, window, margin: float = 20.0):
+    """The horizontal error |e_xy| (K, 2) against time through an aiding outage ``window`` (t0, t1) [s]
+    (shaded, with ``margin`` seconds either side), with the 3-sigma radius 3 sqrt(sx^2 + sy^2) where known."""
+    a, b = window
+    near = (t >= a - margin) & (t <= b + margin)
+    fig = _figure((8, 3))
+    ax = fig.add_subplot()
+    ax.axvspan(a, b, color="0.85", zorder=0, label="outage")
+    ax.plot(t[near], np.hypot(*error_xy[near].T), color="C3", lw=1.0, label="horizontal error")
+    ax.plot(t[near], 3.0 * np.hypot(*sigma_xy[near].T), color="C0", lw=0.8, ls="--", label="3-sigma radius")
+    ax.set_title(f"Horizontal error through the outage {a:.0f}-{b:.0f} s")
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("error [m]")
+    ax.grid(alpha=0.3)
+    ax.legend(loc="upper left", fontsize=8)
     return fig
 
 
