@@ -17,7 +17,7 @@ import numpy as np
 
 from locmap.data.datasets import load_graph, load_recording, resolve
 from locmap.pipelines.base import Result
-from locmap.pipelines.defaults import SLAM_PROFILES
+from locmap.pipelines.defaults import SLAM_BY_STREAM
 from locmap.pipelines.ekf_slam import Motion
 from locmap.pipelines.graph_problem import solve_graph
 from locmap.pipelines.graph_slam import PIPELINE
@@ -66,7 +66,7 @@ def online_against_isam2(dataset: str = "mrclam7", robot: int = 1) -> None:
     factor in both); the last estimate's aligned ATE of each as a check that both did the work."""
     rec = load_recording(dataset, robot=robot)
     s = PIPELINE.resolve({"mode": "online"})
-    profile = dict(SLAM_PROFILES["landmarks"])
+    profile = dict(SLAM_BY_STREAM["landmarks"])
     motion = Motion(rec, profile)
     R = np.diag([profile["range_std"] ** 2, profile["bearing_std"] ** 2])
     kernel = Kernel("huber", 3.0)

@@ -34,3 +34,11 @@ def data():
             pytest.fail("the shared datasets are required in CI (set LOCMAP_DATA)")
         pytest.skip("shared datasets not found")
     return d
+
+
+def platform_settings(pipeline, given: dict, platform: str = "mrclam") -> dict:
+    """``pipeline``'s settings as ``locmap run`` resolves them on a recording of ``platform``: its defaults,
+    the platform profile over them, ``given`` over that."""
+    from locmap.pipelines.profiles import load_profile, resolve_with_profile
+
+    return resolve_with_profile(pipeline, given, load_profile(platform))[0]

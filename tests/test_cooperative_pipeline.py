@@ -8,6 +8,7 @@ import json
 import numpy as np
 import pytest
 
+from conftest import platform_settings
 from locmap.data.datasets import load_recording
 from locmap.errors import SettingsError
 from locmap.estimation.jacobians import check_jacobians
@@ -35,8 +36,8 @@ def joint(minute):
     the true poses."""
     out = {}
     for key, given in (("alone", {"use_robots": False}), ("truth", {"use_robots": False, "init": "truth"})):
-        out[key] = cooperative.run(minute, cooperative.PIPELINE.resolve(given), None, _quiet)
-    out["joint"] = cooperative.run(minute, cooperative.PIPELINE.resolve({}), None, _quiet)
+        out[key] = cooperative.run(minute, platform_settings(cooperative.PIPELINE, given), None, _quiet)
+    out["joint"] = cooperative.run(minute, platform_settings(cooperative.PIPELINE, {}), None, _quiet)
     return out
 
 
@@ -50,7 +51,7 @@ def test_robot_reading_jacobian_matches_finite_differences():
 
 def test_without_robot_readings_the_blocks_are_independent_filters(minute, joint):
     """Blocks that never interact give each robot what the filter over that robot alone gives."""
-    settings = cooperative.PIPELINE.resolve({"use_robots": False, "init": "truth"})
+    settings = platform_settings(cooperative.PIPELINE, {"use_robots": False, "init": "truth"})
     for rec, res in zip(minute[::2], joint["truth"][::2], strict=True):
         (alone,) = cooperative.run([rec], settings, None, _quiet)
         common, a, b = np.intersect1d(res.t, alone.t, return_indices=True)
@@ -64,7 +65,7 @@ def test_without_robot_readings_the_blocks_track_the_single_robot_ekf(minute, jo
     """Each block is the single-robot filter's state and models: against ekf-localization (default
     settings, both started at the true pose) the RMSE per robot agrees within 5 cm (the held commands are
     integrated over other intervals, and ekf-localization adds its own relocalization)."""
-    settings = ekf_localization.PIPELINE.resolve({"init": "truth"})
+    settings = platform_settings(ekf_localization.PIPELINE, {"init": "truth"})
     for rec, res in zip(minute, joint["truth"], strict=True):
         single = ekf_localization.PIPELINE.run(rec, settings, np.random.default_rng(0), _quiet)
         ours, theirs = (score_result(r, rec.groundtruth).metrics["ate_rmse_m"] for r in (res, single))

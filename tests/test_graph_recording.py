@@ -70,11 +70,11 @@ def dead_reckoning_ate(excerpt, tmp_path_factory):
 
 def test_a_window_over_the_whole_graph_is_the_batch_solve(excerpt):
     excerpt = excerpt.between(excerpt.span[0], excerpt.span[0] + 100.0)
-    from locmap.pipelines.defaults import SLAM_PROFILES
+    from locmap.pipelines.defaults import SLAM_BY_STREAM
     from locmap.pipelines.ekf_slam import Motion
     from locmap.pipelines.graph_slam_recording import _epochs
 
-    motion = Motion(excerpt, SLAM_PROFILES["landmarks"])
+    motion = Motion(excerpt, SLAM_BY_STREAM["landmarks"])
     R = np.diag([0.15**2, 0.05**2])
     builders = [GraphBuilder(), GraphBuilder()]
     for t, kind, item in _epochs(excerpt, motion.stream):

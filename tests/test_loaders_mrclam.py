@@ -131,8 +131,8 @@ def test_malformed_line_names_file_and_line(tmp_path):
     folder = _tiny(tmp_path / "short", measurement="1.0 5 1.0 0.1\n2.0 63 2.0\n")
     with pytest.raises(FormatError, match=r"Robot1_Measurement\.dat:6: expected 4 numbers"):
         load_mrclam(folder)
-    folder = _tiny(tmp_path / "order", measurement="3.0 5 1.0 0.1\n2.0 63 2.0 0.2\n")
-    with pytest.raises(FormatError, match=r"Robot1_Measurement\.dat:6: times must be non-decreasing"):
+    folder = _tiny(tmp_path / "order", measurement="3.5 5 1.0 0.1\n2.0 63 2.0 0.2\n")
+    with pytest.raises(FormatError, match=r"Robot1_Measurement\.dat:6: time jumps back by more than 1 s"):
         load_mrclam(folder)
     folder = _tiny(tmp_path / "code", measurement="1.0 5.5 1.0 0.1\n")
     with pytest.raises(FormatError, match=r"Robot1_Measurement\.dat:5: expected an integer"):

@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from conftest import platform_settings
 from locmap.data.datasets import load_recording
 from locmap.estimation import ekf
 from locmap.estimation.gaussian import Gaussian
@@ -113,7 +114,7 @@ def test_the_range_distortion_is_learned_online_as_the_truth_shows(data):
     rec = load_recording("mrclam7", robot=1, data_dir=data)
     ex = rec.between(rec.span[0] + 100.0, rec.span[0] + 220.0)
     pipeline = ekf_localization.PIPELINE
-    res = pipeline.run(ex, pipeline.resolve({}), np.random.default_rng(0), lambda it, **k: it)
+    res = pipeline.run(ex, platform_settings(pipeline, {}), np.random.default_rng(0), lambda it, **k: it)
     s = ex["landmarks"]
     lm = {int(i): k for k, i in enumerate(ex.landmarks.ids.tolist())}
     known = np.array([int(i) in lm for i in s["id"].tolist()])

@@ -8,6 +8,7 @@ import math
 import numpy as np
 import pytest
 
+from conftest import platform_settings
 from locmap.cli import main
 from locmap.data.datasets import load_recording
 from locmap.data.disk import write_recording
@@ -32,7 +33,7 @@ SIM = {
 
 def _run(pipeline, rec, **settings):
     res = pipeline.PIPELINE.run(
-        rec, pipeline.PIPELINE.resolve(settings), np.random.default_rng(0), lambda it, **k: it
+        rec, platform_settings(pipeline.PIPELINE, settings), np.random.default_rng(0), lambda it, **k: it
     )
     return res, score_result(res, rec.groundtruth).metrics
 

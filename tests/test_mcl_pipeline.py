@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from conftest import platform_settings
 from locmap.data.datasets import load_recording
 from locmap.pipelines.pf_localization import PIPELINE
 from locmap.pipelines.runner import score_result
@@ -16,7 +17,7 @@ def test_default_settings_on_two_minutes_of_mrclam(data, robot):
     rec = load_recording(data / "mrclam" / "MRCLAM_Dataset7", robot=robot)
     t0 = rec.span[0]
     excerpt = rec.between(t0 + 200.0, t0 + 320.0)
-    settings = PIPELINE.resolve({"particles": 500})
+    settings = platform_settings(PIPELINE, {"particles": 500})
     res = PIPELINE.run(excerpt, settings, np.random.default_rng(robot), lambda it, **k: it)
     m = score_result(res, excerpt.groundtruth).metrics
     assert m["ate_rmse_m"] < 0.2

@@ -19,7 +19,7 @@ import locmap.data.datasets as datasets
 from locmap.cli import main
 from locmap.errors import SettingsError
 from locmap.pipelines import kinds
-from locmap.pipelines.defaults import SLAM, SLAM_PROFILES
+from locmap.pipelines.defaults import SLAM, SLAM_BY_STREAM
 from locmap.pipelines.registry import PIPELINES
 
 NAN = float("nan")
@@ -182,7 +182,7 @@ def test_settings_json_lists_every_setting_with_its_type_and_bounds(pipeline, ca
 
 def test_slam_profiles_obey_the_slam_settings():
     by_name = {s.name: s for s in SLAM}
-    for profile in SLAM_PROFILES.values():
+    for profile in SLAM_BY_STREAM.values():
         for key, value in profile.items():
             assert by_name[key].check(value) == value, key
 

@@ -11,6 +11,7 @@ import argparse
 import json
 import sys
 import time
+import warnings
 from pathlib import Path
 
 from . import __version__
@@ -117,6 +118,11 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--duration", type=float, help="run on an excerpt DURATION s long")
     r.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a setting")
     r.add_argument("--config", type=Path, help="JSON or TOML file of settings (--set overrides it)")
+    r.add_argument(
+        "--profile",
+        metavar="NAME|none|FILE",
+        help="platform profile (default: the recording's platform; none: neutral defaults; or a TOML file)",
+    )
     r.add_argument("--no-report", action="store_true", help="skip report.html and its figures")
     r.add_argument(
         "--json",
@@ -369,6 +375,7 @@ def _run(args) -> int:
     if not args.dataset:
         raise SettingsError("--dataset is required (a short name from 'locmap datasets list', or a path)")
     from .data.datasets import detect_format, load_recording, resolve
+    from .data.disk import TimeOrderWarning
     from .data.recording import Recording
     from .pipelines.base import parse_assignment
     from .pipelines.runner import run
@@ -376,6 +383,11 @@ def _run(args) -> int:
     settings = _config(args.config) if args.config else {}
     settings.update(parse_assignment(s) for s in args.set)
     pipeline.resolve(settings)  # fail on unknown keys before loading data
+    profile = None
+    if args.profile is not None:
+        from .pipelines.profiles import load_profile
+
+        profile = load_profile(args.profile)
     robot = args.robot
     if robot not in (None, "all"):
         try:
@@ -386,9 +398,12 @@ def _run(args) -> int:
     if detect_format(path) == "graph":  # graph pipelines read the file named in the metadata
         recordings = Recording(path.name, {}, metadata={"graph": str(path)})
     else:
-        recordings = load_recording(
-            args.dataset, robot=robot, run=args.run_name, data_dir=args.data_dir, cache=True
-        )
+        with warnings.catch_warnings():  # a repair is printed from the metadata, cached or not
+            warnings.simplefilter("ignore", TimeOrderWarning)
+            recordings = load_recording(
+                args.dataset, robot=robot, run=args.run_name, data_dir=args.data_dir, cache=True
+            )
+        _print_repairs(recordings if isinstance(recordings, list) else [recordings])
     if isinstance(recordings, list) and robot is None:
         if len(recordings) != 1:
             raise SettingsError(
@@ -410,6 +425,7 @@ def _run(args) -> int:
         force=args.force,
         report=not args.no_report,
         progress=not args.json,
+        profile=profile,
     )
     if args.json:
         print((out / "metrics.json").read_text(), end="")
@@ -417,6 +433,16 @@ def _run(args) -> int:
         print(f"wrote {out}")
         _summary(metrics)
     return 0
+
+
+def _print_repairs(recordings) -> None:
+    """One line on stderr per file whose time stamps the loader sorted (``metadata["times_repaired"]``)."""
+    for rec in recordings:
+        for name, count in rec.metadata.get("times_repaired", {}).items():
+            print(
+                f"locmap: warning: {rec.name}: {name}: {count} time stamp(s) out of order, sorted by time",
+                file=sys.stderr,
+            )
 
 
 def _sweep(args) -> int:
@@ -528,6 +554,7 @@ def _summary(metrics: dict) -> None:
             print(f"  {k}: {shown[k]:.4g}{note}")
     for name, words in metrics.get("verdicts", {}).items():
         print(f"  {name}: {words}")
+    _print_health(shown)
     solver = metrics.get("solver")
     if solver:
         state = "converged" if solver["converged"] else "did NOT converge"
@@ -535,6 +562,23 @@ def _summary(metrics: dict) -> None:
         print(f"  solver: {state} after {solver['iterations']} iterations, final cost {cost:.6g}")
         if solver.get("stopped_at_limit"):
             print(f"  warning: the solve stopped at its iteration limit ({solver['max_iterations']})")
+
+
+def _print_health(metrics: dict) -> None:
+    """The health monitor's alarms and relocalizations, and, scored against the truth, the divergences it
+    flagged and each injected fault's recovery time (seconds after the recording's start)."""
+    if "health_alarms" not in metrics:
+        return
+    t0 = metrics["health_clock_start"]
+    at = ", ".join(f"{t - t0:.1f}" for t in metrics["health_alarm_times"]) or "none"
+    fixes = ", ".join(f"{t - t0:.1f}" for t in metrics["relocalization_times"]) or "none"
+    print(f"  health: {metrics['health_alarms']} alarm(s) at {at} s; relocalized at {fixes} s")
+    scored = metrics.get("health")
+    if scored:
+        print(f"  health: {scored['divergences_flagged']} of {scored['divergences']} divergences flagged")
+        for f in scored["faults"]:
+            rec = "never" if f["recovery_s"] is None else f"{f['recovery_s']:.1f} s"
+            print(f"  fault {f['fault']} at {f['t0'] - t0:.1f} s: recovered after {rec}")
 
 
 def _excerpt(recordings, start: float, duration: float | None):

@@ -20,7 +20,7 @@ the item; it is non-decreasing, and an event may own no items. The map files hav
 
 ``recording.json``, as written::
 
-    {"format": "locmap-recording", "version": 1, "name": "MRCLAM_Dataset7/robot1",
+    {"format": "locmap-recording", "version": 1, "name": "MRCLAM_Dataset7/robot1", "platform": "mrclam",
      "metadata": {...},
      "streams": {"velocity": {"file": "streams/velocity.csv", "events": 58598,
                               "fields": {"v": {"dtype": "float64", "shape": []}, ...}},
@@ -32,7 +32,10 @@ the item; it is non-decreasing, and an event may own no items. The map files hav
 A hand-written index may be as short as ``{"name": "myrun", "streams": ["velocity", "landmarks"]}``: then
 each stream's fields are read from its CSV header (columns ``name_0, name_1, ...`` form a vector; ``id`` is
 an integer, every other field float64), its ragged file is read when it exists, and the map and ground-truth
-files are read when they exist. Stream names and fields follow ``locmap.data.recording``. Metadata is stored
+files are read when they exist. ``platform`` (optional, a string or null) names the robot the run was recorded
+on and so its profile (``locmap.pipelines.profiles``: ``mrclam``, ``plaza``, ``victoria_park``, or a name of
+the user's own, which gets the neutral defaults); it becomes ``metadata["platform"]``
+(``Recording.platform``). Stream names and fields follow ``locmap.data.recording``. Metadata is stored
 as JSON: numpy values become lists and numbers, dictionary keys become strings.
 
 Writing is atomic: the folder is filled under a temporary name beside it and renamed into place, and an
@@ -42,6 +45,7 @@ and line.
 
 from __future__ import annotations
 
+import bisect
 import json
 import re
 import warnings
@@ -59,6 +63,8 @@ __all__ = [
     "FORMAT",
     "GROUNDTRUTH_COLUMNS",
     "INDEX",
+    "MAX_TIME_REPAIR",
+    "TimeOrderWarning",
     "VERSION",
     "check_finite",
     "check_integers",
@@ -71,9 +77,17 @@ __all__ = [
     "read_recordings",
     "read_table",
     "recording_subfolders",
+    "sort_times",
     "write_recording",
     "write_recordings",
 ]
+
+MAX_TIME_REPAIR = 1.0  # s: the longest jump back of a time stamp that ``sort_times`` repairs
+
+
+class TimeOrderWarning(UserWarning):
+    """Time stamps out of order were sorted by time (``sort_times``: a repaired log glitch)."""
+
 
 FORMAT = "locmap-recording"
 VERSION = 1
@@ -165,6 +179,10 @@ def read_recording(folder) -> Recording:
     metadata = index.get("metadata", {})
     if not isinstance(metadata, dict):
         raise FormatError(index_path, None, "metadata must be a JSON object")
+    platform = index.get("platform", metadata.get("platform"))
+    if platform is not None and not isinstance(platform, str):
+        raise FormatError(index_path, None, f"platform must be a string or null, got {platform!r}")
+    metadata = {**metadata, "platform": platform} if platform is not None else metadata
     return Recording(str(index["name"]), streams, maps["landmarks"], maps["beacons"], gt, metadata)
 
 
@@ -246,7 +264,8 @@ def _atomic_folder(folder: Path, overwrite: bool, fill, marker: str) -> Path:
 
 def _fill(rec: Recording, folder: Path):
     (folder / "streams").mkdir()
-    index = {"format": FORMAT, "version": VERSION, "name": rec.name, "metadata": jsonable(dict(rec.metadata))}
+    index = {"format": FORMAT, "version": VERSION, "name": rec.name, "platform": rec.platform}
+    index["metadata"] = jsonable({k: v for k, v in rec.metadata.items() if k != "platform"})
     index["streams"] = {name: _write_stream(folder, name, s) for name, s in rec.streams.items()}
     for key in ("landmarks", "beacons"):
         m = getattr(rec, key)
@@ -471,6 +490,53 @@ def check_times(path, t: np.ndarray, skip_rows: int = 1, comments: str | None = 
     check_rows(path, ~np.isfinite(t), "times must be finite", skip_rows, comments)
     back = np.concatenate([[False], np.diff(t) < 0])
     check_rows(path, back, "times must be non-decreasing", skip_rows, comments)
+
+
+def sort_times(
+    path,
+    table: np.ndarray,
+    skip_rows: int = 1,
+    comments: str | None = None,
+    max_back: float = MAX_TIME_REPAIR,
+) -> tuple[np.ndarray, int]:
+    """``table`` (N, k), column 0 its times [s], repaired by the rule for log glitches: rows sorted stably by
+    time (rows of equal time keep their order), with the number of stamps out of order (the fewest rows that,
+    moved, sort it: N minus the longest non-decreasing run of rows, not necessarily adjacent).
+
+    A time earlier than one before it by at most ``max_back`` seconds is a glitch of the logger (MR.CLAM:
+    a first stamp 0.1 s after the second); it is repaired, and a ``TimeOrderWarning`` says where and how
+    many. A jump back of more than ``max_back``, or a non-finite time, cannot be told from a broken file:
+    a FormatError at its line (``skip_rows`` and ``comments`` map rows to lines, ``data_line``).
+    """
+    t = np.asarray(table)[:, 0] if len(table) else np.empty(0)
+    check_rows(path, ~np.isfinite(t), "times must be finite", skip_rows, comments)
+    if len(t) < 2 or np.all(np.diff(t) >= 0):
+        return table, 0
+    back = np.concatenate([[0.0], np.maximum.accumulate(t)[:-1] - t[1:]])
+    check_rows(
+        path,
+        back > max_back,
+        f"time jumps back by more than {max_back:g} s (repaired only up to that: a sort by time)",
+        skip_rows,
+        comments,
+    )
+    count = _out_of_order(t)
+    first = data_line(path, int(np.argmax(back > 0)), skip_rows, comments)
+    warnings.warn(
+        f"{path}:{first}: {count} time stamp(s) out of order by up to {back.max():.3g} s, sorted by time",
+        TimeOrderWarning,
+        stacklevel=2,
+    )
+    return table[np.argsort(t, kind="stable")], count
+
+
+def _out_of_order(t: np.ndarray) -> int:
+    """len(t) minus the length of its longest non-decreasing subsequence (patience sorting, O(N log N))."""
+    tails: list[float] = []
+    for x in t.tolist():
+        i = bisect.bisect_right(tails, x)
+        tails[i : i + 1] = [x]
+    return len(t) - len(tails)
 
 
 def check_finite(path, values: np.ndarray, message: str, skip_rows: int = 1, comments: str | None = None):

@@ -173,6 +173,14 @@ class Recording:
         return name in self.streams
 
     @property
+    def platform(self) -> str | None:
+        """The platform the run was recorded on (``metadata["platform"]``, set by its loader or by a recording
+        folder's ``platform`` key, e.g. ``mrclam``), which names its profile of robot and sensor properties
+        (``locmap.pipelines.profiles``); None when unknown."""
+        platform = self.metadata.get("platform")
+        return None if platform is None else str(platform)
+
+    @property
     def span(self) -> tuple[float, float]:
         """First and last event time over all streams."""
         ts = [s.t for s in self.streams.values() if len(s)]

@@ -51,6 +51,7 @@ __all__ = [
     "drift",
     "error_labels",
     "frame_error",
+    "health_scores",
     "kitti_error",
     "outage_errors",
     "relative_error",
@@ -66,6 +67,9 @@ RPE_DELTA_M = 1.0  # m of travel between the poses of an RPE pair
 KITTI_LENGTHS_M = (10.0, 20.0, 30.0, 40.0, 50.0)  # segment lengths for indoor logs (KITTI's: 100..800 m)
 CONVERGED_RADIUS_M = 0.5  # m: "localized" means within this distance of the truth ...
 CONVERGED_HOLD_S = 10.0  # s: ... for at least this long
+DIVERGED_M, DIVERGED_FOR_S = 1.0, 10.0  # a divergence: the error above 1 m for more than 10 s ...
+FLAGGED_WITHIN_S = 10.0  # ... which a health alarm must flag within 10 s of its start
+RECOVERED_M, RECOVERED_HOLD_S = 0.2, 10.0  # recovered from a fault: below 0.2 m, and staying for 10 s
 
 
 @dataclass(frozen=True)
@@ -110,12 +114,14 @@ def score(
     cov: np.ndarray | None = None,
     drift_scores: bool | None = None,
     outages=None,
+    health=None,
 ) -> Scores | None:
     """Score the estimate ``est`` (in its kind's dimension) against ``truth``; None when no estimate epoch
     falls inside the truth's span. ``cov`` (N, d, d) over ``error_labels(kind)`` gives the NEES (only with
     ``align="none"``); for ``pose3`` the rotation part is the right perturbation R = R_est Exp(phi).
     ``drift_scores`` adds the drift figures (default: for ``origin`` alignment, odometry's); ``outages``
-    [[t0, t1], ...] [s] the errors through those aiding outages (``outage_errors``)."""
+    [[t0, t1], ...] [s] the errors through those aiding outages (``outage_errors``); ``health``
+    {alarms, faults} a health monitor's alarms and the faults injected (``health_scores``)."""
     if kind not in KINDS:
         raise InputError(f"kind must be one of {KINDS}, got {kind!r}")
     if align not in METHODS:
@@ -170,7 +176,44 @@ def score(
         metrics["kitti"] = kitti_error(ref, aligned)
     if outages:
         metrics["outages"] = outage_errors(est.t, delta, outages)
+    if health:
+        metrics["health"] = health_scores(est.t, dist, health["alarms"], health["faults"])
     return Scores(metrics, ref, series)
+
+
+def health_scores(t: np.ndarray, dist: np.ndarray, alarms, faults) -> dict:
+    """A health monitor's ``alarms`` [[t0, t1], ...] [s] against the position error ``dist`` at ``t``: each
+    divergence (the error above DIVERGED_M for more than DIVERGED_FOR_S) is flagged when an alarm is on at
+    some time within FLAGGED_WITHIN_S of its start (``flag_delay_s``: from its start to the alarm's, 0 when
+    one was on already); per fault [name, t0, t1], ``recovery_s``: from t1 until the error is below
+    RECOVERED_M and stays there RECOVERED_HOLD_S (None: never), and the largest error from t0 until then."""
+    above = np.concatenate([[False], dist > DIVERGED_M, [False]]).astype(int)
+    starts, ends = np.flatnonzero(np.diff(above) == 1), np.flatnonzero(np.diff(above) == -1) - 1
+    out = []
+    for i, j in zip(starts, ends, strict=True):
+        if t[j] - t[i] <= DIVERGED_FOR_S:
+            continue
+        a = float(t[i])
+        on = [b0 for b0, b1 in alarms if b0 <= a + FLAGGED_WITHIN_S and b1 >= a]
+        delay = max(0.0, min(on) - a) if on else None
+        out.append({"t0": a, "t1": float(t[j]), "flagged": bool(on), "flag_delay_s": delay})
+    recoveries = []
+    for name, t0, t1 in faults:
+        after = t >= t1
+        held = convergence(t[after], dist[after], RECOVERED_M, RECOVERED_HOLD_S)["localized_after_s"]
+        recovery = None if held is None else float(t[after][0] - t1 + held)
+        since = dist[(t >= t0) & (t <= t1 + (np.inf if recovery is None else recovery))]
+        recoveries.append(
+            {
+                "fault": name,
+                "t0": float(t0),
+                "t1": float(t1),
+                "recovery_s": recovery,
+                "max_error_m": float(since.max()) if len(since) else None,
+            }
+        )
+    flagged = sum(d["flagged"] for d in out)
+    return {"divergences": len(out), "divergences_flagged": flagged, "intervals": out, "faults": recoveries}
 
 
 def frame_error(ref: Trajectory, est: Trajectory) -> dict | None:

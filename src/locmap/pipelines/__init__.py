@@ -14,14 +14,20 @@ if TYPE_CHECKING:
 __all__ = ["Result", "estimate"]
 
 
-def estimate(name: str, recording, seed: int = 0, **settings) -> Result:
-    """Run pipeline ``name`` on ``recording`` with ``settings`` overriding its defaults; return its Result."""
+def estimate(name: str, recording, seed: int = 0, profile=None, **settings) -> Result:
+    """Run pipeline ``name`` on ``recording`` with ``settings`` overriding the platform profile's values,
+    which override its defaults (``profile``: None the one the recording names, ``"none"`` neutral defaults,
+    a shipped profile's name or a TOML file; ``profiles.resolve_with_profile``); return its Result."""
     import numpy as np
 
+    from .profiles import load_profile, profile_of, resolve_with_profile
     from .registry import get
 
     pipeline = get(name)
-    return pipeline.run(recording, pipeline.resolve(settings), np.random.default_rng(seed), _no_progress)
+    first = recording[0] if isinstance(recording, list) and recording else recording
+    chosen = profile_of(first) if profile is None else load_profile(profile)
+    resolved, _ = resolve_with_profile(pipeline, settings, chosen)
+    return pipeline.run(recording, resolved, np.random.default_rng(seed), _no_progress)
 
 
 def __getattr__(name: str):

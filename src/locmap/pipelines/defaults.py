@@ -5,8 +5,12 @@ all of it, ``cooperative-localization`` all but the single-robot ones (``SINGLE_
 is that filter's state), ``pf-localization`` the noise, calibration and first-fix settings (``named``).
 ``LOSS`` and ``ODOMETRY`` are the kinds of the snapshot pipelines' robust loss and odometry settings.
 ``SLAM`` are ``ekf-slam``'s settings, which ``fastslam`` shares but for ``method``; a SLAM setting left at
-null takes its value from the profile of the recording's reading stream, ``SLAM_PROFILES`` (also the
-defaults of ``graph-slam`` on recordings).
+null takes its value from the defaults of the recording's reading stream, ``SLAM_BY_STREAM`` (also the
+defaults of ``graph-slam`` on recordings): the two differ only in association and gating.
+
+Every default here is neutral, a property of no robot: no command lag, unit scales, no slowdown. What a
+platform adds (MR.CLAM's lag and turn scales, its camera's noise, Victoria Park's laser) lives in its profile
+(``locmap.pipelines.profiles``), which the runner lays over these defaults.
 """
 
 from __future__ import annotations
@@ -23,7 +27,8 @@ __all__ = [
     "SENSOR_CALIBRATION",
     "SINGLE_ROBOT",
     "SLAM",
-    "SLAM_PROFILES",
+    "SLAM_BY_STREAM",
+    "SLAM_SENSOR",
     "named",
     "sensor_calibration",
     "virtual_settings",
@@ -94,19 +99,19 @@ LOCALIZATION = (
     ),
     Setting(
         "slowdown_prior",
-        [0.8, 0.3],
+        [0.0, 0.3],
         "s/rad",
         "prior mean and std of c_v: the speed is (k_v - c_v |omega|) times the commanded speed",
         Vector(2, ge=0.0),
     ),
     Setting(
         "spin_scale_prior",
-        [0.6, 0.3],
+        [1.0, 0.3],
         "",
         "prior mean and std of the turn-rate scale in place",
         Vector(2, ge=0.0),
     ),
-    Setting("lag", 0.2, "s", "dead time between a logged command and the drive acting on it", NON_NEGATIVE),
+    Setting("lag", 0.0, "s", "dead time between a logged command and the drive acting on it", NON_NEGATIVE),
     Setting(
         "scale_prior_std",
         [0.1, 0.3],
@@ -183,7 +188,7 @@ SENSOR_CALIBRATION = (
 )
 SINGLE_ROBOT = ("iterations", "smooth", "outliers", "odometry", "drive", "k_wheel", "k_speed", "steering_std")
 
-SLAM_PROFILES = {
+SLAM_BY_STREAM = {
     "landmarks": {
         "association": "known",
         "range_std": 0.15,
@@ -202,22 +207,33 @@ SLAM_PROFILES = {
     },
     "detections": {
         "association": "unknown",
-        "range_std": 1.0,
+        "range_std": 0.15,
         "bearing_std": 0.05,
         "alpha": [0.05, 0.02, 0.02, 0.005],
         "k_wheel": 1e-4,
-        "k_encoder": 0.01,
-        "steering_std": 0.03,
+        "k_encoder": 1e-3,
+        "steering_std": 0.01,
         "gate": 0.99,
         "new_gate": 0.9999,
-        "min_range": 1.0,
-        "max_range": 30.0,
+        "min_range": 0.0,
+        "max_range": 1e9,
         "confirm": 3,
         "max_misses": 4,
         "patience": 25,
     },
 }
 
+# the SLAM settings of the sensor and the odometry (graph-slam takes these of SLAM)
+SLAM_SENSOR = (
+    "range_std",
+    "bearing_std",
+    "alpha",
+    "k_wheel",
+    "k_encoder",
+    "steering_std",
+    "min_range",
+    "max_range",
+)
 _GATE = Number(gt=0.0, lt=1.0)
 SLAM = (
     Setting(

@@ -25,8 +25,8 @@ from .runner import score_result, staging, write_json
 __all__ = ["FILTERS", "run_demo"]
 
 # The simulator's sensor noise is known, its sensor has no distortion and its drive acts on commands without
-# delay, so the demo tells the filters so (MR.CLAM's defaults model a 0.2 s command lag and calibrate the
-# commands and the camera online). The particle filter shows global localization: a uniform start.
+# delay, so the demo tells the filters so (the defaults calibrate the commands and the camera online; the
+# MR.CLAM profile adds a 0.2 s command lag). The particle filter shows global localization: a uniform start.
 _KNOWN = {"range_std": 0.1, "bearing_std": 0.035, "lag": 0.0, "calibrate": False}
 FILTERS = {
     "EKF": ("ekf-localization", _KNOWN),

@@ -40,7 +40,6 @@ from ..localization.ekf import (
     CalibratedLocalizer,
     command_odometry,
     fix_noise,
-    relocalization,
     smooth,
     start_pose,
 )
@@ -48,6 +47,7 @@ from ..odometry.dead_reckoning import dead_reckon
 from .base import Pipeline, Result
 from .dead_reckoning import drive_inputs
 from .defaults import LOCALIZATION, sensor_calibration
+from .monitoring import FAULTS, HEALTH, Watch, displaced, inject_faults, total_noise
 from .odometry import HELD, odometry_stream, walk
 from .readings import flat_index as flat_index_of
 from .readings import flat_readings
@@ -80,42 +80,50 @@ def _run(rec, settings, rng, progress, estimator) -> Result:
     stream = odometry_stream(rec, s["odometry"])
     if stream != "velocity" and estimator != "ekf":
         raise SettingsError(f"{estimator}-localization takes velocity commands, not a {stream} stream")
+    rec, faults = inject_faults(rec, s, rng)
     t_obs, ids, z = flat_readings(rec["landmarks"])
     z = _with_outliers(z, s["outliers"], rng)
     command, sensor = _calibrations(s)
     odometry = Commands(rec, s) if stream == "velocity" else DriveOdometry(rec, stream, s)
     dr = odometry.poses(t_obs)
-    R_fix = fix_noise(
-        s["range_std"] ** 2 + s["range_error_std"] ** 2 + s["range_common_std"] ** 2, s["bearing_std"] ** 2
+    R = total_noise(s)
+    t0, belief = _initial_belief(
+        rec, s, t_obs, ids, z, dr, fix_noise(*np.diag(R)), sensor, stream == "velocity"
     )
-    t0, belief = _initial_belief(rec, s, t_obs, ids, z, dr, R_fix, sensor, stream == "velocity")
     filt = _localizer(rec, s, belief, command, sensor, estimator)
+    watch = Watch(rec, s, faults, R, (t_obs, ids, z), dr, fix_scales(s))
     events = rec["landmarks"].t
-    flat_index = flat_index_of(rec["landmarks"])
     t_end = max(odometry.t_end, float(events[-1]) if len(events) else -np.inf)
     times, event = odometry.grid(*_epochs(t0, t_end, events, s["epoch"]))
     move = odometry.mover(filt, times)
     filt.record(t0)
-    streak = 0
-    reloc = (rec.landmarks.ids, rec.landmarks.xy[:, :2], R_fix, s["relocalize_window"], s["init_landmarks"])
-    scales = fix_scales(s)
+    flat_index, rows = flat_index_of(rec["landmarks"]), rec.landmarks.index(ids)
     for k in progress(range(1, len(times)), total=len(times) - 1, desc=rec.name):
         move(k)
-        if event[k] >= 0:
-            for j in flat_index[event[k]]:
-                used = filt.observe(ids[j], z[j])
-                streak = streak + 1 if used is False else 0 if used else streak
-                if s["relocalize_after"] and streak >= s["relocalize_after"]:
-                    fix = relocalization(t_obs, ids, z, *reloc, dr, j, **scales)
-                    if fix is not None and np.sqrt(np.max(np.diag(fix.cov)[:2])) <= s["relocalize_std"]:
-                        filt.reset_pose(fix)
-                        streak = 0
+        shift = watch.kidnap_due(times[k])
+        if shift is not None:
+            filt.x[:3] = displaced(filt.x[:3], shift)
+        for j in flat_index[event[k]] if event[k] >= 0 else ():
+            _observe(filt, watch, rec.landmarks.xy[rows[j], :2] if rows[j] >= 0 else None, j, (t_obs, ids, z))
         if k == len(times) - 1 or times[k + 1] > times[k]:  # one epoch per time
             filt.record(times[k])
     out = filt.run()
     counters = {**out.counters, "before_fix": int(np.sum(t_obs <= t0)), "skipped_barcodes": _skipped(rec)}
     counters.update(odometry.counters)
-    return _result(out, s, t0, counters, stream == "velocity")
+    return _result(out, s, t0, counters, stream == "velocity", watch)
+
+
+def _observe(filt: CalibratedLocalizer, watch: Watch, xy, j: int, readings) -> None:
+    """Reading ``j`` of ``readings`` (t, ids, z): its NIS against the pose belief for the monitor, the
+    update, and the consensus fix when an alarm is on (``Watch``; an unknown landmark's, ``xy`` None, only
+    counts)."""
+    t, landmark_id, z = readings[0][j], readings[1][j], readings[2][j]
+    nis = watch.nis(filt.x[:3], filt.P[:3, :3], xy, z) if xy is not None else None
+    used = filt.observe(landmark_id, z)
+    if nis is not None and watch.reading(t, nis, outside=used is False):
+        fix = watch.relocalize(t, j, Gaussian(filt.x[:3], filt.P[:3, :3]))
+        if fix is not None:
+            filt.reset_pose(fix)
 
 
 def _calibrations(s: dict) -> tuple[CommandCalibration, SensorCalibration]:
@@ -143,16 +151,24 @@ def _localizer(rec, s: dict, belief, command, sensor, estimator: str) -> Calibra
     )
 
 
-def _result(out, s: dict, t0: float, counters: dict, commands: bool) -> Result:
-    """The (smoothed) pose estimates, the NIS summary and the final calibration states."""
+def _result(out, s: dict, t0: float, counters: dict, commands: bool, watch: Watch) -> Result:
+    """The (smoothed) pose estimates, the NIS summary, the health monitor's record and the final
+    calibration states."""
     means, covs = smooth(out) if s["smooth"] else (out.means, out.covs)
-    extra = {"start_time": t0, **_nis_summary(out.nis, s["gate"])}
+    t_end = float(out.t[-1]) if len(out.t) else t0
+    extra = {"start_time": t0, **_nis_summary(out.nis, s["gate"]), **watch.metrics(t_end)}
     if s["calibrate"]:
         labels = STATE_LABELS + SENSOR_LABELS
         first = 3 if commands else len(STATE_LABELS)  # a drive's odometry leaves k_v..k_s alone
         extra.update({f"final_{k}": float(out.means[-1, i]) for i, k in enumerate(labels) if i >= first})
     return Result(
-        out.t, means[:, :3], covs[:, :3, :3], nis=np.asarray(out.nis), counters=counters, extra_metrics=extra
+        out.t,
+        means[:, :3],
+        covs[:, :3, :3],
+        nis=np.asarray(out.nis),
+        counters=counters,
+        extra_metrics=extra,
+        scoring=watch.scoring(t_end),
     )
 
 
@@ -348,6 +364,6 @@ def _skipped(rec: Recording) -> int:
 PIPELINE = Pipeline(
     "ekf-localization",
     "EKF against the known landmark map, commands calibrated online, NIS-gated range-bearing updates",
-    settings=LOCALIZATION,
+    settings=LOCALIZATION + HEALTH + FAULTS,
     run=run_localization("ekf"),
 )

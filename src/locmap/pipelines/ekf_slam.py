@@ -14,8 +14,10 @@ truth (``ate_rmse_m``, no NEES), the map after its SE(2) fit to the surveyed lan
 and, without ground truth, the path against the GPS fixes (``gnss_rmse_m``, outliers beyond
 ``gnss_outlier`` m dropped). With ``init=truth`` the frame is the data's and NEES is scored.
 
-Settings left at ``null`` take the dataset's profile (``defaults.SLAM_PROFILES``); the values used are in
-metrics.json under ``profile``. The estimated map is written to ``landmarks.csv`` (id, x, y, var_x, cov_xy,
+Settings left at ``null`` take the reading stream's defaults (``defaults.SLAM_BY_STREAM``) unless the
+platform profile gives them (``locmap.pipelines.profiles``: the range-bearing sensor's noise, MR.CLAM's
+camera as ekf-localization models it, its correlated range errors added as white noise); the values used are
+in metrics.json under ``profile``. The estimated map is written to ``landmarks.csv`` (id, x, y, var_x, cov_xy,
 var_y; id -1 where unknown).
 """
 
@@ -34,7 +36,7 @@ from ..models.sensors import RangeBearing
 from ..report.html import Section
 from ..slam.ekf_slam import EkfSlam
 from .base import Pipeline, Result
-from .defaults import SLAM, SLAM_PROFILES
+from .defaults import SLAM, SLAM_BY_STREAM
 from .odometry import HELD, odometry_stream, walk
 from .readings import event_readings
 
@@ -111,7 +113,7 @@ def profile(rec: Recording, settings: dict) -> tuple[str, dict]:
     kind = "detections" if "detections" in rec else "landmarks" if "landmarks" in rec else None
     if kind is None:
         raise SettingsError(f"recording {rec.name!r} has no landmarks or detections stream to map")
-    chosen = SLAM_PROFILES[kind]
+    chosen = SLAM_BY_STREAM[kind]
     s = {k: (chosen[k] if v is None else v) for k, v in settings.items() if k in chosen}
     if kind == "detections" and s["association"] == "known":
         raise SettingsError("the detections stream has no ids: use association=unknown")

@@ -38,9 +38,10 @@ from ..geometry import se3
 from ..slam.graph.kernels import KERNELS
 from ..slam.graph.solver import marginals
 from .base import Pipeline, Result, Setting
+from .defaults import SLAM, SLAM_SENSOR, named
 from .graph_problem import INITS, optimized_graph, settings_kernel, solve_graph, solver_status
 from .graph_slam_recording import run as run_recording
-from .kinds import NON_NEGATIVE, POSITIVE, Choice, Integer, Vector
+from .kinds import NON_NEGATIVE, POSITIVE, Choice, Integer
 
 __all__ = ["PIPELINE", "graph_recording", "run"]
 
@@ -150,23 +151,7 @@ PIPELINE = Pipeline(
         Setting("window", 30, "", "recordings, online: keyframes relinearized per update", Integer(ge=1)),
         Setting("solve_every", 1.0, "s", "recordings, online: data time between window updates", POSITIVE),
         Setting("keyframe_dt", 1.0, "s", "recordings: a keyframe at least this often while moving", POSITIVE),
-        Setting(
-            "range_std", None, "m", "recordings: range noise (null: ekf-slam's landmarks profile)", POSITIVE
-        ),
-        Setting(
-            "bearing_std",
-            None,
-            "rad",
-            "recordings: bearing noise (null: ekf-slam's landmarks profile)",
-            POSITIVE,
-        ),
-        Setting(
-            "alpha",
-            None,
-            "",
-            "recordings: unicycle input noise (null: ekf-slam's landmarks profile)",
-            Vector(4, ge=0.0),
-        ),
+        *named(SLAM, *SLAM_SENSOR),
         Setting(
             "rel_tol",
             1e-5,

@@ -38,7 +38,7 @@ from ..slam.graph.factors import Values
 from ..slam.graph.incremental import GraphBuilder, solve_all, solve_window
 from ..slam.graph.solver import marginals
 from .base import Result
-from .defaults import SLAM_PROFILES
+from .defaults import SLAM_BY_STREAM, SLAM_SENSOR
 from .ekf_slam import (
     Motion,
     association,
@@ -142,9 +142,10 @@ class _OnlineGraph:
 
 
 def _profile(kind: str, settings: dict) -> dict:
-    """ekf-slam's profile of the ``kind`` of readings, with the noise settings given (not null)."""
-    given = {k: settings[k] for k in ("range_std", "bearing_std", "alpha") if settings[k] is not None}
-    return {**SLAM_PROFILES[kind], **given}
+    """ekf-slam's defaults of the ``kind`` of readings, with the sensor and odometry settings given (not
+    null)."""
+    given = {k: settings[k] for k in SLAM_SENSOR if settings[k] is not None}
+    return {**SLAM_BY_STREAM[kind], **given}
 
 
 def _run_detections(rec: Recording, settings: dict, progress) -> Result:

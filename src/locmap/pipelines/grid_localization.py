@@ -22,12 +22,14 @@ rad, and a heading off its cell's centre by up to 7.5 deg moved the belief sidew
 driven (each heading slice moves along its centre heading), which the readings then traded against the
 position.
 
-Defaults, from MR.CLAM Dataset7 against the Vicon truth (analysis only, the same on every robot): range
-model s = 1.025-1.05 and d = -0.44..-0.53 on the five robots (taken 1.035, -0.47); after it the range error
-has a std of 0.04-0.09 m (0.03-0.05 m robust), correlated at 0.6-0.7 (one landmark, 0.25-2 s), 0.45-0.65
-(5 s), 0.2-0.65 (10 s), and 0.1-0.45 between consecutive readings of different landmarks: white 0.025 m,
-per-landmark 0.03 m over 10 s, common 0.03 m over 3 s. Command lag, turn scales and slowdown as
-``locmap.localization.calibration`` documents them (0.2 s; 0.8-0.9 driving, 0.5-0.7 in place; 0.8 s/rad).
+The defaults are neutral (no lag, no distortion, commands driven as given); the noise defaults are the
+MR.CLAM residuals below. On MR.CLAM the platform profile (``profiles/mrclam.toml``) gives, from Dataset7
+against the Vicon truth (analysis only, the same on every robot): range model s = 1.025-1.05 and
+d = -0.44..-0.53 on the five robots (taken 1.035, -0.47); after it the range error has a std of 0.04-0.09 m
+(0.03-0.05 m robust), correlated at 0.6-0.7 (one landmark, 0.25-2 s), 0.45-0.65 (5 s), 0.2-0.65 (10 s), and
+0.1-0.45 between consecutive readings of different landmarks: white 0.025 m, per-landmark 0.03 m over 10 s,
+common 0.03 m over 3 s. Command lag, turn scales and slowdown as ``locmap.localization.calibration``
+documents them (0.2 s; 0.8-0.9 driving, 0.5-0.7 in place; 0.8 s/rad).
 """
 
 from __future__ import annotations
@@ -38,15 +40,19 @@ import numpy as np
 
 from ..data.recording import Recording
 from ..errors import SettingsError
+from ..estimation.gaussian import Gaussian
 from ..estimation.histogram import HistogramFilter
+from ..geometry.angles import wrap
 from ..localization.calibration import SPIN_SPEED
 from ..localization.grid import cell_poses, pose_grid, predict_motion
 from ..localization.particle import point_log_likelihood
 from ..models.sensors import RangeBearing
 from .base import Pipeline, Result, Setting
+from .defaults import LOCALIZATION, named
 from .kinds import NON_NEGATIVE, POSITIVE, Integer, Number, Vector
+from .monitoring import FAULTS, HEALTH, Watch, displaced, inject_faults, total_noise
 from .odometry import HELD, delayed, planar_odometry, require_landmarks, walk
-from .readings import event_readings
+from .readings import event_readings, flat_readings
 
 __all__ = ["PIPELINE", "SETTINGS", "run"]
 
@@ -62,7 +68,7 @@ SETTINGS = (
     Setting("margin", 1.0, "m", "margin around the landmarks' bounding box", NON_NEGATIVE),
     Setting(
         "range_model",
-        [1.035, -0.47],
+        [1.0, 0.0],
         "-, 1/rad^2",
         "the camera's range is (s + d bearing^2) times the true one: [s, d] (s > 0, s + d > 0)",
         Vector(2),
@@ -100,32 +106,39 @@ SETTINGS = (
         Vector(2, ge=0.0),
     ),
     Setting(
-        "lag", 0.2, "s", "dead time between a logged (held) command and the drive acting on it", NON_NEGATIVE
+        "lag", 0.0, "s", "dead time between a logged (held) command and the drive acting on it", NON_NEGATIVE
     ),
     Setting(
         "turn_scale",
-        [0.85, 0.6],
+        [1.0, 1.0],
         "",
         "true/commanded turn rate of a held command while driving and when turning in place",
         Vector(2, ge=0.0),
     ),
     Setting(
         "slowdown",
-        0.8,
+        0.0,
         "s/rad",
         "a held command's speed is (1 - slowdown |omega|) times the commanded one",
         NON_NEGATIVE,
     ),
     Setting("merge_dt", 0.5, "s", "apply motion at least this often (and before every update)", POSITIVE),
+    *named(LOCALIZATION, "init_landmarks", "relocalize_after", "relocalize_window", "relocalize_std"),
+    *HEALTH,
+    *FAULTS,
 )
 
 
 def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> Result:
     """Run grid localization over ``rec``; see the module docstring."""
     odo = _check(rec, settings)
+    rec, faults = inject_faults(rec, settings, rng)
+    watch = Watch.of(rec, settings, faults, total_noise(settings), flat_readings(rec["landmarks"]))
     rec = delayed(rec, odo, settings["lag"])
     f = _Grid(rec, settings, odo)
+    f.watch = watch
     for step in progress(walk(rec, odo, ("landmarks",)), desc="grid-localization"):
+        f.kidnap(step.t)
         if step.u is not None:
             f.move(step)
         else:
@@ -136,7 +149,14 @@ def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> R
     if not f.ts:
         raise SettingsError(f"recording {rec.name!r} has no odometry or measurements to run on")
     f.counters["cells"] = int(np.prod(f.grid.shape))
-    return Result(np.asarray(f.ts), np.asarray(f.means), np.asarray(f.covs), counters=f.counters)
+    return Result(
+        np.asarray(f.ts),
+        np.asarray(f.means),
+        np.asarray(f.covs),
+        counters=f.counters,
+        extra_metrics=watch.metrics(f.ts[-1]),
+        scoring=watch.scoring(f.ts[-1]),
+    )
 
 
 def _check(rec: Recording, settings: dict) -> str:
@@ -170,6 +190,7 @@ class _Grid:
         self.ts, self.means, self.covs = [], [], []
         self.ds = self.dth = self.travel = self.turn = self.elapsed = 0.0
         self.t_start = self.t_last = None
+        self.watch = None
 
     def record(self, t: float) -> None:
         self.ts.append(t)
@@ -215,12 +236,14 @@ class _Grid:
         self.flush()
         scale, distortion = s["range_model"]
         common = _correlated(s["range_common_std"], step.t, self.last_reading, s["range_common_tau"])
-        ll = 0.0
+        ll, alarm = 0.0, False
+        mean, cov = self.hf.mean(), self.hf.cov() + self.in_cell
         for j, (r, b) in zip(rows[known].tolist(), z[known].tolist(), strict=True):
             own = _correlated(s["range_error_std"], step.t, self.last_seen.get(j), s["range_error_tau"])
             R = np.diag([self.white_r + common + own, self.var_b])
             zj = np.array([[r / (scale + distortion * b * b), b]])
             xy = self.xy[j : j + 1]
+            alarm = self.watch.reading(step.t, self.watch.nis(mean, cov, xy[0], zj[0]))
             ll = ll + point_log_likelihood(
                 self.poses, RangeBearing(), xy, zj, R, s["p_outlier"], self.density
             )
@@ -228,7 +251,29 @@ class _Grid:
         self.last_reading = step.t
         self.hf = self.hf.update(np.exp(ll - ll.max()).reshape(self.grid.shape))
         self.counters["updates"] += 1
+        belief = Gaussian(self.hf.mean(), self.hf.cov() + self.in_cell) if alarm else None
+        fix = self.watch.relocalize(step.t, belief=belief) if alarm else None
+        if fix is not None:  # the consensus fix as the belief over the cells
+            d = self.poses - fix.mean
+            d[:, 2] = wrap(d[:, 2])
+            q = np.einsum("ni,ij,nj->n", d, np.linalg.inv(fix.cov + self.in_cell), d)
+            self.hf = HistogramFilter(self.grid, np.exp(-0.5 * (q - q.min())).reshape(self.grid.shape))
         self.record(step.t)
+
+    def kidnap(self, t: float) -> None:
+        """Move every cell's probability to the cell of its pose displaced by the kidnapping, when due
+        (``Watch.kidnap_due``; what leaves the grid is lost)."""
+        shift = self.watch.kidnap_due(t)
+        if shift is None:
+            return
+        g = self.grid
+        moved = displaced(self.poses, shift)
+        cell = np.floor((moved - g.origin) / g.resolution).astype(int)
+        cell[:, 2] %= g.shape[2]
+        inside = np.all((cell >= 0) & (cell < np.array(g.shape)), axis=1)
+        belief = np.zeros(g.shape)
+        np.add.at(belief, tuple(cell[inside].T), self.hf.belief.ravel()[inside])
+        self.hf = HistogramFilter(g, belief if belief.sum() > 0 else np.ones(g.shape))
 
 
 def _actual(command, dt: float, k_move: float, k_spin: float, slowdown: float) -> np.ndarray:

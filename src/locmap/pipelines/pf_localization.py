@@ -51,6 +51,7 @@ from ..models.sensors import RangeBearing
 from .base import Pipeline, Result, Setting
 from .defaults import LOCALIZATION, SENSOR_CALIBRATION, named, sensor_calibration
 from .kinds import FLAG, NON_NEGATIVE, POSITIVE, Choice, Integer, Number, Vector
+from .monitoring import FAULTS, HEALTH, Watch, displaced, inject_faults, total_noise
 from .odometry import HELD, delayed, planar_odometry, require_landmarks, walk
 from .readings import event_readings, flat_readings
 
@@ -68,6 +69,7 @@ SETTINGS = (
         Choice("fix", "reading", "uniform", "truth"),
     ),
     *named(LOCALIZATION, "init_window", "init_landmarks", "alpha"),
+    *named(LOCALIZATION, "relocalize_after", "relocalize_window", "relocalize_std"),
     Setting(
         "calibrate",
         True,
@@ -77,15 +79,15 @@ SETTINGS = (
     ),
     *named(LOCALIZATION, "lag"),
     Setting("speed_scale", [0.9, 1.1], "", "speed scale k_v: uniform prior bounds", _BOUNDS),
-    Setting("turn_scale", [0.4, 1.2], "", "turn-rate scale k_w while moving: uniform prior bounds", _BOUNDS),
+    Setting("turn_scale", [0.5, 1.5], "", "turn-rate scale k_w while moving: uniform prior bounds", _BOUNDS),
     Setting(
         "slowdown",
-        [0.0, 1.2],
+        [0.0, 1.0],
         "s/rad",
         "c_v, the speed is (k_v - c_v |omega|) v: uniform prior bounds",
         _BOUNDS,
     ),
-    Setting("spin_scale", [0.3, 1.1], "", "turn-rate scale k_s in place: uniform prior bounds", _BOUNDS),
+    Setting("spin_scale", [0.5, 1.5], "", "turn-rate scale k_s in place: uniform prior bounds", _BOUNDS),
     *named(LOCALIZATION, "scale_walk", "bias_std", "bias_tau"),
     Setting(
         "pose_walk",
@@ -136,6 +138,8 @@ SETTINGS = (
         "inject_ratio", 0.2, "", "inject only while w_fast < inject_ratio * w_slow", Number(gt=0.0, le=1.0)
     ),
     Setting("merge_dt", 0.1, "s", "merge motion steps over at most this much data time", NON_NEGATIVE),
+    *HEALTH,
+    *FAULTS,
 )
 
 
@@ -143,6 +147,8 @@ def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> R
     """Run MCL over ``rec``; see the module docstring."""
     require_landmarks(rec, "pf-localization")
     odo = planar_odometry(rec, "pf-localization")
+    rec, faults = inject_faults(rec, settings, rng)
+    watch = Watch.of(rec, settings, faults, total_noise(settings), flat_readings(rec["landmarks"]))
     rec = delayed(rec, odo, settings["lag"])
     mcl = _mcl(rec, settings)
     extra = _bounds(settings)
@@ -156,11 +162,13 @@ def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> R
     R_first = R if sensor is None else R + np.diag([var0[4] + (sensor.range_error_std) ** 2, var0[3]])
     t0, belief = _initial(rec, mcl, settings["particles"], settings, extra, fix_noise(*np.diag(R_first)), rng)
     f = _Filter(rec, settings, odo, mcl, sensor, sensor_cov, R, R_first, extra, belief, rng)
+    f.watch = watch
     if belief is not None:
         f.record(t0, belief)
     for step in progress(walk(rec, odo, ("landmarks",)), desc="pf-localization"):
         if step.t <= t0:  # before the start: the readings of a first fix are in it
             continue
+        f.kidnap(step.t)
         if step.u is not None:
             f.move(step)
         else:
@@ -236,6 +244,7 @@ class _Filter:
         self.counters = dict.fromkeys(_COUNTERS, 0)
         self.u_sum, self.U_sum, self.t_start, self.t_last = np.zeros(2), np.zeros((2, 2)), None, None
         self.walked = np.zeros(2)  # time [s] moving and turning in place since the slow noises last acted
+        self.watch, self.alarm = None, False
 
     def record(self, t: float, b: MCLBelief) -> None:
         mean, cov = b.pose()
@@ -296,6 +305,7 @@ class _Filter:
             self.record(step.t, self.belief)
             self.t_sensor = step.t
             return
+        self._watch(step.t, rows, z, known)
         if self.sensor is None:
             states = self.belief.particles.states
             xy = lm.xy[rows[known], :2]
@@ -312,6 +322,31 @@ class _Filter:
         counters["resamplings"] += int(did)
         counters["injecting"] += int(did and mcl.injection(belief) > 0.0)
         self.belief = belief
+        fix = self.watch.relocalize(step.t, belief=Gaussian(*self.belief.pose())) if self.alarm else None
+        if fix is not None:  # the consensus fix: the poses drawn from it, the calibration states kept
+            states = self.belief.particles.states.copy()
+            L = np.linalg.cholesky(fix.cov + 1e-12 * np.eye(3))
+            states[:, :3] = fix.mean + self.rng.standard_normal((len(states), 3)) @ L.T
+            states[:, 2] = wrap(states[:, 2])
+            self.belief = replace(self.belief, particles=ParticleSet.uniform(states))
+            self.record(step.t, self.belief)
+
+    def _watch(self, t: float, rows, z, known) -> None:
+        """The monitor's test of the event's readings against the pose belief before the update."""
+        mean, cov = self.belief.pose()
+        xy = self.rec.landmarks.xy[:, :2]
+        for j in np.flatnonzero(known):
+            self.alarm = self.watch.reading(t, self.watch.nis(mean, cov, xy[rows[j]], z[j]))
+
+    def kidnap(self, t: float) -> None:
+        """Displace every particle's pose by the kidnapping when it is due (``Watch.kidnap_due``)."""
+        shift = self.watch.kidnap_due(t)
+        if shift is not None and self.belief is not None:
+            states = self.belief.particles.states.copy()
+            states[:, :3] = displaced(states[:, :3], shift)
+            self.belief = replace(
+                self.belief, particles=ParticleSet(states, self.belief.particles.log_weights)
+            )
 
     def _calibrated(self, t: float, rows, z, known) -> np.ndarray:
         """The readings' log-likelihoods with the sensor calibration marginalized (``calibrated_update``)."""
@@ -337,7 +372,7 @@ class _Filter:
         sizes, counters = np.asarray(self.sizes), self.counters
         counters["particles_min"] = int(sizes.min())
         counters["particles_max"] = int(sizes.max())
-        extra_metrics = {"particles_mean": float(sizes.mean())}
+        extra_metrics = {"particles_mean": float(sizes.mean()), **self.watch.metrics(self.ts[-1])}
         final = self.belief.particles.weights @ self.belief.particles.states
         if calibrate:
             labels = STATE_LABELS[3:] + (SENSOR_LABELS[:4] if self.sensor is not None else ())
@@ -352,6 +387,7 @@ class _Filter:
             np.asarray(self.covs),
             counters=counters,
             extra_metrics=extra_metrics,
+            scoring=self.watch.scoring(self.ts[-1]),
         )
 
 

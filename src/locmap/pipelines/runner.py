@@ -34,6 +34,7 @@ from ..plot import figures
 from ..report.html import Section, write_report
 from ..report.labels import metric_rows
 from .base import Pipeline, Result
+from .profiles import Profile, profile_of, resolve_with_profile
 
 __all__ = ["check_finite", "progress_bar", "run", "score_result", "staging", "write_json"]
 
@@ -50,9 +51,17 @@ def run(
     force: bool = False,
     report: bool = True,
     progress: bool = False,
+    profile: Profile | None = None,
 ) -> dict:
-    """Run ``pipeline`` on one Recording (or several, into ``robotN/``), write ``out``; return metrics."""
-    resolved = pipeline.resolve(settings)
+    """Run ``pipeline`` on one Recording (or several, into ``robotN/``), write ``out``; return metrics.
+
+    ``settings`` override the platform ``profile`` (None: the profile the recording names, ``profile_of``),
+    which overrides the pipeline's neutral defaults; metrics.json says under ``platform_profile`` which
+    settings the profile gave and how each was obtained."""
+    recs = [recordings] if isinstance(recordings, Recording) else list(recordings)
+    resolved, used = resolve_with_profile(
+        pipeline, settings, profile or profile_of(recs[0] if recs else None)
+    )
     with staging(out, force) as tmp:
         if isinstance(recordings, Recording):
             if pipeline.joint:
@@ -60,6 +69,8 @@ def run(
                     f"pipeline {pipeline.name!r} estimates all robots at once: use --robot all"
                 )
             metrics = _run_one(pipeline, recordings, resolved, tmp, dataset, robot, seed, report, progress)
+            metrics["platform_profile"] = used
+            write_json(tmp / "metrics.json", metrics)
         else:
             per_robot = {}
             if pipeline.joint:
@@ -77,6 +88,7 @@ def run(
                 else:
                     per_robot[sub.name] = _run_one(*args)
             metrics = _aggregate(pipeline, dataset, resolved, per_robot)
+            metrics["platform_profile"] = used
             write_json(tmp / "metrics.json", metrics)
     return metrics
 
@@ -174,6 +186,7 @@ def score_result(result: Result, truth: Trajectory | None) -> scoring.Scores | N
         result.error_cov(),
         drift_scores=result.scoring.get("drift"),
         outages=result.scoring.get("outages"),
+        health=result.scoring.get("health"),
     )
 
 

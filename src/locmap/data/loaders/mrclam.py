@@ -12,7 +12,12 @@ Subjects 1-5 are the robots, 6-20 the landmarks. A measurement's barcode is mapp
 time [s], so the robots of one dataset share it.
 
 The files are read as published; a NaN or an infinity in any of them is a FormatError naming the file and line
-(``locmap.data.disk.read_table``). In Dataset1 the surveyed positions of landmarks 11 and 17 look exchanged:
+(``locmap.data.disk.read_table``). Time stamps out of order by at most 1 s (a logger's glitch: in one run the
+first odometry stamp is 0.1 s after the second) are repaired by a stable sort by time, counted in
+``metadata["times_repaired"]`` ({file name: stamps}) and reported by a ``TimeOrderWarning``; a jump back of
+more than 1 s is a FormatError at its line (``locmap.data.disk.sort_times``).
+
+In Dataset1 the surveyed positions of landmarks 11 and 17 look exchanged:
 EKF-SLAM, FastSLAM and graph SLAM on every robot place landmark 11 where 17 is surveyed and 17 where 11 is
 (6.0-6.5 m off; with the labels exchanged every landmark is within 0.5 m). The loader does not correct this,
 since which file holds the mistake cannot be told from the data; map-error figures on Dataset1 say so.
@@ -26,7 +31,7 @@ from pathlib import Path
 import numpy as np
 
 from ...errors import FormatError, SettingsError
-from ..disk import check_integers, check_times, read_table
+from ..disk import check_integers, read_table, sort_times
 from ..recording import LandmarkMap, Recording, Stream
 from ..trajectory import Trajectory
 
@@ -94,12 +99,10 @@ def _read_shared(folder: Path) -> tuple[dict[int, int], LandmarkMap]:
 
 
 def _load_robot(folder: Path, robot: int, barcodes: dict[int, int], landmarks: LandmarkMap) -> Recording:
-    odo_path = folder / f"Robot{robot}_Odometry.dat"
-    odo = read_table(odo_path, 3)
-    check_times(odo_path, odo[:, 0], 0, "#")
+    repaired = {}
+    odo = _read_timed(folder / f"Robot{robot}_Odometry.dat", 3, repaired)
     meas_path = folder / f"Robot{robot}_Measurement.dat"
-    meas = read_table(meas_path, 4) if meas_path.is_file() else np.empty((0, 4))
-    check_times(meas_path, meas[:, 0], 0, "#")
+    meas = _read_timed(meas_path, 4, repaired) if meas_path.is_file() else np.empty((0, 4))
     check_integers(meas_path, meas[:, 1], "expected an integer barcode", 0, "#")
 
     code = meas[:, 1].astype(np.int64)
@@ -119,10 +122,10 @@ def _load_robot(folder: Path, robot: int, barcodes: dict[int, int], landmarks: L
     gt_path = folder / f"Robot{robot}_Groundtruth.dat"
     groundtruth = None
     if gt_path.is_file():
-        gt = read_table(gt_path, 4)
-        check_times(gt_path, gt[:, 0], 0, "#")
+        gt = _read_timed(gt_path, 4, repaired)
         groundtruth = Trajectory.from_planar(gt[:, 0], gt[:, 1:4])
     metadata = {
+        "platform": "mrclam",
         "source": "UTIAS MR.CLAM",
         "dataset": folder.name,
         "path": str(folder),
@@ -131,8 +134,18 @@ def _load_robot(folder: Path, robot: int, barcodes: dict[int, int], landmarks: L
         "barcodes": {s: b for b, s in sorted(barcodes.items(), key=lambda kv: kv[1])},
         "skipped_barcodes": dict(zip(skipped_codes.tolist(), skipped_counts.tolist(), strict=True)),
         "units": {"v": "m/s", "omega": "rad/s", "range": "m", "bearing": "rad"},
+        "times_repaired": repaired,
     }
     return Recording(f"{folder.name}/robot{robot}", streams, landmarks, None, groundtruth, metadata)
+
+
+def _read_timed(path: Path, ncols: int, repaired: dict[str, int]) -> np.ndarray:
+    """The table of ``path`` sorted by time where a glitch put a stamp out of order (``sort_times``); the
+    count of repaired stamps goes to ``repaired`` under the file's name."""
+    table, count = sort_times(path, read_table(path, ncols), 0, "#")
+    if count:
+        repaired[path.name] = count
+    return table
 
 
 def _observations(meas: np.ndarray, subject: np.ndarray, keep: np.ndarray) -> Stream:

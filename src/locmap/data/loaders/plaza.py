@@ -10,6 +10,10 @@ A Plaza folder holds one or more runs ``<RUN>`` (``Plaza1``, ``Plaza2``, ...), e
   ``metadata["ranges_reordered"]``.
 - ``<RUN>_.mat``: ``GT`` (time, x, y, theta) -> ground truth, ``TL`` (beacon id, x, y) -> the beacon map.
 
+The odometry file gets the repair rule of log glitches (``locmap.data.disk.sort_times``: stamps out of order
+by at most 1 s sorted by time, counted in ``metadata["times_repaired"]``); the range file's reordering is not
+a glitch but how it was merged (Plaza1 jumps back 64 s), so it is sorted whatever the jump.
+
 All times are seconds of the run's one clock. A NaN or an infinity is a FormatError naming the file and the
 line (text files) or the variable and index (``.mat``).
 """
@@ -22,7 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from ...errors import FormatError, SettingsError
-from ..disk import check_integers, check_times, read_table
+from ..disk import check_integers, read_table, sort_times
 from ..recording import LandmarkMap, Recording, Stream
 from ..trajectory import Trajectory
 from ._choice import choose
@@ -42,8 +46,7 @@ def load_plaza(folder, run: str | None = None) -> Recording:
             raise SettingsError(f"{folder}: run {run} lacks its file {run}{suffix}")
 
     dr_path = folder / f"{run}_DR.txt"
-    dr = read_table(dr_path, 3)
-    check_times(dr_path, dr[:, 0], 0, "#")
+    dr, repaired = sort_times(dr_path, read_table(dr_path, 3), 0, "#")
     td_path = folder / f"{run}_TD.txt"
     td = read_table(td_path, 4)
     check_integers(td_path, td[:, 1:3], "expected integer ids", 0, "#")
@@ -59,11 +62,13 @@ def load_plaza(folder, run: str | None = None) -> Recording:
         ),
     }
     metadata = {
+        "platform": "plaza",
         "source": "CMU Plaza (range-only)",
         "run": run,
         "path": str(folder),
         "clock": "seconds of the run's clock",
         "ranges_reordered": reordered,
+        "times_repaired": {dr_path.name: repaired} if repaired else {},
         "units": {"distance": "m", "dtheta": "rad", "range": "m"},
     }
     beacons = LandmarkMap(tl[:, 0].astype(np.int64), tl[:, 1:3])

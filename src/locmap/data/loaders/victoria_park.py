@@ -76,6 +76,7 @@ def load_victoria_park(folder) -> Recording:
         )
     streams["detections"] = _detections(folder / DETECTIONS)
     metadata = {
+        "platform": "victoria_park",
         "source": "ACFR Victoria Park",
         "path": str(folder),
         "clock": "seconds of the car's clock (the .mat files' milliseconds / 1000)",
