@@ -18,7 +18,8 @@ by the unicycle (``locmap.models.motion.Unicycle``) with the actual increments
 dt as well: a robot at rest does not turn, and its heading uncertainty must not grow), where k_v, k_w,
 c_v, k_s are random walks (slowly varying) and b_w a first-order Gauss-Markov turn-rate error,
 b_w' = a b_w + w_b, a = exp(-dt / tau_b), var(w_b) = sigma_b^2 (1 - a^2), stationary std sigma_b. The dead
-time is handled outside the model by shifting the command times. ``SensorCalibration`` adds the range
+time is handled outside the model, by shifting the command times or as a state of its own
+(``locmap.localization.lag``). ``SensorCalibration`` adds the range
 sensor's scale and offset, a bearing bias and the correlated range errors; ``AugmentedStep`` and
 ``CalibratedReading`` are the motion and measurement models of the whole state.
 """
@@ -64,12 +65,15 @@ class CommandCalibration:
 
     ``scale_walk`` = (q_v, q_w): standard deviations [1/sqrt(s)] of the random walks of k_v (and c_v
     [s/rad]) and of k_w (and k_s);
-    ``bias_std`` sigma_b [rad/s] and ``bias_tau`` tau_b [s] of the Gauss-Markov turn-rate error.
+    ``bias_std`` sigma_b [rad/s] and ``bias_tau`` tau_b [s] of the Gauss-Markov turn-rate error;
+    ``lag_walk`` [s/sqrt(s)] the random-walk density of the command lag where it is a state
+    (``locmap.localization.lag``).
     """
 
     scale_walk: tuple[float, float] = (0.002, 0.01)
     bias_std: float = 0.05
     bias_tau: float = 2.0
+    lag_walk: float = 0.0
 
     def __post_init__(self):
         walk = np.asarray(self.scale_walk, dtype=float)
@@ -79,6 +83,8 @@ class CommandCalibration:
             raise InputError(f"bias_std must be finite and non-negative, got {self.bias_std!r}")
         if not (math.isfinite(self.bias_tau) and self.bias_tau > 0):
             raise InputError(f"bias_tau must be positive, got {self.bias_tau!r}")
+        if not (math.isfinite(self.lag_walk) and self.lag_walk >= 0):
+            raise InputError(f"lag_walk must be finite and non-negative, got {self.lag_walk!r}")
 
     def step(self, dt: float) -> CalibratedStep:
         """The motion model of one step of ``dt`` [s] (dt >= 0)."""
@@ -214,7 +220,7 @@ def _state(x) -> np.ndarray:
 SENSOR_LABELS = ("s_r", "d_r", "o_r", "b_b", "c_r")
 N_COMMAND = len(STATE_LABELS)  # pose and command calibration
 N_FIXED = N_COMMAND + len(SENSOR_LABELS)  # then one range error per landmark
-N_MARKOV = N_FIXED - 1  # the Gauss-Markov range errors [c_r, e_1..e_M] start here
+N_MARKOV = N_FIXED - 2  # the Gauss-Markov errors [b_b, c_r, e_1..e_M] start here
 
 
 @dataclass(frozen=True)
@@ -223,8 +229,12 @@ class SensorCalibration:
 
     A reading of landmark i is z = [(s_r + d_r b^2) r + o_r + c_r + e_i, b + b_b] + white noise, with r, b the
     true range and bearing, s_r, o_r the range scale and offset, d_r [1/rad^2] the range distortion across the
-    field of view and b_b a bearing bias (random constants, prior means 1, 0, 0, 0 and standard deviations
-    ``scale_std`` [-], ``distortion_std`` [1/rad^2], ``offset_std`` [m], ``bearing_bias_std`` [rad]). On all
+    field of view (random constants, prior means 1, 0, 0 and standard deviations ``scale_std`` [-],
+    ``distortion_std`` [1/rad^2], ``offset_std`` [m]) and b_b a bearing error common to all landmarks,
+    first-order Gauss-Markov of stationary std ``bearing_bias_std`` [rad] and correlation time
+    ``bearing_bias_tau`` [s] (infinite: a random constant). On MR.CLAM Dataset7 the bearing error's half
+    structure function grows from its white part (0.006-0.012 rad at 0.3 s) to 0.010-0.032 rad over 80 s
+    (``evidence/localization_errors.py``): a slowly varying error that white noise does not describe. On all
     five MR.CLAM robots the relative range error is 0.025-0.05 - (0.44..0.51) b^2, which leaves 0.03-0.06 m
     of the 0.12-0.20 m error std; c_r [m] a range error
     common to all landmarks and e_i [m] one of each landmark, first-order Gauss-Markov (stationary stds
@@ -242,6 +252,7 @@ class SensorCalibration:
     range_error_tau: float = 5.0
     common_std: float = 0.0
     common_tau: float = 3.0
+    bearing_bias_tau: float = math.inf
 
     def __post_init__(self):
         names = (
@@ -256,9 +267,9 @@ class SensorCalibration:
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0):
                 raise InputError(f"{name} must be finite and non-negative, got {v!r}")
-        for name in ("range_error_tau", "common_tau"):
+        for name in ("range_error_tau", "common_tau", "bearing_bias_tau"):
             v = getattr(self, name)
-            if not (math.isfinite(v) and v > 0):
+            if not (v > 0 and (math.isfinite(v) or name == "bearing_bias_tau")):
                 raise InputError(f"{name} must be positive, got {v!r}")
 
     def prior(self, n_landmarks: int) -> tuple[np.ndarray, np.ndarray]:
@@ -275,18 +286,26 @@ class SensorCalibration:
         )
         return mean, var
 
+    def taus(self, n_landmarks: int) -> np.ndarray:
+        """Correlation times [s] ``(2 + M,)`` of the Gauss-Markov errors [b_b, c_r, e_1..e_M]."""
+        tau = np.full(2 + n_landmarks, self.range_error_tau)
+        tau[:2] = self.bearing_bias_tau, self.common_tau
+        return tau
+
+    def stationary(self, n_landmarks: int) -> np.ndarray:
+        """Stationary variances [rad^2, m^2] ``(2 + M,)`` of [b_b, c_r, e_1..e_M]."""
+        var = np.full(2 + n_landmarks, self.range_error_std**2)
+        var[:2] = self.bearing_bias_std**2, self.common_std**2
+        return var
+
     def decay(self, dt: float, n_landmarks: int) -> np.ndarray:
-        """Factors exp(-dt / tau) ``(1 + M,)`` of [c_r, e_1..e_M] over ``dt`` [s]."""
-        a = np.full(1 + n_landmarks, math.exp(-dt / self.range_error_tau))
-        a[0] = math.exp(-dt / self.common_tau)
-        return a
+        """Factors exp(-dt / tau) ``(2 + M,)`` of [b_b, c_r, e_1..e_M] over ``dt`` [s] (1 for a constant)."""
+        return np.exp(-dt / self.taus(n_landmarks))
 
     def q(self, dt: float, n_landmarks: int) -> np.ndarray:
-        """Innovation variances [m^2] ``(1 + M,)`` of [c_r, e_1..e_M] over ``dt``: sigma^2 (1 - a^2)."""
+        """Innovation variances ``(2 + M,)`` of [b_b, c_r, e_1..e_M] over ``dt``: sigma^2 (1 - a^2)."""
         a = self.decay(dt, n_landmarks)
-        std = np.full(1 + n_landmarks, self.range_error_std)
-        std[0] = self.common_std
-        return std**2 * (1.0 - a * a)
+        return self.stationary(n_landmarks) * (1.0 - a * a)
 
 
 @dataclass(frozen=True)
@@ -294,7 +313,8 @@ class AugmentedStep:
     """One step of ``dt`` [s] of the full state [STATE_LABELS, SENSOR_LABELS, e_1..e_M] (n = 13 + M).
 
     The first eight states move by ``CalibratedStep`` (its regime that of ``nominal`` when given), the sensor
-    calibration is constant and the landmark range errors decay by exp(-dt / tau). u = commanded [ds, dtheta].
+    calibration is constant and the Gauss-Markov errors (bearing, range) decay by exp(-dt / tau).
+    u = commanded [ds, dtheta].
     """
 
     command: CommandCalibration
@@ -420,16 +440,20 @@ def calibration_prior(
     bias_std: float,
     slowdown,
     spin_scale,
+    lag=None,
 ) -> Gaussian:
     """Prior Gaussian over [STATE_LABELS, SENSOR_LABELS, e_1..e_M] (n = 13 + M): the ``pose`` belief, unit
     speed and turn-rate scales with stds ``scale_std`` (2,), no turn-rate error with std ``bias_std``
-    [rad/s], c_v and k_s of mean and std ``slowdown`` (2,) and ``spin_scale`` (2,), and ``sensor.prior``."""
+    [rad/s], c_v and k_s of mean and std ``slowdown`` (2,) and ``spin_scale`` (2,), and ``sensor.prior``;
+    with ``lag`` = (mean, std) [s] the command lag follows as a last state (n = 14 + M)."""
     (sv, sw), (cv, cv_std), (ks, ks_std) = scale_std, slowdown, spin_scale
     sensor_mean, sensor_var = sensor.prior(n_landmarks)
     mean = np.concatenate([pose.mean, [1.0, 1.0, 0.0, cv, ks], sensor_mean])
     var = np.zeros(len(mean))
     var[3:N_COMMAND] = sv * sv, sw * sw, bias_std**2, cv_std**2, ks_std**2
     var[N_COMMAND:] = sensor_var
+    if lag is not None:
+        mean, var = np.append(mean, lag[0]), np.append(var, lag[1] ** 2)
     cov = np.diag(var)
     cov[:3, :3] = pose.cov
     return Gaussian(mean, cov)

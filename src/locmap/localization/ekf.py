@@ -31,11 +31,11 @@ from .calibration import (
     N_COMMAND,
     N_FIXED,
     N_MARKOV,
-    AugmentedStep,
     CalibratedReading,
     CalibratedStep,
     wrap_in_place,
 )
+from .lag import LaggedStep
 
 __all__ = [
     "CalibratedLocalizer",
@@ -106,7 +106,6 @@ def _normal_equations(pose, lm, z, W) -> tuple[np.ndarray, np.ndarray]:
 _GN_ITERATIONS = 10
 _POSE = slice(0, 3)
 _COMMAND = slice(0, N_COMMAND)  # the calibrated filter's pose and command states
-_MARKOV = slice(N_MARKOV, None)  # its Gauss-Markov range errors [c_r, e_1..e_M]
 
 
 def _procrustes(lm, z) -> np.ndarray:
@@ -521,9 +520,11 @@ class CalibratedLocalizer:
 
     The state is [x, y, theta, k_v, k_w, b_w, c_v, k_s, s_r, d_r, o_r, b_b, c_r, e_1..e_M] (n = 13 + M):
     the pose, the command calibration (``CommandCalibration``), the range-bearing sensor's scale, distortion,
-    offset and bearing bias, and the range errors common to all landmarks and of each landmark
-    (``SensorCalibration``). ``estimator="ekf"`` runs the EKF (12.24)-(12.30) in place with the Jacobians'
-    sparsity (only the first eight states move with the robot, a reading touches nine states:
+    offset and Gauss-Markov bearing error, and the range errors common to all landmarks and of each landmark
+    (``SensorCalibration``); with ``lag`` the command lag tau [s] follows (n = 14 + M), moved with the
+    command states by ``LaggedStep`` (``locmap.localization.lag``). ``estimator="ekf"`` runs the EKF
+    (12.24)-(12.30) in place with the Jacobians' sparsity (only the first eight states, nine with the lag,
+    move with the robot, a reading touches nine states:
     ``locmap.estimation.partitioned``); ``predict`` moves it by velocity commands, ``predict_drive`` by a
     drive's odometry; ``"ukf"`` an
     unscented filter on the same models (``AugmentedStep``, ``CalibratedReading``) whose sigma points
@@ -550,12 +551,14 @@ class CalibratedLocalizer:
         estimator: str = "ekf",
         track_jacobians: bool = False,
         iterations: int = 1,
+        lag: bool = False,
     ):
         ids = np.asarray(landmark_ids)
         xy = as_points(landmark_xy, "landmark_xy", 2)
         if ids.shape != (xy.shape[0],):
             raise InputError(f"landmark_ids must have shape ({xy.shape[0]},), got {ids.shape}")
-        n = N_FIXED + xy.shape[0]
+        m = xy.shape[0]
+        n = N_FIXED + m + int(lag)
         if not isinstance(belief, Gaussian) or belief.dim != n:
             raise InputError(f"belief must be a locmap Gaussian over the {n} calibrated states")
         if estimator not in ESTIMATORS:
@@ -577,15 +580,19 @@ class CalibratedLocalizer:
         self._xy = xy
         self._track = track_jacobians
         self._F = np.eye(n) if track_jacobians else None
+        self._lag = lag
+        # the states a command step moves: pose, command calibration (and the lag)
+        self._cmd = np.r_[_COMMAND, n - 1] if lag else _COMMAND
+        self._cmd_rows = np.arange(n)[self._cmd]
         # the UKF's sigma points span the states that are uncertain (a frozen calibration has zero variance)
         self._active = np.flatnonzero(np.diag(self.P) > 0)
-        self._moving = self._active[self._active < N_COMMAND]  # moved by the nonlinear command step
-        self._still = self._active[self._active >= N_COMMAND]  # sensor constants and decaying range errors
-        self._columns = [CalibratedReading(xy[row], row).states for row in range(n - N_FIXED)]
-        m = n - N_FIXED
-        self._tau = np.full(m + 1, sensor.range_error_tau)  # the range errors' correlation times [s]
-        self._tau[0] = sensor.common_tau
-        self._stationary = sensor.q(math.inf, m)  # their stationary variances
+        moved = np.isin(self._active, self._cmd_rows)
+        self._moving = self._active[moved]  # moved by the nonlinear command step
+        self._still = self._active[~moved]  # sensor constants and decaying Gauss-Markov errors
+        self._columns = [CalibratedReading(xy[row], row).states for row in range(m)]
+        self._markov = slice(N_MARKOV, N_FIXED + m)  # the Gauss-Markov errors [b_b, c_r, e_1..e_M]
+        self._tau = sensor.taus(m)  # their correlation times [s]
+        self._stationary = sensor.stationary(m)  # and stationary variances
         self._keep = n if track_jacobians else 3  # covariances recorded: all, or the pose block
         self._prior = None
         self._record: list[tuple] = []
@@ -596,6 +603,11 @@ class CalibratedLocalizer:
     def belief(self) -> Gaussian:
         return Gaussian(self.x.copy(), self.P.copy())
 
+    @property
+    def lag(self) -> float | None:
+        """The current estimate of the command lag [s] (None where it is not a state)."""
+        return float(self.x[-1]) if self._lag else None
+
     def reset_pose(self, pose: Gaussian) -> None:
         """Relocalize: the pose becomes ``pose`` (mean (3,), covariance (3, 3)), with no correlation."""
         self.x[:3] = pose.mean
@@ -604,22 +616,38 @@ class CalibratedLocalizer:
         self.P[:3, :3] = pose.cov
         self.counters["relocalized"] += 1
 
-    def predict(self, ds: float, dtheta: float, dt: float) -> None:
-        """Move by the commanded increments ``ds`` [m], ``dtheta`` [rad] held over ``dt`` [s]."""
+    def predict(self, ds: float, dtheta: float, dt: float, rates=(0.0, 0.0)) -> None:
+        """Move by the commanded increments ``ds`` [m], ``dtheta`` [rad] held over ``dt`` [s]; where the lag
+        is a state, the increments are those at its current estimate (``lag``) and ``rates`` (2,) their
+        derivatives by the lag (``HeldCommands.increments``)."""
         a1, a2, a3, a4 = self.alpha
         ads, adth = abs(ds), abs(dtheta)
         U = (max(a3 * ads + a4 * adth, 1e-12), max(a1 * adth + a2 * ads, 1e-12))
         if self._ukf:
-            self._ukf_predict(ds, dtheta, dt, U)
+            self._ukf_predict(ds, dtheta, dt, U, rates)
             return
-        # the command block moves by CalibratedStep, the Gauss-Markov range errors decay and the sensor
+        # the command block moves by CalibratedStep, the Gauss-Markov errors decay and the sensor
         # constants stay: (12.39) on the rows and columns that move (locmap.estimation.partitioned)
         x, P = self.x, self.P
         U = np.array(((U[0], 0.0), (0.0, U[1])))
-        F = partitioned.predict(
-            x, P, _COMMAND, CalibratedStep(self.command, dt), (ds, dtheta), U, self.command.Q(dt)
-        )
-        self._decay(F, _COMMAND, dt)
+        step = self._step(dt, rates, None)
+        F = partitioned.predict(x, P, self._cmd, step, (ds, dtheta), U, self._command_q(dt))
+        self._decay(F, self._cmd, dt)
+
+    def _step(self, dt: float, rates, nominal) -> CalibratedStep | LaggedStep:
+        """The command block's motion model over ``dt`` (``LaggedStep`` about the current lag, if a state)."""
+        step = CalibratedStep(self.command, dt, nominal)
+        return LaggedStep(step, tuple(rates), float(self.x[-1])) if self._lag else step
+
+    def _command_q(self, dt: float) -> np.ndarray:
+        """Process noise of the command block over ``dt``: ``CommandCalibration.Q`` (and the lag's walk)."""
+        Q = self.command.Q(dt)
+        if not self._lag:
+            return Q
+        out = np.zeros((N_COMMAND + 1, N_COMMAND + 1))
+        out[:N_COMMAND, :N_COMMAND] = Q
+        out[N_COMMAND, N_COMMAND] = self.command.lag_walk**2 * dt
+        return out
 
     def predict_drive(self, model, u, u_cov, dt: float) -> None:
         """Move the pose by a drive's odometry over ``dt`` [s]: ``model`` a MotionModel of the pose (a drive
@@ -628,14 +656,14 @@ class CalibratedLocalizer:
         F = partitioned.predict(self.x, self.P, _POSE, model, u, u_cov)
         self._decay(F, _POSE, dt)
 
-    def _decay(self, F, moved: slice, dt: float) -> None:
-        """The Gauss-Markov range errors' step over ``dt``, and the tracked Jacobian of a step that moved
-        the states ``moved`` by F."""
+    def _decay(self, F, moved, dt: float) -> None:
+        """The Gauss-Markov errors' step over ``dt``, and the tracked Jacobian of a step that moved the
+        states ``moved`` (a slice or indices) by F."""
         d = np.exp(-dt / self._tau)  # SensorCalibration.decay and .q, without their per-call set-up
-        partitioned.predict_diagonal(self.x, self.P, _MARKOV, d, self._stationary * (1.0 - d * d))
+        partitioned.predict_diagonal(self.x, self.P, self._markov, d, self._stationary * (1.0 - d * d))
         if self._track:
             self._F[moved] = F @ self._F[moved]
-            self._F[_MARKOV] *= d[:, None]
+            self._F[self._markov] *= d[:, None]
 
     def observe(self, landmark_id: int, z) -> bool | None:
         """Update with ``z`` = [range, bearing] of ``landmark_id``: True used, False gated, None unknown."""
@@ -657,14 +685,14 @@ class CalibratedLocalizer:
         self.counters["used"] += 1
         return True
 
-    def _ukf_predict(self, ds: float, dtheta: float, dt: float, U) -> None:
+    def _ukf_predict(self, ds: float, dtheta: float, dt: float, U, rates) -> None:
         """The unscented prediction over the states that move nonlinearly, the rest by regression.
 
-        Sigma points span the uncertain pose and command states a (at most 8) and the input noise
-        w ~ N(0, diag(U)), L = |a| + 2 <= 10, each moved by ``CalibratedStep`` with the commanded regime
-        (``nominal``). The other states o (sensor constants, range errors) move linearly, x_o' = d_o x_o;
-        their cross-covariance with the moved states is T P_ao d_o, T = C^T P_aa^-1 the statistical
-        linearization (C the sigma points' covariance of x_a with f). Spread: ``_spread``.
+        Sigma points span the uncertain pose and command states a (at most 8, 9 with the lag) and the input
+        noise w ~ N(0, diag(U)), L = |a| + 2 <= 11, each moved by ``CalibratedStep`` (``LaggedStep``) with
+        the commanded regime (``nominal``). The other states o (sensor constants, Gauss-Markov errors) move
+        linearly, x_o' = d_o x_o; their cross-covariance with the moved states is T P_ao d_o, T = C^T P_aa^-1
+        the statistical linearization (C the sigma points' covariance of x_a with f). Spread: ``_spread``.
         """
         x, P = self.x, self.P
         a, o = self._moving, self._still
@@ -673,18 +701,22 @@ class CalibratedLocalizer:
         Pa[:m, :m] = P[np.ix_(a, a)]
         Pa[m:, m:] = np.diag(U)
         D, Wm, Wc = _ukf.sigma_points(np.zeros(m + 2), Pa, _spread(m + 2))
-        X = np.broadcast_to(x[:N_COMMAND], (D.shape[0], N_COMMAND)).copy()
-        X[:, a] += D[:, :m]
+        rows = self._cmd_rows
+        at = np.searchsorted(rows, a)  # the moving states' places in the command block
+        X = np.broadcast_to(x[rows], (D.shape[0], rows.shape[0])).copy()
+        X[:, at] += D[:, :m]
         u = np.array([ds, dtheta]) + D[:, m:]
-        Y = CalibratedStep(self.command, dt, (ds, dtheta)).f(X, u)[:, a]
+        Y = self._step(dt, rates, (ds, dtheta)).f(X, u)[:, at]
         mean = Y[0] + Wm @ _wrapped(Y - Y[0])
         dY = _wrapped(Y - mean)
         C = (D[:, :m].T * Wc) @ dY
         T = np.linalg.solve(Pa[:m, :m], C).T
-        d = self.sensor.decay(dt, x.shape[0] - N_FIXED)
+        d = np.exp(-dt / self._tau)
         decay = np.ones(x.shape[0])
-        decay[N_MARKOV:] = d
-        q = np.diag(AugmentedStep(self.command, self.sensor, dt).Q(x.shape[0]))
+        decay[self._markov] = d
+        q = np.zeros(x.shape[0])
+        q[rows] = np.diag(self._command_q(dt))
+        q[self._markov] = self._stationary * (1.0 - d * d)
         x[a] = mean
         x[2] = wrap(x[2])
         x[o] *= decay[o]

@@ -410,17 +410,17 @@ def calibrated_update(
 
 
 def propagate_calibration(states, first: int, cov, sensor: SensorCalibration, dt: float):
-    """The calibration of ``calibrated_update`` ``dt`` [s] later: the Gauss-Markov range errors [c_r,
-    e_1..e_M] (components 4 on) decay by a = exp(-dt / tau) in every particle's mean and in the shared
+    """The calibration of ``calibrated_update`` ``dt`` [s] later: the Gauss-Markov errors [b_b, c_r,
+    e_1..e_M] (components 3 on) decay by a = exp(-dt / tau) in every particle's mean and in the shared
     covariance, which gains their innovation variances sigma^2 (1 - a^2). Returns (states, cov)."""
     C = np.array(cov, dtype=float)
     k = C.shape[0]
     a = sensor.decay(dt, k - 5)
     out = np.array(states)
-    out[:, first + 4 : first + k] *= a
-    C[4:, :] *= a[:, None]
-    C[:, 4:] *= a[None, :]
-    C[range(4, k), range(4, k)] += sensor.q(dt, k - 5)
+    out[:, first + 3 : first + k] *= a
+    C[3:, :] *= a[:, None]
+    C[:, 3:] *= a[None, :]
+    C[range(3, k), range(3, k)] += sensor.q(dt, k - 5)
     return out, C
 
 

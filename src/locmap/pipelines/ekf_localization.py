@@ -44,11 +44,13 @@ from ..localization.ekf import (
     smooth,
     start_pose,
 )
+from ..localization.lag import HeldCommands
 from ..odometry.dead_reckoning import dead_reckon
 from .base import Pipeline, Result
 from .dead_reckoning import drive_inputs
-from .defaults import LOCALIZATION, sensor_calibration
+from .defaults import LOCALIZATION
 from .odometry import HELD, odometry_stream, walk
+from .online import ONLINE, command_calibration, estimates_lag, online_sensor
 from .readings import flat_index as flat_index_of
 from .readings import flat_readings
 
@@ -83,13 +85,14 @@ def _run(rec, settings, rng, progress, estimator) -> Result:
     t_obs, ids, z = flat_readings(rec["landmarks"])
     z = _with_outliers(z, s["outliers"], rng)
     command, sensor = _calibrations(s)
-    odometry = Commands(rec, s) if stream == "velocity" else DriveOdometry(rec, stream, s)
+    commands = stream == "velocity"
+    odometry = Commands(rec, s) if commands else DriveOdometry(rec, stream, s)
     dr = odometry.poses(t_obs)
     R_fix = fix_noise(
         s["range_std"] ** 2 + s["range_error_std"] ** 2 + s["range_common_std"] ** 2, s["bearing_std"] ** 2
     )
-    t0, belief = _initial_belief(rec, s, t_obs, ids, z, dr, R_fix, sensor, stream == "velocity")
-    filt = _localizer(rec, s, belief, command, sensor, estimator)
+    t0, belief = _initial_belief(rec, s, t_obs, ids, z, dr, R_fix, sensor, commands)
+    filt = _localizer(rec, s, belief, command, sensor, estimator, estimates_lag(s, commands))
     events = rec["landmarks"].t
     flat_index = flat_index_of(rec["landmarks"])
     t_end = max(odometry.t_end, float(events[-1]) if len(events) else -np.inf)
@@ -115,18 +118,18 @@ def _run(rec, settings, rng, progress, estimator) -> Result:
     out = filt.run()
     counters = {**out.counters, "before_fix": int(np.sum(t_obs <= t0)), "skipped_barcodes": _skipped(rec)}
     counters.update(odometry.counters)
-    return _result(out, s, t0, counters, stream == "velocity")
+    return _result(out, s, t0, counters, commands, filt)
 
 
 def _calibrations(s: dict) -> tuple[CommandCalibration, SensorCalibration]:
     """The command and sensor calibrations of the settings; without ``calibrate`` the extra states stay at
     their nominal values: a plain pose EKF."""
     if s["calibrate"]:
-        return CommandCalibration(tuple(s["scale_walk"]), s["bias_std"], s["bias_tau"]), sensor_calibration(s)
+        return command_calibration(s), online_sensor(s)
     return CommandCalibration((0.0, 0.0), 0.0), SensorCalibration(0.0, 0.0, 0.0, 0.0, 0.0)
 
 
-def _localizer(rec, s: dict, belief, command, sensor, estimator: str) -> CalibratedLocalizer:
+def _localizer(rec, s: dict, belief, command, sensor, estimator: str, lag: bool) -> CalibratedLocalizer:
     """The calibrated filter over ``rec``'s landmark map, started at ``belief``."""
     return CalibratedLocalizer(
         belief,
@@ -140,17 +143,20 @@ def _localizer(rec, s: dict, belief, command, sensor, estimator: str) -> Calibra
         estimator=estimator,
         track_jacobians=s["smooth"],
         iterations=s["iterations"],
+        lag=lag,
     )
 
 
-def _result(out, s: dict, t0: float, counters: dict, commands: bool) -> Result:
-    """The (smoothed) pose estimates, the NIS summary and the final calibration states."""
+def _result(out, s: dict, t0: float, counters: dict, commands: bool, filt) -> Result:
+    """The (smoothed) pose estimates, the NIS summary and the final calibration states (and lag)."""
     means, covs = smooth(out) if s["smooth"] else (out.means, out.covs)
     extra = {"start_time": t0, **_nis_summary(out.nis, s["gate"])}
     if s["calibrate"]:
         labels = STATE_LABELS + SENSOR_LABELS
         first = 3 if commands else len(STATE_LABELS)  # a drive's odometry leaves k_v..k_s alone
         extra.update({f"final_{k}": float(out.means[-1, i]) for i, k in enumerate(labels) if i >= first})
+    if filt.lag is not None:
+        extra.update(final_lag=filt.lag, final_lag_std=float(np.sqrt(filt.P[-1, -1])))
     return Result(
         out.t, means[:, :3], covs[:, :3, :3], nis=np.asarray(out.nis), counters=counters, extra_metrics=extra
     )
@@ -176,11 +182,19 @@ class Commands:
         return times, event
 
     def mover(self, filt: CalibratedLocalizer, times):
-        """The step into epoch k of ``times``: the held commands' increments over it."""
-        cmd = self.cmd
-        ds, dth = _held_increments(cmd.t + self.lag, cmd["v"], cmd["omega"], times)
+        """The step into epoch k of ``times``: the held commands' increments over it, at the fixed ``lag``
+        or, where the lag is a state, at its current estimate with their derivatives by it."""
+        held = HeldCommands(self.cmd.t, self.cmd["v"], self.cmd["omega"])
         dt = np.diff(times)
-        return lambda k: filt.predict(ds[k - 1], dth[k - 1], dt[k - 1])
+        if filt.lag is None:
+            ds, dth, _, _ = held.increments(times[:-1], times[1:], self.lag)
+            return lambda k: filt.predict(ds[k - 1], dth[k - 1], dt[k - 1])
+
+        def move(k: int) -> None:
+            ds, dth, rate_s, rate_th = held.increments(times[k - 1], times[k], filt.lag)
+            filt.predict(float(ds), float(dth), dt[k - 1], (float(rate_s), float(rate_th)))
+
+        return move
 
 
 class DriveOdometry:
@@ -253,16 +267,7 @@ def _epochs(t0: float, t_end: float, events: np.ndarray, epoch: float) -> tuple[
 def _held_increments(tc, v, omega, times) -> tuple[np.ndarray, np.ndarray]:
     """Commanded increments [ds, dtheta] over each interval of ``times`` (K,) (K - 1 each) of the commands
     ``v`` [m/s], ``omega`` [rad/s] issued at ``tc`` and held until the next (zero before the first)."""
-    d = np.diff(tc)
-    S = np.concatenate([[0.0], np.cumsum(v[:-1] * d)])
-    W = np.concatenate([[0.0], np.cumsum(omega[:-1] * d)])
-    k = np.searchsorted(tc, times, side="right") - 1
-    inside = k >= 0
-    kk = np.maximum(k, 0)
-    tau = np.where(inside, times - tc[kk], 0.0)
-    s = np.where(inside, S[kk] + v[kk] * tau, 0.0)
-    w = np.where(inside, W[kk] + omega[kk] * tau, 0.0)
-    return np.diff(s), np.diff(w)
+    return HeldCommands(tc, v, omega).increments(times[:-1], times[1:])[:2]
 
 
 def _with_outliers(z: np.ndarray, fraction: float, rng) -> np.ndarray:
@@ -286,7 +291,8 @@ def _initial_belief(rec, s, t_obs, ids, z, odometry, R_fix, sensor, commands) ->
             pose, sensor, len(rec.landmarks.ids), (0.0, 0.0), 0.0, (0.0, 0.0), (1.0, 0.0)
         )
     priors = (s["scale_prior_std"], s["bias_std"], s["slowdown_prior"], s["spin_scale_prior"])
-    return t0, calibration_prior(pose, sensor, len(rec.landmarks.ids), *priors)
+    lag = (s["lag"], s["lag_std"]) if estimates_lag(s, commands) else None
+    return t0, calibration_prior(pose, sensor, len(rec.landmarks.ids), *priors, lag)
 
 
 def first_pose(rec: Recording, s: dict, t_obs, ids, z, odometry, R_fix) -> tuple[float, Gaussian]:
@@ -348,6 +354,6 @@ def _skipped(rec: Recording) -> int:
 PIPELINE = Pipeline(
     "ekf-localization",
     "EKF against the known landmark map, commands calibrated online, NIS-gated range-bearing updates",
-    settings=LOCALIZATION,
+    settings=LOCALIZATION + ONLINE,
     run=run_localization("ekf"),
 )

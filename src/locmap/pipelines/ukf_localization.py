@@ -9,12 +9,13 @@ from __future__ import annotations
 from .base import Pipeline
 from .defaults import LOCALIZATION
 from .ekf_localization import run_localization
+from .online import ONLINE
 
 __all__ = ["PIPELINE"]
 
 PIPELINE = Pipeline(
     "ukf-localization",
     "UKF against the known landmark map, commands calibrated online, NIS-gated range-bearing updates",
-    settings=LOCALIZATION,
+    settings=LOCALIZATION + ONLINE,
     run=run_localization("ukf"),
 )
