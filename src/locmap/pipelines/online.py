@@ -2,6 +2,12 @@
 command lag as a state (``locmap.localization.lag``) and the correlation time of the Gauss-Markov bearing
 error (``SensorCalibration.bearing_bias_tau``). They join the platform profiles when those exist; until then
 they are declared here, and ``lag`` (``defaults.LOCALIZATION``) is the lag's prior mean.
+
+Defaults, from MR.CLAM Dataset7 (``evidence/cross_validation.py`` derives them per fold instead): the lag
+is estimated about its prior 0.2 s with a 0.1 s spread (from 0 with 0.3 s the EKF finds 0.22-0.27 s on
+all ten robots of Dataset7 and Dataset1), walking 0.003 s/sqrt(s), which frees the estimate from an early
+linearization (the final lags from priors 0 +- 0.3 and 0.2 +- 0.1 agree to 0.001 s on robots 3-5); the
+bearing error's half structure function rises over 20-80 s (``evidence/localization_errors.py``): 30 s.
 """
 
 from __future__ import annotations
@@ -18,15 +24,15 @@ __all__ = ["ONLINE", "command_calibration", "estimates_lag", "online_sensor"]
 ONLINE = (
     Setting(
         "lag_std",
-        0.0,
+        0.1,
         "s",
         "prior std of the command lag about `lag`: > 0 estimates it online as a state, 0 holds it fixed",
         NON_NEGATIVE,
     ),
-    Setting("lag_walk", 0.0, "s/sqrt(s)", "random-walk density of the estimated command lag", NON_NEGATIVE),
+    Setting("lag_walk", 0.003, "s/sqrt(s)", "random-walk density of the estimated command lag", NON_NEGATIVE),
     Setting(
         "bearing_bias_tau",
-        0.0,
+        30.0,
         "s",
         "correlation time of the Gauss-Markov bearing error (std bearing_bias_std); 0: a constant bias",
         NON_NEGATIVE,
