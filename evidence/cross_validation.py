@@ -20,7 +20,8 @@ estimates (one controller: they should agree), RMSE and NEES where there is trut
 has no robot truth, the NIS and gating statistics and ekf-slam's landmark error against the surveyed map
 (after the SE(2) fit; landmarks 11 and 17 are surveyed exchanged, see ``evidence/slam.py``).
 
-Run: ``python evidence/cross_validation.py [folds|neutral|all]`` (default all, a few minutes).
+Run: ``python evidence/cross_validation.py [folds|fold1|fold2|neutral|all] [pf]`` (default all, a few minutes;
+``pf`` adds the particle filter to the folds, 1000 particles, much slower).
 """
 
 from __future__ import annotations
@@ -126,9 +127,9 @@ def run(name: str, rec, settings: dict) -> dict:
     return out
 
 
-def folds(recs) -> None:
+def folds(recs, filters=("ekf", "ukf"), which=(0, 1)) -> None:
     by_robot = {rec.metadata["robot"]: rec for rec in recs}
-    for train, test in FOLDS:
+    for train, test in (FOLDS[i] for i in which):
         base = derive([by_robot[r] for r in train])
         nees = {
             f: np.mean([run("ekf", by_robot[r], scaled(base, f))["nees"] for r in train]) for f in FACTORS
@@ -141,12 +142,12 @@ def folds(recs) -> None:
             + ", ".join(f"{f:g}: {v:.2f}" for f, v in nees.items())
         )
         print(f"  factor {factor:g}; settings " + ", ".join(f"{k}={_short(v)}" for k, v in settings.items()))
-        table({name: {r: run(name, by_robot[r], settings) for r in test} for name in ("ekf", "ukf", "pf")})
+        table({name: {r: run(name, by_robot[r], settings) for r in test} for name in filters})
 
 
 def table(results: dict) -> None:
     """Per filter and robot: RMSE, NEES, NIS mean (accepted) and median, used/gated, lag; then the mean."""
-    print("  filter robot  rmse_m   nees  nis_mean  nis_median  used  gated  reloc  lag_s")
+    print("  filter robot  rmse_m   nees  nis_mean  nis_median  used  gated  reloc  lag_s", flush=True)
     for name, rows in results.items():
         for r, o in rows.items():
             print(f"  {name:>6} {r:>5}  " + _row(o))
@@ -202,9 +203,11 @@ def _short(v):
     return [round(x, 3) for x in v] if isinstance(v, list) else round(v, 3) if isinstance(v, float) else v
 
 
-def main(which: str = "all") -> None:
-    if which in ("folds", "all"):
-        folds(load_recording("mrclam7"))
+def main(which: str = "all", pf: str = "") -> None:
+    filters = ("ekf", "ukf", "pf") if pf == "pf" else ("ekf", "ukf")
+    if which in ("folds", "fold1", "fold2", "all"):
+        fold = {"fold1": (0,), "fold2": (1,)}.get(which, (0, 1))
+        folds(load_recording("mrclam7"), filters, fold)
     if which in ("neutral", "all"):
         neutral()
 

@@ -4,10 +4,11 @@ error (``SensorCalibration.bearing_bias_tau``). They join the platform profiles 
 they are declared here, and ``lag`` (``defaults.LOCALIZATION``) is the lag's prior mean.
 
 Defaults, from MR.CLAM Dataset7 (``evidence/cross_validation.py`` derives them per fold instead): the lag
-is estimated about its prior 0.2 s with a 0.1 s spread (from 0 with 0.3 s the EKF finds 0.22-0.27 s on
-all ten robots of Dataset7 and Dataset1), walking 0.003 s/sqrt(s), which frees the estimate from an early
-linearization (the final lags from priors 0 +- 0.3 and 0.2 +- 0.1 agree to 0.001 s on robots 3-5); the
-bearing error's half structure function rises over 20-80 s (``evidence/localization_errors.py``): 30 s.
+is estimated about its prior 0.2 s with a 0.1 s spread, as a constant (one controller: from 0 with 0.3 s
+the EKF's final lags of the ten robots of Dataset7 and Dataset1 span 0.219-0.271 s; a walk of 0.001 or
+0.003 s/sqrt(s) frees the estimate from its early linearization but lets the final value wander, spans of
+0.077 and 0.116 s); the bearing error's half structure function rises over 20-80 s
+(``evidence/localization_errors.py``): 30 s.
 """
 
 from __future__ import annotations
@@ -29,7 +30,13 @@ ONLINE = (
         "prior std of the command lag about `lag`: > 0 estimates it online as a state, 0 holds it fixed",
         NON_NEGATIVE,
     ),
-    Setting("lag_walk", 0.003, "s/sqrt(s)", "random-walk density of the estimated command lag", NON_NEGATIVE),
+    Setting(
+        "lag_walk",
+        0.0,
+        "s/sqrt(s)",
+        "random-walk density of the estimated command lag (0: a constant)",
+        NON_NEGATIVE,
+    ),
     Setting(
         "bearing_bias_tau",
         30.0,
