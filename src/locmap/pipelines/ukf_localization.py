@@ -10,12 +10,13 @@ from .base import Pipeline
 from .defaults import LOCALIZATION
 from .ekf_localization import run_localization
 from .monitoring import FAULTS, HEALTH
+from .online import ONLINE
 
 __all__ = ["PIPELINE"]
 
 PIPELINE = Pipeline(
     "ukf-localization",
     "UKF against the known landmark map, commands calibrated online, NIS-gated range-bearing updates",
-    settings=LOCALIZATION + HEALTH + FAULTS,
+    settings=LOCALIZATION + ONLINE + HEALTH + FAULTS,
     run=run_localization("ukf"),
 )
