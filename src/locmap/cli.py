@@ -601,9 +601,10 @@ def _print_health(metrics: dict) -> None:
     if "health_alarms" not in metrics:
         return
     t0 = metrics["health_clock_start"]
-    at = ", ".join(f"{t - t0:.1f}" for t in metrics["health_alarm_times"]) or "none"
-    fixes = ", ".join(f"{t - t0:.1f}" for t in metrics["relocalization_times"]) or "none"
-    print(f"  health: {metrics['health_alarms']} alarm(s) at {at} s; relocalized at {fixes} s")
+    at = ", ".join(f"{t - t0:.1f}" for t in metrics["health_alarm_times"])
+    fixes = ", ".join(f"{t - t0:.1f}" for t in metrics["relocalization_times"])
+    alarms = f"{metrics['health_alarms']} alarm(s)" + (f" at {at} s" if at else "")
+    print(f"  health: {alarms}; " + (f"relocalized at {fixes} s" if fixes else "no relocalization"))
     scored = metrics.get("health")
     if scored:
         print(f"  health: {scored['divergences_flagged']} of {scored['divergences']} divergences flagged")
