@@ -330,8 +330,8 @@ LASER_MCL = (
         "seconds localized after the map's part (null: to the end)",
         POSITIVE,
     ),  # fmt: skip
-    Setting("particles", 50000, "", "particles of the global start (and the KLD maximum)", Integer(ge=10)),
-    Setting("n_min", 500, "", "KLD minimum particle count", Integer(ge=1)),
+    Setting("particles", 100000, "", "particles of the global start (and the KLD maximum)", Integer(ge=10)),
+    Setting("n_min", 3000, "", "KLD minimum particle count", Integer(ge=1)),
     Setting("kld_epsilon", 0.05, "", "KLD bound epsilon", POSITIVE),
     Setting("kld_bin", [0.2, 0.2, 0.1], "m, m, rad", "KLD histogram bin", Vector(3, gt=0.0)),
     Setting("resample_threshold", 0.5, "", "resample when ESS < this fraction", Number(ge=0.0, le=1.0)),
@@ -363,8 +363,8 @@ LASER_MCL = (
         "alphas", [0.1, 0.02, 0.05, 0.01], "", "odometry noise alpha1..4 (Table 5.6)", Vector(4, ge=0.0)
     ),  # fmt: skip
     Setting("alpha_slow", 0.01, "", "augmented MCL: slow likelihood average rate", NON_NEGATIVE),
-    Setting("alpha_fast", 0.3, "", "augmented MCL: fast rate (0: no injection)", NON_NEGATIVE),
-    Setting("inject_ratio", 0.5, "", "inject only when w_fast < ratio * w_slow", Number(gt=0.0, le=1.0)),
+    Setting("alpha_fast", 0.1, "", "augmented MCL: fast rate (0: no injection)", NON_NEGATIVE),
+    Setting("inject_ratio", 0.2, "", "inject only when w_fast < ratio * w_slow", Number(gt=0.0, le=1.0)),
     Setting(
         "kidnap",
         None,
