@@ -17,12 +17,15 @@ platform adds (MR.CLAM's lag and turn scales, its camera's noise, Victoria Park'
 
 from __future__ import annotations
 
+import numpy as np
+
 from ..data.recording import INPUT_STREAMS
 from ..localization.calibration import SensorCalibration
 from .base import Setting
 from .kinds import FLAG, NON_NEGATIVE, POSITIVE, Choice, Integer, Number, Vector
 
 __all__ = [
+    "PLACE_RECOGNITION",
     "GRID_MAP",
     "LASER_MCL",
     "LOCALIZATION",
@@ -388,4 +391,20 @@ LASER_MCL = (
         "[t, dx, dy, dtheta]: a false increment at t (null: none)",
         Vector(4),
     ),  # fmt: skip
+)
+
+
+PLACE_RECOGNITION = (  # place-recognition, and laser-slam's loop search
+    Setting("min_gap", 30.0, "s", "loop partners are at least this much older", NON_NEGATIVE),
+    Setting("stitch", 5, "", "neighbouring scans stitched into a scan's cloud", Integer(ge=0)),
+    Setting("descriptor_radius", 15.0, "m", "Scan Context's outer radius", POSITIVE),
+    Setting("candidates", 50, "", "nearest ring keys ranked by the descriptor distance", Integer(ge=1)),
+    Setting("verify", 2, "", "candidates verified by ICP from each search", Integer(ge=1)),
+    Setting("search_radius", 0.0, "m", "also verify scans this near in the estimate (0: none)", NON_NEGATIVE),
+    Setting("max_loops", 1, "", "loops kept per query scan", Integer(ge=1)),
+    Setting("verify_distance", 1.0, "m", "ICP's first correspondence gate (it halves twice)", POSITIVE),
+    Setting("min_fitness", 0.8, "", "fraction of points matched at the final gate", Number(gt=0.0, le=1.0)),
+    Setting("max_rmse", 0.08, "m", "largest RMS distance of the matched points", POSITIVE),
+    Setting("max_offset", 2.0, "m", "a loop's measured offset is at most this", POSITIVE),
+    Setting("max_angle", float(np.deg2rad(30.0)), "rad", "and its heading change at most this", POSITIVE),
 )

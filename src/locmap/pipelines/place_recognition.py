@@ -25,8 +25,8 @@ from ..errors import SettingsError
 from ..geometry import se2
 from ..slam.place_recognition import Loop, PlaceIndex, scan_context, verify
 from . import laser_odometry
-from .base import Pipeline, Result, Setting
-from .kinds import NON_NEGATIVE, POSITIVE, Integer, Number
+from .base import Pipeline, Result
+from .defaults import PLACE_RECOGNITION
 
 
 class Front:
@@ -124,24 +124,9 @@ def loops_csv(loops) -> bytes:
     return out.getvalue().encode()
 
 
-SETTINGS = (
-    Setting("min_gap", 30.0, "s", "loop partners are at least this much older", NON_NEGATIVE),
-    Setting("stitch", 5, "", "neighbouring scans stitched into a scan's cloud", Integer(ge=0)),
-    Setting("descriptor_radius", 15.0, "m", "Scan Context's outer radius", POSITIVE),
-    Setting("candidates", 50, "", "nearest ring keys ranked by the descriptor distance", Integer(ge=1)),
-    Setting("verify", 2, "", "candidates verified by ICP from each search", Integer(ge=1)),
-    Setting("search_radius", 0.0, "m", "also verify scans this near in the estimate (0: none)", NON_NEGATIVE),
-    Setting("max_loops", 1, "", "loops kept per query scan", Integer(ge=1)),
-    Setting("verify_distance", 1.0, "m", "ICP's first correspondence gate (it halves twice)", POSITIVE),
-    Setting("min_fitness", 0.8, "", "fraction of points matched at the final gate", Number(gt=0.0, le=1.0)),
-    Setting("max_rmse", 0.08, "m", "largest RMS distance of the matched points", POSITIVE),
-    Setting("max_offset", 2.0, "m", "a loop's measured offset is at most this", POSITIVE),
-    Setting("max_angle", float(np.deg2rad(30.0)), "rad", "and its heading change at most this", POSITIVE),
-)
-
 PIPELINE = Pipeline(
     "place-recognition",
     "Laser loop detection: Scan Context ring-key search, ICP verification, precision and recall",
-    settings=(*laser_odometry.PIPELINE.settings, *SETTINGS),
+    settings=(*laser_odometry.PIPELINE.settings, *PLACE_RECOGNITION),
     run=run,
 )
