@@ -133,22 +133,27 @@ TABLE: dict[str, Entry] = {
     "place-recognition": Entry(
         "place_recognition",
         "Laser loop detection: Scan Context ring-key search, ICP verification, precision and recall",
+        topic="laser",
     ),
     "laser-slam": Entry(
         "laser_slam",
         "Laser graph SLAM: ICP odometry and verified loop edges, robust incremental and batch solves",
+        topic="slam",
     ),
     "occupancy-grid": Entry(
         "occupancy_grid",
         "occupancy grid mapping with known poses: log-odds, exact ray casting, map.pgm + map.yaml for ROS",
+        topic="mapping",
     ),
     "laser-mcl": Entry(
         "laser_mcl",
         "Monte Carlo localization of a laser on a grid map (likelihood field, KLD, global start, kidnapping)",
+        topic="localization",
     ),
     "scan-to-map": Entry(
         "scan_to_map",
         "correlative scan-to-map matching on a grid map (two resolutions), alone or as an EKF measurement",
+        topic="laser",
     ),
     "strapdown": Entry(
         "strapdown",
