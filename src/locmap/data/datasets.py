@@ -138,6 +138,7 @@ FORMATS = {
     "mines": "MINES log (.dat, one scan per line)",
     "graph": "pose graph text (g2o, TORO or GTSAM)",
     "recording": "locmap recording folder (recording.json)",
+    "rosbag": "ROS 1 bag (.bag) or ROS 2 bag folder (metadata.yaml), read with rosbags",
     "recordings": "folder of locmap recording folders (robotN/)",
 }
 GRAPH_TAGS = frozenset(
@@ -198,6 +199,7 @@ _FOLDER_FORMATS = (
     ("android-gnss", ".loaders.android_gnss", "android_gnss_names"),
     ("planetary", ".loaders.planetary", "is_planetary_folder"),
     ("rinex", ".loaders.rinex", "rinex_names"),
+    ("rosbag", ".formats.rosbag", "is_bag"),
     ("recordings", ".disk", "recording_subfolders"),
 )
 
@@ -214,6 +216,8 @@ def detect_format(path) -> str:
     else:
         if is_rinex_observation(path):
             return "rinex"
+        if path.suffix == ".bag":
+            return "rosbag"
         first = _first_tokens(path)
         name = path.name.lower()
         if name.endswith((".log", ".log.gz")) or (first and first[0] in CARMEN_TAGS):
@@ -327,6 +331,10 @@ def _load(path: Path, fmt: str, robot, run: str | None) -> Recording | list[Reco
         rec = load_rinex(path, run)
     elif fmt == "recording":
         rec = read_recording(path)
+    elif fmt == "rosbag":
+        from .formats.rosbag import read_bag
+
+        rec = read_bag(path)
     elif fmt == "carmen":
         rec = _external("locmap.data.loaders.carmen", "load_carmen", "CARMEN")(path)
     else:
