@@ -154,15 +154,19 @@ def _scans_as_float32(rec: Recording) -> Recording:
 def test_laser_odometry_same_metrics_and_estimate_bag(intel, tmp_path):
     """laser-odometry on the bag gives the metrics of the run on the log excerpt whose scans are rounded to
     float32 as LaserScan holds them; its estimate goes to a bag for RViz."""
+    import json
+
     from rosbags.highlevel import AnyReader
 
+    from locmap.cli import main
     from locmap.pipelines import runner
     from locmap.pipelines.laser_odometry import PIPELINE
 
     write_bag(intel, tmp_path / "intel.bag")
-    back = read_bag(tmp_path / "intel.bag")
     m0 = runner.run(PIPELINE, _scans_as_float32(intel), {}, tmp_path / "a", dataset="intel", report=False)
-    m1 = runner.run(PIPELINE, back, {}, tmp_path / "b", dataset="intel", report=False)
+    run = ["run", "laser-odometry", "--dataset", str(tmp_path / "intel.bag"), "--out", str(tmp_path / "b")]
+    assert main([*run, "--no-report"]) == 0
+    m1 = json.loads((tmp_path / "b" / "metrics.json").read_text())
     for key in ("ate_rmse_m", "heading_rmse_rad", "path_length_m"):
         assert abs(m1[key] - m0[key]) <= 1e-9, key
     out = write_estimate_bag(tmp_path / "a", tmp_path / "estimate.bag")
@@ -181,3 +185,36 @@ def test_laser_odometry_same_metrics_and_estimate_bag(intel, tmp_path):
     cov = np.array([o.pose.covariance.reshape(6, 6) for o in msgs["/estimate/odom"]])
     np.testing.assert_allclose(cov[:, 0, 5], est["cov"][:, i, j], atol=1e-12)
     np.testing.assert_allclose(cov[:, 5, 5], est["cov"][:, j, j], atol=1e-12)
+
+
+def test_cli_convert_both_ways(intel, tmp_path):
+    """recording folder -> ROS 1 bag -> recording folder through ``locmap datasets convert``, and a run
+    folder's estimate to a ROS 2 bag."""
+    from rosbags.highlevel import AnyReader
+
+    from locmap.cli import main
+    from locmap.data.disk import read_recording, write_recording
+    from locmap.data.formats.tum import write_tum
+
+    write_recording(intel, tmp_path / "rec")
+    bag = tmp_path / "intel.bag"
+    assert main(["datasets", "convert", str(tmp_path / "rec"), str(bag)]) == 0
+    assert main(["datasets", "convert", str(tmp_path / "rec"), str(bag)]) == 2  # exists, no --force
+    assert main(["datasets", "convert", str(bag), str(tmp_path / "back"), "--topic", "scans=/scan"]) == 0
+    back = read_recording(tmp_path / "back")
+    np.testing.assert_array_equal(back["scans"].t, intel["scans"].t)
+    _close_f32(intel["scans"]["ranges"], back["scans"]["ranges"])
+    assert main(["datasets", "convert", str(bag), str(tmp_path / "x"), "--topic", "scans"]) == 2
+    run = tmp_path / "run"  # a run folder holding only an estimate (no estimate.npz: zero covariance)
+    run.mkdir()
+    write_tum(run / "estimate.tum", intel.groundtruth)
+    assert main(["datasets", "convert", str(run), str(tmp_path / "est"), "--ros2"]) == 0
+    with AnyReader([tmp_path / "est"]) as reader:
+        topics = {c.topic: c.msgcount for c in reader.connections}
+        odom = [
+            reader.deserialize(r, c.msgtype) for c, _, r in reader.messages() if c.topic == "/estimate/odom"
+        ]
+    assert topics == {"/estimate/path": 1, "/estimate/odom": 60}
+    xy = np.array([[o.pose.pose.position.x, o.pose.pose.position.y] for o in odom])
+    np.testing.assert_allclose(xy, intel.groundtruth.xyz[:, :2], rtol=0, atol=1e-9)
+    assert not np.any([o.pose.covariance for o in odom])

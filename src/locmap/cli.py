@@ -183,9 +183,21 @@ def _parser() -> argparse.ArgumentParser:
     di.add_argument("--run", dest="run_name")
     di.add_argument("--json", action="store_true")
     di.set_defaults(func=_datasets_info)
-    dc = dsub.add_parser("convert", help="write a dataset as a locmap recording folder")
-    dc.add_argument("dataset", help="short name or path")
-    dc.add_argument("out", type=Path, help="output folder")
+    dc = dsub.add_parser(
+        "convert",
+        help="write a dataset as a locmap recording folder, or as a ROS bag (OUT ending in .bag: ROS 1; "
+        ".bag2 or --ros2: ROS 2 folder); a run folder's estimate goes to a bag as nav_msgs/Path + Odometry",
+    )
+    dc.add_argument("dataset", help="short name or path (a ROS bag, or a run folder for a bag output)")
+    dc.add_argument("out", type=Path, help="output folder, .bag file or ROS 2 bag folder")
+    dc.add_argument("--ros2", action="store_true", help="write a ROS 2 bag (the default for OUT.bag2)")
+    dc.add_argument(
+        "--topic",
+        action="append",
+        default=[],
+        metavar="ROLE=NAME",
+        help="read role (scans, odometry, velocity, imu, gnss, groundtruth) from topic NAME of an input bag",
+    )
     dc.add_argument("--data-dir", type=Path)
     dc.add_argument("--robot", help="N, or all (the default): a folder robotN/ per robot")
     dc.add_argument("--run", dest="run_name")
@@ -702,10 +714,11 @@ def _print_recording(rec: dict) -> None:
 
 
 def _datasets_convert(args) -> int:
-    from .data.datasets import load_recording
     from .data.disk import write_recording, write_recordings
 
-    rec = load_recording(args.dataset, robot=_robot(args.robot), run=args.run_name, data_dir=args.data_dir)
+    if args.ros2 or args.out.suffix in (".bag", ".bag2"):
+        return _convert_to_bag(args, args.ros2 or args.out.suffix == ".bag2")
+    rec = _convert_input(args)
     if isinstance(rec, list) and len(rec) > 1:  # every robot, one recording folder robotN/ each
         write_recordings(rec, args.out, overwrite=args.force)
         print(f"wrote {args.out} ({len(rec)} robots)")
@@ -713,6 +726,54 @@ def _datasets_convert(args) -> int:
     write_recording(rec[0] if isinstance(rec, list) else rec, args.out, overwrite=args.force)
     print(f"wrote {args.out}")
     return 0
+
+
+def _convert_to_bag(args, ros2: bool) -> int:
+    """``datasets convert`` into a ROS bag: a run folder's estimate, else the dataset's Recording."""
+    import shutil
+
+    from .data.formats.rosbag import is_bag
+    from .data.formats.rosbag_write import write_bag, write_estimate_bag
+
+    if args.out.exists():
+        if not (args.force and is_bag(args.out)):
+            raise SettingsError(f"{args.out} exists (--force replaces an existing bag)")
+        if args.out.is_dir():
+            shutil.rmtree(args.out)
+        else:
+            args.out.unlink()
+    if (Path(args.dataset) / "estimate.tum").is_file():
+        write_estimate_bag(args.dataset, args.out, ros2=ros2)
+        print(f"wrote {args.out} (the estimate of run {args.dataset})")
+        return 0
+    rec = _convert_input(args)
+    if isinstance(rec, list) and len(rec) > 1:
+        raise SettingsError(f"{args.dataset} holds {len(rec)} robots; a bag takes one: give --robot N")
+    skipped = write_bag(rec[0] if isinstance(rec, list) else rec, args.out, ros2=ros2)
+    print(f"wrote {args.out}" + (f" (no ROS message for: {', '.join(skipped)})" if skipped else ""))
+    return 0
+
+
+def _convert_input(args):
+    """The Recording(s) ``datasets convert`` reads: a bag with its ``--topic`` choices, else any dataset."""
+    from .data.datasets import detect_format, load_recording, resolve
+    from .data.formats.rosbag import read_bag
+
+    path = resolve(args.dataset, args.data_dir)
+    if args.topic or detect_format(path) == "rosbag":
+        return read_bag(path, _topics(args.topic))
+    return load_recording(args.dataset, robot=_robot(args.robot), run=args.run_name, data_dir=args.data_dir)
+
+
+def _topics(pairs: list[str]) -> dict[str, str]:
+    """``--topic ROLE=NAME`` arguments as a dict."""
+    out = {}
+    for pair in pairs:
+        role, sep, name = pair.partition("=")
+        if not sep or not role or not name:
+            raise SettingsError(f"--topic expects ROLE=NAME, got {pair!r}")
+        out[role] = name
+    return out
 
 
 def _datasets_fetch(args) -> int:
