@@ -36,11 +36,17 @@ def intel(data):
 
 
 @pytest.fixture(scope="module")
-def planetary(data):
-    """30 s of the planetary rover: IMU, receiver fixes, reference pose."""
+def rover(data):
+    """The planetary rover: IMU, receiver fixes, reference pose."""
     from locmap.data.loaders.planetary import load_planetary
 
-    return load_planetary(data / "imu_gnss" / "canadian_planetary_run3").excerpt(0.0, 30.0)
+    return load_planetary(data / "imu_gnss" / "canadian_planetary_run3")
+
+
+@pytest.fixture(scope="module")
+def planetary(rover):
+    """Its first 30 s."""
+    return rover.excerpt(0.0, 30.0)
 
 
 def _close_f32(a, b):
@@ -94,6 +100,27 @@ def test_planetary_round_trip(planetary, tmp_path, ros2):
     np.testing.assert_allclose(h["xyz"], g["xyz"], rtol=0, atol=1e-6)
     assert "cov" not in h.fields
     _same_truth(planetary.groundtruth, back.groundtruth)
+    assert back.metadata["synthetic_lever_arm_m"] == planetary.metadata["synthetic_lever_arm_m"]
+    assert back.metadata["imu_clock"] == planetary.metadata["imu_clock"]
+
+
+def test_gnss_ins_same_metrics(rover, tmp_path):
+    """gnss-ins on the rover's ROS 2 bag gives the metrics of the run on the loaded excerpt (the IMU clock
+    offset given, which skips its slow estimate; the lever arm chosen between the signs of the stated one,
+    which the bag's metadata topic carries)."""
+    from locmap.pipelines import runner
+    from locmap.pipelines.gnss_ins import PIPELINE
+
+    planetary = rover.excerpt(0.0, 40.0)  # the rover starts moving after 30 s
+    write_bag(planetary, tmp_path / "rover.bag2", ros2=True)
+    settings = {"outages": [[20.0, 10.0]], "imu_clock_offset": 0.0}
+    m0 = runner.run(PIPELINE, planetary, settings, tmp_path / "a", dataset="planetary3", report=False)
+    m1 = runner.run(
+        PIPELINE, read_bag(tmp_path / "rover.bag2"), settings, tmp_path / "b", dataset="p", report=False
+    )
+    assert m1["lever_arm_m"] == m0["lever_arm_m"]
+    for key in ("ate_rmse_m", "horizontal_rmse_m", "rotation_rmse_rad", "nees_mean", "gnss_nis_mean"):
+        assert abs(m1[key] - m0[key]) <= 1e-9 * max(1.0, abs(m0[key])), key
 
 
 def test_topic_choice_errors(intel, tmp_path):

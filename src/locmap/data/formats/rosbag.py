@@ -15,19 +15,24 @@ Topic roles and the message types they take:
                                              stamped with the bag's receive time (Twist has no header)
 ``imu``          ``sensor_msgs/Imu``         stream ``imu``: ``accel``, ``gyro`` (N, 3)
 ``gnss``         ``sensor_msgs/NavSatFix``   stream ``gnss``: ``lat``, ``lon`` [rad], ``h`` [m], ``xyz`` ENU
-                                             about the first fix (``enu_origin`` metadata), ``cov`` (N, 3, 3)
-                                             when the covariance type is known
+                                             about ``enu_origin`` (metadata; else the first fix),
+                                             ``cov`` (N, 3, 3) when the covariance type is known
 ``groundtruth``  ``geometry_msgs/PoseStamped``  ``groundtruth`` Trajectory
 ===============  ==========================  ===============================================================
 
-Each role's topic is the one named in ``topics`` (``{"scans": "/scan"}``), else the only topic of its type in
-the bag; none means the role is absent, several is an error naming them. Times are the headers' stamps [s]
+A ``std_msgs/String`` topic ``/locmap/metadata`` (written by ``rosbag_write``) holds the Recording's
+metadata as JSON; it is restored (its ``enu_origin`` then places ``xyz``), and the bag's own keys
+(``topics``, ``bag``) are added.
+
+Each role's topic is the one named in ``topics`` (``{"scans": "/scan"}``), else the only topic of its type
+in the bag; none means the role is absent, several is an error naming them. Times are the headers' stamps [s]
 (the receive time for Twist), sorted stably per stream.
 """
 
 from __future__ import annotations
 
 import importlib
+import json
 from pathlib import Path
 
 import numpy as np
@@ -37,7 +42,7 @@ from ...geometry import se2, wgs84
 from ..recording import Recording, Stream
 from ..trajectory import Trajectory
 
-__all__ = ["ROLES", "from_ns", "is_bag", "read_bag", "rosbags", "to_ns"]
+__all__ = ["METADATA_TOPIC", "ROLES", "from_ns", "is_bag", "read_bag", "rosbags", "to_ns"]
 
 ROLES = {
     "scans": "sensor_msgs/msg/LaserScan",
@@ -47,6 +52,8 @@ ROLES = {
     "gnss": "sensor_msgs/msg/NavSatFix",
     "groundtruth": "geometry_msgs/msg/PoseStamped",
 }
+
+METADATA_TOPIC = "/locmap/metadata"
 
 
 def rosbags():
@@ -97,13 +104,32 @@ def read_bag(path, topics: dict[str, str] | None = None) -> Recording:
     try:
         chosen = _choose(path, {c.topic: c.msgtype for c in reader.connections}, topics or {})
         msgs = {role: [] for role in chosen}
-        conns = [c for c in reader.connections if c.topic in chosen.values()]
         role_of = {topic: role for role, topic in chosen.items()}
+        conns = [c for c in reader.connections if c.topic in role_of or _is_metadata(c)]
+        stored = {}
         for conn, stamp, raw in reader.messages(connections=conns):
-            msgs[role_of[conn.topic]].append((stamp, reader.deserialize(raw, conn.msgtype)))
+            msg = reader.deserialize(raw, conn.msgtype)
+            if _is_metadata(conn):
+                stored = _metadata(path, msg.data)
+            else:
+                msgs[role_of[conn.topic]].append((stamp, msg))
     finally:
         reader.close()
-    return _recording(path, chosen, msgs)
+    return _recording(path, chosen, msgs, stored)
+
+
+def _is_metadata(conn) -> bool:
+    return conn.topic == METADATA_TOPIC and conn.msgtype == "std_msgs/msg/String"
+
+
+def _metadata(path: Path, text: str) -> dict:
+    try:
+        out = json.loads(text)
+    except json.JSONDecodeError as e:
+        raise FormatError(path, None, f"topic {METADATA_TOPIC}: not JSON ({e})") from None
+    if not isinstance(out, dict):
+        raise FormatError(path, None, f"topic {METADATA_TOPIC}: not a JSON object")
+    return out
 
 
 def _choose(path: Path, available: dict[str, str], topics: dict[str, str]) -> dict[str, str]:
@@ -150,9 +176,9 @@ def _quat(poses) -> np.ndarray:
     return np.array([[p.orientation.w, p.orientation.x, p.orientation.y, p.orientation.z] for p in poses])
 
 
-def _recording(path: Path, chosen: dict[str, str], msgs: dict[str, list]) -> Recording:
-    streams, metadata, groundtruth = {}, {"name": path.stem, "source": f"ROS bag {path.name}"}, None
-    metadata["topics"] = dict(chosen)
+def _recording(path: Path, chosen: dict[str, str], msgs: dict[str, list], stored: dict) -> Recording:
+    metadata = {"name": path.stem, "source": f"ROS bag {path.name}", **stored, "bag": path.name}
+    streams, groundtruth, metadata["topics"] = {}, None, dict(chosen)
     if msgs.get("scans"):
         t, m = _stamps(msgs["scans"])
         counts = np.array([len(s.ranges) for s in m], dtype=np.int64)
@@ -194,7 +220,7 @@ def _recording(path: Path, chosen: dict[str, str], msgs: dict[str, list]) -> Rec
         t, m = _stamps(msgs["groundtruth"])
         poses = [p.pose for p in m]
         groundtruth = Trajectory(t, _vec(poses, "position"), _quat(poses))
-    return Recording(path.stem, streams, groundtruth=groundtruth, metadata=metadata)
+    return Recording(str(metadata["name"]), streams, groundtruth=groundtruth, metadata=metadata)
 
 
 def _yaw(poses) -> np.ndarray:
@@ -226,7 +252,7 @@ def _gnss(t, m, metadata) -> Stream:
     lat = np.radians([f.latitude for f in m])
     lon = np.radians([f.longitude for f in m])
     h = np.array([f.altitude for f in m], dtype=float)
-    origin = (float(lat[0]), float(lon[0]), float(h[0]))
+    origin = tuple(float(x) for x in metadata.get("enu_origin", (lat[0], lon[0], h[0])))
     metadata["enu_origin"] = origin
     fields = {
         "lat": lat,

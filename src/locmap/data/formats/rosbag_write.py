@@ -11,7 +11,8 @@ What is written (the topics ``locmap.data.formats.rosbag`` reads back):
 - ``imu`` -> ``/imu`` ``sensor_msgs/Imu`` (no orientation: orientation_covariance[0] = -1);
 - ``gnss`` with ``lat``/``lon``/``h`` -> ``/fix`` ``sensor_msgs/NavSatFix`` (degrees; ``cov`` as the position
   covariance, type KNOWN, else UNKNOWN);
-- ``groundtruth`` -> ``/groundtruth`` ``geometry_msgs/PoseStamped`` in frame ``map``.
+- ``groundtruth`` -> ``/groundtruth`` ``geometry_msgs/PoseStamped`` in frame ``map``;
+- the metadata -> ``/locmap/metadata`` ``std_msgs/String``, JSON, once at the first event.
 
 Other streams have no message here and are listed in the returned ``skipped``. An estimate (a run folder's
 estimate.tum, with estimate.npz's covariance over x, y, z, roll, pitch, yaw / theta where present) goes as
@@ -21,15 +22,17 @@ estimate.tum, with estimate.npz's covariance over x, y, z, roll, pitch, yaw / th
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import numpy as np
 
 from ...errors import SettingsError
 from ...geometry import se2
+from ..disk import jsonable
 from ..recording import Recording
 from ..trajectory import Trajectory
-from .rosbag import ROLES, rosbags, to_ns
+from .rosbag import METADATA_TOPIC, ROLES, rosbags, to_ns
 from .tum import read_tum
 
 __all__ = ["TOPICS", "write_bag", "write_estimate_bag"]
@@ -130,6 +133,10 @@ def write_bag(rec: Recording, path, ros2: bool = False) -> list[str]:
             _gnss(bag, rec["gnss"])
         if rec.groundtruth is not None:
             _poses(bag, rec.groundtruth)
+        text = json.dumps(jsonable(dict(rec.metadata)))
+        bag.put(
+            METADATA_TOPIC, "std_msgs/msg/String", to_ns(rec.span[0]), bag.T["std_msgs/msg/String"](data=text)
+        )
     return sorted(set(rec.streams) - written)
 
 
