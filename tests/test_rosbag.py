@@ -135,6 +135,12 @@ def test_topic_choice_errors(intel, tmp_path):
     assert set(read_bag(path, {"scans": "/scan"}).streams) == {"scans", "odometry", "increments"}
 
 
+def test_not_a_bag(tmp_path):
+    (tmp_path / "fake.bag").write_text("not a bag\n")
+    with pytest.raises(FormatError, match=r"fake\.bag: not a readable ROS bag"):
+        load_recording(tmp_path / "fake.bag")
+
+
 def test_several_topics_of_a_type_need_a_choice(tmp_path):
     """Two Imu topics: automatic choice refuses, naming both; --topic picks one."""
     from rosbags.rosbag1 import Writer

@@ -89,7 +89,7 @@ def is_bag(path) -> bool:
 def read_bag(path, topics: dict[str, str] | None = None) -> Recording:
     """The bag at ``path`` (ROS 1 file or ROS 2 folder) as a Recording (module docstring for the roles)."""
     rosbags()
-    from rosbags.highlevel import AnyReader
+    from rosbags.highlevel import AnyReader, AnyReaderError
     from rosbags.typesys import Stores, get_typestore
 
     path = Path(path)
@@ -99,7 +99,7 @@ def read_bag(path, topics: dict[str, str] | None = None) -> Recording:
     try:
         reader = AnyReader([path], default_typestore=get_typestore(Stores.ROS2_HUMBLE))
         reader.open()
-    except Exception as e:  # rosbags raises its own reader errors for damaged or foreign files
+    except AnyReaderError as e:
         raise FormatError(path, None, f"not a readable ROS bag ({e})") from None
     try:
         chosen = _choose(path, {c.topic: c.msgtype for c in reader.connections}, topics or {})
