@@ -478,6 +478,8 @@ def _list_pipelines(as_json: bool) -> None:
         print(("\n" if i else "") + TOPICS.get(topic, topic))
         for name in names:
             print(f"  {name:<{width}}  {TABLE[name].summary}")
+
+
 def _print_repairs(recordings) -> None:
     """One line on stderr per file whose time stamps the loader sorted (``metadata["times_repaired"]``)."""
     for rec in recordings:
