@@ -30,7 +30,13 @@ from .gaussian import Gaussian, UpdateInfo
 from .interfaces import normalize, residual
 from .jacobians import numerical_jacobian
 
-__all__ = ["FunctionModel", "predict", "update", "update_batch"]
+__all__ = ["FunctionModel", "linearize_measurement", "linearize_motion", "predict", "update", "update_batch"]
+
+
+def __dir__() -> list[str]:
+    """Only the API (``__all__``) for ``dir()`` and tab completion, not the imported names."""
+    return list(__all__)
+
 
 _LOG_2PI = math.log(2.0 * math.pi)
 _ndarray = np.ndarray
@@ -41,20 +47,11 @@ def predict(belief: Gaussian, model, u=None, u_cov=None, Q=None) -> Gaussian:
 
     ``u_cov`` is the covariance U of the input ``u`` (input-space noise, needs ``u``), ``Q`` process noise
     added in state space; either may be omitted. F and G come from ``model.jacobians(x, u)``, or from central
-    differences when the model has no ``jacobians``. The mean is f's own (f returns wrapped angles).
+    differences when the model has no ``jacobians``. The mean is f's own (f returns wrapped angles). For a
+    one-dimensional input or state, ``u``, ``u_cov`` and ``Q`` may be numbers.
     """
     x, P = belief.mean, belief.cov
-    if u is not None:
-        u = np.asarray(u, float)
-    elif u_cov is not None:
-        raise InputError("u_cov needs the input u")
-    fused = getattr(model, "f_and_jacobians", None)
-    if fused is not None:
-        x_new, F, G = fused(x, u)
-    else:
-        x_new = model.f(x, u)
-        own = getattr(model, "jacobians", None)
-        F, G = _numerical_motion_jacobians(model, x, u, u_cov is not None) if own is None else own(x, u)
+    u, x_new, F, G = linearize_motion(model, x, u, u_cov)
     x_new = np.asarray(x_new, float)
     if F.__class__ is not _ndarray:
         F = np.asarray(F, float)
@@ -70,6 +67,7 @@ def predict(belief: Gaussian, model, u=None, u_cov=None, Q=None) -> Gaussian:
         if G.__class__ is not _ndarray:
             G = np.asarray(G, float)
         m = u.shape[0]
+        U = U.reshape(1, 1) if U.ndim == 0 and m == 1 else U
         if U.shape != (m, m) or G.shape != (x.shape[0], m):
             raise InputError(
                 f"u_cov must have shape ({m}, {m}) and the input Jacobian G ({x.shape[0]}, {m}), got "
@@ -78,6 +76,7 @@ def predict(belief: Gaussian, model, u=None, u_cov=None, Q=None) -> Gaussian:
         P_new += G.dot(U).dot(G.T)
     if Q is not None:
         Q = np.asarray(Q, float)
+        Q = Q.reshape(1, 1) if Q.ndim == 0 and P.shape == (1, 1) else Q
         if Q.shape != P.shape:
             raise InputError(f"Q must have shape {P.shape}, got {Q.shape}")
         P_new += Q
@@ -93,22 +92,18 @@ def update(
     mean x + K nu wrapped by the model's ``normalize``, covariance P - K S K^T (``form="short"``) or in
     Joseph form (``form="joseph"``, see the module notes). With ``gate`` (a chi-square probability, e.g.
     0.99) a measurement whose NIS exceeds the gate is rejected: the prior comes back unchanged and
-    ``info.accepted`` is False.
+    ``info.accepted`` is False. A one-dimensional ``z`` and its ``R`` may be numbers.
     """
     x, P = belief.mean, belief.cov
     if z.__class__ is not _ndarray:
         z = np.asarray(z, float)
-    fused = getattr(model, "h_and_jacobian", None)
-    if fused is not None:
-        zhat, H = fused(x)
-    else:
-        zhat = model.h(x)
-        own = getattr(model, "jacobian", None)
-        H = own(x) if own is not None else _numerical_measurement_jacobian(model, x)
+    zhat, H = linearize_measurement(model, x)
     if zhat.__class__ is not _ndarray:
         zhat = np.asarray(zhat, float)
     if z.shape != zhat.shape or z.ndim != 1:
-        raise InputError(f"z must have shape {zhat.shape} (the shape of h(x)), got {z.shape}")
+        if not (z.ndim == 0 and zhat.shape == (1,)):  # a number for a one-dimensional measurement
+            raise InputError(f"z must have shape {zhat.shape} (the shape of h(x)), got {z.shape}")
+        z = z.reshape(1)
     if H.__class__ is not _ndarray:
         H = np.asarray(H, float)
     own = getattr(model, "residual", None)
@@ -118,6 +113,8 @@ def update(
     k = nu.shape[0]
     if R.__class__ is not _ndarray:
         R = np.asarray(R, float)
+    if R.ndim == 0 and k == 1:  # a variance for a one-dimensional measurement
+        R = R.reshape(1, 1)
     if H.shape != (k, x.shape[0]) or R.shape != (k, k):
         raise InputError(
             f"R must have shape ({k}, {k}) and the measurement Jacobian H ({k}, {x.shape[0]}), got {R.shape} "
@@ -176,14 +173,12 @@ def update_batch(
     nus, Hs = [], []
     for i, (z, model) in enumerate(zip(zs, models, strict=True)):
         z = np.asarray(z, dtype=float)
-        zhat = np.asarray(model.h(x), dtype=float)
+        zhat, H = linearize_measurement(model, x)
+        zhat = np.asarray(zhat, dtype=float)
         if z.ndim != 1 or z.shape != zhat.shape:
             raise InputError(f"zs[{i}] must have shape {zhat.shape} (the shape of h(x)), got {z.shape}")
         nus.append(residual(model, z, zhat))
-        own = getattr(model, "jacobian", None)
-        Hs.append(
-            np.asarray(own(x), dtype=float) if own is not None else _numerical_measurement_jacobian(model, x)
-        )
+        Hs.append(np.asarray(H, dtype=float))
     sizes = [nu.shape[0] for nu in nus]
     R = np.zeros((sum(sizes), sum(sizes)))
     start = 0
@@ -290,15 +285,37 @@ def _evaluate(fun_or_array, x, u):
     return fun_or_array(x, u) if callable(fun_or_array) else fun_or_array
 
 
-def _numerical_motion_jacobians(model, x, u, need_G: bool):
+def linearize_motion(model, x, u=None, u_cov=None) -> tuple:
+    """``(u, f(x, u), F, G)`` of a motion model at (x, u), u as a float array: from ``f_and_jacobians``, else
+    ``f`` and ``jacobians``, else central differences (G only when ``u_cov`` is given)."""
+    if u is not None:
+        u = np.asarray(u, float)
+        if u.ndim == 0:  # a one-dimensional input given as a number
+            u = u.reshape(1)
+    elif u_cov is not None:
+        raise InputError("u_cov needs the input u")
+    fused = getattr(model, "f_and_jacobians", None)
+    if fused is not None:
+        return (u, *fused(x, u))
+    own = getattr(model, "jacobians", None)
+    if own is not None:
+        return (u, model.f(x, u), *own(x, u))
     state_diff = lambda a, b: normalize(model, a - b)
     F = numerical_jacobian(lambda xx: model.f(xx, u), x, diff=state_diff)
-    G = numerical_jacobian(lambda uu: model.f(x, uu), u, diff=state_diff) if need_G else None
-    return F, G
+    G = numerical_jacobian(lambda uu: model.f(x, uu), u, diff=state_diff) if u_cov is not None else None
+    return u, model.f(x, u), F, G
 
 
-def _numerical_measurement_jacobian(model, x):
-    return numerical_jacobian(model.h, x, diff=lambda a, b: residual(model, a, b))
+def linearize_measurement(model, x) -> tuple:
+    """``(h(x), H)`` of a measurement model at x: from ``h_and_jacobian``, else ``h`` and ``jacobian``,
+    else central differences of h (differences through the model's ``residual``)."""
+    fused = getattr(model, "h_and_jacobian", None)
+    if fused is not None:
+        return fused(x)
+    own = getattr(model, "jacobian", None)
+    if own is not None:
+        return model.h(x), own(x)
+    return model.h(x), numerical_jacobian(model.h, x, diff=lambda a, b: residual(model, a, b))
 
 
 _NOT_PD = "the innovation covariance S = H P H^T + R is not positive definite (check R and P)"
