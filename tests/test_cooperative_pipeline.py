@@ -64,7 +64,8 @@ def test_without_robot_readings_the_blocks_track_the_single_robot_ekf(minute, jo
     """Each block is the single-robot filter's state and models: against ekf-localization (default
     settings, both started at the true pose) the RMSE per robot agrees within 5 cm (the held commands are
     integrated over other intervals, and ekf-localization adds its own relocalization)."""
-    settings = ekf_localization.PIPELINE.resolve({"init": "truth"})
+    # the joint filter's blocks hold the lag fixed and the bearing bias constant: the single filter too
+    settings = ekf_localization.PIPELINE.resolve({"init": "truth", "lag_std": 0.0, "bearing_bias_tau": 0.0})
     for rec, res in zip(minute, joint["truth"], strict=True):
         single = ekf_localization.PIPELINE.run(rec, settings, np.random.default_rng(0), _quiet)
         ours, theirs = (score_result(r, rec.groundtruth).metrics["ate_rmse_m"] for r in (res, single))
