@@ -6,7 +6,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from locmap.data.trajectory import Trajectory
 from locmap.errors import InputError
+from locmap.evaluation.scoring import mean_relative_error
 from locmap.geometry import se2
 from locmap.slam.graph import Between2D, Kernel, Values
 from locmap.slam.laser_slam import LaserGraph, edge_information, false_loops, icp_to_pose_covariance
@@ -97,3 +99,18 @@ def test_five_percent_false_loops_grow_the_ate_by_less_than_a_fifth(seed):
     bad = _ate(truth, np.array(graph.solve(kernel).values.poses))
     assert bad < 1.2 * clean
     assert _ate(truth, np.array(graph.solve(None).values.poses)) > 2 * clean  # no kernel: ruined
+
+
+def test_rpe_at_10m_of_a_stretched_path_is_its_stretch():
+    t = np.arange(301.0)
+    line = np.column_stack([0.125 * t, np.zeros_like(t), np.zeros_like(t)])  # binary-exact steps
+    ref = Trajectory.from_planar(t, line)
+    stretched = Trajectory.from_planar(t, line * [1.01, 1.0, 1.0])  # 1% longer: 10 cm per 10 m
+    r = mean_relative_error(ref, stretched, 10.0)
+    assert r["pairs"] == 221  # i with 0.125 i + 10 <= 37.5 m
+    assert r["translation_mean_m"] == pytest.approx(0.1, abs=1e-9)
+    assert r["rotation_mean_rad"] == pytest.approx(0.0, abs=1e-9)
+    turned = se2.compose(np.array([2.0, -1.0, 0.3]), line)  # the same path in another frame
+    r = mean_relative_error(ref, Trajectory.from_planar(t, turned), 10.0)
+    assert r["translation_mean_m"] == pytest.approx(0.0, abs=1e-9)
+    assert mean_relative_error(ref, stretched, 40.0) is None
