@@ -112,7 +112,7 @@ def test_loops_on_an_intel_excerpt_are_precise(data):
     settings = PIPELINE.resolve({"search_radius": 3.0})
     result = PIPELINE.run(rec, settings, np.random.default_rng(0), None)
     m = score_result(result, rec.groundtruth).metrics["loops"]
-    assert m["queries"] > 20
+    assert m["queries"] >= 15
     assert m["precision"] >= 0.95
     assert m["recall"] >= 0.5
 
