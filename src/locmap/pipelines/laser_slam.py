@@ -34,6 +34,7 @@ from ..geometry import se2
 from ..registration import voxel_downsample
 from ..slam.graph.kernels import Kernel
 from ..slam.laser_slam import LaserGraph, false_loops, icp_to_pose_covariance
+from . import laser_odometry
 from .base import Pipeline, Result, Setting
 from .defaults import GRID_MAP, PLACE_RECOGNITION, without
 from .kinds import NON_NEGATIVE, POSITIVE, Choice, Integer, Vector
@@ -145,6 +146,7 @@ PIPELINE = Pipeline(
     "laser-slam",
     "Laser graph SLAM: ICP odometry and verified loop edges, robust incremental and batch solves",
     settings=(
+        *laser_odometry.PIPELINE.settings,
         *without(GRID_MAP, "min_range", "max_range"),
         *(replace(s, default=3.0) if s.name == "search_radius" else s for s in PLACE_RECOGNITION),
         Setting("loop_every", 1, "", "scans between loop queries", Integer(ge=1)),
