@@ -42,6 +42,11 @@ from .trajectory import Trajectory
 
 __all__ = ["INPUT_STREAMS", "LandmarkMap", "Recording", "Stream"]
 
+
+def __dir__() -> list[str]:
+    return list(__all__)  # dir() and tab completion show only the API
+
+
 INPUT_STREAMS = ("velocity", "wheels", "ticks", "speed_steering", "increments")
 
 

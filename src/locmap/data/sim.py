@@ -51,6 +51,10 @@ __all__ = [
 ]
 
 
+def __dir__() -> list[str]:
+    return list(__all__)  # dir() and tab completion show only the API
+
+
 @dataclass(frozen=True)
 class World:
     """Point landmarks and range beacons (ids, positions [m]) inside ``extent`` = (xmin, xmax, ymin, ymax)."""

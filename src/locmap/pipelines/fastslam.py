@@ -29,6 +29,11 @@ from .odometry import walk
 
 __all__ = ["PIPELINE", "SETTINGS", "run"]
 
+
+def __dir__() -> list[str]:
+    return list(__all__)  # dir() and tab completion show only the API
+
+
 SETTINGS = (
     Setting(
         "version",

@@ -32,6 +32,10 @@ __all__ = [
 ]
 
 
+def __dir__() -> list[str]:
+    return list(__all__)  # dir() and tab completion show only the API
+
+
 @dataclass(frozen=True)
 class Flag:
     """true or false."""

@@ -31,6 +31,10 @@ __all__ = [
 ]
 
 
+def __dir__() -> list[str]:
+    return list(__all__)  # dir() and tab completion show only the API
+
+
 def trilaterate(
     beacons,
     ranges,

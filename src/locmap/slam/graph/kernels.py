@@ -15,6 +15,11 @@ from ...errors import InputError
 
 __all__ = ["KERNELS", "Kernel"]
 
+
+def __dir__() -> list[str]:
+    return list(__all__)  # dir() and tab completion show only the API
+
+
 KERNELS = ("huber", "cauchy")
 
 
