@@ -59,7 +59,7 @@ def test_fetch_all_restores_every_file(data, mirror, tmp_path, monkeypatch):
     root.mkdir()
     assert fetch("plaza1", mirror=url) == [cache / "data" / p for p, _, _ in SOURCES["plaza"].files]
     # and the datasets are found there once no data directory holds them
-    monkeypatch.delenv("LOCMAP_DATA")
+    monkeypatch.delenv("LOCMAP_DATA", raising=False)
     assert paths.data_dirs()[-1] == cache / "data"
     elsewhere = lambda explicit=None: [d for d in paths.data_dirs(explicit) if "shared" not in str(d)]
     monkeypatch.setattr(datasets, "data_dirs", elsewhere)
