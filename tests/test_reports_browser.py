@@ -36,6 +36,7 @@ REPORTS = [
     ("strapdown", "planetary3", None, 0.0, 40.0, {"duration": 20.0}),
     ("gnss-spp", "rinex0759", None, 0.0, 600.0, {}),
     ("gnss-ekf", "android2023", None, 0.0, None, {}),
+    ("laser-odometry", "intel-log", None, 0.0, 40.0, {}),
     ("laser-slam", "intel-log", None, 0.0, 40.0, {}),
     ("place-recognition", "intel-log", None, 0.0, 40.0, {}),
     ("occupancy-grid", "intel-log", None, 0.0, 300.0, {"resolution": 0.1}),
@@ -168,3 +169,9 @@ def test_eval_plot_figures_read_in_a_browser(data, chromium, tmp_path, capsys):
     _check(chromium, plots / "eval.html", tmp_path)
     assert main(["eval", "res", str(saved), str(saved), "--plot", "--plot-dir", str(plots)]) == 0
     _check(chromium, plots / "eval_res.html", tmp_path)
+
+
+def test_every_pipeline_has_a_report_case():
+    from locmap.pipelines.registry import TABLE
+
+    assert set(TABLE) <= {case[0] for case in REPORTS}

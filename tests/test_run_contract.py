@@ -39,6 +39,7 @@ CASES = [
     ("gnss-spp", "rinex0759", None, 0.0, 600.0, {}),
     ("gnss-ekf", "rinex0759", None, 0.0, 600.0, {}),
     ("gnss-ekf", "android2023", None, 0.0, None, {}),
+    ("laser-odometry", "intel-log", None, 0.0, 60.0, {}),
     ("place-recognition", "intel-log", None, 0.0, 60.0, {"min_gap": 10.0}),
     ("laser-slam", "intel-log", None, 0.0, 60.0, {"min_gap": 10.0}),
     ("occupancy-grid", "intel-log", None, 0.0, 300.0, {"resolution": 0.1}),
