@@ -22,7 +22,6 @@ import math
 from collections import deque
 
 import numpy as np
-from scipy.stats import chi2
 
 from ..estimation.gating import chi2_threshold
 from ..geometry.angles import wrap
@@ -91,7 +90,7 @@ class HealthMonitor:
         if not self.p_alarm or n < self.min_readings:
             return False
         if n not in self.quantiles:
-            self.quantiles[n] = chi2.ppf(self.p_alarm, n * self.dof)
+            self.quantiles[n] = chi2_threshold(self.p_alarm, n * self.dof)
         return sum(v for _, v in self.recent) > self.quantiles[n]
 
     def relocalized(self, t: float) -> None:
