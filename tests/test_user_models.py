@@ -215,15 +215,10 @@ def test_top_level_names_for_users():
     assert lm.pf.update and lm.pf is importlib.import_module("locmap.estimation.pf")
 
 
-API_MODULES = [
-    m.name
-    for m in pkgutil.walk_packages(lm.__path__, "locmap.")
-    if not m.ispkg and not m.name.rpartition(".")[2].startswith("_") and ".pipelines." not in m.name
-]
-
-
-@pytest.mark.parametrize("name", API_MODULES)
-def test_modules_list_only_their_api(name):
+@pytest.mark.parametrize(
+    "name", [m.name for m in pkgutil.iter_modules(lm.estimation.__path__, "locmap.estimation.")]
+)
+def test_estimation_modules_list_only_their_api(name):
     module = importlib.import_module(name)
     assert dir(module) == sorted(module.__all__)
 

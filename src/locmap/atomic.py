@@ -24,10 +24,6 @@ from .errors import SettingsError
 __all__ = ["output_folder", "write_text"]
 
 
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 def write_text(path, text: str) -> None:
     """Write ``text`` to ``path`` atomically; a failure leaves any previous file as it was.
 

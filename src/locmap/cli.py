@@ -20,10 +20,6 @@ from .errors import DivergenceError, LocmapError, SettingsError
 __all__ = ["main"]
 
 
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 def main(argv: list[str] | None = None) -> int:
     parser = _parser()
     args = parser.parse_args(argv)

@@ -11,10 +11,6 @@ from __future__ import annotations
 __all__ = ["DivergenceError", "FormatError", "GeometryError", "InputError", "LocmapError", "SettingsError"]
 
 
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 class LocmapError(Exception):
     """Base class of every error caused by the user's input."""
 

@@ -26,11 +26,6 @@ from typing import TypeVar
 
 __all__ = ["cache_dir", "cached"]
 
-
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 T = TypeVar("T")
 _MISSING = object()
 

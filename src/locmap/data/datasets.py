@@ -44,11 +44,6 @@ __all__ = [
     "resolve",
 ]
 
-
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 KINDS = ("recording", "graph", "gnss", "imu", "pointcloud")
 LOADABLE_KINDS = ("recording", "graph", "imu")
 

@@ -82,11 +82,6 @@ __all__ = [
     "write_recordings",
 ]
 
-
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 MAX_TIME_REPAIR = 1.0  # s: the longest jump back of a time stamp that ``sort_times`` repairs
 
 

@@ -28,10 +28,6 @@ from .paths import fetched_dir
 __all__ = ["SOURCES", "Source", "fetch", "sources_of"]
 
 
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 @dataclass(frozen=True)
 class Source:
     """A folder of datasets: ``home`` page, ``licence`` and ``files`` (path, sha256, origin URL or None)."""

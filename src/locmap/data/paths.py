@@ -12,10 +12,6 @@ from .cache import cache_dir
 __all__ = ["data_dir", "data_dirs", "fetched_dir"]
 
 
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 def data_dirs(explicit: str | os.PathLike | None = None) -> list[Path]:
     """The candidate data directories in search order (existing or not)."""
     out = []

@@ -42,11 +42,6 @@ from .trajectory import Trajectory
 
 __all__ = ["INPUT_STREAMS", "LandmarkMap", "Recording", "Stream"]
 
-
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 INPUT_STREAMS = ("velocity", "wheels", "ticks", "speed_steering", "increments")
 
 

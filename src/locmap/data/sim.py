@@ -51,10 +51,6 @@ __all__ = [
 ]
 
 
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 @dataclass(frozen=True)
 class World:
     """Point landmarks and range beacons (ids, positions [m]) inside ``extent`` = (xmin, xmax, ymin, ymax)."""

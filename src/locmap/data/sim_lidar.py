@@ -28,10 +28,6 @@ from ..geometry import se3
 __all__ = ["BeamPattern", "Box", "Plane", "cast", "lidar_scan", "room_scene"]
 
 
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 @dataclass(frozen=True)
 class Plane:
     """The plane through ``point`` (3,) with normal ``normal`` (3,) [m]."""

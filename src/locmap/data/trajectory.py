@@ -13,10 +13,6 @@ from ..errors import InputError
 __all__ = ["Trajectory", "associate", "rotation_defect"]
 
 
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 @dataclass(frozen=True)
 class Trajectory:
     """Timestamps ``t`` (N,) [s], positions ``xyz`` (N, 3) [m], unit quaternions ``quat`` (N, 4) scalar first.

@@ -13,11 +13,6 @@ from ..errors import GeometryError, InputError
 
 __all__ = ["Alignment", "METHODS", "align", "se2_alignment", "umeyama"]
 
-
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 METHODS = ("none", "origin", "se2", "se3", "sim3", "scale")
 
 

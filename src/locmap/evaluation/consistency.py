@@ -28,10 +28,6 @@ __all__ = [
 ]
 
 
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 def nees_series(errors, covs, angle_dims=()) -> np.ndarray:
     """NEES e_k^T P_k^-1 e_k per epoch of ``errors (..., N, n)`` (estimate - truth), ``covs (..., N, n, n)``.
 

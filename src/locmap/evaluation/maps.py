@@ -25,10 +25,6 @@ from ..mapping.occupancy import OccupancyGrid, scan_endpoints
 __all__ = ["MapScores", "map_agreement", "planar_transform"]
 
 
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 @dataclass(frozen=True)
 class MapScores:
     """``agreement`` and ``coverage`` in [0, 1] (module docstring; NaN where their cell set is empty), with

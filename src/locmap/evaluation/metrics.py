@@ -37,11 +37,6 @@ __all__ = [
     "statistics",
 ]
 
-
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 DELTA_UNITS = ("frames", "m")
 KINDS = ("ape", "rpe")
 FORMATS = ("auto", "tum", "kitti")

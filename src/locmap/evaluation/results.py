@@ -20,11 +20,6 @@ from .metrics import ErrorResult
 
 __all__ = ["FORMAT", "compare_results", "load_result", "result_figures", "save_result"]
 
-
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 FORMAT = "locmap-eval-result"
 VERSION = 1
 

@@ -74,11 +74,6 @@ __all__ = [
     "verdicts",
 ]
 
-
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 KINDS = ("pose2", "pose3", "position2", "position3")
 RPE_DELTA_M = 1.0  # m of travel between the poses of an RPE pair
 KITTI_LENGTHS_M = (10.0, 20.0, 30.0, 40.0, 50.0)  # segment lengths for indoor logs (KITTI's: 100..800 m)

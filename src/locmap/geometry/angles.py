@@ -9,11 +9,6 @@ from ._arrays import batch_shape, scalars
 
 __all__ = ["TWO_PI", "angle_diff", "circular_mean", "circular_std", "wrap"]
 
-
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 TWO_PI = 2.0 * np.pi
 
 

@@ -16,10 +16,6 @@ from ..errors import GeometryError, InputError
 __all__ = ["Alignment", "align_points"]
 
 
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 @dataclass(frozen=True)
 class Alignment:
     """``target ~ scale * R @ source + t``: rotation ``R`` ``(d, d)``, translation ``t`` ``(d,)``, ``scale``,

@@ -24,11 +24,6 @@ __all__ = [
     "transform_points",
 ]
 
-
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 # Below this |theta| the exp/log coefficients use their Taylor series (the closed forms lose digits there).
 _SMALL = 1e-4
 

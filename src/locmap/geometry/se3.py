@@ -14,11 +14,6 @@ from ._arrays import batch_shape, last_axis, last_two_axes
 
 __all__ = ["compose", "exp", "from_xyz_quat", "inverse", "log", "relative", "to_xyz_quat", "transform_points"]
 
-
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 _SMALL = 1e-4
 
 

@@ -42,11 +42,6 @@ __all__ = [
     "vee",
 ]
 
-
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 # |cos(pitch)| below this is treated as the Euler-angle singularity (gimbal lock).
 PITCH_SINGULARITY_TOL = 1e-9
 

@@ -30,11 +30,6 @@ __all__ = [
     "radii_of_curvature",
 ]
 
-
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 A = 6378137.0  # semi-major axis [m]
 F = 1.0 / 298.257223563  # flattening
 B = A * (1.0 - F)  # semi-minor axis [m]

@@ -18,10 +18,6 @@ from .ekf import GnssIns, Track
 __all__ = ["AidedRun", "run_aided"]
 
 
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 @dataclass(frozen=True)
 class AidedRun:
     """``track`` (filtered, at the covariance epochs), ``smoothed`` (RTS, or None), and per GNSS fix its

@@ -28,10 +28,6 @@ __all__ = [
 ]
 
 
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 @dataclass(frozen=True)
 class Alignment:
     """``R`` = C_b^n at the end of the static window, gyro bias ``bg`` (3,) [rad/s], and the mean specific

@@ -35,10 +35,6 @@ __all__ = [
 ]
 
 
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 @dataclass(frozen=True)
 class ClockFit:
     """``offset`` [s] to add to the IMU stamps, the ``correlation`` at it, and the scanned ``offsets``,

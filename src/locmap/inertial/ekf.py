@@ -35,10 +35,6 @@ from .navframe import NavFrame
 __all__ = ["Epoch", "GnssIns", "ImuNoise", "Track"]
 
 
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 @dataclass(frozen=True)
 class ImuNoise:
     """IMU error densities: white noise ``accel_noise`` [m/s/sqrt(s)] (velocity random walk) and

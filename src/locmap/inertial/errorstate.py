@@ -37,11 +37,6 @@ __all__ = [
     "velocity",
 ]
 
-
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 N_STATES = 15
 P, V, PHI, BA, BG = (slice(0, 3), slice(3, 6), slice(6, 9), slice(9, 12), slice(12, 15))
 LABELS = tuple(

@@ -16,11 +16,6 @@ from numba import njit
 
 __all__ = ["covariance_steps", "joseph_update", "mechanize", "propagate", "rodrigues", "substep_ends"]
 
-
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 N = 15  # error states: dp, dv, phi, dba, dbg (errorstate)
 
 

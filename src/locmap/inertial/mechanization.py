@@ -32,11 +32,6 @@ from .navframe import NavFrame
 
 __all__ = ["Block", "NavState", "strapdown"]
 
-
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 GRAVITY_HOLD = 1000.0  # [m] the filter re-expands gravity once its position has moved this far
 
 

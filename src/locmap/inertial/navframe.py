@@ -27,11 +27,6 @@ from ..geometry._arrays import last_axis
 
 __all__ = ["NavFrame", "normal_gravity"]
 
-
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 GAMMA_E = 9.7803253359  # normal gravity at the equator [m/s^2]
 SOMIGLIANA_K = 0.00193185265241  # (b gamma_p) / (a gamma_e) - 1
 GRAVITY_M = wgs84.OMEGA_E**2 * wgs84.A**2 * wgs84.B / wgs84.GM  # omega^2 a^2 b / GM

@@ -21,10 +21,6 @@ from .navframe import NavFrame
 __all__ = ["FigureEight", "SimulatedRun", "simulate_run"]
 
 
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 @dataclass(frozen=True)
 class FigureEight:
     """The figure-eight's size ``a``, ``b``, ``c`` [m], rate ``w`` [rad/s], roll amplitude [rad]."""

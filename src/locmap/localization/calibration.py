@@ -54,11 +54,6 @@ __all__ = [
     "wrap_in_place",
 ]
 
-
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 STATE_LABELS = ("x", "y", "theta", "k_v", "k_w", "b_w", "c_v", "k_s")
 SPIN_SPEED = 0.005  # m/s: a command slower than this turns in place
 STILL_RATE = 0.005  # rad/s: a command slower than this and than SPIN_SPEED keeps the robot still

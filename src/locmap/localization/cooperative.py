@@ -21,11 +21,6 @@ from .calibration import AugmentedStep, CalibratedReading, CommandCalibration, S
 
 __all__ = ["JointFilter", "PointReading", "RobotModels", "RobotReading"]
 
-
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 _SENSOR = RangeBearing()
 _POSE = np.arange(3)
 _UNICYCLE = Unicycle()

@@ -52,11 +52,6 @@ __all__ = [
     "start_pose",
 ]
 
-
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 ESTIMATORS = {"ekf": _ekf, "ukf": _ukf}
 
 

@@ -18,10 +18,6 @@ from ..estimation.histogram import Grid, HistogramFilter, gaussian_kernel
 __all__ = ["cell_poses", "pose_grid", "predict_motion"]
 
 
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 def pose_grid(extent, resolution: float, headings: int) -> Grid:
     """The (x, y, theta) grid over ``extent`` (xmin, xmax, ymin, ymax) [m] with square cells of
     ``resolution`` [m] and ``headings`` heading cells over [-pi, pi)."""

@@ -29,10 +29,6 @@ from ..geometry.angles import wrap
 __all__ = ["HealthMonitor", "pose_nis"]
 
 
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 def pose_nis(
     mean: np.ndarray, cov: np.ndarray, landmark_xy: np.ndarray, z: np.ndarray, R: np.ndarray
 ) -> float:

@@ -32,10 +32,6 @@ from .calibration import N_COMMAND, CalibratedStep
 __all__ = ["HeldCommands", "LaggedStep"]
 
 
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 class HeldCommands:
     """Velocity commands ``v`` [m/s], ``omega`` [rad/s] logged at times ``t`` (K,) [s], each held until the
     next (the last one for ever, none before the first)."""

@@ -39,10 +39,6 @@ from .particle import MCL, MCLBelief, UpdateStats
 __all__ = ["FreeSpace", "LaserMCL", "LaserStep", "sample_odometry"]
 
 
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 def sample_odometry(states, u, alphas, rng: np.random.Generator) -> np.ndarray:
     """Poses (P, 3) moved by the odometry increment ``u`` (3,) with the noise of ``alphas`` (a1..a4), each
     particle its own draw (module docstring; Table 5.6)."""

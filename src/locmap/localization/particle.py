@@ -67,11 +67,6 @@ __all__ = [
     "uniform_states",
 ]
 
-
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 _LOG_2PI = math.log(2.0 * math.pi)
 
 

@@ -39,11 +39,6 @@ __all__ = [
     "window_fix",
 ]
 
-
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 STATE_LABELS = ("x", "y", "theta", "scale", "offset")
 _LOG_2PI = math.log(2.0 * math.pi)
 

@@ -26,11 +26,6 @@ from ..mapping.occupancy_fields import LikelihoodField
 
 __all__ = ["WINDOW", "IncrementModel", "Match", "PoseMeasurement", "correlative_match"]
 
-
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 WINDOW = (0.3, 0.3, math.radians(10.0))  # default search half widths: x, y [m], theta [rad]
 
 

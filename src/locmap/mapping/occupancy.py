@@ -28,11 +28,6 @@ __all__ = [
     "scan_endpoints",
 ]
 
-
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 L_OCC = 0.85  # log odds a return adds to its end cell (p = 0.70)
 L_FREE = -0.4  # log odds a beam adds to each cell it crosses (p = 0.40)
 L_MIN, L_MAX = -2.0, 3.5  # clamping bounds (p = 0.12 and 0.97, OctoMap's defaults)

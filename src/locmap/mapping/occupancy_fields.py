@@ -20,10 +20,6 @@ from .occupancy import OccupancyGrid
 __all__ = ["LikelihoodField", "distance_field"]
 
 
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 def distance_field(
     grid: OccupancyGrid, threshold: float = 0.65, max_distance: float | None = None
 ) -> np.ndarray:

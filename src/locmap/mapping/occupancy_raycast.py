@@ -15,10 +15,6 @@ from numba import njit
 __all__ = ["cast_scans"]
 
 
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 @njit(cache=True, nogil=True)
 def cast_scans(
     log_odds,

@@ -18,10 +18,6 @@ from ..registration.preprocess import voxel_keys
 __all__ = ["VoxelHashMap"]
 
 
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 class VoxelHashMap:
     """A voxel-hash point map of dimension ``dim`` (2 or 3); see the module docstring."""
 

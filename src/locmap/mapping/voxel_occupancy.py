@@ -19,11 +19,6 @@ from .occupancy import L_FREE, L_MAX, L_MIN, L_OCC
 
 __all__ = ["VoxelOccupancy"]
 
-
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 _BITS = 21
 _OFFSET = 1 << (_BITS - 1)
 

@@ -26,10 +26,6 @@ from ..errors import InputError
 __all__ = ["FeedbackLinearizing", "StraightLine", "cross_track_error"]
 
 
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 @dataclass(frozen=True)
 class StraightLine:
     """The desired trajectory: from ``start (x0, y0)`` [m] along the direction ``angle`` [rad] to the x

@@ -30,10 +30,6 @@ __all__ = [
 ]
 
 
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 class _IncrementDrive:
     """The pose update shared by every drive whose input maps to a body increment [ds, dtheta]."""
 

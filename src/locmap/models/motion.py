@@ -19,11 +19,6 @@ from ..geometry.angles import wrap
 
 __all__ = ["Unicycle", "batch_vector", "velocity_increment", "wrap_heading"]
 
-
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 # Below this |dtheta / 2| the chord factor sin(a)/a and its derivative use their Taylor series.
 _SMALL = 1e-4
 

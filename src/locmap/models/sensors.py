@@ -29,10 +29,6 @@ from .motion import batch_vector, wrap_heading
 __all__ = ["Bearing", "Position", "Range", "RangeBearing", "Toward"]
 
 
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 @dataclass(frozen=True)
 class _PointSensor:
     """Shared geometry of the sensors that observe a point landmark. ``landmarks`` (M, 2) is an optional map.

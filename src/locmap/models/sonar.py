@@ -26,10 +26,6 @@ from .motion import batch_vector, wrap_heading
 __all__ = ["SonarToPlane", "distance_jacobians", "distances", "visibility"]
 
 
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 @dataclass(frozen=True)
 class SonarToPlane:
     """One sonar ``mount = (x_s, y_s, theta_s)`` [m, m, rad] and one wall ``plane = (p_r, p_n)`` [m, rad].

@@ -26,10 +26,6 @@ from ..geometry.angles import wrap
 __all__ = ["VelocityCalibration", "apply_velocity_calibration", "calibrate_velocity", "integrate_held"]
 
 
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 @dataclass(frozen=True)
 class VelocityCalibration:
     """Parameters [s_v, s_omega, b_omega] (3,) [-, -, rad/s], their covariance (3, 3), NIS per window."""

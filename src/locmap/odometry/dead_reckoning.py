@@ -16,10 +16,6 @@ from ..errors import InputError
 __all__ = ["DeadReckoning", "dead_reckon"]
 
 
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 @dataclass(frozen=True)
 class DeadReckoning:
     """Poses ``(N + 1, 3)`` [m, m, rad] and covariances ``(N + 1, 3, 3)``: the start, then each input's."""

@@ -27,10 +27,6 @@ from ..models.drives import DifferentialDrive
 __all__ = ["SquareRun", "UMBmark", "calibrate", "estimate", "square_run"]
 
 
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 @dataclass(frozen=True)
 class SquareRun:
     """One square run: the true and the odometry's poses ``(K, 3)`` and the return error eps (2,) [m]."""

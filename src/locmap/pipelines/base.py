@@ -17,10 +17,6 @@ from ..report.html import Section
 __all__ = ["CONTRACT_FILES", "FRAMES", "Pipeline", "Result", "Setting", "States", "parse_assignment"]
 
 
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 @dataclass(frozen=True)
 class Setting:
     """A pipeline setting: its default, unit ('' when unitless), a one-line description, and the ``kind`` of

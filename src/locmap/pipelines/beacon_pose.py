@@ -29,10 +29,6 @@ from .trilateration import dead_reckon_at
 __all__ = ["Epoch", "LandmarkEpochs", "PIPELINE", "landmark_epochs", "run", "solve_epochs"]
 
 
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> Result:
     obs = landmark_epochs(rec, settings, min_count=settings["min_landmarks"])
     loss = None if settings["loss"] == "none" else settings["loss"]

@@ -47,11 +47,6 @@ from .readings import flat_readings
 
 __all__ = ["PIPELINE", "SETTINGS", "run"]
 
-
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 # the single-robot filter's settings, with the same defaults (each robot's block is that filter's state),
 # plus the robots' readings of each other
 SETTINGS = (

@@ -32,10 +32,6 @@ from .odometry import HELD, odometry_stream, walk
 __all__ = ["PIPELINE", "drive_inputs", "run"]
 
 
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> Result:
     """Dead-reckon ``rec``'s odometry from the initial pose the settings choose."""
     stream = odometry_stream(rec, settings["odometry"])

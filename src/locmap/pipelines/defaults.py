@@ -42,11 +42,6 @@ __all__ = [
     "without",
 ]
 
-
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 # the robust losses of the snapshot solvers (gnss-wls, trilateration, beacon-pose, triangulation)
 LOSS = Choice("none", "huber", "cauchy")
 # the odometry the snapshot pipelines dead-reckon between epochs (``trilateration.dead_reckon_at``); "": the

@@ -24,11 +24,6 @@ from .runner import score_result, staging, write_json
 
 __all__ = ["FILTERS", "run_demo"]
 
-
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 # The simulator's sensor noise is known, its sensor has no distortion and its drive acts on commands without
 # delay, so the demo tells the filters so (the defaults calibrate the commands and the camera online; the
 # MR.CLAM profile adds a 0.2 s command lag). The particle filter shows global localization: a uniform start.

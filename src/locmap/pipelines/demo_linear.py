@@ -16,10 +16,6 @@ from ..report.html import Section
 __all__ = ["linear_section"]
 
 
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 def linear_section(rng: np.random.Generator, steps: int = 100, runs: int = 50) -> tuple[Section, dict]:
     """Run the KF and the RTS smoother on ``runs`` simulated targets; return a report section and metrics."""
     model = constant_velocity(dim=2, dt=1.0, q=0.05, r=2.0)

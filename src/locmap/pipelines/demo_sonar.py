@@ -24,11 +24,6 @@ from ..report.html import Section
 
 __all__ = ["ESTIMATORS", "LABELS", "SonarRun", "SonarScenario", "estimate_all", "simulate", "sonar_section"]
 
-
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 ESTIMATORS = ("odometry", "ekf", "decentralized", "pf")
 LABELS = {
     "odometry": "Pure odometry",

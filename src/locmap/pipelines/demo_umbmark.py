@@ -13,10 +13,6 @@ from ..report.html import Section
 __all__ = ["umbmark_section"]
 
 
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 def umbmark_section(
     rng: np.random.Generator, E_d: float = 1.002, E_b: float = 0.99, side: float = 4.0, runs: int = 5
 ) -> tuple[Section, dict]:

@@ -66,10 +66,6 @@ __all__ = [
 ]
 
 
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 def run_localization(estimator: str):
     """The pipeline function for ``estimator`` ("ekf" or "ukf")."""
 

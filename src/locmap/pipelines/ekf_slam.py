@@ -54,10 +54,6 @@ __all__ = [
 ]
 
 
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> Result:
     """Run EKF-SLAM over ``rec``; see the module docstring."""
     kind, s = profile(rec, settings)

@@ -29,11 +29,6 @@ from .odometry import walk
 
 __all__ = ["PIPELINE", "SETTINGS", "run"]
 
-
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 SETTINGS = (
     Setting(
         "version",

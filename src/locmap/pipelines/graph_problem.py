@@ -27,11 +27,6 @@ __all__ = [
     "solver_status",
 ]
 
-
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 INITS = ("auto", "file", "tree")
 
 

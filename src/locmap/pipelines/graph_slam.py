@@ -46,10 +46,6 @@ from .kinds import NON_NEGATIVE, POSITIVE, Choice, Integer
 __all__ = ["PIPELINE", "graph_recording", "run"]
 
 
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 def graph_recording(name_or_path, data_dir=None) -> Recording:
     """An empty Recording that names a pose-graph file (metadata ``graph``), for ``runner.run``."""
     path = resolve(name_or_path, data_dir)

@@ -52,10 +52,6 @@ from .readings import event_readings
 __all__ = ["rear_axle_reading", "run"]
 
 
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> Result:
     """Build and solve the graph of ``rec``; see the module docstring."""
     if "detections" in rec:

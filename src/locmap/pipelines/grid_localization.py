@@ -56,11 +56,6 @@ from .readings import event_readings, flat_readings
 
 __all__ = ["PIPELINE", "SETTINGS", "run"]
 
-
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 SETTINGS = (
     Setting("resolution", 0.2, "m", "cell size in x and y", POSITIVE),
     Setting(

@@ -16,10 +16,6 @@ from .laser_odometry import odometry_increments
 __all__ = ["build_grid", "map_first_part", "split_scans", "grid_scores", "map_section", "scan_arrays"]
 
 
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 def scan_arrays(rec: Recording) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Scan times (N,), ranges (N, B) [m] and beam angles (B,) [rad] of ``rec``'s scans (one beam layout)."""
     if "scans" not in rec:

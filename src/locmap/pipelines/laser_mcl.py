@@ -31,10 +31,6 @@ from .laser_maps import map_first_part, map_section
 __all__ = ["PIPELINE", "laser_filter", "run"]
 
 
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> Result:
     """Map the first part of ``rec``, localize on the rest (module docstring)."""
     t, ranges, angles, increments, mapped, local, grid = map_first_part(rec, settings, "laser-mcl")

@@ -40,11 +40,6 @@ from .kinds import FLAG, POSITIVE, Number, Vector
 
 __all__ = ["FAULTS", "HEALTH", "Faults", "Watch", "displaced", "inject_faults", "total_noise"]
 
-
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 _WINDOW = Vector(2, ge=0.0)
 HEALTH = (
     Setting("nis_test", True, "", "health monitor: the windowed NIS test flags divergence too", FLAG),

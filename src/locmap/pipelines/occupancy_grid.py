@@ -21,10 +21,6 @@ from .laser_maps import build_grid, map_section, scan_arrays
 __all__ = ["PIPELINE", "run"]
 
 
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> Result:
     """Map ``rec``'s scans at its ground-truth poses (module docstring)."""
     t, ranges, angles = scan_arrays(rec)

@@ -18,11 +18,6 @@ from ..errors import SettingsError
 
 __all__ = ["HELD", "Step", "delayed", "odometry_stream", "planar_odometry", "require_landmarks", "walk"]
 
-
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 HELD = ("velocity", "speed_steering")
 _FIELDS = {
     "velocity": ("v", "omega"),

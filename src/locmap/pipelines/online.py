@@ -22,11 +22,6 @@ from .kinds import NON_NEGATIVE
 
 __all__ = ["ONLINE", "command_calibration", "estimates_lag", "online_sensor"]
 
-
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 ONLINE = (
     Setting(
         "lag_std",

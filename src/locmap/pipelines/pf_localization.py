@@ -57,11 +57,6 @@ from .readings import event_readings, flat_readings
 
 __all__ = ["DIFFUSE_DT", "PIPELINE", "SETTINGS", "run"]
 
-
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 _BOUNDS = Vector(2)  # [low, high] of a uniform prior; low <= high is checked with the others in ``run``
 SETTINGS = (
     Setting("particles", 1000, "", "initial particle count (and the KLD maximum)", Integer(ge=1)),

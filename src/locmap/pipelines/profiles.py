@@ -47,11 +47,6 @@ __all__ = [
     "resolve_with_profile",
 ]
 
-
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 PROFILES = Path(__file__).resolve().parent.parent / "profiles"
 
 _PAIR = Vector(2)

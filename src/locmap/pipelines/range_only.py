@@ -34,11 +34,6 @@ from .odometry import HELD, odometry_stream, walk
 
 __all__ = ["PIPELINE", "SETTINGS", "run"]
 
-
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 SETTINGS = (
     Setting("filter", "ekf", "", "ekf or pf", Choice("ekf", "pf")),
     Setting(

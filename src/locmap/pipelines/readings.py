@@ -10,10 +10,6 @@ from ..data.recording import Stream
 __all__ = ["event_readings", "flat_index", "flat_readings"]
 
 
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 def event_readings(stream: Stream, i: int) -> tuple[np.ndarray, np.ndarray]:
     """Ids (k,) (-1 without ids) and readings [range, bearing] (k, 2) of event ``i``."""
     row = stream.row(i)

@@ -20,11 +20,6 @@ if TYPE_CHECKING:
 
 __all__ = ["PIPELINES", "TABLE", "TOPICS", "Entry", "Pipelines", "by_topic", "get"]
 
-
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 # topic -> heading, in the order ``locmap run --list`` shows them
 TOPICS: dict[str, str] = {
     "odometry": "Odometry",

@@ -42,10 +42,6 @@ from .profiles import Profile, profile_of, resolve_with_profile
 __all__ = ["check_finite", "progress_bar", "run", "score_result", "stage", "staging", "write_json"]
 
 
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 def run(
     pipeline: Pipeline,
     recordings: Recording | Sequence[Recording],

@@ -37,10 +37,6 @@ from .laser_mcl import laser_filter
 __all__ = ["INITS", "MODES", "OWN", "PIPELINE", "run"]
 
 
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> Result:
     """Map the first part of ``rec``, localize on the rest by scan-to-map matching (module docstring)."""
     if settings["mode"] not in MODES or settings["init"] not in INITS:

@@ -24,10 +24,6 @@ from .kinds import NON_NEGATIVE, POSITIVE, Integer
 __all__ = ["PIPELINE", "run"]
 
 
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 def run(rec: Recording, settings: dict, rng: np.random.Generator, progress) -> Result:
     obs = landmark_epochs(rec, settings, min_count=settings["min_landmarks"])
     loss = None if settings["loss"] == "none" else settings["loss"]

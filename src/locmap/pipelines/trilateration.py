@@ -30,11 +30,6 @@ from .odometry import odometry_stream, walk
 
 __all__ = ["DeadReckoning", "PIPELINE", "RANGE_MODELS", "dead_reckon_at", "run"]
 
-
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 RANGE_MODELS = {"scale+offset": ("scale", "offset"), "scale": ("scale",), "offset": ("offset",), "none": ()}
 
 

@@ -14,11 +14,6 @@ from .online import ONLINE
 
 __all__ = ["PIPELINE"]
 
-
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 PIPELINE = Pipeline(
     "ukf-localization",
     "UKF against the known landmark map, commands calibrated online, NIS-gated range-bearing updates",

@@ -17,10 +17,6 @@ if TYPE_CHECKING:
 __all__ = ["consistency", "errors_with_bounds", "outage_error", "trajectory"]
 
 
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 def trajectory(
     estimates: dict[str, np.ndarray],
     truth: np.ndarray | None = None,

@@ -12,10 +12,6 @@ if TYPE_CHECKING:
 __all__ = ["grid_figure"]
 
 
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 def grid_figure(grid, paths=None, title: str = "") -> Figure:
     """``grid`` (an OccupancyGrid) in grey levels (black occupied, white free, grey unknown) with ``paths``
     (label -> (N, 2) x, y [m]) over it, in metres."""

@@ -9,11 +9,6 @@ import numpy as np
 
 __all__ = ["C_LIGHT", "klobuchar", "saastamoinen_zenith", "tropo_mapping", "troposphere"]
 
-
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 C_LIGHT = 299792458.0  # [m/s]
 _SEMI = np.pi  # radians per semicircle
 

@@ -19,10 +19,6 @@ from .fix import Fix, check_beacons, check_distinct, initial_guess, sigmas, weig
 __all__ = ["align_points", "beacon_pose", "range_bearing", "range_bearing_jacobian"]
 
 
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 def beacon_pose(
     landmarks,
     ranges,

@@ -18,11 +18,6 @@ from ..errors import GeometryError, InputError
 
 __all__ = ["PARAMETERS", "RangeCalibration", "calibrate_ranges"]
 
-
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 PARAMETERS = ("scale", "offset", "heading")
 _HUBER = 1.345
 

@@ -13,10 +13,6 @@ from ..geometry.wgs84 import R_enu_ecef, ecef_to_geodetic
 __all__ = ["DOP", "dop", "dop_from_geometry"]
 
 
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 @dataclass(frozen=True)
 class DOP:
     """Dilution of precision: geometric, position, horizontal, vertical and time (unitless)."""

@@ -29,11 +29,6 @@ from .multilateration import fit_scaled
 
 __all__ = ["doppler_velocity", "velocity_smoothed"]
 
-
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 _CAUCHY = 2.3849  # the Cauchy loss's 95 %-efficiency scale [sigma]
 _UNCOUPLED = 1e12  # [m^2] the step variance between epochs without a velocity
 

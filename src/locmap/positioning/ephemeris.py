@@ -36,11 +36,6 @@ __all__ = [
     "transmit_states",
 ]
 
-
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 MU_GPS = 3.986005e14  # IS-GPS-200 Earth gravitational constant [m^3/s^2]
 OMEGA_E_GPS = 7.2921151467e-5  # IS-GPS-200 Earth rotation rate [rad/s]
 C_LIGHT = 299792458.0  # [m/s]

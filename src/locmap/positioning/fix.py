@@ -24,10 +24,6 @@ __all__ = [
 ]
 
 
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 @dataclass(frozen=True)
 class Fix:
     """A snapshot estimate: ``x`` ``(n,)`` (position, pose or position and clock bias, per method), its

@@ -26,11 +26,6 @@ from .spp import earth_rotated
 
 __all__ = ["FilterRun", "PseudorangeRates", "STATE_LABELS", "gnss_ekf", "transition"]
 
-
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 STATE_LABELS = ("x", "y", "z", "vx", "vy", "vz", "clock_bias", "clock_drift")
 
 

@@ -20,10 +20,6 @@ from ..errors import InputError
 __all__ = ["hatch_smooth"]
 
 
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 def hatch_smooth(code, phase, wavelength, *, window: int = 10, slip=None, max_jump: float = 30.0):
     """Smoothed code ``(N, K)`` [m] and the number of epochs averaged ``(N, K)`` (0 where no code) of
     ``code`` ``(N, K)`` [m] and ``phase`` ``(N, K)`` [cycles] (NaN: missing) at ``wavelength`` [m] (scalar or

@@ -34,11 +34,6 @@ __all__ = [
     "sagnac_rotated",
 ]
 
-
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 OMEGA_EARTH = 7.2921151467e-5  # WGS-84 Earth rotation rate [rad/s]
 C_LIGHT = 299792458.0  # [m/s]
 _MAD_TO_SIGMA = 1.482602218505602  # 1 / Phi^-1(3/4): the median absolute deviation of N(0, 1) is 1 / this

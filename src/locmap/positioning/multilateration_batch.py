@@ -19,11 +19,6 @@ from .ephemeris import C_LIGHT, OMEGA_E_GPS
 
 __all__ = ["BatchSolution", "dense", "earth_rotated_batch", "gauss_newton_batch", "multilaterate_batch"]
 
-
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 _GN_ITERATIONS = 12
 _GN_TOL = 1e-4  # [m] step below which an epoch's Gauss-Newton has converged
 

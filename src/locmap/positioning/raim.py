@@ -31,10 +31,6 @@ from .multilateration import multilaterate, pseudorange_jacobian, sagnac_rotated
 __all__ = ["RaimFix", "raim_fix"]
 
 
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 @dataclass(frozen=True)
 class RaimFix:
     """The fix over the ``kept`` pseudoranges ``(M,)``, the indices ``excluded`` in the order removed, the

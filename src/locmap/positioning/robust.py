@@ -15,10 +15,6 @@ from .trilateration import trilaterate, trilaterate_linear
 __all__ = ["ransac_trilaterate"]
 
 
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 def ransac_trilaterate(
     beacons,
     ranges,

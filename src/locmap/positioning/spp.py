@@ -33,11 +33,6 @@ from .raim import raim_fix
 
 __all__ = ["IONOSPHERE", "SppFix", "WEIGHTING", "earth_rotated", "elevation_azimuth", "error_sigmas", "spp"]
 
-
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 IONOSPHERE = ("klobuchar", "iono-free", "none")
 WEIGHTING = ("elevation", "equal")
 _MAX_PASSES = 8

@@ -26,11 +26,6 @@ from .spp import WEIGHTING, error_sigmas, spp
 
 __all__ = ["BATCH_OPTIONS", "BatchFix", "spp_batch"]
 
-
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 BATCH_OPTIONS = (
     "ion_alpha",
     "ion_beta",

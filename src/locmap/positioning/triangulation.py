@@ -16,11 +16,6 @@ from .fix import Fix, check_beacons, check_distinct, initial_guess, sigmas, weig
 
 __all__ = ["MAX_CONDITION", "bearing_jacobian", "bearings_from", "triangulate", "triangulate_three"]
 
-
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 MAX_CONDITION = 1e6
 
 

@@ -31,10 +31,6 @@ __all__ = [
 ]
 
 
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 def trilaterate(
     beacons,
     ranges,

@@ -19,10 +19,6 @@ from ..geometry.angles import wrap
 __all__ = ["earlier_in_current", "virtual_beacons", "virtual_bearings"]
 
 
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 def earlier_in_current(poses_then, pose_now) -> np.ndarray:
     """The earlier odometry poses ``(M, 3)`` expressed in the body frame of the current one ``(3,)``."""
     return se2.relative(np.asarray(pose_now, dtype=float), np.asarray(poses_then, dtype=float))

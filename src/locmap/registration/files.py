@@ -27,11 +27,6 @@ from .preprocess import voxel_downsample
 
 __all__ = ["read_cloud", "read_init", "register_files"]
 
-
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 AUTO_POINTS = 20000
 AUTO_VOXEL = 0.1  # m
 COARSE = 4.0  # the first stage's cells, in fine voxels

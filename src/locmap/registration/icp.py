@@ -48,11 +48,6 @@ from .robust import check_robust, pair_weights
 __all__ = ["BACKENDS", "METHODS", "Registration", "exp_left", "icp", "log_left", "point_jacobians",
            "small_inverse"]  # fmt: skip
 
-
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 METHODS = ("p2p", "p2plane", "gicp")
 BACKENDS = ("numpy", "small_gicp")
 

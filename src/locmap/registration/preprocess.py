@@ -20,10 +20,6 @@ __all__ = [
 ]
 
 
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 def voxel_downsample(points, voxel: float) -> np.ndarray:
     """The centroid of the points in each occupied cube (square in 2-D) of side ``voxel`` [m].
 

@@ -21,11 +21,6 @@ from ..errors import InputError
 
 __all__ = ["DEFAULT_SCALE", "LOSSES", "check_robust", "pair_weights"]
 
-
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 LOSSES = (None, "huber", "cauchy", "geman_mcclure")
 DEFAULT_SCALE = {"huber": 1.345, "cauchy": 2.3849, "geman_mcclure": 2.3849}
 

@@ -23,11 +23,6 @@ from ..errors import GeometryError, InputError
 
 __all__ = ["align_small_gicp", "left_covariance"]
 
-
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 _TYPES = {"p2p": "ICP", "p2plane": "PLANE_ICP", "gicp": "GICP"}
 
 

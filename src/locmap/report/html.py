@@ -19,11 +19,6 @@ if TYPE_CHECKING:
 
 __all__ = ["Section", "write_report"]
 
-
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 _STYLE = """
 body { font-family: system-ui, sans-serif; max-width: 980px; margin: 2em auto; padding: 0 1em; color: #222;
        overflow-wrap: anywhere; }

@@ -7,11 +7,6 @@ import math
 
 __all__ = ["LABELS", "metric_rows"]
 
-
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 # key -> (label, unit, what a good or consistent value is; "" when nothing general can be said)
 LABELS: dict[str, tuple[str, str, str]] = {
     "ate_rmse_m": ("Position error, RMSE (ATE)", "m", "lower is better"),

@@ -8,10 +8,6 @@ from matplotlib.figure import Figure
 __all__ = ["overlay_figure"]
 
 
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 def overlay_figure(source: np.ndarray, target: np.ndarray, T_target_source: np.ndarray) -> Figure:
     """Target (grey), the source as given (red) and moved by ``T_target_source`` (blue), in the x-y and x-z
     planes of the target frame [m]."""

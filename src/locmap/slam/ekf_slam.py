@@ -38,11 +38,6 @@ from ..models.motion import wrap_heading
 
 __all__ = ["Association", "EkfSlam", "LandmarkReading", "POSE"]
 
-
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 POSE = 3
 _POSE = slice(0, POSE)
 

@@ -40,11 +40,6 @@ from ..geometry.angles import wrap
 
 __all__ = ["FastSlam", "LandmarkPool"]
 
-
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 _LOG_2PI = math.log(2.0 * math.pi)
 
 

@@ -23,10 +23,6 @@ from .graph.solver import Solution, optimize
 __all__ = ["LaserGraph", "edge_information", "false_loops", "icp_to_pose_covariance"]
 
 
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 class LaserGraph:
     """Poses (N, 3) [m, rad] in the map frame (pose 0 at ``pose0``, held fixed), odometry edges k-1 -> k
     and loop edges j -> i, each with its information over ``Between2D``'s error."""

@@ -62,10 +62,6 @@ __all__ = [
 ]
 
 
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 def scan_context(points, rings: int = 20, sectors: int = 60, max_radius: float = 10.0) -> np.ndarray:
     """The binary polar grid (rings, sectors) of ``points`` (N, 2) [m] in the sensor frame: cell [r, s] is 1
     where a point lies at range in [r, r + 1) max_radius / rings and bearing in [s, s + 1) 2 pi / sectors

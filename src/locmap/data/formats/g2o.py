@@ -42,11 +42,6 @@ from .graph import (
 
 __all__ = ["format_g2o", "parse_g2o", "read_g2o"]
 
-
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 _COUNTS = {
     "VERTEX_SE2": 5,
     "EDGE_SE2": 12,

@@ -17,11 +17,6 @@ from ...errors import FormatError
 
 __all__ = ["GnssLog", "RECORDS", "TEXT_COLUMNS", "read_gnss_log"]
 
-
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 RECORDS = ("Raw", "Fix")
 TEXT_COLUMNS = frozenset({"Provider", "CodeType", "SignalType"})
 

@@ -13,11 +13,6 @@ import numpy as np
 
 __all__ = ["GPS_EPOCH_UNIX", "LEAP_SECONDS", "gps_seconds", "unix_millis_to_gps"]
 
-
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 GPS_EPOCH_UNIX = 315964800  # 1980-01-06 00:00:00 UTC in UNIX seconds (GPS - UTC was 0 then)
 # (UNIX second from which it holds, GPS - UTC [s]): the leap seconds of IERS Bulletin C
 LEAP_SECONDS = (

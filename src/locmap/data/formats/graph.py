@@ -42,11 +42,6 @@ __all__ = [
     "upper_entries",
 ]
 
-
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 LANDMARK_KINDS = ("xy", "bearing_range", "xyz")
 INFORMATION_MODES = ("check", "nearest-psd")
 # an eigenvalue below -PSD_TOL times the matrix's largest |eigenvalue| makes it indefinite

@@ -29,11 +29,6 @@ from .graph import PoseGraph, group_rows, make_graph, overflow_quietly, parse_ro
 
 __all__ = ["parse_gtsam", "read_gtsam"]
 
-
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 _POSE_TAGS = ("VERTEX", "VERTEX2", "VERTEX_SE2")
 _EDGE_TAGS = ("EDGE", "EDGE2", "EDGE_SE2", "ODOMETRY")
 _COUNTS = {

@@ -17,11 +17,6 @@ from ._text import format_rows, read_rows
 
 __all__ = ["LAYOUT", "ROTATION_TOL", "read_kitti", "write_kitti"]
 
-
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 LAYOUT = "r11 r12 r13 tx r21 r22 r23 ty r31 r32 r33 tz"
 ROTATION_TOL = 1e-3
 

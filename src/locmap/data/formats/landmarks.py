@@ -11,10 +11,6 @@ from ..recording import LandmarkMap
 __all__ = ["format_landmarks"]
 
 
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 def format_landmarks(landmarks: LandmarkMap) -> str:
     """The CSV text of a landmark map: ``id,x,y,var_x,cov_xy,var_y`` (2-D) or ``id,x,y,z`` plus the six
     upper-triangular covariance entries (3-D); covariances NaN where the map has none."""

@@ -36,11 +36,6 @@ __all__ = [
     "write_map",
 ]
 
-
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 OCCUPIED_THRESH = 0.65
 FREE_THRESH = 0.196
 _MODES = ("trinary", "scale", "raw")

@@ -23,10 +23,6 @@ __all__ = [
 ]
 
 
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 @dataclass(frozen=True)
 class PointCloud:
     """Points ``xyz`` ``(N, 3)`` [m] (float64, NaN where a file marks a point invalid) and every other

@@ -15,11 +15,6 @@ from .graph import LANDMARK_KINDS, PoseGraph
 
 __all__ = ["FORMATS", "LANDMARK_KINDS", "WRITABLE", "PoseGraph", "detect_format", "read_graph", "write_graph"]
 
-
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 FORMATS = ("g2o", "toro", "gtsam")
 WRITABLE = ("g2o", "toro")
 

@@ -23,11 +23,6 @@ from .gnss_time import gps_seconds
 
 __all__ = ["NAV_FIELDS", "RinexNavigation", "RinexObservations", "read_navigation", "read_observations"]
 
-
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 # The broadcast orbit fields, in record order (RINEX 2.10 table A4 / 3.04 table A6). ``toc`` is GPS seconds,
 # ``toe`` and ``transmit_time`` seconds of the GPS ``week``; ``fit_interval`` hours (0 in old files: 4 h).
 NAV_FIELDS = (

@@ -44,11 +44,6 @@ from ..trajectory import Trajectory
 
 __all__ = ["METADATA_TOPIC", "ROLES", "from_ns", "is_bag", "read_bag", "rosbags", "to_ns"]
 
-
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 ROLES = {
     "scans": "sensor_msgs/msg/LaserScan",
     "odometry": "nav_msgs/msg/Odometry",

@@ -37,11 +37,6 @@ from .tum import read_tum
 
 __all__ = ["TOPICS", "write_bag", "write_estimate_bag"]
 
-
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 TOPICS = {
     "scans": "/scan",
     "odometry": "/odom",

@@ -35,11 +35,6 @@ __all__ = [
     "rpy_from_quaternions",
 ]
 
-
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 _COUNTS = {"VERTEX2": 5, "EDGE2": 12, "VERTEX3": 8, "EDGE3": 30, "EQUIV": 3}
 INFO2_ORDER = ((0, 0), (0, 1), (1, 1), (2, 2), (0, 2), (1, 2))
 _D = np.array([1.0, 1.0, 1.0, 2.0, 2.0, 2.0])

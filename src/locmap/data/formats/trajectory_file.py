@@ -9,11 +9,6 @@ from .tum import read_tum
 
 __all__ = ["FORMATS", "detect_format", "read_trajectory"]
 
-
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 FORMATS = {8: "tum", 12: "kitti"}  # numbers per line -> format
 _NAMES = {"tum": "t tx ty tz qx qy qz qw", "kitti": "the 12 numbers of [R | t]"}
 

@@ -15,11 +15,6 @@ from ._text import format_rows, read_rows
 
 __all__ = ["LAYOUT", "QUAT_NORM_TOL", "format_tum", "read_tum", "write_tum"]
 
-
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 LAYOUT = "t tx ty tz qx qy qz qw"
 QUAT_NORM_TOL = 1e-2
 

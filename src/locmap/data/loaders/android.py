@@ -30,11 +30,6 @@ from .android_common import chosen_log, paired_names, read_table, truth_in_enu
 
 __all__ = ["DERIVED_SUFFIX", "TRUTH_SUFFIX", "android_names", "load_android"]
 
-
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 DERIVED_SUFFIX = "_derived.csv"
 TRUTH_SUFFIX = "_ground_truth.csv"
 _DERIVED = (

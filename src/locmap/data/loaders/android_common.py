@@ -16,10 +16,6 @@ from ._choice import choose
 __all__ = ["chosen_log", "paired_names", "read_table", "truth_in_enu"]
 
 
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 def paired_names(folder, suffix: str, truth_suffix: str) -> list[str]:
     """The names N of the files ``N + suffix`` in ``folder`` that have their ``N + truth_suffix`` beside."""
     folder = Path(folder)

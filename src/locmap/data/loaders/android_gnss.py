@@ -40,11 +40,6 @@ from .android_common import chosen_log, paired_names, read_table, truth_in_enu
 
 __all__ = ["GNSS_FILE", "TRUTH_FILE", "android_gnss_names", "load_android_gnss"]
 
-
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 GNSS_FILE = "device_gnss.csv"
 TRUTH_FILE = "ground_truth.csv"
 _XYZ = ("X", "Y", "Z")

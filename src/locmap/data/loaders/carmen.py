@@ -53,10 +53,6 @@ from ..trajectory import Trajectory
 __all__ = ["carmen_angle_increment", "load_carmen", "odometry_increments", "strictly_increasing"]
 
 
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 def load_carmen(path) -> Recording:
     """Read a CARMEN log (plain or gzip) into a Recording (see the module docstring)."""
     lasers, odoms, echo_of, after, params, skipped = _scan_lines(path, read_lines(path))

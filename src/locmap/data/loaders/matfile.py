@@ -13,10 +13,6 @@ from ...errors import FormatError
 __all__ = ["check_finite", "load_mat"]
 
 
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 def load_mat(path: Path, names: tuple[str, ...]) -> dict:
     """The variables ``names`` of a .mat file; a FormatError if it cannot be read or lacks one."""
     try:

@@ -35,11 +35,6 @@ __all__ = [
     "load_mines",
 ]
 
-
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 COLUMNS = 707
 BEAMS = 683
 FIELD_OF_VIEW = np.deg2rad(240.0)

@@ -37,11 +37,6 @@ from ..trajectory import Trajectory
 
 __all__ = ["ROBOT_SUBJECTS", "is_mrclam_folder", "load_mrclam", "load_mrclam_robot", "mrclam_robots"]
 
-
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 ROBOT_SUBJECTS = range(1, 6)
 _ROBOT_FILE = re.compile(r"Robot(\d+)_Odometry\.dat\Z")
 

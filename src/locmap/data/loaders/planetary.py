@@ -35,11 +35,6 @@ from ..trajectory import Trajectory
 
 __all__ = ["is_planetary_folder", "load_planetary"]
 
-
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 IMU_FILE = "imu_planetary.mat"
 GNSS_FILE = "gps-latlong.txt"
 UTM_FILE = "gps-utm18t.txt"

@@ -34,11 +34,6 @@ from .matfile import check_finite, load_mat
 
 __all__ = ["load_plaza", "plaza_runs"]
 
-
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 _RUN_FILE = re.compile(r"(.+)_DR\.txt\Z")
 
 

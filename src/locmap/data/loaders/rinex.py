@@ -40,11 +40,6 @@ from ._choice import choose
 
 __all__ = ["is_rinex_observation", "load_rinex", "rinex_files", "rinex_names"]
 
-
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 CONSTELLATIONS = {"G": 1, "S": 2, "R": 3, "J": 4, "C": 5, "E": 6, "I": 7}
 _TYPE_COLUMN = 20  # RINEX VERSION / TYPE: the file type letter (2.10 and 3.04, column 21)
 

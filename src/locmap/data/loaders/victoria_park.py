@@ -48,11 +48,6 @@ __all__ = [
     "load_victoria_park",
 ]
 
-
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 DEAD_RECKONING = "aa3_dr.mat"
 GPS = "aa3_gpsx.mat"
 DETECTIONS = "VictoriaParkSinSincronizar.mat"

@@ -33,11 +33,6 @@ __all__ = [
     "chi2",
 ]
 
-
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 POSE, POINT = "pose", "point"
 
 

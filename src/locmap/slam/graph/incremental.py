@@ -23,11 +23,6 @@ from .solver import Solution, optimize
 
 __all__ = ["GraphBuilder", "ODOMETRY_FLOOR", "solve_all", "solve_window"]
 
-
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 # floor on the odometry covariance's diagonal [m^2, rad^2]: a robot at rest still gives a finite information
 ODOMETRY_FLOOR = 1e-8
 

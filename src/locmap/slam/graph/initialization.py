@@ -28,10 +28,6 @@ from .linear import spd_solve
 __all__ = ["chordal", "lago", "spanning_tree"]
 
 
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 def spanning_tree(n: int, edges: np.ndarray, measurements: np.ndarray, root: int = 0) -> np.ndarray:
     """Poses (n, 3) or (n, 4, 4) composed along a breadth-first spanning tree from ``root``."""
     order, parent, edge, forward = _tree(n, edges, root)

@@ -15,11 +15,6 @@ from ...errors import InputError
 
 __all__ = ["KERNELS", "Kernel"]
 
-
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 KERNELS = ("huber", "cauchy")
 
 

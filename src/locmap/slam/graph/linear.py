@@ -17,10 +17,6 @@ from cvxopt import cholmod
 __all__ = ["lower_matrix", "solve_factor", "spd_solve"]
 
 
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 def lower_matrix(A) -> cvxopt.spmatrix:
     """The lower triangle of the symmetric scipy sparse matrix ``A`` as a cvxopt matrix."""
     L = sp.tril(A, format="coo")

@@ -32,11 +32,6 @@ from .linear import solve_factor
 
 __all__ = ["METHODS", "Marginals", "Solution", "marginals", "optimize", "total_cost"]
 
-
-def __dir__() -> list[str]:
-    return list(__all__)  # dir() and tab completion show only the API
-
-
 METHODS = ("lm", "gn", "gn-lm")
 # a Gauss-Newton phase whose cost climbs past this multiple of its cheapest iterate has diverged
 _DIVERGED = 1e3
