@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 import json
+import shutil
 import warnings
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -14,14 +14,33 @@ from locmap.data.disk import TimeOrderWarning, read_recording, sort_times, write
 from locmap.data.loaders.mrclam import load_mrclam_robot
 from locmap.errors import FormatError
 
-GLITCH = Path(__file__).parent / "data" / "mrclam_glitch" / "MRCLAM_Dataset7"
+END = 1248446196.0  # the excerpt: Dataset7 robot 1 up to this time, about 7 s of odometry
 
 
-def test_first_stamp_later_than_the_second_is_sorted_and_counted():
-    raw = np.loadtxt(GLITCH / "Robot1_Odometry.dat")
+@pytest.fixture
+def glitch(data, tmp_path):
+    """A Dataset7 excerpt of robot 1 whose first odometry stamp lies 0.1 s after the second (the issue's
+    case), written from the shared data into a temporary folder."""
+    source, folder = data / "mrclam" / "MRCLAM_Dataset7", tmp_path / "MRCLAM_Dataset7"
+    folder.mkdir()
+    for name in ("Barcodes.dat", "Landmark_Groundtruth.dat"):
+        shutil.copy(source / name, folder / name)
+    for name in ("Robot1_Odometry.dat", "Robot1_Groundtruth.dat", "Robot1_Measurement.dat"):
+        lines = (source / name).read_text().splitlines(keepends=True)
+        header = [line for line in lines if line.startswith("#")]
+        rows = [line for line in lines if not line.startswith("#") and float(line.split()[0]) < END]
+        if name == "Robot1_Odometry.dat":
+            _, rest = rows[0].split(None, 1)
+            rows[0] = f"{float(rows[1].split()[0]) + 0.1:.3f} \t {rest}"
+        (folder / name).write_text("".join(header + rows))
+    return folder
+
+
+def test_first_stamp_later_than_the_second_is_sorted_and_counted(glitch):
+    raw = np.loadtxt(glitch / "Robot1_Odometry.dat")
     assert raw[0, 0] - raw[1, 0] == pytest.approx(0.1, abs=1e-6)  # the issue's case, at the file's start
     with pytest.warns(TimeOrderWarning, match=r"Robot1_Odometry\.dat:6: 1 time stamp\(s\) out of order"):
-        rec = load_mrclam_robot(GLITCH, 1)
+        rec = load_mrclam_robot(glitch, 1)
     assert rec.metadata["times_repaired"] == {"Robot1_Odometry.dat": 1}
     v = rec["velocity"]
     assert np.all(np.diff(v.t) >= 0)
@@ -63,9 +82,9 @@ def test_a_jump_back_beyond_the_limit_or_a_nan_is_refused(tmp_path):
         sort_times(path, np.array([[10.0], [np.nan], [12.0]]), 1)
 
 
-def test_recording_folder_keeps_the_platform(tmp_path):
+def test_recording_folder_keeps_the_platform(glitch, tmp_path):
     with pytest.warns(TimeOrderWarning):
-        rec = load_mrclam_robot(GLITCH, 1)
+        rec = load_mrclam_robot(glitch, 1)
     folder = write_recording(rec, tmp_path / "rec")
     index = json.loads((folder / "recording.json").read_text())
     assert index["platform"] == "mrclam" and "platform" not in index["metadata"]
@@ -76,9 +95,9 @@ def test_recording_folder_keeps_the_platform(tmp_path):
         read_recording(folder)
 
 
-def test_cli_prints_the_repair(tmp_path, capsys):
+def test_cli_prints_the_repair(glitch, tmp_path, capsys):
     code = main(
-        ["run", "dead-reckoning", "--dataset", str(GLITCH), "--out", str(tmp_path / "r"), "--no-report"]
+        ["run", "dead-reckoning", "--dataset", str(glitch), "--out", str(tmp_path / "r"), "--no-report"]
     )
     assert code == 0
     err = capsys.readouterr().err
