@@ -42,3 +42,25 @@ def platform_settings(pipeline, given: dict, platform: str = "mrclam") -> dict:
     from locmap.pipelines.profiles import load_profile, resolve_with_profile
 
     return resolve_with_profile(pipeline, given, load_profile(platform))[0]
+
+
+# The laser localization pipelines on intel's first half as the map and 30 s of its second half, shared by the
+# run-contract and browser tests (pipeline, dataset, robot, excerpt start, duration, settings).
+GRID_MAP_CASES = [
+    (
+        "laser-mcl",
+        "intel-log",
+        None,
+        0.0,
+        None,
+        {"localize_duration": 30.0, "particles": 5000, "resolution": 0.1},
+    ),
+    (
+        "scan-to-map",
+        "intel-log",
+        None,
+        0.0,
+        None,
+        {"localize_duration": 30.0, "init": "truth", "resolution": 0.1},
+    ),
+]

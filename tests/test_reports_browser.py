@@ -10,7 +10,7 @@ import subprocess
 
 import pytest
 
-from conftest import IN_CI
+from conftest import GRID_MAP_CASES, IN_CI
 from locmap.data.datasets import load_recording
 from locmap.pipelines import runner
 from locmap.pipelines.demo import run_demo
@@ -40,22 +40,7 @@ REPORTS = [
     ("laser-slam", "intel-log", None, 0.0, 40.0, {}),
     ("place-recognition", "intel-log", None, 0.0, 40.0, {}),
     ("occupancy-grid", "intel-log", None, 0.0, 300.0, {"resolution": 0.1}),
-    (
-        "laser-mcl",
-        "intel-log",
-        None,
-        0.0,
-        None,
-        {"localize_duration": 30.0, "particles": 5000, "resolution": 0.1},
-    ),
-    (
-        "scan-to-map",
-        "intel-log",
-        None,
-        0.0,
-        None,
-        {"localize_duration": 30.0, "init": "truth", "resolution": 0.1},
-    ),
+    *GRID_MAP_CASES,
 ]
 
 # Counts script errors, failed loads (images included) and console.error calls before the page's own content.

@@ -8,6 +8,7 @@ import json
 import numpy as np
 import pytest
 
+from conftest import GRID_MAP_CASES
 from locmap.cli import main
 from locmap.data.datasets import load_recording
 from locmap.data.formats.g2o import read_g2o
@@ -43,22 +44,7 @@ CASES = [
     ("place-recognition", "intel-log", None, 0.0, 60.0, {"min_gap": 10.0}),
     ("laser-slam", "intel-log", None, 0.0, 60.0, {"min_gap": 10.0}),
     ("occupancy-grid", "intel-log", None, 0.0, 300.0, {"resolution": 0.1}),
-    (
-        "laser-mcl",
-        "intel-log",
-        None,
-        0.0,
-        None,
-        {"localize_duration": 30.0, "particles": 5000, "resolution": 0.1},
-    ),
-    (
-        "scan-to-map",
-        "intel-log",
-        None,
-        0.0,
-        None,
-        {"localize_duration": 30.0, "init": "truth", "resolution": 0.1},
-    ),
+    *GRID_MAP_CASES,
 ]
 
 

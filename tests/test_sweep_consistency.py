@@ -11,6 +11,8 @@ import pytest
 from scipy.stats import chi2
 
 from locmap.cli import main
+from locmap.data.formats.tum import format_tum
+from locmap.data.trajectory import Trajectory
 from locmap.errors import SettingsError
 from locmap.pipelines import sweep
 from locmap.pipelines.sweep_consistency import run_nees, study
@@ -51,3 +53,24 @@ def test_study_band_and_fraction(sim_runs):
     assert (out / "consistency.png").stat().st_size > 1000
     with pytest.raises(SettingsError, match="at least 2 runs"):
         study(folders[:1])
+
+
+def _run_folder(folder, t, errors, var):
+    """A run folder of planar estimates ``errors`` (K, 3) off a truth at the origin, covariance var * I."""
+    folder.mkdir()
+    truth = Trajectory.from_planar(np.unique(t), np.zeros((len(np.unique(t)), 3)))
+    (folder / "groundtruth.tum").write_text(format_tum(truth))
+    cov = np.repeat(var * np.eye(3)[None], len(t), axis=0)
+    np.savez(folder / "estimate.npz", t=t, mean=errors, cov=cov, kind="pose2", alignment="none")
+    return folder
+
+
+def test_a_repeated_epoch_counts_once_with_its_last_estimate(tmp_path):
+    """An epoch recorded twice (prediction, then the update) is one step of the study, its NEES the
+    posterior's: e^T P^-1 e of the last row, here 0.5^2 * 3 / 0.25 = 3, against 12 for the prior row."""
+    t = np.array([0.0, 0.1, 0.1, 0.2])
+    errors = np.array([[0.5] * 3, [1.0] * 3, [0.5] * 3, [0.5] * 3])
+    folders = [_run_folder(tmp_path / f"r{i}", t, errors, 0.25) for i in range(2)]
+    s = study(folders)
+    np.testing.assert_allclose(s.t, [0.0, 0.1, 0.2])
+    np.testing.assert_allclose(s.nees, [3.0, 3.0, 3.0])

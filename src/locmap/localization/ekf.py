@@ -436,7 +436,8 @@ def start_pose(
     max_std: float = math.inf,
 ) -> tuple[float, Gaussian] | None:
     """(start time [s], pose Gaussian): with a ``truth`` trajectory, its pose at max(``t_begin``, its first
-    time) with variances 1e-4; otherwise the ``first_fix`` of the readings (None without one)."""
+    time) with variances 1e-10 (its error there is zero: a wider prior reads as underconfidence in the first
+    steps' NEES); otherwise the ``first_fix`` of the readings (None without one)."""
     if truth is not None:
         t0 = max(float(t_begin), float(truth.t[0]))
         return t0, Gaussian(truth.interpolate(np.array([t0])).planar[0], np.diag([1e-10, 1e-10, 1e-10]))
